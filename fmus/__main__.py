@@ -1,0 +1,51 @@
+"""Command line: python -m fmus build CLASS... | build-all [--compiler pymoca|omc]."""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from . import build as B
+from . import omc
+from .errors import CompileError
+
+
+def _report(results: list[B.BuildResult], dt: float) -> None:
+    for r in results:
+        print(f"  {'cached ' if r.cached else 'built  '} {r.fmu}  ({r.class_name})")
+    n_built = sum(not r.cached for r in results)
+    print(f"{len(results)} FMU(s), {n_built} compiled, {len(results) - n_built} cached, {dt:.2f} s")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m fmus", description="Compile Modelica classes to FMI 2.0 FMUs (CS + ME).")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--sources", type=Path, nargs="+", default=B.DEFAULT_SOURCES,
+                        help="Modelica files or directories (default: modelica/COCrIP)")
+    common.add_argument("-o", "--out-dir", type=Path, default=B.DEFAULT_OUT, help="output directory (default: fmus/build)")
+    common.add_argument("--force", action="store_true", help="rebuild even when the cache says unchanged")
+    common.add_argument("--compiler", choices=("pymoca", "omc"), default="pymoca",
+                        help="pymoca (built in) or omc (OpenModelica, if on PATH)")
+    b = sub.add_parser("build", parents=[common], help="build the named classes")
+    b.add_argument("classes", nargs="+", help="fully qualified class names, e.g. COCrIP.Actuators.DriveMotor")
+    ba = sub.add_parser("build-all", parents=[common], help="build every model in the actuator and example packages")
+    ba.add_argument("--packages", nargs="+", default=B.DEFAULT_PACKAGES)
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    try:
+        classes = args.classes if args.cmd == "build" else B.discover(args.packages, args.sources)
+        if args.compiler == "omc":
+            results = omc.build(classes, args.sources, args.out_dir)
+        else:
+            results = B.build(classes, args.sources, args.out_dir, force=args.force)
+    except (CompileError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    _report(results, time.perf_counter() - t0)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

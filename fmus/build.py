@@ -1,0 +1,205 @@
+"""Build FMI 2.0 FMUs (CS + ME in one file) from Modelica classes.
+
+pipeline: frontend (pymoca flatten) -> ode (explicit ODE) -> codegen (CasADi C + tables)
+-> gcc with the shared wrapper -> zip with modelDescription.xml. The FMU is written to a
+temporary file and renamed into place, so a failed build never leaves a half-written FMU.
+
+Caching: a build records the hash of its inputs (all .mo sources, the compiler's own
+files, the package versions). An unchanged hash is a cache hit without parsing. When the
+sources changed, the model is flattened again and the FMU is only recompiled if its
+generated code (hence its GUID) changed: editing one class rebuilds only what it affects.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+import uuid
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import casadi
+import fmpy
+import pymoca
+
+from .codegen import generate_c, make_layout
+from .errors import CompileError, ToolchainError
+from .frontend import FlatModel, find_sources, flatten_class, lookup_class, parse_sources, _all_classes
+from .model_description import build_xml
+from .ode import make_explicit
+
+HERE = Path(__file__).resolve().parent
+C_DIR = HERE / "c"
+FMI_HEADERS = Path(fmpy.__file__).resolve().parent / "c-code"
+REPO = HERE.parent
+DEFAULT_SOURCES = [REPO / "modelica" / "COCrIP"]
+DEFAULT_OUT = HERE / "build"
+DEFAULT_PACKAGES = ["COCrIP.Actuators", "COCrIP.Examples"]
+GUID_PLACEHOLDER = "{00000000-0000-0000-0000-000000000000}"
+CFLAGS = ["-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-std=c99", "-Wall", "-Wno-unused-variable",
+          "-Wno-unused-function", "-Wno-unused-but-set-variable"]
+
+
+@dataclass
+class BuildResult:
+    class_name: str
+    fmu: Path
+    cached: bool
+    guid: str
+    n_states: int = 0
+
+
+def platform_dir() -> str:
+    system = {"Linux": "linux", "Darwin": "darwin", "Windows": "win"}[platform.system()]
+    return system + ("64" if platform.architecture()[0] == "64bit" else "32")
+
+
+def identifier_of(class_name: str) -> str:
+    return class_name.split(".")[-1]
+
+
+def _compiler_fingerprint() -> str:
+    h = hashlib.sha256()
+    for p in sorted(list(HERE.glob("*.py")) + list(C_DIR.glob("*"))):
+        h.update(p.name.encode())
+        h.update(p.read_bytes())
+    h.update(f"{casadi.__version__} {pymoca.__version__} {fmpy.__version__}".encode())
+    return h.hexdigest()
+
+
+def _inputs_key(files: Sequence[Path], class_name: str) -> str:
+    h = hashlib.sha256(_compiler_fingerprint().encode())
+    h.update(class_name.encode())
+    for f in files:
+        h.update(str(f.name).encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def _key_file(fmu: Path) -> Path:
+    return fmu.with_name(f".{fmu.stem}.buildkey")
+
+
+def _read_key(fmu: Path) -> dict:
+    try:
+        return json.loads(_key_file(fmu).read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def _gcc(sources: list[Path], out: Path) -> None:
+    cc = os.environ.get("CC", "gcc")
+    if shutil.which(cc) is None:
+        raise ToolchainError(f"C compiler '{cc}' not found on PATH: install gcc (apt-get install gcc) or set CC")
+    cmd = [cc, *CFLAGS, f"-I{C_DIR}", f"-I{FMI_HEADERS}", *map(str, sources), "-o", str(out), "-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise ToolchainError(f"gcc failed ({' '.join(cmd)}):\n{proc.stderr[-4000:]}")
+
+
+def compile_flat(flat: FlatModel, out_fmu: Path, key: str | None = None) -> BuildResult:
+    """Explicit ODE, C code, binary and zip for one flattened class."""
+    model = make_explicit(flat)
+    layout = make_layout(model)
+    ident = identifier_of(flat.class_name)
+    with tempfile.TemporaryDirectory(prefix=f"fmu-{ident}-") as tmp:
+        tmp = Path(tmp)
+        src = tmp / "sources"
+        src.mkdir()
+        generate_c(model, layout, GUID_PLACEHOLDER, ident, src / "model.c")
+        shutil.copy(C_DIR / "fmi2_wrapper.c", src)
+        shutil.copy(C_DIR / "model_interface.h", src)
+        xml0 = build_xml(model, layout, ident, GUID_PLACEHOLDER, flat.description)
+        digest = hashlib.sha256((src / "model.c").read_bytes() + (src / "fmi2_wrapper.c").read_bytes() + xml0)
+        guid = "{" + str(uuid.UUID(bytes=digest.digest()[:16])) + "}"
+        old = _read_key(out_fmu)
+        if out_fmu.exists() and old.get("guid") == guid:
+            if key:
+                _key_file(out_fmu).write_text(json.dumps({"key": key, "guid": guid}))
+            return BuildResult(flat.class_name, out_fmu, True, guid, layout.nx)
+        (src / "model.c").write_text((src / "model.c").read_text().replace(GUID_PLACEHOLDER, guid))
+        xml = build_xml(model, layout, ident, guid, flat.description)
+        xml = _add_source_files(xml)
+        so = tmp / f"{ident}.so"
+        _gcc([src / "fmi2_wrapper.c", src / "model.c"], so)
+        out_fmu.parent.mkdir(parents=True, exist_ok=True)
+        part = out_fmu.with_name(out_fmu.name + ".part")
+        with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
+            z.writestr("modelDescription.xml", xml)
+            z.write(so, f"binaries/{platform_dir()}/{ident}.so")
+            for f in sorted(src.iterdir()):
+                z.write(f, f"sources/{f.name}")
+        os.replace(part, out_fmu)
+    _key_file(out_fmu).write_text(json.dumps({"key": key, "guid": guid}))
+    return BuildResult(flat.class_name, out_fmu, False, guid, layout.nx)
+
+
+def _add_source_files(xml: bytes) -> bytes:
+    """List the shipped C sources so other tools can rebuild the binary."""
+    files = "".join(f'<File name="{n}"/>' for n in ("fmi2_wrapper.c", "model.c"))
+    block = f"<SourceFiles>{files}</SourceFiles>"
+    text = xml.decode()
+    for tag in ("ModelExchange", "CoSimulation"):
+        start = text.index(f"<{tag} ")
+        end = text.index("/>", start)
+        text = text[:end] + ">" + block + f"</{tag}>" + text[end + 2:]
+    return text.encode()
+
+
+def build(class_names: Iterable[str], sources: Sequence[Path | str] = DEFAULT_SOURCES,
+          out_dir: Path = DEFAULT_OUT, force: bool = False) -> list[BuildResult]:
+    """Build each class into out_dir/<Identifier>.fmu, reusing unchanged builds."""
+    files = find_sources(sources)
+    names = list(class_names)
+    idents = [identifier_of(n) for n in names]
+    dup = {i for i in idents if idents.count(i) > 1}
+    if dup:
+        raise CompileError(f"classes {sorted(n for n in names if identifier_of(n) in dup)} would write the same FMU name")
+    results: list[BuildResult] = []
+    pending = []
+    for name in names:
+        fmu = Path(out_dir) / f"{identifier_of(name)}.fmu"
+        key = _inputs_key(files, name)
+        if not force and fmu.exists() and _read_key(fmu).get("key") == key:
+            results.append(BuildResult(name, fmu, True, _read_key(fmu).get("guid", "")))
+        else:
+            pending.append((name, fmu, key))
+    if pending:
+        tree, srcs = parse_sources(files)
+        for name, fmu, key in pending:
+            flat = flatten_class(tree, name, srcs)
+            if force and fmu.exists():
+                _key_file(fmu).unlink(missing_ok=True)
+            results.append(compile_flat(flat, fmu, key))
+    order = {n: i for i, n in enumerate(names)}
+    return sorted(results, key=lambda r: order[r.class_name])
+
+
+def discover(packages: Sequence[str] = DEFAULT_PACKAGES, sources: Sequence[Path | str] = DEFAULT_SOURCES) -> list[str]:
+    """Non-partial models and blocks inside the given packages."""
+    tree, _ = parse_sources(find_sources(sources))
+    found = []
+    for pkg in packages:
+        cls = lookup_class_any(tree, pkg)
+        for name, c in _all_classes(cls, pkg + "."):
+            if c.type in ("model", "block") and not c.partial:
+                found.append(name)
+    return found
+
+
+def lookup_class_any(tree, name: str):
+    node = tree
+    for part in name.split("."):
+        if part not in node.classes:
+            raise CompileError(f"package '{name}' not found in the Modelica sources")
+        node = node.classes[part]
+    return node
+
+
+__all__ = ["build", "discover", "compile_flat", "BuildResult", "lookup_class"]

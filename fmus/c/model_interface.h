@@ -1,0 +1,52 @@
+/* What the shared FMI 2.0 wrapper (fmi2_wrapper.c) needs from one generated model.
+ *
+ * The generated model.c defines these tables and the CasADi functions. All functions
+ * take the same arguments (t, x, u, p) so that one calling convention serves them all;
+ * p holds the independent parameters first, then the calculated ones.
+ *
+ * Real value references index one array r[] laid out as
+ *   [ x (NX) | der(x) (NX) | u (NU) | z (NZ) | p (NP) | solver_max_step ]
+ * Integer and Boolean parameters live in the p block too (as doubles) and are reached
+ * through their own value references (MDL_INT_P / MDL_BOOL_P).
+ */
+#ifndef COCRIP_MODEL_INTERFACE_H
+#define COCRIP_MODEL_INTERFACE_H
+
+typedef long long int mdl_int;
+typedef int (*mdl_eval_t)(const double **arg, double **res, mdl_int *iw, double *w, int mem);
+typedef int (*mdl_work_t)(mdl_int *sz_arg, mdl_int *sz_res, mdl_int *sz_iw, mdl_int *sz_w);
+
+enum { MDL_T_REAL = 0, MDL_T_INTEGER = 1, MDL_T_BOOLEAN = 2 };
+
+extern const char *const MDL_GUID;
+extern const char *const MDL_IDENTIFIER;
+extern const int MDL_NX, MDL_NU, MDL_NZ, MDL_NP, MDL_NP_IND;
+extern const int MDL_N_INT, MDL_N_BOOL;
+extern const double MDL_MAX_STEP_DEFAULT;
+
+extern const double MDL_X_START[];   /* numeric starts (calculated ones: placeholder) */
+extern const int MDL_X_CALC[];       /* 1: start computed from parameters (mdl_x0) */
+extern const double MDL_U_START[];
+extern const double MDL_P_START[];   /* independent parameters */
+extern const int MDL_P_TYPE[];       /* MDL_T_* for each of the NP parameters */
+extern const int MDL_INT_P[];        /* Integer vr k -> parameter index */
+extern const int MDL_BOOL_P[];       /* Boolean vr k -> parameter index */
+extern const char *const MDL_NAMES[]; /* by Real-array index, for messages */
+
+/* (t, x, u, p) -> der(x) */
+int mdl_f(const double **arg, double **res, mdl_int *iw, double *w, int mem);
+int mdl_f_work(mdl_int *sz_arg, mdl_int *sz_res, mdl_int *sz_iw, mdl_int *sz_w);
+/* (t, x, u, p) -> z */
+int mdl_g(const double **arg, double **res, mdl_int *iw, double *w, int mem);
+int mdl_g_work(mdl_int *sz_arg, mdl_int *sz_res, mdl_int *sz_iw, mdl_int *sz_w);
+/* (t, x, u, p) -> d[der(x); z]/d[x; u], dense, column-major, (NX+NZ) x (NX+NU) */
+int mdl_jac(const double **arg, double **res, mdl_int *iw, double *w, int mem);
+int mdl_jac_work(mdl_int *sz_arg, mdl_int *sz_res, mdl_int *sz_iw, mdl_int *sz_w);
+/* (t, x, u, p) -> calculated parameters (NP - NP_IND) */
+int mdl_pcalc(const double **arg, double **res, mdl_int *iw, double *w, int mem);
+int mdl_pcalc_work(mdl_int *sz_arg, mdl_int *sz_res, mdl_int *sz_iw, mdl_int *sz_w);
+/* (t, x, u, p) -> start values of all states */
+int mdl_x0(const double **arg, double **res, mdl_int *iw, double *w, int mem);
+int mdl_x0_work(mdl_int *sz_arg, mdl_int *sz_res, mdl_int *sz_iw, mdl_int *sz_w);
+
+#endif

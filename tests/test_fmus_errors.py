@@ -1,0 +1,94 @@
+"""Bad Modelica input gives one clear error naming the construct, class, file or line,
+and never leaves a half-written FMU behind."""
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from fmus import build as B
+from fmus.errors import ModelicaSyntaxError, StructuralError, UnknownClass, UnsupportedConstruct
+
+GOOD = """
+model Good "first-order lag"
+  parameter Real T(unit="s") = 0.1 "time constant";
+  input Real u;
+  output Real y(start = 0.0);
+equation
+  T*der(y) = u - y;
+end Good;
+"""
+
+CASES = {
+    "syntax": ("model A\n  Real x(start=0);\nequation\n  der(x) = 1 +;\nend A;\n", "A",
+               ModelicaSyntaxError, [r"bad\.mo:4:", "syntax error"]),
+    "when": ("model A Real x(start=0); equation der(x) = 1; when x > 1 then reinit(x, 0); end when; end A;",
+             "A", UnsupportedConstruct, ["'when'", "'A'"]),
+    "pre": ("model A Real x(start=0); discrete Real y; equation der(x) = 1; y = pre(y) + 1; end A;",
+            "A", UnsupportedConstruct, [r"'pre\(\)'", "'A'"]),
+    "algorithm": ("model A\n  Real x(start=0);\n  Real y;\nequation\n  der(x) = 1;\nalgorithm\n  y := x;\nend A;\n",
+                  "A", UnsupportedConstruct, [r"bad\.mo:6", "'algorithm'", "'A'"]),
+    "nonlinear": ("model A Real x(start=0); Real y; equation der(x) = -y; y^3 + y = x; end A;",
+                  "A", StructuralError, ["nonlinear algebraic loop", "'A'", r"\['y'\]"]),
+    "higher_index": ("model A Real x(start=0); Real y(start=0); equation der(x) = 1; x = y; der(y) = 2; end A;",
+                     "A", StructuralError, ["higher-index", "states x, y", "'A'"]),
+    "unknown_class": (GOOD, "Goood", UnknownClass, ["'Goood' not found", "did you mean Good"]),
+    "unknown_function": ("model A Real x(start=0); equation der(x) = frobnicate(x); end A;", "A",
+                         UnsupportedConstruct, ["'frobnicate'", "'A'"]),
+    "unbalanced": ("model A Real x(start=0); Real y; equation der(x) = 1; end A;", "A",
+                   StructuralError, ["no equation determines: y"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_bad_input_clear_error_and_nothing_written(case: str, tmp_path: Path) -> None:
+    text, cls, exc, patterns = CASES[case]
+    src = tmp_path / "bad.mo"
+    src.write_text(text)
+    out = tmp_path / "build"
+    with pytest.raises(exc) as info:
+        B.build([cls], [src], out)
+    for pat in patterns:
+        assert re.search(pat, str(info.value)), (pat, str(info.value))
+    assert not out.exists() or not any(out.iterdir()), list(out.iterdir())
+
+
+def test_failed_rebuild_keeps_previous_fmu(tmp_path: Path) -> None:
+    src = tmp_path / "m.mo"
+    src.write_text(GOOD)
+    out = tmp_path / "build"
+    (r,) = B.build(["Good"], [src], out)
+    before = r.fmu.read_bytes()
+    src.write_text(GOOD.replace("T*der(y) = u - y;", "T*der(y) = u - y +;"))
+    with pytest.raises(ModelicaSyntaxError):
+        B.build(["Good"], [src], out)
+    assert r.fmu.read_bytes() == before
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == ["Good.fmu"]
+
+
+def test_cli_reports_error_without_traceback(tmp_path: Path) -> None:
+    src = tmp_path / "bad.mo"
+    src.write_text(CASES["when"][0])
+    proc = subprocess.run([sys.executable, "-m", "fmus", "build", "--sources", str(src), "-o", str(tmp_path / "o"), "A"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert proc.stderr.startswith("error: 'when' clause in class 'A'")
+    assert "Traceback" not in proc.stderr
+
+
+def test_cache_hit_and_selective_rebuild(tmp_path: Path) -> None:
+    src = tmp_path / "m.mo"
+    src.write_text(GOOD + GOOD.replace("Good", "Other"))
+    out = tmp_path / "build"
+    first = B.build(["Good", "Other"], [src], out)
+    assert [r.cached for r in first] == [False, False]
+    again = B.build(["Good", "Other"], [src], out)
+    assert [r.cached for r in again] == [True, True]
+    # Change only Other: Good's generated code is unchanged, so it is not recompiled.
+    src.write_text(GOOD + GOOD.replace("Good", "Other").replace("0.1", "0.2"))
+    third = B.build(["Good", "Other"], [src], out)
+    assert [r.cached for r in third] == [True, False]
+    assert third[0].guid == first[0].guid and third[1].guid != first[1].guid
