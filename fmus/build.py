@@ -20,6 +20,7 @@ import subprocess
 import tempfile
 import uuid
 import zipfile
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Sequence
@@ -93,51 +94,92 @@ def _read_key(fmu: Path) -> dict:
         return {}
 
 
-def _gcc(sources: list[Path], out: Path) -> None:
+def _run_gcc(args: list[str]) -> None:
     cc = os.environ.get("CC", "gcc")
     if shutil.which(cc) is None:
         raise ToolchainError(f"C compiler '{cc}' not found on PATH: install gcc (apt-get install gcc) or set CC")
-    cmd = [cc, *CFLAGS, f"-I{C_DIR}", f"-I{FMI_HEADERS}", *map(str, sources), "-o", str(out), "-lm"]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    proc = subprocess.run([cc, *args], capture_output=True, text=True)
     if proc.returncode != 0:
-        raise ToolchainError(f"gcc failed ({' '.join(cmd)}):\n{proc.stderr[-4000:]}")
+        raise ToolchainError(f"gcc failed ({cc} {' '.join(args)}):\n{proc.stderr[-4000:]}")
 
 
-def compile_flat(flat: FlatModel, out_fmu: Path, key: str | None = None) -> BuildResult:
-    """Explicit ODE, C code, binary and zip for one flattened class."""
+def _wrapper_object(cache_dir: Path) -> Path:
+    """The shared FMI wrapper compiled once per wrapper version (it is the slow part of gcc)."""
+    h = hashlib.sha256(" ".join(CFLAGS).encode())
+    for f in ("fmi2_wrapper.c", "model_interface.h"):
+        h.update((C_DIR / f).read_bytes())
+    obj = cache_dir / f"fmi2_wrapper-{h.hexdigest()[:16]}.o"
+    if not obj.exists():
+        cache_dir.mkdir(parents=True, exist_ok=True)
+        part = obj.with_name(obj.name + f".{os.getpid()}.part")
+        _run_gcc([*CFLAGS, "-c", f"-I{C_DIR}", f"-I{FMI_HEADERS}", str(C_DIR / "fmi2_wrapper.c"), "-o", str(part)])
+        os.replace(part, obj)
+    return obj
+
+
+@dataclass
+class _Prepared:
+    """A generated model waiting for gcc and packaging."""
+
+    result: BuildResult
+    tmp: tempfile.TemporaryDirectory
+    xml: bytes
+    key: str | None
+
+
+def _prepare(flat: FlatModel, out_fmu: Path, key: str | None) -> BuildResult | _Prepared:
+    """Explicit ODE, C code and modelDescription; a BuildResult when the FMU is current."""
     model = make_explicit(flat)
     layout = make_layout(model)
     ident = identifier_of(flat.class_name)
-    with tempfile.TemporaryDirectory(prefix=f"fmu-{ident}-") as tmp:
-        tmp = Path(tmp)
-        src = tmp / "sources"
-        src.mkdir()
-        generate_c(model, layout, GUID_PLACEHOLDER, ident, src / "model.c")
-        shutil.copy(C_DIR / "fmi2_wrapper.c", src)
-        shutil.copy(C_DIR / "model_interface.h", src)
-        xml0 = build_xml(model, layout, ident, GUID_PLACEHOLDER, flat.description)
-        digest = hashlib.sha256((src / "model.c").read_bytes() + (src / "fmi2_wrapper.c").read_bytes() + xml0)
-        guid = "{" + str(uuid.UUID(bytes=digest.digest()[:16])) + "}"
-        old = _read_key(out_fmu)
-        if out_fmu.exists() and old.get("guid") == guid:
-            if key:
-                _key_file(out_fmu).write_text(json.dumps({"key": key, "guid": guid}))
-            return BuildResult(flat.class_name, out_fmu, True, guid, layout.nx)
-        (src / "model.c").write_text((src / "model.c").read_text().replace(GUID_PLACEHOLDER, guid))
-        xml = build_xml(model, layout, ident, guid, flat.description)
-        xml = _add_source_files(xml)
-        so = tmp / f"{ident}.so"
-        _gcc([src / "fmi2_wrapper.c", src / "model.c"], so)
+    tmp = tempfile.TemporaryDirectory(prefix=f"fmu-{ident}-")
+    src = Path(tmp.name) / "sources"
+    src.mkdir()
+    generate_c(model, layout, GUID_PLACEHOLDER, ident, src / "model.c")
+    shutil.copy(C_DIR / "fmi2_wrapper.c", src)
+    shutil.copy(C_DIR / "model_interface.h", src)
+    xml0 = build_xml(model, layout, ident, GUID_PLACEHOLDER, flat.description)
+    digest = hashlib.sha256((src / "model.c").read_bytes() + (src / "fmi2_wrapper.c").read_bytes() + xml0)
+    guid = "{" + str(uuid.UUID(bytes=digest.digest()[:16])) + "}"
+    result = BuildResult(flat.class_name, out_fmu, True, guid, layout.nx)
+    if out_fmu.exists() and _read_key(out_fmu).get("guid") == guid:
+        tmp.cleanup()
+        if key:
+            _key_file(out_fmu).write_text(json.dumps({"key": key, "guid": guid}))
+        return result
+    (src / "model.c").write_text((src / "model.c").read_text().replace(GUID_PLACEHOLDER, guid))
+    result.cached = False
+    return _Prepared(result, tmp, _add_source_files(build_xml(model, layout, ident, guid, flat.description)), key)
+
+
+def _finish(p: _Prepared, wrapper_obj: Path) -> BuildResult:
+    """gcc and zip; the FMU appears atomically or not at all."""
+    out_fmu = p.result.fmu
+    ident = identifier_of(p.result.class_name)
+    try:
+        src = Path(p.tmp.name) / "sources"
+        so = Path(p.tmp.name) / f"{ident}.so"
+        _run_gcc([*CFLAGS, f"-I{C_DIR}", f"-I{FMI_HEADERS}", str(wrapper_obj), str(src / "model.c"), "-o", str(so), "-lm"])
         out_fmu.parent.mkdir(parents=True, exist_ok=True)
         part = out_fmu.with_name(out_fmu.name + ".part")
         with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
-            z.writestr("modelDescription.xml", xml)
+            z.writestr("modelDescription.xml", p.xml)
             z.write(so, f"binaries/{platform_dir()}/{ident}.so")
             for f in sorted(src.iterdir()):
                 z.write(f, f"sources/{f.name}")
         os.replace(part, out_fmu)
-    _key_file(out_fmu).write_text(json.dumps({"key": key, "guid": guid}))
-    return BuildResult(flat.class_name, out_fmu, False, guid, layout.nx)
+        _key_file(out_fmu).write_text(json.dumps({"key": p.key, "guid": p.result.guid}))
+    finally:
+        p.tmp.cleanup()
+    return p.result
+
+
+def compile_flat(flat: FlatModel, out_fmu: Path, key: str | None = None) -> BuildResult:
+    """Explicit ODE, C code, binary and zip for one flattened class."""
+    prepared = _prepare(flat, out_fmu, key)
+    if isinstance(prepared, BuildResult):
+        return prepared
+    return _finish(prepared, _wrapper_object(out_fmu.parent / ".obj"))
 
 
 def _add_source_files(xml: bytes) -> bytes:
@@ -172,11 +214,19 @@ def build(class_names: Iterable[str], sources: Sequence[Path | str] = DEFAULT_SO
             pending.append((name, fmu, key))
     if pending:
         tree, srcs = parse_sources(files)
-        for name, fmu, key in pending:
-            flat = flatten_class(tree, name, srcs)
-            if force and fmu.exists():
-                _key_file(fmu).unlink(missing_ok=True)
-            results.append(compile_flat(flat, fmu, key))
+        wrapper_obj = _wrapper_object(Path(out_dir) / ".obj")
+        # Python work (flatten, codegen) in this thread; gcc runs beside it on the other cores.
+        with ThreadPoolExecutor(max_workers=max(1, os.cpu_count() or 1)) as pool:
+            futures = []
+            for name, fmu, key in pending:
+                if force:
+                    _key_file(fmu).unlink(missing_ok=True)
+                prepared = _prepare(flatten_class(tree, name, srcs), fmu, key)
+                if isinstance(prepared, BuildResult):
+                    results.append(prepared)
+                else:
+                    futures.append(pool.submit(_finish, prepared, wrapper_obj))
+            results.extend(f.result() for f in futures)
     order = {n: i for i, n in enumerate(names)}
     return sorted(results, key=lambda r: order[r.class_name])
 

@@ -1,0 +1,41 @@
+within COCrIP.Actuators;
+model RollMotor "External roll actuator of a module: gearmotor with PI current, PI velocity and P position loop (or velocity mode), torque limit"
+  extends Drives.PartialCurrentControlledGearmotor(ratio = 100, tau_max = 1.0, J_load = 2.0e-5);
+  parameter Boolean positionControl = true "true: cyclic synchronous position on phi_ref with w_ref as feedforward; false: cyclic synchronous velocity on w_ref";
+  parameter Real w_vel(unit="rad/s") = 125.66370614359172 "Velocity-loop crossover (20 Hz)";
+  parameter Real K_p_vel(unit="A.s/rad") = J_out*w_vel/(k_t*ratio) "Velocity-loop proportional gain";
+  parameter Real K_i_vel(unit="A/rad") = K_p_vel*w_vel/4 "Velocity-loop integral gain";
+  parameter Real K_p_pos(unit="1/s") = 12.566370614359172 "Position-loop gain (2 Hz)";
+  parameter Real w_max(unit="rad/s") = 5.0 "Speed-setpoint limit";
+  parameter Real i_sat_band(unit="A") = 0.02*i_max "Current excess over the limit at which the saturation indicator reaches tanh(1)";
+  input Real phi_ref(unit="rad") "Roll angle setpoint (position mode)";
+  input Real w_ref(unit="rad/s") "Roll speed setpoint (velocity mode) or speed feedforward (position mode)";
+  input Real tau_load(unit="N.m") "Load torque at the output (positive opposes positive rotation)";
+  output Real phi(unit="rad") "Roll angle of the output";
+  output Real w(unit="rad/s") "Roll speed of the output";
+  output Real tau_out(unit="N.m") "Drive torque at the output k_t*ratio*i";
+  output Real i(unit="A") "Motor current";
+  output Real saturated(unit="1") "Smooth 0..1 indicator that the current (torque) limit is active";
+  Drives.PositionLoop posLoop(K_p = K_p_pos) "P position loop";
+  Components.Limiter wLimit(uMax(unit = "rad/s") = w_max, uMin(unit = "rad/s") = -w_max,
+    u(unit = "rad/s"), y(unit = "rad/s")) "Speed-setpoint limit";
+  Drives.VelocityLoop velLoop(K_p = K_p_vel, K_i = K_i_vel, i_lim = i_max) "PI velocity loop with current limit";
+  Components.LoadTorque load "Load torque";
+  Components.AngleSensor angle "Output angle";
+equation
+  connect(gear.flange_b, load.flange);
+  connect(gear.flange_b, angle.flange);
+  load.tau = tau_load;
+  posLoop.phi_ref = phi_ref;
+  posLoop.phi_meas = angle.phi;
+  posLoop.w_ff = w_ref;
+  wLimit.u = if positionControl then posLoop.w_cmd else w_ref;
+  velLoop.w_ref = wLimit.y;
+  velLoop.w_meas = gear.flange_b.w;
+  curLoop.i_ref = velLoop.i_ref;
+  phi = angle.phi;
+  w = gear.flange_b.w;
+  i = motor.i;
+  tau_out = k_t*ratio*motor.i;
+  saturated = tanh(((velLoop.i_unlim - velLoop.i_ref)/i_sat_band)^2);
+end RollMotor;

@@ -1,0 +1,3 @@
+within COCrIP;
+package Components "Electrical, mechanical and signal components"
+end Components;

@@ -1,0 +1,33 @@
+within COCrIP.Drives;
+partial model PartialCurrentControlledGearmotor "DC gearmotor on an averaged H-bridge with the drive's PI current loop; the gearbox output gear.flange_b is left for the actuator"
+  parameter Real R_a(unit="Ohm") = 2.0 "Armature resistance";
+  parameter Real L_a(unit="H") = 1.0e-3 "Armature inductance";
+  parameter Real k_t(unit="N.m/A") = 0.010 "Motor torque constant";
+  parameter Real k_e(unit="V.s/rad") = 0.010 "Motor back-EMF constant";
+  parameter Real J_rotor(unit="kg.m2") = 5.0e-7 "Rotor inertia incl. the gearbox input stage";
+  parameter Real J_load(unit="kg.m2") = 0 "Inertia rigidly attached to the gearbox output (reflected to the rotor)";
+  parameter Real b_rotor(unit="N.m.s/rad") = 8.0e-7 "Motor viscous friction";
+  parameter Real tau_coulomb(unit="N.m") = 1.2e-3 "Motor Coulomb friction torque";
+  parameter Real w_coulomb(unit="rad/s") = 10.0 "Motor-speed scale of the Coulomb-friction regularisation";
+  parameter Real ratio(unit="1") = 35 "Gear reduction ratio (motor speed / output speed)";
+  parameter Real eta(unit="1") = 0.75 "Gear efficiency while the motor drives (> 0.5)";
+  parameter Real w_eps_gear(unit="rad/s") = 10.0 "Motor-speed scale of the gear-loss regularisation";
+  parameter Real V_supply(unit="V") = 12 "Supply voltage (H-bridge voltage limit)";
+  parameter Real w_cur(unit="rad/s") = 6283.185307179586 "Current-loop bandwidth (1 kHz)";
+  parameter Real tau_max(unit="N.m") = 1.0 "Torque limit at the gearbox output (ideal-ratio torque k_t*ratio*i)";
+  parameter Real i_max(unit="A") = tau_max/(k_t*ratio) "Current limit that realises tau_max";
+  parameter Real J_out(unit="kg.m2") = J_rotor*ratio^2 + J_load "Total inertia referred to the gearbox output";
+  Components.DCMotor motor(R = R_a, L = L_a, kt = k_t, ke = k_e, J = J_rotor + J_load/ratio^2,
+    b = b_rotor, tau_c = tau_coulomb, w_c = w_coulomb) "Motor";
+  Components.SignalVoltage bridge "Averaged H-bridge";
+  Components.Ground ground "Electrical ground";
+  Components.Gearbox gear(N = ratio, eff = eta, w_eps = w_eps_gear) "Gearbox";
+  CurrentLoop curLoop(R = R_a, L = L_a, w_c = w_cur, V_max = V_supply) "PI current loop";
+equation
+  connect(bridge.p, motor.p);
+  connect(bridge.n, motor.n);
+  connect(ground.p, bridge.n);
+  connect(motor.flange, gear.flange_a);
+  bridge.v_cmd = curLoop.v;
+  curLoop.i_meas = motor.i;
+end PartialCurrentControlledGearmotor;

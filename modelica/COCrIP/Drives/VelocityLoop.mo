@@ -1,0 +1,18 @@
+within COCrIP.Drives;
+block VelocityLoop "PI velocity loop; its current reference is limited to +-i_lim (torque limit), back-calculation anti-windup"
+  parameter Real K_p(unit="A.s/rad") = 0.38 "Proportional gain";
+  parameter Real K_i(unit="A/rad") = 18 "Integral gain";
+  parameter Real i_lim(unit="A") = 2.857 "Current limit (= torque limit / (k_t*ratio))";
+  parameter Real T_t(unit="s") = K_p/K_i "Back-calculation time constant of the anti-windup";
+  input Real w_ref(unit="rad/s") "Speed setpoint";
+  input Real w_meas(unit="rad/s") "Measured speed";
+  output Real i_ref(unit="A") "Current reference for the current loop, limited to +-i_lim";
+  Real i_unlim(unit="A") "Unlimited PI output";
+  Real x(unit="A", start = 0, fixed = true) "Integrator state";
+  Real e(unit="rad/s") "Speed error";
+equation
+  e = w_ref - w_meas;
+  i_unlim = K_p*e + x;
+  i_ref = min(max(i_unlim, -i_lim), i_lim);
+  der(x) = K_i*e + (i_ref - i_unlim)/T_t;
+end VelocityLoop;

@@ -1,0 +1,3 @@
+within COCrIP;
+package Interfaces "Connectors and partial models"
+end Interfaces;
