@@ -214,7 +214,7 @@ def build(class_names: Iterable[str], sources: Sequence[Path | str] = DEFAULT_SO
             pending.append((name, fmu, key))
     if pending:
         tree, srcs = parse_sources(files)
-        wrapper_obj = _wrapper_object(Path(out_dir) / ".obj")
+        wrapper_obj = None  # compiled on first need: a failing build writes nothing
         # Python work (flatten, codegen) in this thread; gcc runs beside it on the other cores.
         with ThreadPoolExecutor(max_workers=max(1, os.cpu_count() or 1)) as pool:
             futures = []
@@ -225,6 +225,7 @@ def build(class_names: Iterable[str], sources: Sequence[Path | str] = DEFAULT_SO
                 if isinstance(prepared, BuildResult):
                     results.append(prepared)
                 else:
+                    wrapper_obj = wrapper_obj or _wrapper_object(Path(out_dir) / ".obj")
                     futures.append(pool.submit(_finish, prepared, wrapper_obj))
             results.extend(f.result() for f in futures)
     order = {n: i for i, n in enumerate(names)}
