@@ -226,3 +226,69 @@ def test_max_substep_parameter(fixture_fmu: Path, load) -> None:
     with pytest.raises(FMICallException):
         s.setReal([L.vr["solver_max_step"]], [0.0])
     s.freeInstance()
+
+
+def test_plain_c_master_gets_the_same_bits_as_fmpy(fixture_fmu: Path, load, tmp_path: Path) -> None:
+    """A dlopen-only C master (tests/c/plain_master.c) reproduces FMPy's results exactly."""
+    import platform
+    import subprocess
+
+    import fmpy
+
+    exe = tmp_path / "plain_master"
+    headers = Path(fmpy.__file__).parent / "c-code"
+    subprocess.run(["gcc", "-std=c99", "-O1", f"-I{headers}", str(Path(__file__).parent / "c" / "plain_master.c"),
+                    "-o", str(exe), "-ldl"], check=True)
+    for fmu in _all_fmus(fixture_fmu):
+        L = load(fmu)
+        ins = L.names("input")
+        outs = L.names("output")
+        u = {n: 0.05 * (k + 1) for k, n in enumerate(ins)}
+        so = Path(L.dir) / "binaries" / "linux64" / f"{L.md.coSimulation.modelIdentifier}.so"
+        assert platform.system() == "Linux" and so.exists()
+        args = [str(exe), str(so), L.md.guid, "0.2", "0.001", *[f"{L.vr[n]}={v!r}" for n, v in u.items()], "--",
+                *[str(L.vr[n]) for n in outs]]
+        proc = subprocess.run(args, capture_output=True, text=True)
+        assert proc.returncode == 0, proc.stderr
+        plain = [float(v) for v in proc.stdout.split()]
+        s = L.slave()
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        t = 0.0
+        for _ in range(200):
+            s.setReal([L.vr[n] for n in ins], list(u.values()))
+            s.doStep(t, 1e-3)
+            t += 1e-3
+        assert s.getReal([L.vr[n] for n in outs]) == plain, fmu.stem
+        s.freeInstance()
+
+
+def test_model_structure_dependencies_cover_the_jacobian(fixture_fmu: Path, load) -> None:
+    """Declared Outputs/Derivatives dependencies contain every nonzero directional derivative,
+    and the oscillator's are exactly the textbook ones."""
+    for fmu in _all_fmus(fixture_fmu):
+        L = load(fmu)
+        index = {v.valueReference: k + 1 for k, v in enumerate(L.md.modelVariables) if v.type == "Real"}
+        m = L.model()
+        m.setupExperiment(startTime=0.0)
+        m.enterInitializationMode()
+        m.exitInitializationMode()
+        m.enterContinuousTimeMode()
+        knowns = [d.variable.derivative.valueReference for d in L.md.derivatives] + [L.vr[n] for n in L.names("input")]
+        rng = np.random.default_rng(3)
+        nx = len(L.md.derivatives)
+        x = np.array(m.getReal(knowns[:nx])) + 0.05 * rng.standard_normal(nx)
+        m.setContinuousStates((ctypes.c_double * nx)(*x), nx)
+        if len(knowns) > nx:
+            m.setReal(knowns[nx:], list(0.2 * rng.standard_normal(len(knowns) - nx)))
+        for unknown in L.md.outputs + L.md.derivatives:
+            declared = {d.valueReference for d in unknown.dependencies}
+            for kv in knowns:
+                dv = m.getDirectionalDerivative([unknown.variable.valueReference], [kv], [1.0])[0]
+                if dv != 0.0:
+                    assert kv in declared, (fmu.stem, unknown.variable.name, index[kv])
+        m.freeInstance()
+    L = load(fixture_fmu)
+    deps = {u.variable.name: sorted(d.name for d in u.dependencies) for u in L.md.derivatives + L.md.outputs}
+    assert deps == {"der(x)": ["v"], "der(v)": ["F", "v", "x"], "x": ["x"], "a": ["F", "v", "x"]}
