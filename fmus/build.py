@@ -31,7 +31,7 @@ import pymoca
 
 from .codegen import generate_c, make_layout
 from .errors import CompileError, ToolchainError
-from .frontend import FlatModel, find_sources, flatten_class, lookup_class, parse_sources, _all_classes
+from .frontend import FlatModel, _all_classes, find_sources, flatten_class, parse_sources
 from .model_description import build_xml
 from .ode import make_explicit
 
@@ -253,4 +253,4 @@ def lookup_class_any(tree, name: str):
     return node
 
 
-__all__ = ["build", "discover", "compile_flat", "BuildResult", "lookup_class"]
+__all__ = ["build", "discover", "compile_flat", "BuildResult"]

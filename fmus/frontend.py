@@ -98,13 +98,20 @@ def find_sources(paths: Iterable[Path | str]) -> list[Path]:
     return files
 
 
-def _enclosing_class(lines: Sequence[str], line_no: int) -> str:
-    pat = re.compile(r"^\s*(?:partial\s+|encapsulated\s+)*(model|block|class|function)\s+(\w+)")
+_CLASS_HEAD = re.compile(r"^\s*(?:partial\s+|encapsulated\s+)*(model|block|class|function)\s+(\w+)")
+
+
+def _enclosing_line(lines: Sequence[str], line_no: int) -> int:
+    """0-based index of the class header above 1-based line_no (0 if none)."""
     for i in range(line_no - 1, -1, -1):
-        m = pat.match(lines[i])
-        if m:
-            return m.group(2)
-    return "?"
+        if _CLASS_HEAD.match(lines[i]):
+            return i
+    return 0
+
+
+def _enclosing_class(lines: Sequence[str], line_no: int) -> str:
+    m = _CLASS_HEAD.match(lines[_enclosing_line(lines, line_no)]) if lines else None
+    return m.group(2) if m else "?"
 
 
 def parse_sources(files: Sequence[Path]) -> tuple[ast.Tree, list[Source]]:
@@ -145,18 +152,10 @@ def _locate(sources: list[Source] | None, pattern: str) -> str:
         lines = src.text.splitlines()
         for i, ln in enumerate(lines, 1):
             if re.match(pattern, ln):
-                m = re.match(r"^\s*(?:partial\s+)?(\w+)", lines[_enclosing_line(lines, i)] if i else "")
+                m = _CLASS_HEAD.match(lines[_enclosing_line(lines, i)])
                 if not (m and m.group(1) == "function"):
                     return f"{src.path}:{i}: "
     return ""
-
-
-def _enclosing_line(lines: Sequence[str], line_no: int) -> int:
-    pat = re.compile(r"^\s*(?:partial\s+|encapsulated\s+)*(model|block|class|function)\s+(\w+)")
-    for i in range(line_no - 1, -1, -1):
-        if pat.match(lines[i]):
-            return i
-    return 0
 
 
 def _all_classes(node: ast.Class, prefix: str = "") -> Iterable[tuple[str, ast.Class]]:
@@ -185,7 +184,7 @@ def lookup_class(tree: ast.Tree, class_name: str) -> ast.Class:
     return node
 
 
-def _scan_unsupported(node, class_name: str, where: str = "") -> None:
+def _scan_unsupported(node, class_name: str) -> None:
     """Walk the flattened class and reject event/discrete constructs by name."""
     stack = [node]
     seen: set[int] = set()
@@ -241,6 +240,11 @@ def _number(v) -> float | None:
     if isinstance(v, (ca.MX, ca.DM)) and ca.MX(v).is_constant():
         return float(ca.DM(ca.evalf(v)))
     return None
+
+
+def _finite(v) -> float | None:
+    n = _number(v)
+    return n if n is not None and np.isfinite(n) else None
 
 
 def _meta(sym: ast.Symbol | None) -> tuple[str | None, str]:
@@ -331,8 +335,7 @@ def flatten_class(tree: ast.Tree, class_name: str, sources: list[Source] | None 
             out.append(Variable(
                 name=name, sym=syms[k], unit=unit, description=desc,
                 start=start_of(v) if with_start else None, python_type=v.python_type,
-                min=_number(v.min) if np.isfinite(_number(v.min) or 0.0) else None,
-                max=_number(v.max) if np.isfinite(_number(v.max) or 0.0) else None,
+                min=_finite(v.min), max=_finite(v.max),
                 is_output="output" in getattr(v, "prefixes", [])))
         return out
 
