@@ -1,0 +1,32 @@
+"""`python -m cosim COMMAND ...`: the project's command line.
+
+Each command group lives in its own module, which exposes `register(subparsers)` and
+sets a `handler(namespace) -> exit code` default on its parsers. A new command (run,
+sweep, ...) is added by listing its module in COMMAND_MODULES.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+COMMAND_MODULES = ("cosim.design.cli",)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    # No abbreviations: a misspelt option must fail, not silently match another one.
+    parser = argparse.ArgumentParser(prog="python -m cosim", allow_abbrev=False,
+                                     description="COCrIP co-simulation tools")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    ns = build_parser().parse_args(argv)
+    return int(ns.handler(ns))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,320 @@
+"""`python -m cosim design ...`: vertical, bend, mu-lim, report.
+
+Every option defaults to the paper's value; a TOML file (--config, see config.py) sets
+any of them, and the command line overrides the file. Bad input (argparse, parameters,
+posture, config) exits with code 2, an infeasible equilibrium with code 1; both print
+one `error:` line, never a traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from typing import Callable
+
+import numpy as np
+
+from .config import Settings, build_settings, read_toml
+from .errors import DesignError, InfeasibleError
+
+# (flag, TOML key of [robot], type, help); absent options stay absent (SUPPRESS) so
+# that the TOML file and the defaults show through.
+_ROBOT_OPTIONS = [
+    ("--module-mass", "module_mass", float, "module mass m_m [kg] (0.150)"),
+    ("--link-mass", "link_mass", float, "link mass m_l [kg] (0.020)"),
+    ("--module-length", "module_length", float, "module length l [m] (0.14)"),
+    ("--module-diameter", "module_diameter", float, "module diameter d [m] (0.050)"),
+    ("--link-length", "link_length", float, "link length L [m] (0.060)"),
+    ("--pipe-diameter", "pipe_diameter", float, "pipe diameter D [m] (0.075)"),
+    ("--drive-torque-max", "drive_torque_max", float,
+     "drive motor saturation torque tau_max [N m] (1.0)"),
+    ("--drives-per-module", "drives_per_module", int, "drive motors per module (2)"),
+    ("--drive-radius", "drive_radius", float, "drive sprocket radius [m] (d/2)"),
+    ("--hinge-limit-deg", "hinge_limit_deg", float, "fold-hinge limit [deg] (35)"),
+    ("--submodules", "submodules", int, "submodules per foldable module (3)"),
+    ("--gravity", "gravity", float, "gravitational acceleration [m/s^2] (9.81)"),
+]
+
+
+def _deg(x: float) -> float:
+    return math.radians(x)
+
+
+def _common_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(add_help=False, allow_abbrev=False)
+    p.add_argument("--config", metavar="FILE.toml", default=argparse.SUPPRESS,
+                   help="TOML settings file ([robot], [design]); the command line wins")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--mu", type=float, default=argparse.SUPPRESS,
+                   help="wall friction coefficient (0.7, acrylic)")
+    g = p.add_argument_group("robot (paper Table I)")
+    for flag, key, typ, text in _ROBOT_OPTIONS:
+        g.add_argument(flag, dest="robot:" + key, type=typ, default=argparse.SUPPRESS,
+                       metavar="X", help=text)
+    return p
+
+
+def _design_option(p: argparse.ArgumentParser | argparse._ArgumentGroup, flag: str,
+                   key: str, help: str, **kw: object) -> None:
+    kw.setdefault("metavar", "X")
+    p.add_argument(flag, dest="design:" + key, default=argparse.SUPPRESS, help=help, **kw)
+
+
+def _settings(ns: argparse.Namespace) -> Settings:
+    cli: dict[str, dict[str, object]] = {"robot": {}, "design": {}}
+    for name, value in vars(ns).items():
+        if name.startswith("robot:"):
+            key = name.split(":", 1)[1]
+            cli["robot"][key] = _deg(value) if key.endswith("_deg") else value
+        elif name.startswith("design:"):
+            key = name.split(":", 1)[1]
+            if key.endswith("_deg"):
+                value = (tuple(map(_deg, value)) if isinstance(value, list) else _deg(value))
+            cli["design"][key] = value
+    if "mu" in ns:
+        cli["design"]["mu"] = ns.mu
+    file_values = read_toml(ns.config) if "config" in ns else None
+    return build_settings(file_values, cli, source="command line")
+
+
+def _guard(run: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
+    """Turn the design tool's own errors into one stderr line and an exit code."""
+    def wrapped(ns: argparse.Namespace) -> int:
+        try:
+            return run(ns)
+        except InfeasibleError as exc:
+            print(f"error: infeasible: {exc}", file=sys.stderr)
+            return 1
+        except DesignError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+    return wrapped
+
+
+def _print_json(obj: dict) -> None:
+    def clean(v: object) -> object:
+        if isinstance(v, float):
+            return v + 0.0 if math.isfinite(v) else None      # -0.0 -> 0.0, nan -> null
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [clean(x) for x in v]
+        return v
+    print(json.dumps(clean(obj), indent=2))
+
+
+def _table(headers: list[str], rows: list[list[object]]) -> str:
+    def fmt(v: object) -> str:
+        if isinstance(v, float):
+            if not math.isfinite(v):
+                return "-"
+            return f"{(0.0 if abs(v) < 5e-12 else v) + 0.0:.5g}"   # no "-0", no 1e-17
+        return str(v)
+    cells = [headers] + [[fmt(v) for v in r] for r in rows]
+    width = [max(len(r[i]) for r in cells) for i in range(len(headers))]
+    lines = ["  ".join(c.rjust(w) for c, w in zip(r, width)) for r in cells]
+    lines.insert(1, "  ".join("-" * w for w in width))
+    return "\n".join(lines)
+
+
+def _ranges(r: list[tuple[float, float]]) -> str:
+    def one(a: float, b: float) -> str:
+        a, b = math.degrees(a), math.degrees(b)
+        return f"{a:.0f}-{b:.0f} deg" if a <= b else f"{a:.0f}-360 and 0-{b:.0f} deg"
+    return ", ".join(one(a, b) for a, b in r) or "none"
+
+
+# -- vertical -------------------------------------------------------------------------
+
+@_guard
+def _run_vertical(ns: argparse.Namespace) -> int:
+    from .vertical import check_springs, vertical_design
+    s = _settings(ns)
+    if ns.stiffness is not None:
+        k = np.asarray(ns.stiffness) * 180 / math.pi      # N m/deg -> N m/rad
+        chk = check_springs(s.robot, s.mu, k, preload=s.preload, inclination=s.inclination)
+        if ns.json:
+            _print_json(chk.to_dict())
+            return 0
+        print(f"Fixed springs in the straight pipe: D = {s.robot.pipe_diameter:g} m, "
+              f"mu = {s.mu:g}: the robot holds (needs mu >= {chk.mu_min_feasible:.4f}).")
+        print(_table(["contact", "N [N]", "F [N]"],
+                     [[n, a, f] for n, a, f in zip(chk.contact_names, chk.normal_forces,
+                                                   chk.friction_forces)]))
+        return 0
+    d = vertical_design(s.robot, s.mu, inclination=s.inclination, contacts=s.contacts,
+                        preload=s.preload)
+    if ns.json:
+        _print_json(d.to_dict())
+        return 0
+    print(f"Straight-pipe spring design: D = {s.robot.pipe_diameter:g} m, mu = {s.mu:g}, "
+          f"inclination {math.degrees(s.inclination):g} deg, {d.contacts} contact(s) "
+          "per module")
+    print(f"theta1 = {math.degrees(d.theta1):.2f} deg, theta2 = {math.degrees(d.theta2):.2f} "
+          "deg (paper eq. vert_theta)\n")
+    rows = [[f"J{j + 1}", math.degrees(q), math.degrees(q0), t, k]
+            for j, (q, q0, t, k) in enumerate(zip(d.joint_angles, d.preload, d.joint_torques,
+                                                  d.stiffness_per_deg))]
+    print(_table(["joint", "q [deg]", "q0 [deg]", "tau [N m]", "k [N m/deg]"], rows))
+    print()
+    rows = [[n, a, f, abs(f) / a if a > 1e-12 else float("nan")]
+            for n, a, f in zip(d.contact_names, d.normal_forces, d.friction_forces)]
+    print(_table(["contact", "N [N]", "F [N]", "|F|/N"], rows))
+    print(f"\nobjective sum |tau_j| = {d.objective:.4f} N m; drive torque per motor "
+          + ", ".join(f"M{i + 1} {t:.4f}" for i, t in enumerate(d.drive_torque))
+          + f" N m (limit {s.robot.drive_torque_max:g})")
+    print("sign convention: tau on the distal body, counter-clockwise; tau = k (q0 - q)")
+    return 0
+
+
+# -- bend -----------------------------------------------------------------------------
+
+@_guard
+def _run_bend(ns: argparse.Namespace) -> int:
+    from .sweep import bend_sweep
+    s = _settings(ns)
+    sw = bend_sweep(s.robot, s.mu, s.bend_radius, steps=s.steps, select_range=s.select_phi,
+                    preload=s.preload, check=not ns.no_check)
+    if ns.plot:
+        from .plots import plot_bend
+        plot_bend(sw, ns.plot)
+    if ns.json:
+        _print_json(sw.to_dict())
+        return 0
+    lo, hi = (math.degrees(v) for v in sw.select_range)
+    print(f"Circular-pipe sweep: D = {s.robot.pipe_diameter:g} m, Rc = {sw.bend_radius:g} m "
+          f"(inner wall), mu = {s.mu:g}, {len(sw.phi)} steps")
+    print("joint angles q = " + ", ".join(f"{math.degrees(v):.2f}" for v in sw.joint_angles)
+          + " deg; relaxed q0 = " + ", ".join(f"{math.degrees(v):.1f}" for v in sw.preload)
+          + " deg; fold hinges " + ", ".join(f"{math.degrees(v):.1f}" for v in sw.hinge_angles)
+          + " deg\n")
+    stride = max(1, len(sw.phi) // 24)
+    rows = [[f"{math.degrees(sw.phi[i]):.0f}", *(sw.stiffness[i] * math.pi / 180),
+             sw.objective[i]] for i in range(0, len(sw.phi), stride)]
+    print(_table(["phi [deg]", "k1", "k2", "k3", "k4", "sum|tau| [N m]"], rows))
+    print("(k in N m/deg; negative: the relaxed angle makes the spring push the wrong way)\n")
+    print(f"selected (max k_j over phi in [{lo:g}, {hi:g}] deg):")
+    print(_table(["joint", "k [N m/deg]", "worst phi [deg]", "k exceeds it at"],
+                 [[f"J{j + 1}", sw.selected_stiffness[j] * math.pi / 180,
+                   f"{math.degrees(sw.worst_phi[j]):.0f}", _ranges(r)]
+                  for j, r in enumerate(sw.exceed_ranges())]))
+    if sw.holds is not None:
+        print(f"\nselected springs fixed: no equilibrium at phi = {_ranges(sw.failing_ranges())}")
+        if sw.robust_torques is not None:
+            print(f"one spring set for all phi in [{lo:g}, {hi:g}] deg: tau = "
+                  + ", ".join(f"{t:.4f}" for t in sw.robust_torques) + " N m, k = "
+                  + ", ".join(f"{k * math.pi / 180:.6f}" for k in sw.robust_stiffness)
+                  + " N m/deg")
+    if ns.plot:
+        print(f"\nplot written to {ns.plot}")
+    return 0
+
+
+# -- mu-lim ---------------------------------------------------------------------------
+
+@_guard
+def _run_mu_lim(ns: argparse.Namespace) -> int:
+    from .friction import friction_limit
+    from .geometry import straight_posture
+    from .springs import torque_from_stiffness
+    s = _settings(ns)
+    torques = None
+    if ns.stiffness is not None:
+        k = np.asarray(ns.stiffness) * 180 / math.pi      # N m/deg -> N m/rad
+        q = straight_posture(s.robot, 1).spring_angles
+        torques = torque_from_stiffness(k, q, np.asarray(s.preload))
+    fl = friction_limit(s.robot, s.mu, torques=torques, mu_cap=s.mu_cap,
+                        inclination=s.inclination)
+    if ns.plot:
+        from .plots import plot_mu_lim
+        plot_mu_lim(s, fl, ns.plot)
+    if ns.json:
+        _print_json(fl.to_dict())
+        return 0
+    src = (f"springs designed for mu = {fl.design_mu:g}" if math.isfinite(fl.design_mu)
+           else "given springs")
+    print(f"Friction limit in the straight pipe: D = {s.robot.pipe_diameter:g} m, {src}, "
+          f"{fl.contacts} contacts per module")
+    print("spring moments tau = " + ", ".join(f"{t:.4f}" for t in fl.joint_torques) + " N m\n")
+    print(_table(["module", "F/N paper", "F/N at mu_min"],
+                 [[f"M{i + 1}", a, b] for i, (a, b) in enumerate(zip(fl.ratios,
+                                                                      fl.ratios_at_min))]))
+    print(f"\nmu_lim (paper: max normal forces, F <= {fl.mu_cap:g} x N; max F_ij/N_ij) "
+          f"= {fl.mu_lim:.4f}")
+    print(f"mu_min_feasible (smallest mu with any equilibrium)       = "
+          f"{fl.mu_min_feasible:.4f}")
+    if ns.plot:
+        print(f"\nplot written to {ns.plot}")
+    return 0
+
+
+# -- report ---------------------------------------------------------------------------
+
+@_guard
+def _run_report(ns: argparse.Namespace) -> int:
+    from .report import write_report
+    s = _settings(ns)
+    path = write_report(s, ns.out)
+    print(f"reproduction report written to {path}")
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the `design` command group to `python -m cosim`."""
+    design = subparsers.add_parser(
+        "design", help="quasi-static spring design and friction limit (paper Sec. IV-V)",
+        allow_abbrev=False,
+        description="Quasi-static spring design of the COCrIP robot (paper Sections IV-V).")
+    sub = design.add_subparsers(dest="design_command", metavar="SUBCOMMAND", required=True)
+    common = _common_parser()
+    stiff = dict(nargs=4, type=float, metavar=("K1", "K2", "K3", "K4"), default=None)
+
+    v = sub.add_parser("vertical", parents=[common], allow_abbrev=False,
+                       help="minimum-torque springs in a straight (vertical) pipe")
+    _design_option(v, "--inclination-deg", "inclination_deg", type=float,
+                   help="pipe inclination [deg]: 90 vertical climb (default), 0 horizontal")
+    _design_option(v, "--contacts", "contacts", type=int,
+                   help="contacts per module (1: the paper's model, default)")
+    _design_option(v, "--preload-deg", "preload_deg", type=float, nargs=4,
+                   metavar=("Q1", "Q2", "Q3", "Q4"),
+                   help="relaxed spring angles of J1..J4 [deg] (0 -90 -90 0)")
+    v.add_argument("--stiffness", **stiff,
+                   help="check these springs [N m/deg] at --mu instead of designing")
+    v.set_defaults(handler=_run_vertical)
+
+    b = sub.add_parser("bend", parents=[common], allow_abbrev=False,
+                       help="spring LP along the 360 deg circular pipe and the selection")
+    _design_option(b, "--bend-radius", "bend_radius", type=float,
+                   help="inner-wall radius Rc of the circular pipe [m] (0.060)")
+    _design_option(b, "--steps", "steps", type=int, help="positions phi (360)")
+    _design_option(b, "--select-phi-deg", "select_phi_deg", type=float, nargs=2,
+                   metavar=("LO", "HI"), help="phi range of the selection [deg] (0 150)")
+    _design_option(b, "--preload-deg", "preload_deg", type=float, nargs=4,
+                   metavar=("Q1", "Q2", "Q3", "Q4"),
+                   help="relaxed spring angles of J1..J4 [deg] (0 -90 -90 0)")
+    b.add_argument("--plot", metavar="FILE.png", default=None, help="draw k_j(phi)")
+    b.add_argument("--no-check", action="store_true",
+                   help="skip checking the selected springs at every phi")
+    b.set_defaults(handler=_run_bend)
+
+    m = sub.add_parser("mu-lim", parents=[common], allow_abbrev=False,
+                       help="friction limit of the vertical springs (paper mu_lim)")
+    _design_option(m, "--mu-cap", "mu_cap", type=float,
+                   help="friction bound of the paper's mu_lim problem (1.0: F <= N)")
+    _design_option(m, "--inclination-deg", "inclination_deg", type=float,
+                   help="pipe inclination [deg] (90)")
+    _design_option(m, "--bend-radius", "bend_radius", type=float,
+                   help="inner-wall radius for the plot's bend sweeps [m] (0.060)")
+    _design_option(m, "--preload-deg", "preload_deg", type=float, nargs=4,
+                   metavar=("Q1", "Q2", "Q3", "Q4"), help="relaxed angles for --stiffness")
+    m.add_argument("--stiffness", **stiff,
+                   help="evaluate these springs [N m/deg] instead of the design at --mu")
+    m.add_argument("--plot", metavar="FILE.png", default=None,
+                   help="draw bend stiffness for mu and mu_lim, and mu_lim versus mu")
+    m.set_defaults(handler=_run_mu_lim)
+
+    r = sub.add_parser("report", parents=[common], allow_abbrev=False,
+                       help="write the paper-reproduction report (markdown)")
+    r.add_argument("--out", default="docs/paper-reproduction.md", metavar="FILE.md")
+    r.set_defaults(handler=_run_report)

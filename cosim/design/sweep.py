@@ -1,0 +1,195 @@
+"""Spring design along the paper's 360 deg circular pipe (Section V, Fig. 9a).
+
+The robot lies in the bend plane, M1/M3 on the inner wall, M2 on the outer wall, and
+sits at position phi = polar angle of M2's centre about the bend centre, counted
+counter-clockwise from the horizontal; it travels counter-clockwise (M1 leading) and
+gravity points down. phi = 0: M2 on the right of the loop, climbing; 90 deg: at the top,
+M2 hanging from the outer wall; 180 deg: descending; 270 deg: at the bottom. Every phi
+has the same posture (rotated), so the sweep shares one A and only b changes with phi.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import InfeasibleError, ParameterError
+from .lp import fixed_spring_lp, robust_spring_lp, spring_lp
+from .model import Model, bend_gravity
+from .params import DEFAULT_BEND_RADIUS, DEFAULT_SELECT_PHI, DEFAULT_STEPS, RobotParams, check_mu
+from .springs import check_preload, stiffness_from_torque, torque_from_stiffness
+
+
+@dataclass(frozen=True, eq=False)
+class BendSweep:
+    """Minimum-torque springs at every phi of the circular pipe. SI, radians.
+
+    stiffness[i, j] = joint_torques[i, j] / (preload[j] - joint_angles[j]); negative
+    where the spring with that relaxed angle would push the wrong way. selected_stiffness
+    is the paper's rule: the largest k_j(phi) for phi in select_range; worst_phi is where
+    it occurs. holds[i]: the selected springs admit an equilibrium at phi[i] and mu.
+    robust_torques: the smallest fixed spring moments (sum |tau|) that admit an
+    equilibrium at every phi in select_range at once (lp.robust_spring_lp).
+    """
+
+    params: RobotParams
+    mu: float
+    bend_radius: float
+    phi: np.ndarray                      # (n,)
+    joint_angles: np.ndarray             # (4,) q, the same at every phi
+    hinge_angles: np.ndarray             # (6,) fold-hinge angles
+    preload: np.ndarray                  # (4,) relaxed angles q0
+    joint_torques: np.ndarray            # (n, 4) N m
+    hinge_torques: np.ndarray            # (n, 6) N m
+    normal_forces: np.ndarray            # (n, nc) N
+    friction_forces: np.ndarray          # (n, nc) N
+    objective: np.ndarray                # (n,) sum |tau_j|, N m
+    stiffness: np.ndarray                # (n, 4) N m/rad
+    select_range: tuple[float, float]
+    selected_stiffness: np.ndarray       # (4,) N m/rad
+    worst_phi: np.ndarray                # (4,) rad
+    holds: np.ndarray | None             # (n,) bool, None if not checked
+    robust_torques: np.ndarray | None    # (4,) one spring set valid over select_range
+    robust_stiffness: np.ndarray | None  # (4,) N m/rad for robust_torques
+
+    def exceed_ranges(self) -> list[list[tuple[float, float]]]:
+        """Per joint, the phi intervals (rad) where k_j(phi) exceeds the selected value."""
+        out = []
+        for j in range(4):
+            sel = self.selected_stiffness[j]
+            over = self.stiffness[:, j] > sel + 1e-9 * abs(sel)
+            out.append(_intervals(self.phi, over))
+        return out
+
+    def steepest(self) -> list[tuple[float, float]]:
+        """Per joint, (phi, dtau/dphi in N m/rad) of the steepest change of tau_j.
+
+        Measured on the torque, not on k, so that a small deflection q0 - q (which
+        scales k up) does not pass for a sudden change.
+        """
+        dphi = 2 * math.pi / len(self.phi)
+        out = []
+        for j in range(4):
+            t = self.joint_torques[:, j]
+            slope = (np.r_[t[1:], t[0]] - t) / dphi        # the circle closes
+            i = int(np.argmax(np.abs(slope)))
+            out.append((float(self.phi[i] + dphi / 2), float(slope[i])))
+        return out
+
+    def failing_ranges(self) -> list[tuple[float, float]]:
+        """phi intervals (rad) where the selected springs cannot hold the robot."""
+        return [] if self.holds is None else _intervals(self.phi, ~self.holds)
+
+    def to_dict(self) -> dict:
+        per_deg = math.pi / 180
+
+        def deg(a: np.ndarray) -> np.ndarray:
+            return np.round(np.degrees(a), 9)      # 359.0, not 358.99999999999994
+
+        def ranges(r: list[tuple[float, float]]) -> list[list[float]]:
+            return [[round(math.degrees(a), 9), round(math.degrees(b), 9)] for a, b in r]
+
+        return {
+            "case": "bend", "mu": self.mu, "bend_radius_m": self.bend_radius,
+            "pipe_diameter_m": self.params.pipe_diameter,
+            "phi_deg": deg(self.phi).tolist(),
+            "joint_angles_deg": deg(self.joint_angles).tolist(),
+            "hinge_angles_deg": deg(self.hinge_angles).tolist(),
+            "preload_deg": deg(self.preload).tolist(),
+            "joint_torques_Nm": self.joint_torques.tolist(),
+            "stiffness_Nm_per_deg": (self.stiffness * per_deg).tolist(),
+            "objective": self.objective.tolist(),
+            "select_phi_deg": [math.degrees(v) for v in self.select_range],
+            "selected_stiffness_Nm_per_deg": (self.selected_stiffness * per_deg).tolist(),
+            "worst_phi_deg": deg(self.worst_phi).tolist(),
+            "exceeds_selection_phi_deg": [ranges(r) for r in self.exceed_ranges()],
+            "selected_springs_hold": None if self.holds is None else self.holds.tolist(),
+            "selected_springs_fail_phi_deg": ranges(self.failing_ranges()),
+            "robust_joint_torques_Nm": None if self.robust_torques is None
+            else self.robust_torques.tolist(),
+            "robust_stiffness_Nm_per_deg": None if self.robust_stiffness is None
+            else (self.robust_stiffness * per_deg).tolist(),
+        }
+
+
+def _intervals(phi: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
+    """Contiguous runs of True in mask as (first phi, last phi), wrapping at 360 deg."""
+    mask = np.asarray(mask, bool)
+    if not mask.any():
+        return []
+    if mask.all():
+        return [(float(phi[0]), float(phi[-1]))]
+    idx = np.flatnonzero(mask)
+    runs, start = [], idx[0]
+    for a, b in zip(idx[:-1], idx[1:]):
+        if b != a + 1:
+            runs.append((start, a))
+            start = b
+    runs.append((start, idx[-1]))
+    full_circle = math.isclose(phi[-1] + (phi[1] - phi[0]) - phi[0], 2 * math.pi)
+    if full_circle and len(runs) > 1 and runs[0][0] == 0 and runs[-1][1] == len(phi) - 1:
+        runs = [(runs[-1][0], runs[0][1])] + runs[1:-1]   # run across 360 -> 0
+    return [(float(phi[a]), float(phi[b])) for a, b in runs]
+
+
+def bend_sweep(params: RobotParams | None = None, mu: float = 0.7,
+               bend_radius: float = DEFAULT_BEND_RADIUS, *, steps: int = DEFAULT_STEPS,
+               select_range: tuple[float, float] = DEFAULT_SELECT_PHI,
+               preload: object | None = None, check: bool = True,
+               method: str = "highs") -> BendSweep:
+    """Spring LP at `steps` positions phi = 2 pi i / steps of the circular pipe.
+
+    bend_radius is the inner-wall radius Rc (m); select_range (rad) the phi interval of
+    the paper's selection rule; check=True also tests the selected springs at every phi.
+    """
+    params = RobotParams() if params is None else params
+    mu = check_mu(mu)
+    q0 = np.array(check_preload(preload))
+    if not (isinstance(steps, (int, np.integer)) and steps >= 2):
+        raise ParameterError(f"steps must be an integer >= 2, got {steps!r}")
+    lo, hi = (float(v) for v in select_range)
+    if not (0 <= lo <= hi <= 2 * math.pi):
+        raise ParameterError(
+            f"select range must satisfy 0 <= lo <= hi <= 360 deg, got "
+            f"[{math.degrees(lo):g}, {math.degrees(hi):g}] deg")
+    model = Model.bend(params, bend_radius)
+    eq = model.eq
+    phi = 2 * math.pi * np.arange(steps) / steps
+    B = eq.rhs(bend_gravity(params.gravity, phi))
+    results = spring_lp(eq, B, model.contacts, mu, method=method)
+    bad = [i for i, r in enumerate(results) if not r.ok]
+    if bad:
+        raise InfeasibleError(
+            f"no equilibrium in the bend at phi = {math.degrees(phi[bad[0]]):g} deg "
+            f"({results[bad[0]].status}) with mu = {mu:g} and the drive limit "
+            f"{params.traction_max:g} N per module")
+    X = np.array([r.x for r in results])
+    tau = X[:, eq.tau]
+    q = model.posture.spring_angles
+    k = stiffness_from_torque(tau, q, q0)
+    tol = 1e-9
+    inside = (phi >= lo - tol) & (phi <= hi + tol)
+    if not inside.any():
+        raise ParameterError(
+            f"no sweep position falls in the select range [{math.degrees(lo):g}, "
+            f"{math.degrees(hi):g}] deg; use more steps or a wider range")
+    k_in = np.where(inside[:, None], k, -np.inf)
+    worst = np.argmax(k_in, axis=0)
+    selected = k[worst, np.arange(4)]
+    holds = robust = robust_k = None
+    if check:
+        tau_sel = torque_from_stiffness(selected, q, q0)
+        holds = np.array([r.ok for r in fixed_spring_lp(eq, B, tau_sel, model.contacts, mu)])
+        res, _ = robust_spring_lp(eq, B[inside], model.contacts, mu, method=method)
+        if res.ok:
+            robust = res.x[eq.tau]
+            robust_k = stiffness_from_torque(robust, q, q0)
+    return BendSweep(
+        params=params, mu=mu, bend_radius=float(bend_radius), phi=phi,
+        joint_angles=np.array(q), hinge_angles=np.array(model.posture.hinge_angles),
+        preload=q0, joint_torques=tau, hinge_torques=X[:, eq.tau_h],
+        normal_forces=X[:, eq.N], friction_forces=X[:, eq.F],
+        objective=np.abs(tau).sum(axis=1), stiffness=k, select_range=(lo, hi),
+        selected_stiffness=selected, worst_phi=phi[worst], holds=holds,
+        robust_torques=robust, robust_stiffness=robust_k)
