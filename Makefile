@@ -24,6 +24,13 @@ fmus: $(STAMP)
 test: $(STAMP) fmus
 	$(PY) -m pytest -q
 
+# The main job: the quasi-static design of the paper (and, as they land, the scenarios).
+cosim: $(STAMP) fmus
+	$(PY) -m cosim design vertical --pipe-diameter 0.075 --mu 0.7
+	$(PY) -m cosim design mu-lim --pipe-diameter 0.075
+	mkdir -p results/design
+	$(PY) -m cosim design bend --pipe-diameter 0.075 --bend-radius 0.06 --steps 360 --plot results/design/bend_stiffness.png
+
 # Paper reproduction report (quasi-static design, paper Sections IV-V).
 reproduce: $(STAMP)
 	$(PY) -m cosim design report --out docs/paper-reproduction.md
