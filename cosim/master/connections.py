@@ -1,0 +1,227 @@
+"""Connections 'component.port -> component.port', validated and resolved into index arrays.
+
+The master keeps one float64 signal vector:
+
+    [ outputs of component 0 | outputs of component 1 | ... | one slot per input ]
+
+Each input reads either the output it is connected to or its own slot, which holds its
+fixed value (scenario), its start value, or the host controller's latest setpoint. So
+gathering every input of a step is one `signals.take(source_index)`; nothing is looked
+up by name while stepping.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .component import Component, Port, as_component
+from .errors import ConfigurationError, did_you_mean
+
+@dataclass(frozen=True)
+class Connection:
+    """An output feeding an input, both written 'component.port'."""
+
+    source: str
+    target: str
+
+    def __str__(self) -> str:
+        return f"{self.source} -> {self.target}"
+
+
+def split_name(full: str) -> tuple[str, str]:
+    """'drive.w_out' -> ('drive', 'w_out'); component names have no dot, port names may."""
+    comp, dot, port = full.strip().partition(".")
+    if not dot or not comp or not port:
+        raise ValueError(f"'{full}' is not of the form 'component.port'")
+    return comp, port
+
+
+def parse_connection(spec) -> Connection:
+    """'a.y -> b.u', ('a.y', 'b.u') or a Connection."""
+    if isinstance(spec, Connection):
+        return spec
+    if isinstance(spec, str):
+        parts = spec.split("->")
+        if len(parts) != 2:
+            raise ValueError(f"connection '{spec}' must read 'component.output -> component.input'")
+        return Connection(parts[0].strip(), parts[1].strip())
+    if isinstance(spec, (tuple, list)) and len(spec) == 2 and all(isinstance(s, str) for s in spec):
+        return Connection(spec[0].strip(), spec[1].strip())
+    raise ValueError(f"connection {spec!r} must be a string 'a.y -> b.u' or a pair ('a.y', 'b.u')")
+
+
+def _unit(port: Port) -> str:
+    return port.unit or ""
+
+
+class Wiring:
+    """The validated, resolved connection graph of a set of components.
+
+    Raises ConfigurationError listing every problem found (unknown component or port with
+    a did-you-mean, unit mismatch naming both ends, an input driven twice, bad fixed
+    values). Attributes used by the master:
+
+      out_slices[i], in_slices[i]   where component i's outputs / inputs sit in the
+                                    signal vector / the input vector
+      source_index                  (n_inputs,) int64 index into the signal vector
+      initial_signals               signal vector with fixed/start values in input slots
+      output_index, input_index     'comp.port' -> index (signals / input vector)
+      slot_index                    'comp.port' of an input -> its own slot in signals
+      unconnected                   inputs neither connected nor host-driven
+    """
+
+    def __init__(self, components: Sequence[Component], connections: Iterable = (),
+                 fixed_inputs: Mapping[str, float] | None = None,
+                 host_inputs: Sequence[str] | None = None):
+        problems: list[str] = []
+        self.components = []
+        for c in components:
+            try:
+                self.components.append(as_component(c))
+            except TypeError as e:
+                problems.append(str(e))
+        if problems:
+            raise ConfigurationError(problems)
+        self._check_components(problems)
+        if problems:
+            raise ConfigurationError(problems)
+
+        self.by_name = {c.name: c for c in self.components}
+        self.out_slices: list[slice] = []
+        self.in_slices: list[slice] = []
+        self.output_ports: dict[str, Port] = {}
+        self.input_ports: dict[str, Port] = {}
+        self.output_index: dict[str, int] = {}
+        self.input_index: dict[str, int] = {}
+        n_out = n_in = 0
+        for c in self.components:
+            self.out_slices.append(slice(n_out, n_out + len(c.outputs)))
+            self.in_slices.append(slice(n_in, n_in + len(c.inputs)))
+            for p in c.outputs:
+                self.output_ports[f"{c.name}.{p.name}"] = p
+                self.output_index[f"{c.name}.{p.name}"] = n_out
+                n_out += 1
+            for p in c.inputs:
+                self.input_ports[f"{c.name}.{p.name}"] = p
+                self.input_index[f"{c.name}.{p.name}"] = n_in
+                n_in += 1
+        self.n_outputs, self.n_inputs = n_out, n_in
+        self.slot_index = {name: n_out + j for name, j in self.input_index.items()}
+
+        self.connections: list[Connection] = []
+        self.driven_by: dict[str, str] = {}
+        for spec in connections:
+            try:
+                conn = parse_connection(spec)
+            except ValueError as e:
+                problems.append(str(e))
+                continue
+            src = self._resolve(conn.source, "source", conn, problems)
+            dst = self._resolve(conn.target, "target", conn, problems)
+            if src is None or dst is None:
+                continue
+            su, tu = _unit(self.output_ports[conn.source]), _unit(self.input_ports[conn.target])
+            if su != tu:
+                problems.append(f"unit mismatch in '{conn}': {conn.source} is in [{su or 'no unit'}] "
+                                f"but {conn.target} expects [{tu or 'no unit'}]")
+                continue
+            if conn.target in self.driven_by:
+                problems.append(f"input '{conn.target}' is connected twice: from '{self.driven_by[conn.target]}' "
+                                f"and from '{conn.source}'")
+                continue
+            self.driven_by[conn.target] = conn.source
+            self.connections.append(conn)
+
+        self.fixed_inputs: dict[str, float] = {}
+        for name, value in (fixed_inputs or {}).items():
+            if self._check_input_name(name, "fixed input", problems):
+                if name in self.driven_by:
+                    problems.append(f"fixed input '{name}' is also connected from '{self.driven_by[name]}'")
+                elif isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
+                        or not math.isfinite(float(value)):
+                    problems.append(f"fixed input '{name}' must be a finite number "
+                                    f"[{_unit(self.input_ports[name]) or '1'}], got {value!r}")
+                else:
+                    self.fixed_inputs[name] = float(value)
+
+        self.host_inputs: list[str] = []
+        for name in host_inputs or ():
+            if self._check_input_name(name, "host input", problems):
+                if name in self.driven_by:
+                    problems.append(f"host input '{name}' is also connected from '{self.driven_by[name]}'")
+                elif name in self.host_inputs:
+                    problems.append(f"host input '{name}' is listed twice")
+                else:
+                    self.host_inputs.append(name)
+        if problems:
+            raise ConfigurationError(problems)
+
+        self.source_index = np.empty(n_in, dtype=np.intp)
+        self.initial_signals = np.zeros(n_out + n_in)
+        for name, j in self.input_index.items():
+            if name in self.driven_by:
+                self.source_index[j] = self.output_index[self.driven_by[name]]
+            else:
+                self.source_index[j] = n_out + j
+            self.initial_signals[n_out + j] = self.fixed_inputs.get(name, self.input_ports[name].start)
+        self.unconnected = [n for n in self.input_index
+                            if n not in self.driven_by and n not in self.host_inputs]
+
+    # -- helpers ------------------------------------------------------------------------
+    def _check_components(self, problems: list[str]) -> None:
+        seen: set[str] = set()
+        for c in self.components:
+            if not isinstance(c.name, str) or not c.name or "." in c.name or c.name != c.name.strip():
+                problems.append(f"component name {c.name!r} must be non-empty, without dots or spaces")
+            if c.name in seen:
+                problems.append(f"two components are named '{c.name}'")
+            seen.add(c.name)
+            names = [p.name for p in c.inputs] + [p.name for p in c.outputs]
+            dup = sorted({n for n in names if names.count(n) > 1})
+            if dup:
+                problems.append(f"component '{c.name}' has ports with the same name: {', '.join(dup)}")
+
+    def _resolve(self, full: str, end: str, conn: Connection, problems: list[str]) -> str | None:
+        try:
+            comp, port = split_name(full)
+        except ValueError as e:
+            problems.append(f"in '{conn}': {e}")
+            return None
+        c = self.by_name.get(comp)
+        if c is None:
+            problems.append(f"in '{conn}': unknown component '{comp}'"
+                            + did_you_mean(comp, self.by_name, "component"))
+            return None
+        want, other = (c.outputs, c.inputs) if end == "source" else (c.inputs, c.outputs)
+        kind, other_kind = ("output", "input") if end == "source" else ("input", "output")
+        names = [p.name for p in want]
+        if port in names:
+            return full
+        if port in [p.name for p in other]:
+            problems.append(f"in '{conn}': '{full}' is an {other_kind}, but the {end} of a connection "
+                            f"must be an {kind} (connections run output -> input)")
+        else:
+            problems.append(f"in '{conn}': component '{comp}' has no {kind} '{port}'"
+                            + did_you_mean(port, names, kind))
+        return None
+
+    def _check_input_name(self, name: str, what: str, problems: list[str]) -> bool:
+        if name in self.input_ports:
+            return True
+        comp, _, port = name.partition(".")
+        if comp not in self.by_name:
+            problems.append(f"{what} '{name}': unknown component '{comp}'"
+                            + did_you_mean(comp, self.by_name, "component"))
+        else:
+            problems.append(f"{what} '{name}': component '{comp}' has no input '{port}'"
+                            + did_you_mean(port, [p.name for p in self.by_name[comp].inputs], "input"))
+        return False
+
+    def describe(self) -> dict:
+        return {"connections": [str(c) for c in self.connections],
+                "fixed_inputs": dict(self.fixed_inputs),
+                "host_inputs": list(self.host_inputs),
+                "unconnected_inputs": list(self.unconnected)}

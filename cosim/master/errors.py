@@ -1,0 +1,63 @@
+"""Errors of the co-simulation master.
+
+Every error the master raises is a CosimError. Those found before a run starts
+(names, units, wiring) are ConfigurationErrors; those raised while stepping name the
+component, the simulation time and the inputs of the failing step.
+"""
+from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable, Mapping
+
+
+class CosimError(Exception):
+    """Base class. `component`, `time_s`, `variable` and `inputs` are set when known."""
+
+    def __init__(self, message: str, *, component: str | None = None, time_s: float | None = None,
+                 variable: str | None = None, inputs: Mapping[str, float] | None = None):
+        super().__init__(message)
+        self.message = message
+        self.component = component
+        self.time_s = time_s
+        self.variable = variable
+        self.inputs = dict(inputs) if inputs is not None else None
+        self.results_dir: str | None = None  # set by Master.run once partial results are on disk
+        self.results_until_s: float | None = None
+
+    def __str__(self) -> str:
+        if self.results_dir is None:
+            return self.message
+        until = "" if self.results_until_s is None else f" up to t = {self.results_until_s:.9g} s"
+        return f"{self.message}\nResults{until} were kept in {self.results_dir}"
+
+
+class ConfigurationError(CosimError, ValueError):
+    """A problem found before the run starts: unknown names, units, wiring, settings."""
+
+    def __init__(self, message: str | Iterable[str]):
+        if not isinstance(message, str):
+            problems = list(message)
+            message = problems[0] if len(problems) == 1 else (
+                f"{len(problems)} problems:\n" + "\n".join(f"  - {p}" for p in problems))
+        super().__init__(message)
+
+
+class ComponentError(CosimError):
+    """A component failed (raised, or its FMU returned an error) during a step."""
+
+
+class NonFiniteOutputError(ComponentError):
+    """A component produced a NaN or infinite output."""
+
+
+def did_you_mean(name: str, candidates: Iterable[str], what: str = "name") -> str:
+    """' (did you mean 'x'?)' or a list of the valid names when nothing is close."""
+    options = sorted(set(candidates))
+    close = difflib.get_close_matches(name, options, n=3, cutoff=0.6)
+    if close:
+        return " (did you mean " + " or ".join(f"'{c}'" for c in close) + "?)"
+    if not options:
+        return f" (there is no {what})"
+    shown = ", ".join(f"'{c}'" for c in options[:12])
+    more = f", ... ({len(options)} in all)" if len(options) > 12 else ""
+    return f" (valid {what}s: {shown}{more})"

@@ -1,0 +1,357 @@
+"""FMUComponent: an FMI 2.0 Co-Simulation FMU behind the Component interface, over FMPy.
+
+FMPy loads the library, instantiates and initializes. The per-step calls (fmi2SetReal
+of all inputs, fmi2DoStep, fmi2GetReal of all outputs) go to the library's ctypes
+function objects directly, with argtypes unset and every argument prebuilt (value
+reference arrays, size_t counts, a c_double step size, and pointers to numpy buffers),
+because FMPy's per-call argument conversion and status wrapper cost more than the
+FMU's own work for a small actuator model. Status codes are checked here and raised as
+fmpy.fmi1.FMICallException, as FMPy would.
+"""
+from __future__ import annotations
+
+import hashlib
+import itertools
+import shutil
+import tempfile
+import weakref
+from collections import deque
+from collections.abc import Mapping
+from ctypes import POINTER, byref, c_double, c_int, c_size_t, c_void_p
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from fmpy import calloc, extract, free, read_model_description
+from fmpy.fmi1 import FMICallException, printLogMessage
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2False, fmi2ValueReference)
+
+from .component import Component, Port
+from .errors import ComponentError, ConfigurationError, did_you_mean
+from .simtime import ns_to_s
+
+_P_DOUBLE = POINTER(c_double)
+_STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
+
+# FMPy's native logger proxy (it formats the variadic message) keeps ONE Python logger
+# for the whole process, so every instance logs through this dispatcher, which routes
+# on componentEnvironment; unknown environments (plain FMPy instances) print as FMPy does.
+_LOG_SINKS: dict[int, "deque[tuple[int, str, str]]"] = {}
+_ENV_IDS = itertools.count(1)
+
+
+def _dispatch_log(env, instance_name, status, category, message) -> None:
+    sink = _LOG_SINKS.get(env or 0)
+    if sink is None:
+        printLogMessage(env, instance_name, status, category, message)
+        return
+    sink.append((int(status), (category or b"").decode("utf-8", "replace"),
+                 (message or b"").decode("utf-8", "replace")))
+
+
+_LOGGER = fmi2CallbackLoggerTYPE(_dispatch_log)
+_ALLOC = fmi2CallbackAllocateMemoryTYPE(calloc)
+_FREE = fmi2CallbackFreeMemoryTYPE(free)
+
+
+def _claim_logger(callbacks: fmi2CallbackFunctions | None = None) -> None:
+    """Point FMPy's native proxy at the dispatcher (someone else may have re-pointed it)."""
+    try:
+        from fmpy.logging import addLoggerProxy
+    except Exception:  # no proxy on this platform: messages arrive unformatted
+        return
+    if callbacks is None:
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = _LOGGER
+    addLoggerProxy(byref(callbacks))
+
+
+def _unit(v) -> str:
+    if v.unit:
+        return v.unit
+    if v.declaredType is not None and getattr(v.declaredType, "unit", None):
+        return v.declaredType.unit
+    return ""
+
+
+def _start(v) -> float:
+    try:
+        return float(v.start) if v.start is not None else 0.0
+    except ValueError:
+        return 0.0
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+class FMUComponent(Component):
+    """One instance of an FMI 2.0 CS FMU.
+
+    parameters: name -> value, set before initialization in every `setup`; unknown names
+    and variables that are not parameters are rejected here, with a did-you-mean.
+    """
+
+    def __init__(self, name: str, fmu: str | Path, parameters: Mapping[str, float | int | bool] | None = None,
+                 *, instance_name: str | None = None, debug_logging: bool = False):
+        self.fmu_path = Path(fmu).resolve()
+        if not self.fmu_path.is_file():
+            raise ConfigurationError(f"component '{name}': FMU file {self.fmu_path} does not exist")
+        md = read_model_description(str(self.fmu_path))
+        if md.fmiVersion != "2.0" or md.coSimulation is None:
+            raise ConfigurationError(f"component '{name}': {self.fmu_path.name} is not an FMI 2.0 "
+                                     f"Co-Simulation FMU (fmiVersion {md.fmiVersion})")
+        self.model_description = md
+        self.guid: str = md.guid
+        ins, outs, problems = [], [], []
+        for v in md.modelVariables:
+            if v.causality not in ("input", "output"):
+                continue
+            if v.type != "Real":
+                problems.append(f"component '{name}': {v.causality} '{v.name}' is {v.type}; "
+                                "only Real inputs and outputs are supported")
+                continue
+            (ins if v.causality == "input" else outs).append(v)
+        if problems:
+            raise ConfigurationError(problems)
+        super().__init__(name,
+                         [Port(v.name, _unit(v), _start(v), v.description or "") for v in ins],
+                         [Port(v.name, _unit(v), 0.0, v.description or "") for v in outs])
+        self.parameters = self._check_parameters(dict(parameters or {}))
+        self.can_rollback = bool(md.coSimulation.canGetAndSetFMUstate)
+
+        # FMU messages of this instance (the newest kept), shown when a call fails.
+        self.log: deque[tuple[int, str, str]] = deque(maxlen=50)
+        self._env = next(_ENV_IDS)
+        _LOG_SINKS[self._env] = self.log
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = _LOGGER
+        self._callbacks.allocateMemory = _ALLOC
+        self._callbacks.freeMemory = _FREE
+        self._callbacks.componentEnvironment = self._env
+        _claim_logger(self._callbacks)
+
+        self._tmp = Path(tempfile.mkdtemp(prefix=f"cosim-{name}-"))
+        self._cleanup = weakref.finalize(self, shutil.rmtree, str(self._tmp), True)
+        extract(str(self.fmu_path), unzipdir=str(self._tmp))
+        self.slave = FMU2Slave(guid=md.guid, unzipDirectory=str(self._tmp),
+                               modelIdentifier=md.coSimulation.modelIdentifier,
+                               instanceName=instance_name or name)
+        try:
+            self.slave.instantiate(callbacks=self._callbacks, loggingOn=debug_logging)
+        except Exception as e:
+            raise ComponentError(f"component '{name}': fmi2Instantiate failed: {e}{self._log_text()}",
+                                 component=name) from e
+        self._initialized = False
+        self._needs_reset = False       # set once initialized: a new setup must fmi2Reset first
+        self._failed = False
+        self._closed = False
+        self._states: list[c_void_p] = []
+
+        # Prebuilt call arguments: the hot path converts nothing.
+        self._c = c_void_p(self.slave.component)
+        self._n_in, self._n_out = len(ins), len(outs)
+        self._n_in_c, self._n_out_c = c_size_t(self._n_in), c_size_t(self._n_out)
+        self._vr_in = (fmi2ValueReference * max(1, self._n_in))(*[v.valueReference for v in ins])
+        self._vr_out = (fmi2ValueReference * max(1, self._n_out))(*[v.valueReference for v in outs])
+        self._u = np.zeros(self._n_in)
+        self._y = np.zeros(self._n_out)
+        self._u_ptr = self._u.ctypes.data_as(_P_DOUBLE)
+        self._y_ptr = self._y.ctypes.data_as(_P_DOUBLE)
+        self._u_bound: np.ndarray | None = None
+        self._u_bound_ptr = None
+        self._y_out = self._y            # what get_outputs returns (own buffer, or the bound one)
+        self._y_out_ptr = self._y_ptr
+        # The master may roll back (step-size control), so never promise otherwise.
+        self._no_set_prior = c_int(fmi2False)
+        self._h_ns = -1
+        self._h_c = c_double(0.0)
+        lib = self.slave.dll
+        self._set_real = lib["fmi2SetReal"]   # fresh function objects: FMPy's keep their argtypes
+        self._get_real = lib["fmi2GetReal"]
+        self._do_step = lib["fmi2DoStep"]
+        for f in (self._set_real, self._get_real, self._do_step):
+            f.argtypes = None
+            f.restype = c_int
+
+    # -- parameters ---------------------------------------------------------------------
+    def _check_parameters(self, params: dict[str, Any]) -> dict[str, Any]:
+        by_name = {v.name: v for v in self.model_description.modelVariables}
+        settable = [v.name for v in self.model_description.modelVariables if v.causality == "parameter"]
+        problems, checked = [], {}
+        for key, value in params.items():
+            v = by_name.get(key)
+            if v is None:
+                problems.append(f"component '{self.name}': unknown parameter '{key}'"
+                                + did_you_mean(key, settable, "parameter"))
+                continue
+            if v.causality != "parameter":
+                hint = {"input": " (an input: connect it or give it a fixed input value)",
+                        "calculatedParameter": " (it is calculated from other parameters)"}.get(v.causality, "")
+                problems.append(f"component '{self.name}': '{key}' is not a parameter but {v.causality}{hint}")
+                continue
+            try:
+                checked[key] = self._coerce(v, value)
+            except (TypeError, ValueError) as e:
+                problems.append(f"component '{self.name}': parameter '{key}': {e}")
+        if problems:
+            raise ConfigurationError(problems)
+        return checked
+
+    @staticmethod
+    def _coerce(v, value):
+        if v.type == "Real":
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+                raise TypeError(f"expected a number [{_unit(v) or '1'}], got {value!r}")
+            x = float(value)
+            if not np.isfinite(x):
+                raise ValueError(f"must be finite, got {value!r}")
+            return x
+        if v.type == "Integer":
+            if isinstance(value, bool) or int(value) != value:
+                raise TypeError(f"expected an integer, got {value!r}")
+            return int(value)
+        if v.type == "Boolean":
+            if value not in (True, False, 0, 1):
+                raise TypeError(f"expected true or false, got {value!r}")
+            return bool(value)
+        raise TypeError(f"{v.type} parameters are not supported")
+
+    def _apply_parameters(self) -> None:
+        by_name = {v.name: v for v in self.model_description.modelVariables}
+        groups: dict[str, tuple[list[int], list]] = {"Real": ([], []), "Integer": ([], []), "Boolean": ([], [])}
+        for key, value in self.parameters.items():
+            vr, vals = groups[by_name[key].type]
+            vr.append(by_name[key].valueReference)
+            vals.append(value)
+        if groups["Real"][0]:
+            self.slave.setReal(*groups["Real"])
+        if groups["Integer"][0]:
+            self.slave.setInteger(*groups["Integer"])
+        if groups["Boolean"][0]:
+            self.slave.setBoolean(*groups["Boolean"])
+
+    # -- life cycle ---------------------------------------------------------------------
+    def setup(self, start_time_ns: int) -> None:
+        _claim_logger()
+        try:
+            if self._needs_reset:
+                self.slave.reset()
+            self._needs_reset = True
+            self._apply_parameters()
+            self.slave.setupExperiment(startTime=ns_to_s(start_time_ns))
+            self.slave.enterInitializationMode()
+            self.slave.exitInitializationMode()
+        except FMICallException as e:
+            self._failed = True
+            raise ComponentError(f"component '{self.name}': initialization failed: {e}{self._log_text()}",
+                                 component=self.name, time_s=ns_to_s(start_time_ns)) from e
+        self._initialized = True
+        self._failed = False
+        self._h_ns = -1
+
+    def bind(self, inputs: np.ndarray, outputs: np.ndarray) -> None:
+        for a, what in ((inputs, "inputs"), (outputs, "outputs")):
+            if a.dtype != np.float64 or not a.flags.c_contiguous:
+                raise ValueError(f"{what} buffer must be contiguous float64")
+        if inputs.shape != (self._n_in,) or outputs.shape != (self._n_out,):
+            raise ValueError(f"buffers of shape {inputs.shape}/{outputs.shape} do not fit "
+                             f"{self._n_in} inputs/{self._n_out} outputs")
+        self._u_bound, self._u_bound_ptr = inputs, inputs.ctypes.data_as(_P_DOUBLE)
+        self._y_out, self._y_out_ptr = outputs, outputs.ctypes.data_as(_P_DOUBLE)
+
+    def terminate(self) -> None:
+        if self._initialized and not self._closed:
+            try:
+                self.slave.terminate()
+            except FMICallException:
+                if not self._failed:
+                    raise
+            self._initialized = False
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        try:
+            for s in self._states:
+                self.slave.fmi2FreeFMUstate(self._c, byref(s))
+            self._states.clear()
+            self.slave.freeInstance()
+        finally:
+            self._closed = True
+            _LOG_SINKS.pop(self._env, None)
+            self._cleanup()
+
+    # -- stepping (hot path) --------------------------------------------------------------
+    def set_inputs(self, values: np.ndarray) -> None:
+        if self._n_in == 0:
+            return
+        if values is self._u_bound:
+            ptr = self._u_bound_ptr
+        else:
+            self._u[:] = values
+            ptr = self._u_ptr
+        status = self._set_real(self._c, self._vr_in, self._n_in_c, ptr)
+        if status > 1:
+            self._raise("fmi2SetReal", status)
+
+    def step(self, t_ns: int, h_ns: int) -> None:
+        if h_ns != self._h_ns:
+            self._h_ns = h_ns
+            self._h_c = c_double(h_ns / 1e9)
+        status = self._do_step(self._c, c_double(t_ns / 1e9), self._h_c, self._no_set_prior)
+        if status > 1:
+            self._raise("fmi2DoStep", status)
+
+    def get_outputs(self) -> np.ndarray:
+        if self._n_out:
+            status = self._get_real(self._c, self._vr_out, self._n_out_c, self._y_out_ptr)
+            if status > 1:
+                self._raise("fmi2GetReal", status)
+        return self._y_out
+
+    def _raise(self, function: str, status: int):
+        self._failed = True
+        raise FMICallException(function=function, status=status)
+
+    # -- rollback -----------------------------------------------------------------------
+    def get_state(self, reuse: Any = None) -> c_void_p:
+        # FMI 2.0: a non-NULL *FMUstate is overwritten in place instead of allocated.
+        if reuse is not None and not any(s is reuse for s in self._states):
+            raise ValueError(f"component '{self.name}': reuse is not a live state of this FMU")
+        state = reuse if reuse is not None else c_void_p()
+        self.slave.fmi2GetFMUstate(self._c, byref(state))
+        if reuse is None:
+            self._states.append(state)
+        return state
+
+    def set_state(self, state: c_void_p) -> None:
+        self.slave.fmi2SetFMUstate(self._c, state)
+        # FMI allows restarting from a stored state after fmi2Error.
+        self._failed = False
+
+    def free_state(self, state: c_void_p) -> None:
+        self.slave.fmi2FreeFMUstate(self._c, byref(state))
+        self._states = [s for s in self._states if s is not state]
+
+    # -- description --------------------------------------------------------------------
+    def diagnostics(self) -> str:
+        """The FMU's recent warning/error messages, for error reports."""
+        return self._log_text().strip()
+
+    def _log_text(self) -> str:
+        lines = [f"[{_STATUS[s] if 0 <= s < 6 else s}] {m}" for s, _, m in self.log if s >= 1]
+        return ("\nFMU log:\n  " + "\n  ".join(lines[-5:])) if lines else ""
+
+    def describe(self) -> dict[str, Any]:
+        md = self.model_description
+        return {"kind": "fmu", "fmu": str(self.fmu_path), "sha256": _sha256(self.fmu_path),
+                "guid": md.guid, "model_name": md.modelName,
+                "model_identifier": md.coSimulation.modelIdentifier,
+                "generation_tool": md.generationTool, "generation_date": md.generationDateAndTime,
+                "parameters": dict(self.parameters)}

@@ -1,0 +1,696 @@
+"""The stepping loop: fixed-step Jacobi or Gauss-Seidel, optional step-size control.
+
+One communication step from t to t + h:
+
+  1. the host controller runs if one is due at t and writes its setpoints to the
+     inputs it drives;
+  2. jacobi: every input is gathered from the outputs at t (one numpy take), then every
+     component is set, stepped and read; gauss-seidel: components in the declared order,
+     each gathering its inputs just before it steps, so it sees the outputs its
+     predecessors produced in this step;
+  3. the outputs are checked for NaN/inf (one numpy sum per step; the detailed search
+     that names the component and output runs only when the sum is not finite).
+
+Time is integer ns on the grid t0 + k*h (a shorter last step ends exactly at the stop
+time). Rows of the results hold, at t, the outputs at t and the inputs applied over the
+step that starts at t; the last row holds the outputs at the stop time and the inputs
+they would feed. When a step fails, its row (outputs at its start, inputs it was given)
+is still written, unless record_every skips that step.
+"""
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .component import Component
+from .connections import Wiring
+from .errors import ComponentError, ConfigurationError, CosimError, NonFiniteOutputError, did_you_mean
+from .host import HostController, HostFunction, SignalView
+from .results import ResultWriter, versions, write_json
+from .simtime import format_ns
+from .stepcontrol import StepControl
+
+ORDERS = ("jacobi", "gauss-seidel")
+_add_reduce = np.add.reduce
+ProgressCallback = Callable[[int, int], None]
+
+
+@dataclass
+class RunResult:
+    """What a run did. `data` holds the recorded arrays (as read_results returns them)."""
+
+    status: str
+    start_ns: int
+    stop_ns: int
+    time_ns: int
+    steps: int
+    rejected_steps: int
+    component_steps: int
+    wall_time_s: float
+    out_dir: Path | None
+    columns: list[str]
+    unconnected_inputs: list[str]
+    data: dict[str, np.ndarray] = field(repr=False, default_factory=dict)
+
+    @property
+    def real_time_factor(self) -> float:
+        sim = (self.time_ns - self.start_ns) / 1e9
+        return sim / self.wall_time_s if self.wall_time_s > 0 else math.inf
+
+
+@dataclass
+class MasterState:
+    """A snapshot of a whole co-simulation for Master.set_state."""
+
+    time_ns: int
+    signals: np.ndarray
+    host_next_ns: int | None
+    host_last_ns: int | None
+    h_ns: int | None
+    components: list[Any]
+
+
+class Master:
+    """Steps a set of components wired by connections.
+
+    components: Component instances (FMUComponent, Python components, ...)
+    connections: 'a.y -> b.u' strings or ('a.y', 'b.u') pairs, validated here
+    step_ns: communication step (integer ns)
+    order: 'jacobi' or 'gauss-seidel'; gauss_seidel_order lists component names
+    fixed_inputs: 'comp.input' -> constant for unconnected inputs (else the start value)
+    host: a host(t_ns, outputs) -> setpoints callable or a HostController; host_inputs
+        lists the inputs it drives (validated before the run) and host_period_ns how
+        often it runs (None: every step)
+    step_control: a StepControl to vary the step with rollback (off by default)
+    check_finite: stop on a NaN/inf output, naming the component and output
+    """
+
+    def __init__(self, components: Sequence[Component], connections: Iterable = (), *,
+                 step_ns: int = 1_000_000, order: str = "jacobi",
+                 gauss_seidel_order: Sequence[str] | None = None,
+                 fixed_inputs: Mapping[str, float] | None = None,
+                 host: HostFunction | HostController | None = None,
+                 host_inputs: Sequence[str] | None = None, host_period_ns: int | None = None,
+                 step_control: StepControl | None = None, check_finite: bool = True):
+        if isinstance(host, HostController):
+            if host_inputs is not None or host_period_ns is not None:
+                raise ConfigurationError("give host_inputs/host_period_ns inside the HostController, not twice")
+            host_inputs, host_period_ns, host = list(host.inputs), host.period_ns, host.function
+        problems = []
+        if not isinstance(step_ns, int) or isinstance(step_ns, bool) or step_ns <= 0:
+            problems.append(f"step_ns must be a positive integer number of nanoseconds, got {step_ns!r}")
+        if order not in ORDERS:
+            problems.append(f"unknown order '{order}'" + did_you_mean(order, ORDERS, "order"))
+        if host is not None and not callable(host):
+            problems.append("host must be callable as host(t_ns, outputs)")
+        if host_period_ns is not None:
+            if host is None:
+                problems.append("host_period_ns given without a host")
+            elif not isinstance(host_period_ns, int) or host_period_ns <= 0:
+                problems.append(f"host_period_ns must be a positive integer, got {host_period_ns!r}")
+            elif step_control is None and isinstance(step_ns, int) and step_ns > 0 and host_period_ns % step_ns:
+                problems.append(f"host_period_ns {host_period_ns} is not a multiple of step_ns {step_ns}")
+        if problems:
+            raise ConfigurationError(problems)
+
+        self.wiring = Wiring(components, connections, fixed_inputs, host_inputs)
+        self.components = self.wiring.components
+        self.step_ns = step_ns
+        self.order = order
+        self._jacobi = order == "jacobi"
+        self.check_finite = check_finite
+        names = [c.name for c in self.components]
+        if gauss_seidel_order is not None:
+            if order != "gauss-seidel":
+                raise ConfigurationError("gauss_seidel_order given but order is not 'gauss-seidel'")
+            gs = list(gauss_seidel_order)
+            bad = [n for n in gs if n not in names]
+            if bad or sorted(gs) != sorted(names):
+                missing = [n for n in names if n not in gs]
+                raise ConfigurationError(
+                    [f"gauss_seidel_order: unknown component '{n}'" + did_you_mean(n, names, "component") for n in bad]
+                    + ([f"gauss_seidel_order must list every component once; missing {missing}"] if missing or not bad else []))
+            self._sequence = [names.index(n) for n in gs]
+        else:
+            self._sequence = list(range(len(self.components)))
+
+        self.step_control = step_control
+        if step_control is not None:
+            no_rollback = [c.name for c in self.components if not c.can_rollback]
+            if no_rollback:
+                raise ConfigurationError(f"step control needs get/set state, which {', '.join(no_rollback)} cannot do")
+            step_control.validate(self.wiring.output_index, step_ns)
+
+        self._host = host
+        self._host_period = host_period_ns
+        self._host_declared = host_inputs is not None
+        self._host_slots = {n: self.wiring.slot_index[n] for n in self.wiring.host_inputs}
+        self._host_slot_array = np.array([self._host_slots[n] for n in self.wiring.host_inputs], dtype=np.intp)
+
+        w = self.wiring
+        self._signals = w.initial_signals.copy()
+        self._U = np.zeros(w.n_inputs)
+        self._y_all = self._signals[:w.n_outputs]
+        self._u_views = [self._U[sl] for sl in w.in_slices]
+        self._y_views = [self._signals[sl] for sl in w.out_slices]
+        self._src_all = w.source_index
+        self._src = [np.ascontiguousarray(w.source_index[sl]) for sl in w.in_slices]
+        self._own_slots = np.arange(w.n_outputs, w.n_outputs + w.n_inputs, dtype=np.intp)
+        self.outputs = SignalView(self._signals, self.components, w.out_slices, w.output_index)
+        # The hot loop walks these tuples: bound methods and buffers, nothing looked up.
+        self._plan = [(i, self.components[i].set_inputs, self.components[i].step,
+                       self.components[i].get_outputs, self._u_views[i], self._y_views[i], self._src[i])
+                      for i in self._sequence]
+        self._t0 = 0
+        self._t = 0
+        self._h_ctrl: int | None = None
+        self._host_next: int | None = None
+        self._host_last: int | None = None
+        self._initialized = False
+        self._saved: list[Any] | None = None
+        self._saved_signals = np.empty_like(self._signals)
+        self.steps = self.rejected_steps = self.component_steps = 0
+        self._rec_y = self._rec_u = None
+
+    # -- introspection ------------------------------------------------------------------
+    @property
+    def unconnected_inputs(self) -> list[str]:
+        """Inputs neither connected nor host-driven: they hold their fixed or start value."""
+        return list(self.wiring.unconnected)
+
+    @property
+    def time_ns(self) -> int:
+        return self._t
+
+    def describe(self) -> dict[str, Any]:
+        sc = self.step_control
+        host = None
+        if self._host is not None:
+            f = self._host
+            host = {"function": f"{getattr(f, '__module__', '?')}.{getattr(f, '__qualname__', type(f).__name__)}",
+                    "inputs": list(self.wiring.host_inputs), "period_ns": self._host_period}
+        return {"components": [{"name": c.name, **c.describe()} for c in self.components],
+                **self.wiring.describe(), "step_ns": self.step_ns, "order": self.order,
+                "sequence": [self.components[i].name for i in self._sequence],
+                "host": host, "check_finite": self.check_finite,
+                "step_control": None if sc is None else {
+                    k: getattr(sc, k) for k in ("h_min_ns", "h_max_ns", "h_start_ns", "quantum_ns", "rtol",
+                                                "atol", "outputs", "safety", "grow_max", "shrink_min")}}
+
+    # -- life cycle ---------------------------------------------------------------------
+    def initialize(self, start_time_ns: int = 0) -> None:
+        """Set up every component at start_time_ns and read the initial outputs.
+
+        Before the first exchange every input holds its fixed or start value."""
+        if not isinstance(start_time_ns, int) or isinstance(start_time_ns, bool):
+            raise ConfigurationError(f"start time must be an integer number of ns, got {start_time_ns!r}")
+        self._free_saved()
+        self._signals[:] = self.wiring.initial_signals
+        self._signals.take(self._own_slots, out=self._U)
+        for i, c in enumerate(self.components):
+            try:
+                c.bind(self._u_views[i], self._y_views[i])
+                c.setup(start_time_ns)
+                c.set_inputs(self._u_views[i])
+                y = c.get_outputs()
+                if y is not self._y_views[i]:
+                    self._y_views[i][:] = y
+            except CosimError:
+                raise
+            except Exception as e:
+                raise self._component_error(i, start_time_ns, 0, e, "initialization") from e
+        self._t0 = self._t = start_time_ns
+        self._h_ctrl = self.step_control.first_step_ns if self.step_control else None
+        self._host_next = start_time_ns if self._host is not None else None
+        self._host_last = None
+        self.steps = self.rejected_steps = self.component_steps = 0
+        self._initialized = True
+        if self.check_finite:
+            self._check_outputs(start_time_ns, 0, initial=True)
+
+    def terminate(self) -> None:
+        """Terminate every component (all of them, even if one fails) and free saved states."""
+        self._free_saved()
+        first: BaseException | None = None
+        for c in self.components:
+            try:
+                c.terminate()
+            except Exception as e:
+                first = first or e
+        self._initialized = False
+        if first is not None:
+            raise first
+
+    def close(self) -> None:
+        """Release every component (FMU instances, temporary files)."""
+        for c in self.components:
+            try:
+                c.close()
+            except Exception:
+                pass
+
+    def __enter__(self) -> "Master":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        try:
+            if self._initialized:
+                self.terminate()
+        finally:
+            self.close()
+
+    def _free_saved(self) -> None:
+        if self._saved is not None:
+            for c, s in zip(self.components, self._saved):
+                if s is not None:
+                    c.free_state(s)
+            self._saved = None
+
+    # -- snapshots ----------------------------------------------------------------------
+    def get_state(self) -> MasterState:
+        """Snapshot of every component and of the master's signals (free with free_state)."""
+        self._require_initialized()
+        return MasterState(self._t, self._signals.copy(), self._host_next, self._host_last, self._h_ctrl,
+                           [c.get_state() for c in self.components])
+
+    def set_state(self, state: MasterState) -> None:
+        self._require_initialized()
+        for c, s in zip(self.components, state.components):
+            c.set_state(s)
+        self._signals[:] = state.signals
+        self._t, self._host_next, self._host_last, self._h_ctrl = (
+            state.time_ns, state.host_next_ns, state.host_last_ns, state.h_ns)
+
+    def free_state(self, state: MasterState) -> None:
+        for c, s in zip(self.components, state.components):
+            c.free_state(s)
+        state.components = []
+
+    def _require_initialized(self) -> None:
+        if not self._initialized:
+            raise CosimError("the master is not initialized (call initialize() or run())")
+
+    # -- stepping -----------------------------------------------------------------------
+    def advance(self, stop_ns: int) -> int:
+        """Step until stop_ns without recording; returns the time reached."""
+        self._require_initialized()
+        self._loop(stop_ns, None, 1, None)
+        return self._t
+
+    def _step(self, t: int, h: int, row: np.ndarray | None) -> None:
+        """One communication step of every component from t to t + h (row: fill it)."""
+        sig = self._signals
+        i = -1
+        try:
+            if self._jacobi:
+                sig.take(self._src_all, out=self._U, mode="wrap")
+                if row is not None:
+                    self._fill_row(row, outputs=True)
+                for i, set_inputs, step, get_outputs, u, y, _ in self._plan:
+                    set_inputs(u)
+                    step(t, h)
+                    out = get_outputs()
+                    if out is not y:
+                        y[:] = out
+            else:
+                if row is not None:
+                    sig.take(self._rec_y, out=row[:len(self._rec_y)], mode="wrap")
+                for i, set_inputs, step, get_outputs, u, y, src in self._plan:
+                    sig.take(src, out=u, mode="wrap")
+                    set_inputs(u)
+                    step(t, h)
+                    out = get_outputs()
+                    if out is not y:
+                        y[:] = out
+                if row is not None:
+                    self._fill_row(row, outputs=False)
+        except CosimError:
+            raise
+        except Exception as e:
+            if row is not None and not self._jacobi:
+                self._fill_row(row, outputs=False, failed_at=i)
+            raise self._component_error(i, t, h, e, "step") from e
+        finally:
+            self.component_steps += 1
+        if self.check_finite and self._y_all.size:
+            s = _add_reduce(self._y_all)  # a NaN/inf anywhere makes the sum non-finite
+            if not -math.inf < s < math.inf:
+                self._check_outputs(t, h)
+
+    def _fill_row(self, row: np.ndarray, outputs: bool, failed_at: int | None = None) -> None:
+        ny = len(self._rec_y)
+        if outputs:
+            self._signals.take(self._rec_y, out=row[:ny], mode="wrap")
+        self._U.take(self._rec_u, out=row[ny:], mode="wrap")
+        if failed_at is not None:
+            # Gauss-Seidel: components after the failing one were never given inputs.
+            pos = [i for i, *_ in self._plan]
+            unreached = pos[pos.index(failed_at) + 1:] if failed_at in pos else []
+            idx = np.concatenate([np.arange(self.wiring.n_inputs)[self.wiring.in_slices[i]] for i in unreached]
+                                 ) if unreached else np.empty(0, dtype=np.intp)
+            cols = np.flatnonzero(np.isin(self._rec_u, idx))
+            row[ny + cols] = math.nan
+
+    def _loop(self, stop_ns: int, writer: ResultWriter | None, record_every: int,
+              progress: Callable[[int], None] | None) -> None:
+        if stop_ns < self._t:
+            raise ConfigurationError(f"stop time {stop_ns} ns is before the current time {self._t} ns")
+        if self.step_control is not None:
+            self._loop_controlled(stop_ns, writer, record_every, progress)
+            return
+        h, t0 = self.step_ns, self._t0
+        host = self._host
+        while self._t < stop_ns:
+            t = self._t
+            k = (t - t0) // h
+            t_next = min(t0 + (k + 1) * h, stop_ns)
+            if host is not None and t >= self._host_next:
+                self._call_host(t)
+            if writer is not None and (k % record_every == 0):
+                row = writer.next_row()
+                try:
+                    self._step(t, t_next - t, row)
+                finally:
+                    writer.commit(t)  # the failing step's row too: its inputs explain the failure
+            else:
+                self._step(t, t_next - t, None)
+            self._t = t_next
+            self.steps += 1
+            if progress is not None:
+                progress(t_next)
+
+    def _loop_controlled(self, stop_ns: int, writer: ResultWriter | None, record_every: int,
+                         progress: Callable[[int], None] | None) -> None:
+        sc = self.step_control
+        comps = self.components
+        ncol = 0 if writer is None else len(writer.columns)
+        rows = [np.empty(ncol), np.empty(ncol)]
+        if self._saved is None:
+            self._saved = [None] * len(comps)
+        while self._t < stop_ns:
+            t = self._t
+            if self._host is not None and t >= self._host_next and t != self._host_last:
+                self._call_host(t)
+            end = stop_ns if self._host_next is None or self._host_period is None else min(stop_ns, self._host_next)
+            planned = self._h_ctrl
+            h = sc.fit(planned, end - t)
+            if h < 2:  # too short to halve: take it as it is
+                self._record_step(t, h, writer, rows[0])
+                self._t = t + h
+                self.steps += 1
+                continue
+            for j, c in enumerate(comps):
+                self._saved[j] = c.get_state(self._saved[j])
+            np.copyto(self._saved_signals, self._signals)
+            coarse, failure = None, None
+            try:
+                self._step(t, h, None)
+                coarse = self._signals[sc._index]
+            except ComponentError as e:
+                failure = e
+            self._restore_saved()
+            h1 = h // 2
+            done = 0
+            try:
+                self._step(t, h1, rows[0] if writer is not None else None)
+                done = 1
+                self._step(t + h1, h - h1, rows[1] if writer is not None else None)
+                done = 2
+            except ComponentError as e:
+                if h <= sc.h_min_ns:
+                    if writer is not None:
+                        for r, tr in zip(rows[:done + 1], (t, t + h1)):
+                            writer.append(tr, r)
+                    raise
+                failure = e
+            # A failed coarse step counts as an infinite error; at h_min the halves stand.
+            err = sc.error(self._signals[sc._index], coarse) if failure is None else math.inf
+            accepted = err <= 1.0 or h <= sc.h_min_ns
+            if accepted:
+                if writer is not None:
+                    for r, tr in ((rows[0], t), (rows[1], t + h1)):
+                        if self.steps % record_every == 0:
+                            writer.append(tr, r)
+                        self.steps += 1
+                else:
+                    self.steps += 2
+                self._t = t + h
+                if progress is not None:
+                    progress(self._t)
+            else:
+                self.rejected_steps += 1
+                self._restore_saved()
+            self._h_ctrl = sc.next_step(h, planned, err, accepted)
+
+    def _restore_saved(self) -> None:
+        for c, s in zip(self.components, self._saved):
+            c.set_state(s)
+        np.copyto(self._signals, self._saved_signals)
+
+    def _record_step(self, t: int, h: int, writer: ResultWriter | None, row: np.ndarray) -> None:
+        if writer is None:
+            self._step(t, h, None)
+            return
+        try:
+            self._step(t, h, row)
+        finally:
+            writer.append(t, row)
+
+    # -- host controller ----------------------------------------------------------------
+    def _call_host(self, t: int) -> None:
+        self._host_last = t
+        self._host_next = t + self._host_period if self._host_period is not None else t + 1
+        try:
+            setpoints = self._host(t, self.outputs)
+        except CosimError:
+            raise
+        except Exception as e:
+            raise ComponentError(f"the host controller raised {type(e).__name__} at t = {t / 1e9:.9g} s: {e}",
+                                 component="host", time_s=t / 1e9) from e
+        if setpoints is None:
+            return
+        sig = self._signals
+        if isinstance(setpoints, Mapping):
+            slots = self._host_slots
+            for name, value in setpoints.items():
+                j = slots.get(name)
+                if j is None:
+                    j = self._resolve_host_input(name, t)
+                sig[j] = value
+        else:
+            values = np.asarray(setpoints, dtype=float)
+            if values.shape != self._host_slot_array.shape:
+                raise ComponentError(f"the host controller returned {values.shape[0] if values.ndim else 1} values at "
+                                     f"t = {t / 1e9:.9g} s for {len(self._host_slot_array)} host inputs "
+                                     f"{list(self.wiring.host_inputs)}", component="host", time_s=t / 1e9)
+            sig[self._host_slot_array] = values
+
+    def _resolve_host_input(self, name: str, t: int) -> int:
+        w = self.wiring
+        where = f"the host controller set '{name}' at t = {t / 1e9:.9g} s"
+        if self._host_declared:
+            raise ConfigurationError(f"{where}, which is not in its declared inputs"
+                                     + did_you_mean(name, w.host_inputs, "host input"))
+        if name not in w.input_index:
+            raise ConfigurationError(f"{where}: no such input" + did_you_mean(name, w.input_index, "input"))
+        if name in w.driven_by:
+            raise ConfigurationError(f"{where}, but it is connected from '{w.driven_by[name]}'")
+        self._host_slots[name] = w.slot_index[name]
+        if name in w.unconnected:
+            w.unconnected.remove(name)
+        return self._host_slots[name]
+
+    # -- errors -------------------------------------------------------------------------
+    def _inputs_of(self, i: int) -> dict[str, float]:
+        c = self.components[i]
+        return {p.name: float(v) for p, v in zip(c.inputs, self._u_views[i])}
+
+    def _inputs_text(self, i: int) -> str:
+        c = self.components[i]
+        w = self.wiring
+        parts, notes = [], []
+        for p, v in zip(c.inputs, self._u_views[i]):
+            parts.append(f"{p.name} = {float(v):.9g}" + (f" [{p.unit}]" if p.unit else ""))
+            if not math.isfinite(v):
+                full = f"{c.name}.{p.name}"
+                src = w.driven_by.get(full)
+                notes.append(f"input '{p.name}' is {float(v)}, " + (
+                    f"from output '{src}'" if src else
+                    "set by the host controller" if full in self._host_slots else "its fixed value"))
+        text = ", ".join(parts) if parts else "(no inputs)"
+        return text + ("; " + "; ".join(notes) if notes else "")
+
+    def _component_error(self, i: int, t: int, h: int, exc: BaseException, phase: str) -> ComponentError:
+        if i < 0:
+            return ComponentError(f"the master failed at t = {t / 1e9:.9g} s: {type(exc).__name__}: {exc}",
+                                  time_s=t / 1e9)
+        c = self.components[i]
+        when = (f"in the step from t = {t / 1e9:.9g} s to {(t + h) / 1e9:.9g} s" if phase == "step"
+                else f"during {phase} at t = {t / 1e9:.9g} s")
+        msg = (f"component '{c.name}' failed {when}: {type(exc).__name__}: {exc}\n"
+               f"  inputs given: {self._inputs_text(i)}")
+        diag = c.diagnostics()
+        if diag:
+            msg += "\n  " + diag.replace("\n", "\n  ")
+        return ComponentError(msg, component=c.name, time_s=t / 1e9, inputs=self._inputs_of(i))
+
+    def _check_outputs(self, t: int, h: int, initial: bool = False) -> None:
+        for i in self._sequence:
+            c = self.components[i]
+            y = self._y_views[i]
+            bad = np.flatnonzero(~np.isfinite(y))
+            if bad.size:
+                p = c.outputs[int(bad[0])]
+                others = f" (and {bad.size - 1} more)" if bad.size > 1 else ""
+                when = (f"at the start t = {t / 1e9:.9g} s" if initial else
+                        f"after the step from t = {t / 1e9:.9g} s to {(t + h) / 1e9:.9g} s")
+                raise NonFiniteOutputError(
+                    f"component '{c.name}' output '{p.name}' is {float(y[bad[0]])}{others} {when}\n"
+                    f"  inputs given: {self._inputs_text(i)}",
+                    component=c.name, time_s=(t + h) / 1e9, variable=p.name, inputs=self._inputs_of(i))
+
+    # -- the run ------------------------------------------------------------------------
+    def record_columns(self, record: Sequence[str] | None = None) -> tuple[list[str], list[str]]:
+        """The recorded column names and units (outputs first, then inputs)."""
+        w = self.wiring
+        if record is None:
+            outs, ins = list(w.output_index), list(w.input_index)
+        else:
+            outs, ins, problems = [], [], []
+            for n in record:
+                if n in w.output_index:
+                    outs.append(n)
+                elif n in w.input_index:
+                    ins.append(n)
+                else:
+                    problems.append(f"record: unknown output or input '{n}'"
+                                    + did_you_mean(n, list(w.output_index) + list(w.input_index), "port"))
+            if problems:
+                raise ConfigurationError(problems)
+        self._rec_y = np.array([w.output_index[n] for n in outs], dtype=np.intp)
+        self._rec_u = np.array([w.input_index[n] for n in ins], dtype=np.intp)
+        units = [w.output_ports[n].unit for n in outs] + [w.input_ports[n].unit for n in ins]
+        return outs + ins, units
+
+    def run(self, stop_time_ns: int, *, start_time_ns: int = 0, out_dir: str | Path | None = None,
+            record: Sequence[str] | None = None, record_every: int = 1, flush_every: int = 100,
+            csv: bool = True, csv_every: int = 1, progress: ProgressCallback | None = None,
+            progress_interval_ns: int | None = None, tqdm: bool = False,
+            config: Mapping[str, Any] | None = None) -> RunResult:
+        """Initialize, step from start to stop, record, terminate.
+
+        out_dir: where results.csv/npz, config.json, versions.json and status.json go
+        (None: keep the results in memory only). record: 'comp.port' names to record
+        (None: every output and input), every record_every-th step; the CSV takes every
+        csv_every-th recorded row (its formatting is the costly part), the npz all of
+        them; flush_every: CSV rows per flush. progress(t_ns, stop_ns) is called every
+        progress_interval_ns of simulated time (default 1/200 of the run); tqdm=True
+        shows a tqdm bar over simulated seconds. config: the scenario's own settings,
+        saved in config.json beside the master's.
+        On a CosimError the results up to the failure are written before it propagates.
+        """
+        if not isinstance(stop_time_ns, int) or stop_time_ns < start_time_ns:
+            raise ConfigurationError(f"stop time must be an integer number of ns >= the start time, got {stop_time_ns!r}")
+        if not isinstance(record_every, int) or record_every < 1:
+            raise ConfigurationError(f"record_every must be a positive integer, got {record_every!r}")
+        columns, units = self.record_columns(record)
+        out = Path(out_dir) if out_dir is not None else None
+        if out is not None:
+            out.mkdir(parents=True, exist_ok=True)
+            write_json(out / "config.json", {
+                "master": self.describe(), "start_ns": start_time_ns, "stop_ns": stop_time_ns,
+                "start_s": format_ns(start_time_ns), "stop_s": format_ns(stop_time_ns),
+                "record_every": record_every, "csv_every": csv_every if csv else None,
+                "columns": [{"name": n, "unit": u} for n, u in zip(columns, units)],
+                "scenario": dict(config) if config is not None else None})
+            write_json(out / "versions.json", versions(self.components))
+            write_json(out / "status.json", {"status": "running"})
+        writer = ResultWriter(columns, units, out, flush_every=flush_every, csv=csv, csv_every=csv_every)
+        notify, bar, shown = self._progress(start_time_ns, stop_time_ns, progress, progress_interval_ns, tqdm)
+        wall0 = time.perf_counter()
+        status, error, other = "failed", None, None
+        try:
+            self.initialize(start_time_ns)
+            self._loop(stop_time_ns, writer, record_every, notify)
+            self._final_row(writer)
+            status = "completed"
+        except CosimError as e:
+            error = e
+            raise
+        except KeyboardInterrupt:
+            status = "interrupted"
+            raise
+        except Exception as e:
+            other = e
+            raise
+        finally:
+            wall = time.perf_counter() - wall0
+            try:
+                writer.close()
+            finally:
+                try:
+                    if self._initialized:
+                        self.terminate()
+                except Exception:
+                    if status == "completed":
+                        raise
+                if bar is not None:
+                    bar.n = (self._t - start_time_ns) / 1e9
+                    bar.close()
+                last = writer.last_time_ns
+                if error is not None and out is not None:
+                    error.results_dir = str(out)
+                    error.results_until_s = None if last is None else last / 1e9
+                if out is not None:
+                    write_json(out / "status.json", {
+                        "status": status,
+                        "error": str(error) if error is not None else (repr(other) if other is not None else None),
+                        "component": getattr(error, "component", None),
+                        "error_time_s": getattr(error, "time_s", None),
+                        "time_s": format_ns(self._t), "last_row_s": None if last is None else format_ns(last),
+                        "steps": self.steps, "rejected_steps": self.rejected_steps,
+                        "component_steps": self.component_steps, "rows": writer.rows,
+                        "wall_time_s": wall})
+        if progress is not None and shown.get("last") != self._t:
+            progress(self._t, stop_time_ns)
+        return RunResult("completed", start_time_ns, stop_time_ns, self._t, self.steps, self.rejected_steps,
+                         self.component_steps, wall, out, columns, self.unconnected_inputs, writer.data())
+
+    def _final_row(self, writer: ResultWriter) -> None:
+        if writer.last_time_ns == self._t:
+            return
+        row = writer.next_row()
+        ny = len(self._rec_y)
+        self._signals.take(self._src_all, out=self._U, mode="wrap")
+        self._signals.take(self._rec_y, out=row[:ny], mode="wrap")
+        self._U.take(self._rec_u, out=row[ny:], mode="wrap")
+        writer.commit(self._t)
+
+    def _progress(self, start: int, stop: int, progress, interval, use_tqdm):
+        if progress is None and not use_tqdm:
+            return None, None, {}
+        bar = None
+        if use_tqdm:
+            from tqdm import tqdm as _tqdm
+            bar = _tqdm(total=(stop - start) / 1e9, unit="s", unit_scale=False,
+                        bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s [{elapsed}<{remaining}]")
+        step = interval if interval is not None else max(1, (stop - start) // 200)
+        state = {"next": start + step}
+
+        def notify(t: int) -> None:
+            if t < state["next"]:
+                return
+            state["next"] = t + step
+            state["last"] = t
+            if progress is not None:
+                progress(t, stop)
+            if bar is not None:
+                bar.n = (t - start) / 1e9  # absolute, so float increments never overshoot
+                bar.update(0)
+        return notify, bar, state
