@@ -10,7 +10,7 @@ import argparse
 import importlib
 import sys
 
-COMMAND_MODULES = ("cosim.design.cli",)
+COMMAND_MODULES = ("cosim.design.cli", "cosim.cli_run")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,201 @@
+"""A scenario turned into components and connections: 6 crawler drives, 6 hinge SEAs
+(foldable modules), 3 roll motors (all FMUs), the planar robot-in-pipe model, and the
+in-process host controller (the gait) that the CAN network will later replace.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from cosim.design import RobotParams, VerticalDesign, straight_posture, vertical_design
+from cosim.master import Component, FMUComponent, HostController, Port
+from cosim.pipe import Network, network_from_dict
+from cosim.robot import DynamicsParams, RobotComponent
+from cosim.robot.params import Springs
+from cosim.robot.pipe_walls import NetworkWalls, place_posture
+from cosim.scenario import Scenario, ScenarioError
+
+FMU_DIR = Path(__file__).resolve().parents[1] / "fmus" / "build"
+MODULES = ("M1", "M2", "M3")
+SIDES = ("left", "right")
+# The springs are designed (quasi-static LP) for this mu unless a scenario says otherwise:
+# 10 % below the glossy paper's 0.55, the lowest friction the robot must climb on, so the
+# minimum-torque springs keep a margin there (at their design mu they have none).
+DEFAULT_DESIGN_MU = 0.5
+
+
+class RobotInPipe(Component):
+    """The robot model as a master component, its walls refreshed from the pipe network.
+
+    Walls are exact lines/circles per segment, so they only need refreshing when a contact
+    may have moved onto another segment: every `refresh_every` steps (never in a uniform
+    straight pipe)."""
+
+    def __init__(self, robot: RobotComponent, walls: NetworkWalls, refresh_every: int):
+        super().__init__(robot.name, [Port(n, u) for n, u in robot.inputs], [Port(n, u) for n, u in robot.outputs])
+        self.robot, self.walls, self.refresh_every = robot, walls, refresh_every
+        self._k = 0
+
+    def setup(self, start_time_ns: int) -> None:
+        self.robot.setup(start_time_ns)
+        self._k = 0
+
+    def set_inputs(self, values: np.ndarray) -> None:
+        self.robot.set_inputs(values)
+
+    def step(self, t_ns: int, h_ns: int) -> None:
+        if self.refresh_every and self._k % self.refresh_every == 0:
+            self.robot.refresh_walls(self.walls)
+        self._k += 1
+        self.robot.step(t_ns, h_ns)
+
+    def get_outputs(self) -> np.ndarray:
+        return self.robot.get_outputs()
+
+    def get_state(self, reuse=None):
+        return (self.robot.get_state(), self._k)
+
+    def set_state(self, state) -> None:
+        self.robot.set_state(state[0])
+        self._k = state[1]
+
+    def terminate(self) -> None:
+        self.robot.terminate()
+
+
+@dataclass
+class Assembly:
+    scenario: Scenario
+    net: Network
+    params: RobotParams
+    design: VerticalDesign
+    springs: Springs
+    robot: RobotInPipe
+    fmus: list[FMUComponent]
+    connections: list[tuple[str, str]]
+    fixed_inputs: dict[str, float]
+    host: HostController
+    s_start: float
+    drive_names: list[str] = field(default_factory=list)
+    sea_names: list[str] = field(default_factory=list)
+    roll_names: list[str] = field(default_factory=list)
+
+    @property
+    def components(self) -> list[Component]:
+        return [self.robot, *self.fmus]
+
+
+def _fmu(kind: str) -> Path:
+    p = FMU_DIR / f"{kind}.fmu"
+    if not p.exists():
+        raise ScenarioError(f"{p} is missing: build the actuator FMUs first (make fmus)")
+    return p
+
+
+def build(scn: Scenario) -> Assembly:
+    """Components, connections and the gait for one scenario."""
+    net = network_from_dict(scn.pipe, source=str(scn.path or "pipe"))
+    s0 = scn["robot"]["start_s"]
+    if s0 > net.total_length:
+        raise ScenarioError(f"{scn.path}: [robot] start_s = {s0:g} m is beyond the pipe's end ({net.total_length:g} m)")
+    D0, mu0 = float(net.diameter(s0)), float(net.mu(s0))
+    foldable = scn["robot"]["modules"] == "foldable"
+    params = dataclasses.replace(RobotParams(), pipe_diameter=D0)
+    sp = scn["springs"]
+    design_params = dataclasses.replace(params, pipe_diameter=sp["design_diameter"] or D0)
+    design = vertical_design(design_params, mu=sp["design_mu"] or DEFAULT_DESIGN_MU)
+    if sp["stiffness_Nm_per_deg"] is not None:
+        k = tuple(float(v) * 180.0 / math.pi for v in sp["stiffness_Nm_per_deg"])
+        q0 = tuple(math.radians(v) for v in sp["preload_deg"]) if sp["preload_deg"] else design.preload
+        springs = Springs(k, q0)
+    else:
+        springs = Springs.from_design(design)
+    dyn_kw = {}
+    if scn["robot"]["joint_damping"] is not None:
+        dyn_kw["joint_damping"] = scn["robot"]["joint_damping"]
+    sea = {"c_spring": 6.0, "d_spring": 0.02, **scn.actuators.get("HingeSEA", {})}
+    # The SEA's spring torque depends on the hinge angle directly; the robot holds it with
+    # the SEA's slope inside the step (interface Jacobian), else the explicit 1 ms coupling
+    # of a stiff spring to a light hinge is unstable.
+    dyn = DynamicsParams(hinge_coupling_stiffness=sea["c_spring"], hinge_coupling_damping=sea["d_spring"],
+                         gravity_direction=(0.0, -1.0), **dyn_kw)
+    walls = NetworkWalls(net)
+    posture = place_posture(straight_posture(params, params.submodules if foldable else 1), net, s0)
+    robot = RobotComponent(springs, params, dyn, kinds="foldable" if foldable else "rigid",
+                           posture=posture, walls=walls)
+    uniform = len(net) == 1 and net.placed[0].segment.__class__.__name__ == "Straight"
+    rip = RobotInPipe(robot, walls, refresh_every=0 if uniform else 2)
+
+    fmus: list[FMUComponent] = []
+    conns: list[tuple[str, str]] = []
+    fixed: dict[str, float] = {}
+    drives, seas, rolls = [], [], []
+    for m in MODULES:
+        for side in SIDES:
+            n = f"drive_{m}{side[0].upper()}"
+            fmus.append(FMUComponent(n, _fmu("DriveMotor"), scn.actuators.get("DriveMotor", {})))
+            conns += [(f"{n}.v_track", f"robot.{m}.{side}.v_track"), (f"robot.{m}.{side}.tau_load", f"{n}.tau_load")]
+            drives.append(n)
+        if foldable:
+            for h in ("H1", "H2"):
+                n = f"sea_{m}{h}"
+                fmus.append(FMUComponent(n, _fmu("HingeSEA"), {**sea, "positionControl": True}))
+                conns += [(f"robot.{m}.{h}.q", f"{n}.q"), (f"robot.{m}.{h}.dq", f"{n}.dq"),
+                          (f"{n}.tau_hinge", f"robot.{m}.{h}.tau_hinge")]
+                fixed[f"{n}.tau_ref"] = 0.0
+                fixed[f"{n}.q_ref"] = 0.0
+                seas.append(n)
+        n = f"roll_{m}"
+        fmus.append(FMUComponent(n, _fmu("RollMotor"), scn.actuators.get("RollMotor", {})))
+        conns += [(f"{n}.phi", f"robot.{m}.roll.phi"), (f"{n}.w", f"robot.{m}.roll.w"),
+                  (f"robot.{m}.roll.tau_load", f"{n}.tau_load")]
+        fixed[f"{n}.w_ref"] = 0.0
+        rolls.append(n)
+    host = HostController(Gait(scn, params, drives, rolls), [f"{d}.w_ref" for d in drives] + [f"{r}.phi_ref" for r in rolls],
+                          period_ns=scn.step_ns)
+    return Assembly(scn, net, params, design, springs, rip, fmus, conns, fixed, host, s0, drives, seas, rolls)
+
+
+class Gait:
+    """The host's gait: ramp all crawler drives to the crawl speed, stop after a distance,
+    roll every module to the alignment angle at a given time."""
+
+    def __init__(self, scn: Scenario, params: RobotParams, drives: list[str], rolls: list[str]):
+        g = scn["gait"]
+        self.speed, self.ramp, self.t_start = g["speed_m_s"], g["ramp_s"], g["start_s"]
+        self.stop_after = g["stop_after_m"]
+        self.roll = math.radians(g["roll_align_deg"])
+        self.roll_at = g["roll_at_s"] if g["roll_at_s"] is not None else 0.0
+        self.r = params.sprocket_radius
+        self.n_drives, self.n_rolls = len(drives), len(rolls)
+        self.s0: float | None = None
+        self.stopped_at: float | None = None
+        self.v_at_stop = 0.0
+
+    def command(self, t: float, s: float) -> float:
+        """Track speed command at time t with the robot at arc length s."""
+        if self.s0 is None:
+            self.s0 = s
+        if self.stop_after is not None and self.stopped_at is None and s - self.s0 >= self.stop_after:
+            self.stopped_at, self.v_at_stop = t, self._ramped(t)
+        if self.stopped_at is not None:
+            frac = 1.0 if self.ramp <= 0 else max(0.0, 1.0 - (t - self.stopped_at) / self.ramp)
+            return self.v_at_stop * frac
+        return self._ramped(t)
+
+    def _ramped(self, t: float) -> float:
+        if t < self.t_start:
+            return 0.0
+        if self.ramp <= 0:
+            return self.speed
+        return self.speed * min(1.0, (t - self.t_start) / self.ramp)
+
+    def __call__(self, t_ns: int, outputs) -> list[float]:
+        t = t_ns * 1e-9
+        v = self.command(t, outputs["robot.ref.s"])
+        roll = self.roll if t >= self.roll_at else 0.0
+        return [v / self.r] * self.n_drives + [roll] * self.n_rolls

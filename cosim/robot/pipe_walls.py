@@ -1,0 +1,106 @@
+"""The robot's view of a cosim.pipe Network: local wall primitives and placement.
+
+The robot integrates against exact local walls (a line or a circle per contact and wall,
+contact.py); this adapter answers them from the pipe network's wall queries and places
+the quasi-static starting posture at an arc length of the network.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from cosim.design import Posture
+from cosim.pipe import Network
+
+from .bodies import WALL_FIELDS
+from .errors import RobotParameterError
+
+
+def wall_curvature(centre_curvature: np.ndarray, diameter: np.ndarray, side: np.ndarray) -> np.ndarray:
+    """Signed wall curvature seen from inside the pipe (> 0 concave) from the centre-line's.
+
+    A left turn (centre-line curvature c > 0) puts the bend centre on the left: the left
+    wall is the convex inner wall, radius 1/c - D/2; the right wall the concave outer one.
+    """
+    c, half = np.asarray(centre_curvature), np.asarray(diameter) / 2
+    return np.where(side > 0, -c / (1 - c * half), c / (1 + c * half))
+
+
+class NetworkWalls:
+    """WallProvider over a Network, with a warm start per contact.
+
+    RobotComponent asks for the own walls and then the opposite walls of the same points;
+    one pipe query answers both.
+    """
+
+    def __init__(self, net: Network):
+        self.net = net
+        self._points: np.ndarray | None = None
+        self._q = None
+        self._s_guess: np.ndarray | None = None
+
+    def _query(self, points: np.ndarray):
+        if self._points is None or self._points.shape != points.shape or not np.array_equal(self._points, points):
+            guess = self._s_guess if self._s_guess is not None and len(self._s_guess) == len(points) else None
+            self._q = self.net.query(points, guess)
+            self._s_guess = self._q.s
+            self._points = points.copy()
+        return self._q
+
+    def local_walls(self, points: np.ndarray, sides: np.ndarray) -> np.ndarray:
+        q = self._query(np.asarray(points, dtype=float))
+        out = np.empty((len(sides), len(WALL_FIELDS)))
+        left = np.asarray(sides) > 0
+        for mask, w in ((left, q.left), (~left, q.right)):
+            out[mask, 0:2] = w.point[mask]
+            out[mask, 2:4] = w.normal[mask]
+            out[mask, 4:6] = w.tangent[mask]
+            out[mask, 7] = w.mu[mask]
+        out[:, 6] = wall_curvature(q.curvature, q.diameter, np.where(left, 1, -1))
+        return out
+
+    def frame(self, point: np.ndarray) -> np.ndarray:
+        q = self.net.query(np.asarray(point, dtype=float).reshape(1, 2))
+        return np.array([*q.point[0], *q.tangent[0], q.s[0]])
+
+    def arc_length(self, point: np.ndarray) -> float:
+        return float(self.net.query(np.asarray(point, dtype=float).reshape(1, 2)).s[0])
+
+
+def place_posture(posture: Posture, net: Network, s_lead: float) -> Posture:
+    """Move a straight_posture (left wall x = 0, travel +y, M1's leading end at y = 0) so that
+    M1's leading end sits at arc length s_lead of the network, which must be straight there."""
+    total = net.total_length
+    if not (0.0 <= s_lead <= total):
+        raise RobotParameterError(f"robot start s = {s_lead:g} m is outside the pipe (0 .. {total:g} m)")
+    length = float(np.max(posture.body_com[:, 1]) - np.min(posture.body_com[:, 1]))
+    s_tail = s_lead - length - 0.1
+    if s_tail < 0:
+        raise RobotParameterError(f"robot start s = {s_lead:g} m leaves its tail outside the pipe: "
+                                  f"start at s >= {length + 0.1:.2f} m")
+    curv = net.curvature(np.linspace(max(s_tail, 0.0), s_lead, 50))
+    if np.any(np.abs(curv) > 0):
+        raise RobotParameterError(f"the robot must start in a straight stretch of the pipe; "
+                                  f"s = {s_tail:.2f}..{s_lead:.2f} m crosses an elbow")
+    D = float(net.diameter(s_lead))
+    if abs(D - posture.pipe_diameter) > 1e-9:
+        raise RobotParameterError(f"posture is for D = {posture.pipe_diameter:g} m but the pipe has "
+                                  f"D = {D:g} m at s = {s_lead:g} m")
+    t = net.tangent(s_lead)
+    n = net.normal(s_lead)
+    c = net.point(s_lead)
+    rot = np.column_stack([-n, t])  # posture x -> -n (x grows to the right of travel), y -> t
+
+    def pts(p: np.ndarray) -> np.ndarray:
+        p = np.asarray(p, dtype=float)
+        return (c + (p - [posture.pipe_diameter / 2, 0.0]) @ rot.T)
+
+    def vec(v: np.ndarray) -> np.ndarray:
+        return np.asarray(v, dtype=float) @ rot.T
+
+    return dataclasses.replace(
+        posture, body_com=pts(posture.body_com), body_axis=vec(posture.body_axis),
+        joint_point=pts(posture.joint_point), contact_point=pts(posture.contact_point),
+        contact_normal=vec(posture.contact_normal), contact_tangent=vec(posture.contact_tangent),
+        centre=pts(posture.centre))

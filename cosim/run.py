@@ -1,0 +1,89 @@
+"""Run one scenario: assemble, co-simulate, write results, checks, summary and plots."""
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cosim import checks
+from cosim.assembly import DEFAULT_DESIGN_MU, Assembly, build
+from cosim.master import Master
+from cosim.scenario import Scenario, load
+
+RESULTS = Path(__file__).resolve().parents[1] / "results"
+SNAPSHOT_INTERVAL_S = 0.25
+
+
+def run_scenario(scn: Scenario | str, out_dir: Path | None = None, *, tqdm: bool = True,
+                 plots: bool = True) -> dict[str, Any]:
+    """Co-simulate a scenario into out_dir (default results/<name>) and return its summary."""
+    scn = load(scn) if isinstance(scn, (str, Path)) else scn
+    out = Path(out_dir) if out_dir is not None else RESULTS / scn.name
+    out.mkdir(parents=True, exist_ok=True)
+    asm = build(scn)
+    snapshots: list[tuple[float, dict]] = []
+
+    def snap(t_ns: int, _stop: int) -> None:
+        snapshots.append((t_ns * 1e-9, asm.robot.robot.body_poses()))
+
+    snap(0, 0)
+    master = Master(asm.components, asm.connections, step_ns=scn.step_ns, order=scn["scenario"]["order"],
+                    gauss_seidel_order=["robot", *[f.name for f in asm.fmus]], fixed_inputs=asm.fixed_inputs,
+                    host=asm.host)
+    stop_ns = int(round(scn.duration_s * 1e9))
+    t0 = time.perf_counter()
+    with master:
+        res = master.run(stop_ns, out_dir=out, csv_every=10, tqdm=tqdm, progress=snap,
+                         progress_interval_ns=int(SNAPSHOT_INTERVAL_S * 1e9),
+                         config={"scenario": scn.sections, "pipe": scn.pipe, "actuators": scn.actuators,
+                                 "springs_stiffness_Nm_per_rad": list(asm.springs.stiffness),
+                                 "springs_preload_rad": list(asm.springs.preload)})
+    wall = time.perf_counter() - t0
+    snap(stop_ns, stop_ns)
+    summary = summarize(asm, res.data, wall)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    if plots:
+        from cosim import run_plots
+        run_plots.plot_run(asm, res.data, snapshots, out)
+    return summary
+
+
+def summarize(asm: Assembly, data: dict[str, np.ndarray], wall_time_s: float) -> dict[str, Any]:
+    scn = asm.scenario
+    t = data["time_s"]
+    g = scn["gait"]
+    # The commanded track speed as the drives saw it (w_ref x sprocket radius).
+    v_cmd = data[f"{asm.drive_names[0]}.w_ref"] * asm.params.sprocket_radius
+    s = data["robot.ref.s"]
+    distance = float(s[-1] - s[0])
+    window = checks.steady_window(t, v_cmd, g["speed_m_s"])
+    if scn["checks"]["steady_after_s"] is not None:
+        window &= t >= scn["checks"]["steady_after_s"]
+    wanted = g["stop_after_m"] if g["stop_after_m"] is not None else float(np.trapezoid(v_cmd, t))
+    required = float(np.max(np.abs(asm.design.drive_torque))) if np.size(asm.design.drive_torque) else 0.0
+    c = scn["checks"]
+    result = {
+        "drive_torque_within_saturation": checks.drive_torque(data, 1.0 * scn.actuators.get("DriveMotor", {}).get("tau_max", 1.0), required),
+        "no_slip": checks.no_slip(data, t, g["start_s"]),
+        "hinge_within_limits": checks.hinge_limits(data, math.radians(c["hinge_limit_deg"])),
+        "spring_torques_match_design": checks.spring_torques(data, window, asm.design.joint_torques,
+                                                             c["spring_torque_tolerance"]),
+        "velocity_tracking": checks.velocity_tracking(data, window, v_cmd, c["velocity_tolerance_m_s"]),
+        "climbs": checks.climbs(distance, wanted),
+    }
+    expect = scn["expect"]
+    sim_time = float(t[-1] - t[0])
+    return {
+        "scenario": scn.name, "description": scn["scenario"]["description"],
+        "sim_time_s": sim_time, "wall_time_s": wall_time_s,
+        "real_time_factor": sim_time / wall_time_s if wall_time_s > 0 else math.inf,
+        "distance_m": distance, "checks": result,
+        "as_expected": {k: bool(v["passed"] == expect[k]) for k, v in result.items()},
+        "springs": {"design_mu": scn["springs"]["design_mu"] or DEFAULT_DESIGN_MU,
+                    "stiffness_Nm_per_deg": [k * math.pi / 180 for k in asm.springs.stiffness],
+                    "preload_deg": [math.degrees(q) for q in asm.springs.preload]},
+    }

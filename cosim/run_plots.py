@@ -1,0 +1,134 @@
+"""Plots of one run (PNG): the robot in the pipe at a few instants, position and speed,
+normal and friction forces per contact with mu N, drive torques with the saturation line,
+hinge angles and SEA torques."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from cosim.pipe import draw_pipe  # noqa: E402
+
+
+def _robot(ax, pose: dict, color: str, alpha: float) -> None:
+    r = pose["radius"]
+    for name, a, b in zip(pose["names"], pose["start"], pose["end"]):
+        lw = 1.5 if name.startswith("L") else 0.0
+        if lw:
+            ax.plot([a[0], b[0]], [a[1], b[1]], color=color, lw=2, alpha=alpha, zorder=3)
+        else:
+            d = b - a
+            n = np.array([-d[1], d[0]]) / max(np.hypot(*d), 1e-12) * r
+            poly = np.array([a + n, b + n, b - n, a - n])
+            ax.fill(poly[:, 0], poly[:, 1], color=color, alpha=alpha * 0.5, zorder=2, lw=0)
+    c = pose["contacts"]
+    ax.plot(c[:, 0], c[:, 1], ".", color=color, ms=3, alpha=alpha, zorder=4)
+
+
+def plot_run(asm, data: dict[str, np.ndarray], snapshots: list[tuple[float, dict]], out: Path) -> list[Path]:
+    t = data["time_s"]
+    written = []
+    # 1. robot in the pipe
+    fig, ax = plt.subplots(figsize=(7, 7))
+    draw_pipe(ax, asm.net)
+    picks = snapshots[:: max(1, len(snapshots) // 6)] + [snapshots[-1]]
+    cmap = plt.get_cmap("viridis")
+    for k, (ts, pose) in enumerate(picks):
+        _robot(ax, pose, cmap(k / max(1, len(picks) - 1)), 0.9)
+        ax.annotate(f"{ts:.2f} s", pose["start"][0], fontsize=7, color=cmap(k / max(1, len(picks) - 1)))
+    ax.set_title(f"{asm.scenario.name}: robot at {len(picks)} instants")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_aspect("equal")
+    ax.xaxis.set_major_locator(plt.MaxNLocator(4))
+    written.append(_save(fig, out / "robot_in_pipe.png"))
+
+    # 2. position and speed
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    a1.plot(t, data["robot.ref.s"] - data["robot.ref.s"][0], label="distance along the pipe")
+    a1.set_ylabel("distance [m]")
+    a2.plot(t, data["robot.ref.v"], label="robot speed")
+    a2.plot(t, data[f"{asm.drive_names[0]}.w_ref"] * asm.params.sprocket_radius, "--", label="commanded track speed")
+    a2.plot(t, data[f"{asm.drive_names[0]}.v_track"], ":", label="track speed (M1 left)")
+    a2.set_ylabel("speed [m/s]")
+    a2.set_xlabel("time [s]")
+    for a in (a1, a2):
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
+    fig.suptitle(f"{asm.scenario.name}: position and speed")
+    written.append(_save(fig, out / "position_speed.png"))
+
+    # 3. contact forces with the friction cone
+    contacts = sorted({c[len("robot."):-len(".own.N")] for c in data if c.endswith(".own.N")})
+    n = len(contacts)
+    cols = 3
+    rows = math.ceil(n / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(11, 2.4 * rows), sharex=True, squeeze=False)
+    for ax, c in zip(axes.flat, contacts):
+        N = data[f"robot.{c}.own.N"] + data[f"robot.{c}.opp.N"]
+        F = data[f"robot.{c}.own.F"] + data[f"robot.{c}.opp.F"]
+        mu = np.asarray(asm.net.mu(np.clip(data["robot.ref.s"], 0, asm.net.total_length)))
+        ax.plot(t, N, label="N")
+        ax.plot(t, F, label="F (traction)")
+        ax.plot(t, mu * N, "k--", lw=0.8, label="mu N")
+        sl = (data[f"robot.{c}.own.slide"] > 0) & (data[f"robot.{c}.own.N"] > 0.05)
+        if np.any(sl):
+            ax.plot(t[sl], F[sl], "r.", ms=2, label="sliding")
+        ax.set_title(c, fontsize=9)
+        ax.grid(alpha=0.3)
+    for ax in axes.flat[n:]:
+        ax.axis("off")
+    axes.flat[0].legend(fontsize=7)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("force [N]")
+    fig.suptitle(f"{asm.scenario.name}: normal and friction force per contact")
+    written.append(_save(fig, out / "contact_forces.png"))
+
+    # 4. drive torques and hinges
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for d in asm.drive_names:
+        a1.plot(t, data[f"{d}.tau_out"], lw=0.9, label=d.replace("drive_", ""))
+    tau_max = asm.scenario.actuators.get("DriveMotor", {}).get("tau_max", 1.0)
+    for sgn in (1, -1):
+        a1.axhline(sgn * tau_max, color="r", ls="--", lw=1)
+    a1.set_ylabel("drive torque [N m]")
+    a1.set_title("crawler drives (red: saturation)")
+    a1.legend(fontsize=7, ncol=3)
+    if asm.sea_names:
+        for s in asm.sea_names:
+            m, h = s[4:6], s[6:]
+            a2.plot(t, np.degrees(data[f"robot.{m}.{h}.q"]), lw=0.9, label=f"{m}.{h} angle")
+        a2.axhline(35, color="r", ls="--", lw=1)
+        a2.axhline(-35, color="r", ls="--", lw=1)
+        a2.set_ylabel("hinge angle [deg]")
+        ax3 = a2.twinx()
+        for s in asm.sea_names:
+            ax3.plot(t, data[f"{s}.tau_hinge"], ":", lw=0.8)
+        ax3.set_ylabel("SEA torque [N m] (dotted)")
+        a2.legend(fontsize=7, ncol=3)
+    else:
+        for k in (1, 2, 3, 4):
+            a2.plot(t, data[f"robot.J{k}.tau"], label=f"J{k}")
+        a2.set_ylabel("spring torque [N m]")
+        a2.legend(fontsize=7)
+        a2.set_title("rigid modules: passive joint torques")
+    a2.set_xlabel("time [s]")
+    for a in (a1, a2):
+        a.grid(alpha=0.3)
+    fig.suptitle(f"{asm.scenario.name}: actuators")
+    written.append(_save(fig, out / "actuators.png"))
+    return written
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

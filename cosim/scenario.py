@@ -1,0 +1,182 @@
+"""Scenario files (cosim/scenarios/*.toml): loading and validation.
+
+A scenario names the pipe, the robot build, the springs (from the quasi-static design or
+given), the gait, actuator parameter overrides and the check limits. Every key is
+validated against SCHEMA; an error names the file, the key, what was wrong and the allowed
+range, with a did-you-mean for misspelt keys. The [pipe] table is validated by cosim.pipe.
+"""
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
+
+
+class ScenarioError(ValueError):
+    """A scenario file that cannot be run; the message says where and how to fix it."""
+
+
+@dataclass(frozen=True)
+class Key:
+    kind: type | tuple[type, ...]
+    default: Any
+    lo: float | None = None
+    hi: float | None = None
+    choices: tuple[str, ...] | None = None
+    help: str = ""
+
+
+NUM = (int, float)
+SCHEMA: dict[str, dict[str, Key]] = {
+    "scenario": {
+        "name": Key(str, None, help="scenario name (defaults to the file stem)"),
+        "description": Key(str, "", help="one line for the summary table"),
+        "duration_s": Key(NUM, None, 1e-3, 600.0, help="simulated time"),
+        "step_ms": Key(NUM, 1.0, 0.01, 20.0, help="communication step"),
+        "order": Key(str, "gauss-seidel", choices=("gauss-seidel", "jacobi")),
+    },
+    "robot": {
+        "modules": Key(str, "foldable", choices=("rigid", "foldable"), help="module build"),
+        "start_s": Key(NUM, 0.3, 0.0, 1e3, help="arc length of M1's leading end along the pipe [m]"),
+        "joint_damping": Key(NUM, None, 0.0, 10.0, help="passive joint damping [N m s/rad]"),
+    },
+    "springs": {
+        "design_mu": Key(NUM, None, 0.05, 2.0, help="mu the springs are designed for (default: the pipe's at the start)"),
+        "design_diameter": Key(NUM, None, 0.05, 0.2, help="pipe diameter the springs are designed for [m]"),
+        "stiffness_Nm_per_deg": Key(list, None, help="explicit k1..k4 instead of the design"),
+        "preload_deg": Key(list, None, help="relaxed angles q0 of J1..J4"),
+    },
+    "gait": {
+        "speed_m_s": Key(NUM, 0.5, -1.0, 1.0, help="crawl speed command"),
+        "ramp_s": Key(NUM, 0.2, 0.0, 10.0, help="speed ramp time"),
+        "start_s": Key(NUM, 0.1, 0.0, 60.0, help="time at which crawling starts"),
+        "stop_after_m": Key(NUM, None, 0.0, 100.0, help="stop once this distance is covered"),
+        "roll_align_deg": Key(NUM, 0.0, -180.0, 180.0, help="roll target before steering"),
+        "roll_at_s": Key(NUM, None, 0.0, 600.0, help="time of the roll command"),
+        "fold_torque_Nm": Key(NUM, 0.3, 0.0, 1.0, help="SEA torque that folds a module into a bend"),
+    },
+    "checks": {
+        "velocity_tolerance_m_s": Key(NUM, 0.05, 0.0, 1.0, help="allowed steady crawl speed error"),
+        "spring_torque_tolerance": Key(NUM, 0.15, 0.0, 10.0, help="relative, spring torques vs design"),
+        "hinge_limit_deg": Key(NUM, 35.0, 1.0, 90.0, help="SEA hinge angle limit"),
+        "steady_after_s": Key(NUM, None, 0.0, 600.0, help="start of the steady window"),
+    },
+    "expect": {
+        "no_slip": Key(bool, True), "drive_torque_within_saturation": Key(bool, True),
+        "hinge_within_limits": Key(bool, True), "spring_torques_match_design": Key(bool, True),
+        "velocity_tracking": Key(bool, True), "climbs": Key(bool, True),
+    },
+}
+ACTUATOR_TYPES = ("DriveMotor", "HingeSEA", "RollMotor")
+
+
+@dataclass
+class Scenario:
+    name: str
+    path: Path | None
+    sections: dict[str, dict[str, Any]]
+    pipe: dict[str, Any]
+    actuators: dict[str, dict[str, float]] = field(default_factory=dict)
+
+    def __getitem__(self, section: str) -> dict[str, Any]:
+        return self.sections[section]
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.sections["scenario"]["duration_s"])
+
+    @property
+    def step_ns(self) -> int:
+        return int(round(self.sections["scenario"]["step_ms"] * 1e6))
+
+
+def _where(path: Path | None, section: str, key: str | None = None) -> str:
+    loc = f"[{section}]" + (f" {key}" if key else "")
+    return f"{path}: {loc}" if path else loc
+
+
+def _suggest(word: str, options) -> str:
+    close = difflib.get_close_matches(word, list(options), n=1, cutoff=0.6)
+    return f" (did you mean '{close[0]}'?)" if close else f" (allowed: {', '.join(sorted(options))})"
+
+
+def _check(path: Path | None, section: str, key: str, value: Any, spec: Key) -> Any:
+    where = _where(path, section, key)
+    if spec.kind is bool and not isinstance(value, bool):
+        raise ScenarioError(f"{where} must be true or false, got {value!r}")
+    if spec.kind is NUM:
+        if isinstance(value, bool) or not isinstance(value, NUM) or not math.isfinite(value):
+            raise ScenarioError(f"{where} must be a number, got {value!r}" + (f" ({spec.help})" if spec.help else ""))
+        if (spec.lo is not None and value < spec.lo) or (spec.hi is not None and value > spec.hi):
+            raise ScenarioError(f"{where} = {value!r} is outside the allowed range [{spec.lo:g}, {spec.hi:g}]"
+                                + (f" ({spec.help})" if spec.help else ""))
+        return float(value)
+    if spec.kind is str and not isinstance(value, str):
+        raise ScenarioError(f"{where} must be a string, got {value!r}")
+    if spec.choices and value not in spec.choices:
+        raise ScenarioError(f"{where} = {value!r} is not one of {', '.join(spec.choices)}")
+    if spec.kind is list:
+        if not (isinstance(value, list) and len(value) == 4 and all(isinstance(v, NUM) for v in value)):
+            raise ScenarioError(f"{where} must be a list of 4 numbers (J1..J4), got {value!r}")
+    return value
+
+
+def parse(data: dict[str, Any], path: Path | None = None, name: str | None = None) -> Scenario:
+    """Validate a parsed TOML document; fill defaults."""
+    allowed = set(SCHEMA) | {"pipe", "actuators"}
+    for section in data:
+        if section not in allowed:
+            raise ScenarioError(f"{path or 'scenario'}: unknown section [{section}]{_suggest(section, allowed)}")
+    sections: dict[str, dict[str, Any]] = {}
+    for section, keys in SCHEMA.items():
+        given = data.get(section, {})
+        if not isinstance(given, dict):
+            raise ScenarioError(f"{_where(path, section)} must be a table")
+        for key in given:
+            if key not in keys:
+                raise ScenarioError(f"{_where(path, section, key)}: unknown key{_suggest(key, keys)}")
+        out = {}
+        for key, spec in keys.items():
+            if key in given:
+                out[key] = _check(path, section, key, given[key], spec)
+            else:
+                out[key] = spec.default
+        sections[section] = out
+    if sections["scenario"]["duration_s"] is None:
+        raise ScenarioError(f"{_where(path, 'scenario', 'duration_s')} is required (simulated time in s)")
+    if "pipe" not in data:
+        raise ScenarioError(f"{path or 'scenario'}: the [pipe] table is required")
+    actuators: dict[str, dict[str, float]] = {}
+    for typ, params in data.get("actuators", {}).items():
+        if typ not in ACTUATOR_TYPES:
+            raise ScenarioError(f"{_where(path, 'actuators.' + typ)}: unknown actuator{_suggest(typ, ACTUATOR_TYPES)}")
+        for k, v in params.items():
+            if isinstance(v, bool) or not isinstance(v, NUM):
+                raise ScenarioError(f"{_where(path, 'actuators.' + typ, k)} must be a number, got {v!r}")
+        actuators[typ] = {k: float(v) for k, v in params.items()}
+    nm = sections["scenario"]["name"] or name or (path.stem if path else "scenario")
+    return Scenario(name=nm, path=path, sections=sections, pipe=data["pipe"], actuators=actuators)
+
+
+def load(name_or_path: str | Path) -> Scenario:
+    """A scenario by name (cosim/scenarios/NAME.toml) or by path."""
+    p = Path(name_or_path)
+    if not p.suffix:
+        p = SCENARIO_DIR / f"{name_or_path}.toml"
+    if not p.exists():
+        known = sorted(f.stem for f in SCENARIO_DIR.glob("*.toml"))
+        raise ScenarioError(f"scenario '{name_or_path}' not found{_suggest(str(name_or_path), known) if known else ''}")
+    try:
+        data = tomllib.loads(p.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{p}: not valid TOML: {exc}") from None
+    return parse(data, p)
+
+
+def all_scenarios() -> list[str]:
+    return sorted(f.stem for f in SCENARIO_DIR.glob("*.toml"))

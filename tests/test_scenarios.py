@@ -1,0 +1,79 @@
+"""Scenario files: validation errors that say what is wrong, every shipped scenario
+assembles into a valid co-simulation, and a short run is deterministic."""
+from __future__ import annotations
+
+import copy
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim import scenario as S
+from cosim.assembly import build
+from cosim.master import Master
+
+BASE = tomllib.loads((S.SCENARIO_DIR / "vertical_acrylic.toml").read_text())
+
+
+def _bad(mutate) -> str:
+    doc = copy.deepcopy(BASE)
+    mutate(doc)
+    with pytest.raises(S.ScenarioError) as info:
+        S.parse(doc, Path("x.toml"))
+    return str(info.value)
+
+
+def test_unknown_key_gets_did_you_mean() -> None:
+    msg = _bad(lambda d: d["gait"].update(sped_m_s=0.4))
+    assert "x.toml: [gait] sped_m_s: unknown key (did you mean 'speed_m_s'?)" == msg
+
+
+def test_out_of_range_and_wrong_type() -> None:
+    assert "outside the allowed range [0.01, 20]" in _bad(lambda d: d["scenario"].update(step_ms=50))
+    assert "must be a number" in _bad(lambda d: d["gait"].update(speed_m_s="fast"))
+    assert "not one of rigid, foldable" in _bad(lambda d: d["robot"].update(modules="soft"))
+
+
+def test_unknown_section_missing_duration_and_pipe() -> None:
+    assert "unknown section [gate] (did you mean 'gait'?)" in _bad(lambda d: d.update(gate={}))
+    assert "duration_s is required" in _bad(lambda d: d["scenario"].pop("duration_s"))
+    assert "the [pipe] table is required" in _bad(lambda d: d.pop("pipe"))
+
+
+def test_malformed_toml_and_unknown_scenario(tmp_path: Path) -> None:
+    f = tmp_path / "broken.toml"
+    f.write_text("[scenario\nduration_s = 1")
+    with pytest.raises(S.ScenarioError, match="not valid TOML"):
+        S.load(f)
+    with pytest.raises(S.ScenarioError, match="did you mean 'vertical_slip'"):
+        S.load("vertical_slp")
+
+
+def test_non_physical_geometry_is_rejected() -> None:
+    doc = copy.deepcopy(BASE)
+    doc["pipe"]["diameter"] = 0.045  # smaller than the 50 mm modules
+    with pytest.raises(ValueError, match="must exceed the module diameter"):
+        build(S.parse(doc, Path("x.toml")))
+
+
+@pytest.mark.parametrize("name", S.all_scenarios())
+def test_shipped_scenarios_assemble(name: str) -> None:
+    asm = build(S.load(name))
+    with Master(asm.components, asm.connections, fixed_inputs=asm.fixed_inputs, host=asm.host) as m:
+        assert m.unconnected_inputs == [] or all(i in asm.fixed_inputs for i in m.unconnected_inputs)
+    assert len(asm.drive_names) == 6 and len(asm.roll_names) == 3
+
+
+def test_short_run_is_bit_identical(tmp_path: Path) -> None:
+    from cosim.run import run_scenario
+
+    doc = copy.deepcopy(BASE)
+    doc["scenario"]["duration_s"] = 0.3
+    runs = []
+    for k in range(2):
+        s = run_scenario(S.parse(doc, Path("short.toml")), tmp_path / str(k), tqdm=False, plots=False)
+        runs.append(np.load(tmp_path / str(k) / "results.npz"))
+        assert s["sim_time_s"] == pytest.approx(0.3)
+    for key in runs[0].files:
+        assert runs[0][key].tobytes() == runs[1][key].tobytes(), key
