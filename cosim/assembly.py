@@ -117,7 +117,10 @@ def build(scn: Scenario) -> Assembly:
     dyn_kw = {}
     if scn["robot"]["joint_damping"] is not None:
         dyn_kw["joint_damping"] = scn["robot"]["joint_damping"]
-    sea = {"c_spring": 6.0, "d_spring": 0.02, **scn.actuators.get("HingeSEA", {})}
+    # The hinge end stop is the chassis' stopper: the robot model carries it (inside its
+    # substeps), so the SEA FMU's own end stop is switched off here.
+    sea = {"c_spring": 6.0, "d_spring": 0.02, "c_stop": 0.0, "lambda_stop": 0.0,
+           **scn.actuators.get("HingeSEA", {})}
     # The SEA's spring torque depends on the hinge angle directly; the robot holds it with
     # the SEA's slope inside the step (interface Jacobian), else the explicit 1 ms coupling
     # of a stiff spring to a light hinge is unstable.

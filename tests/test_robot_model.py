@@ -63,7 +63,9 @@ def test_roll_selects_the_folding_plane():
         comp = RobotComponent(DESIGN, PARAMS, kinds="foldable")
         comp.setup(0)
         u = inputs_vector(comp, {"M2.H1.tau_hinge": 0.2, "M2.roll.phi": phi})
-        simulate(comp, 0.2, inputs=u)
+        # 5 ms: the free fold before the module reaches its stop or the wall, where the
+        # direction is set by the hinge torque alone.
+        simulate(comp, 0.005, inputs=u)
         th = comp.state[2:comp.layout.nq]
         j = comp.layout.joint_names.index("M2.H1")
         folds[phi] = (th[j + 1] - th[j], comp.output("M2.H1.q"))
@@ -119,3 +121,17 @@ def test_ports_initial_state_and_snapshot():
         PARAMS.pipe_diameter - PARAMS.module_diameter, abs=1e-14)
     pipe = StraightPipe(PARAMS.pipe_diameter, 0.7)
     assert pipe.local_walls(np.zeros((2, 2)), np.array([1, -1]))[1, 0] == PARAMS.pipe_diameter
+
+
+def test_hinge_stops_at_its_limit():
+    """A hinge torque that would fold a free module far past 35 deg is held by the
+    chassis stopper at the hinge limit (within the stop's compliance)."""
+    comp = RobotComponent(DESIGN, PARAMS, kinds="foldable")
+    comp.setup(0)
+    run = simulate(comp, 0.2, inputs=inputs_vector(comp, {"M2.H1.tau_hinge": 0.2}))
+    q = run["M2.H1.q"]
+    limit = PARAMS.hinge_limit
+    assert np.max(q) > limit                      # it reaches the stop ...
+    assert np.max(q) < limit + 0.05               # impact overshoot of a compliant stop (~1 deg)
+    # at rest: stop deflection ~ torque / stop stiffness (plus the module's own reactions)
+    assert 0 < q[-1] - limit < 2 * 0.2 / comp.dyn.hinge_stop_stiffness

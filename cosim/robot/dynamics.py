@@ -184,6 +184,9 @@ def _bias(layout: Layout, s: _Syms, kin: dict) -> list[ca.SX]:
     return h
 
 
+STOP_FADE = 3.5e-3  # rad (0.2 deg)
+
+
 def _joint_torques(layout: Layout, s: _Syms, kin: dict,
                    start: tuple[list, list] | None = None) -> tuple[list, list, list]:
     """Moment of every joint on its distal body; spring torques; hinge outputs.
@@ -204,6 +207,7 @@ def _joint_torques(layout: Layout, s: _Syms, kin: dict,
     k_mis, c_mis = s.scalar("k_mis"), s.scalar("c_mis")
     k_hold, c_hold = s.scalar("k_hold"), s.scalar("c_hold")
     k_cpl, c_cpl = s.scalar("k_couple"), s.scalar("c_couple")
+    q_stop, k_stop, c_stop = s.scalar("q_stop"), s.scalar("k_stop"), s.scalar("c_stop")
     for k, j in enumerate(layout.hinge_joints):
         qp, dqp, cp, sp, m = _hinge_plane(s, layout, k, kin)
         s2 = sp * sp
@@ -211,8 +215,13 @@ def _joint_torques(layout: Layout, s: _Syms, kin: dict,
         t_sea = s.tau_hinge[k]
         if start is not None:
             t_sea = t_sea - k_cpl * (qh - start[0][k]) - c_cpl * (dqh - start[1][k])
+        # The chassis stopper at +-q_stop (paper: the slider assembly limits the hinge):
+        # a stiff spring, its damping faded in over the first STOP_FADE of penetration so
+        # the torque is continuous at first touch (and bounded: stable in the substeps).
+        pen = ca.fmax(0, qp - q_stop) - ca.fmax(0, -qp - q_stop)
+        t_stop = -k_stop * pen - c_stop * ca.fmin(1, ca.fabs(pen) / STOP_FADE) * dqp
         tau[j] = (t_sea * cp - (k_mis * qp + c_mis * dqp) * s2 - k_hold * qp
-                  - (c_hold + s.P["c_hinge"][k]) * dqp)
+                  - (c_hold + s.P["c_hinge"][k]) * dqp + t_stop)
         hinge_out.append((qh, dqh))
     return tau, spring_tau, hinge_out
 
@@ -453,6 +462,8 @@ def energy_function(layout: Layout) -> ca.Function:
     for k in range(layout.nh):
         qp, _, _, sp, _ = _hinge_plane(s, layout, k, kin)
         hinge += 0.5 * (s.scalar("k_hold") + s.scalar("k_mis") * sp * sp) * qp * qp
+        pen = ca.fmax(0, qp - s.scalar("q_stop")) - ca.fmax(0, -qp - s.scalar("q_stop"))
+        hinge += 0.5 * s.scalar("k_stop") * pen * pen
     contact = 0
     R = s.scalar("radius")
     for c in range(layout.nc):

@@ -51,6 +51,13 @@ class DynamicsParams:
       misalign_stiffness  50 N m/rad: resists in-plane folding of a module whose roll
                           selects another plane (times sin(psi)^2); 1 N m at 1.1 deg.
       misalign_damping    0.02 N m s/rad, times sin(psi)^2 as well.
+      hinge_stop_stiffness  200 N m/rad: the chassis stopper beyond the hinge limit
+                          (RobotParams.hinge_limit, 35 deg): 1 N m at 0.29 deg; it lives
+                          in the robot model because it is part of the module's structure,
+                          and inside the robot's substeps it is stable where the same
+                          stiffness coupled through a 1 ms step is not.
+      hinge_stop_damping  0.1 N m s/rad: about half the critical damping of the stop on
+                          a submodule's inertia, faded in over the first 0.2 deg.
       roll_damping        1e-4 N m s/rad: viscous roll bearing/lug friction.
       rolling_resistance  5e-4 m: lever arm of the normal force against rolling the
                           omniball lugs sideways (rolling-resistance coefficient 0.02 on
@@ -80,6 +87,8 @@ class DynamicsParams:
     hinge_coupling_damping: float = 0.0
     misalign_stiffness: float = 50.0
     misalign_damping: float = 0.02
+    hinge_stop_stiffness: float = 200.0
+    hinge_stop_damping: float = 0.1
     roll_damping: float = 1.0e-4
     rolling_resistance: float = 5.0e-4
     roll_speed_eps: float = 0.05
@@ -97,6 +106,7 @@ class DynamicsParams:
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise RobotParameterError(f"{name} must be a finite number > 0, got {v!r}")
         nonneg = ("contact_damping", "bristle_damping", "joint_damping", "hinge_damping",
+                  "hinge_stop_stiffness", "hinge_stop_damping",
                   "hinge_hold_stiffness", "hinge_hold_damping", "hinge_coupling_stiffness",
                   "hinge_coupling_damping", "misalign_stiffness",
                   "misalign_damping", "roll_damping", "rolling_resistance")
