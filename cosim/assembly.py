@@ -119,8 +119,10 @@ def build(scn: Scenario) -> Assembly:
         dyn_kw["joint_damping"] = scn["robot"]["joint_damping"]
     # The hinge end stop is the chassis' stopper: the robot model carries it (inside its
     # substeps), so the SEA FMU's own end stop is switched off here.
+    # Position mode holds each hinge at the gait's target; K_p_pos = 10 N m/rad keeps the
+    # clamping moments (~0.3 N m) from folding a module by more than a few degrees.
     sea = {"c_spring": 6.0, "d_spring": 0.02, "c_stop": 0.0, "lambda_stop": 0.0,
-           **scn.actuators.get("HingeSEA", {})}
+           "K_p_pos": 10.0, "K_d_pos": 0.2, **scn.actuators.get("HingeSEA", {})}
     # The SEA's spring torque depends on the hinge angle directly; the robot holds it with
     # the SEA's slope inside the step (interface Jacobian), else the explicit 1 ms coupling
     # of a stiff spring to a light hinge is unstable.
@@ -150,34 +152,54 @@ def build(scn: Scenario) -> Assembly:
                 conns += [(f"robot.{m}.{h}.q", f"{n}.q"), (f"robot.{m}.{h}.dq", f"{n}.dq"),
                           (f"{n}.tau_hinge", f"robot.{m}.{h}.tau_hinge")]
                 fixed[f"{n}.tau_ref"] = 0.0
-                fixed[f"{n}.q_ref"] = 0.0
                 seas.append(n)
         n = f"roll_{m}"
-        fmus.append(FMUComponent(n, _fmu("RollMotor"), scn.actuators.get("RollMotor", {})))
+        roll0 = {"angle.phi": math.radians(scn["robot"]["roll_start_deg"])}
+        fmus.append(FMUComponent(n, _fmu("RollMotor"), {**roll0, **scn.actuators.get("RollMotor", {})}))
         conns += [(f"{n}.phi", f"robot.{m}.roll.phi"), (f"{n}.w", f"robot.{m}.roll.w"),
                   (f"robot.{m}.roll.tau_load", f"{n}.tau_load")]
         fixed[f"{n}.w_ref"] = 0.0
         rolls.append(n)
-    host = HostController(Gait(scn, params, drives, rolls), [f"{d}.w_ref" for d in drives] + [f"{r}.phi_ref" for r in rolls],
-                          period_ns=scn.step_ns)
+    gait = Gait(scn, params, net, drives, seas, rolls)
+    host = HostController(gait, [f"{d}.w_ref" for d in drives] + [f"{r}.phi_ref" for r in rolls]
+                          + [f"{h}.q_ref" for h in seas], period_ns=scn.step_ns)
     return Assembly(scn, net, params, design, springs, rip, fmus, conns, fixed, host, s0, drives, seas, rolls)
 
 
 class Gait:
-    """The host's gait: ramp all crawler drives to the crawl speed, stop after a distance,
-    roll every module to the alignment angle at a given time."""
+    """The host's gait.
 
-    def __init__(self, scn: Scenario, params: RobotParams, drives: list[str], rolls: list[str]):
+    Drives: ramp to the crawl speed, stop after a distance. Roll: every module to the
+    alignment angle at a given time. Hinges (foldable modules): each SEA holds the fold
+    that puts its two submodules on the pipe's wall circle at the hinge's place (paper:
+    submodule centres on R_cin / R_cout), zero in straight pipe, projected on the hinge
+    plane the module's roll selects.
+    """
+
+    def __init__(self, scn: Scenario, params: RobotParams, net: Network, drives: list[str],
+                 seas: list[str], rolls: list[str]):
         g = scn["gait"]
         self.speed, self.ramp, self.t_start = g["speed_m_s"], g["ramp_s"], g["start_s"]
         self.stop_after = g["stop_after_m"]
         self.roll = math.radians(g["roll_align_deg"])
         self.roll_at = g["roll_at_s"] if g["roll_at_s"] is not None else 0.0
+        self.roll_start = math.radians(scn["robot"]["roll_start_deg"])
         self.r = params.sprocket_radius
         self.n_drives, self.n_rolls = len(drives), len(rolls)
+        self.net = net
         self.s0: float | None = None
         self.stopped_at: float | None = None
         self.v_at_stop = 0.0
+        # Arc-length offset of every hinge behind M1's leading end, and its module's wall
+        # side (+1 left: M1, M3; -1 right: M2), in the straight zig-zag.
+        l, L = params.module_length, params.link_length
+        link_axial = math.sqrt(max(L * L - (params.pipe_diameter - params.module_diameter) ** 2, 0.0))
+        self.l_sub = l / params.submodules
+        self.hinges = []
+        for h in seas:  # names sea_M<i>H<k>
+            i, k = int(h[5]) - 1, int(h[7])
+            self.hinges.append((i * (l + link_axial) + k * self.l_sub, 1 if i != 1 else -1, i))
+        self.half_gap = (params.pipe_diameter - params.module_diameter) / 2
 
     def command(self, t: float, s: float) -> float:
         """Track speed command at time t with the robot at arc length s."""
@@ -197,8 +219,23 @@ class Gait:
             return self.speed
         return self.speed * min(1.0, (t - self.t_start) / self.ramp)
 
+    def fold(self, s_lead: float, offset: float, side: int) -> float:
+        """In-plane hinge angle that follows the wall circle at the hinge (0 when straight).
+
+        The chain runs backwards along the pipe, so a left turn (curvature > 0) gives a
+        negative joint angle (distal minus proximal body angle)."""
+        s_h = s_lead - offset
+        ends = np.clip([s_h - self.l_sub / 2, s_h + self.l_sub / 2], 0.0, self.net.total_length)
+        c = float(np.mean(self.net.curvature(ends)))
+        if abs(c) < 1e-9:
+            return 0.0
+        radius = 1.0 / abs(c) - math.copysign(1.0, c) * side * self.half_gap
+        return -math.copysign(2.0 * math.asin(min(1.0, self.l_sub / (2.0 * radius))), c)
+
     def __call__(self, t_ns: int, outputs) -> list[float]:
         t = t_ns * 1e-9
-        v = self.command(t, outputs["robot.ref.s"])
-        roll = self.roll if t >= self.roll_at else 0.0
-        return [v / self.r] * self.n_drives + [roll] * self.n_rolls
+        s = outputs["robot.ref.s"]
+        v = self.command(t, s)
+        roll = self.roll if t >= self.roll_at else self.roll_start
+        folds = [self.fold(s, off, side) * math.cos(outputs[f"roll_M{i + 1}.phi"]) for off, side, i in self.hinges]
+        return [v / self.r] * self.n_drives + [roll] * self.n_rolls + folds

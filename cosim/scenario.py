@@ -44,6 +44,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "modules": Key(str, "foldable", choices=("rigid", "foldable"), help="module build"),
         "start_s": Key(NUM, 0.3, 0.0, 1e3, help="arc length of M1's leading end along the pipe [m]"),
         "joint_damping": Key(NUM, None, 0.0, 10.0, help="passive joint damping [N m s/rad]"),
+        "roll_start_deg": Key(NUM, 0.0, -180.0, 180.0,
+                              help="initial roll of every module (0: hinges fold in the bend plane)"),
     },
     "springs": {
         "design_mu": Key(NUM, None, 0.05, 2.0, help="mu the springs are designed for (default: the pipe's at the start)"),
@@ -56,7 +58,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "ramp_s": Key(NUM, 0.2, 0.0, 10.0, help="speed ramp time"),
         "start_s": Key(NUM, 0.1, 0.0, 60.0, help="time at which crawling starts"),
         "stop_after_m": Key(NUM, None, 0.0, 100.0, help="stop once this distance is covered"),
-        "roll_align_deg": Key(NUM, 0.0, -180.0, 180.0, help="roll target before steering"),
+        "roll_align_deg": Key(NUM, 0.0, -180.0, 180.0, help="roll target (0: hinge plane = bend plane)"),
         "roll_at_s": Key(NUM, None, 0.0, 600.0, help="time of the roll command"),
         "fold_torque_Nm": Key(NUM, 0.3, 0.0, 1.0, help="SEA torque that folds a module into a bend"),
     },

@@ -190,7 +190,8 @@ class FMUComponent(Component):
                 problems.append(f"component '{self.name}': unknown parameter '{key}'"
                                 + did_you_mean(key, settable, "parameter"))
                 continue
-            if v.causality != "parameter":
+            # A state's start value (initial="exact") may be set before initialization too.
+            if v.causality != "parameter" and not (v.causality == "local" and v.initial == "exact"):
                 hint = {"input": " (an input: connect it or give it a fixed input value)",
                         "calculatedParameter": " (it is calculated from other parameters)"}.get(v.causality, "")
                 problems.append(f"component '{self.name}': '{key}' is not a parameter but {v.causality}{hint}")
