@@ -26,6 +26,13 @@ SIDES = ("left", "right")
 # 10 % below the glossy paper's 0.55, the lowest friction the robot must climb on, so the
 # minimum-torque springs keep a margin there (at their design mu they have none).
 DEFAULT_DESIGN_MU = 0.5
+# Local walls are exact per segment; a stale one only matters for a contact crossing onto
+# the next segment: in 5 ms at 0.5 m/s a straight wall kept instead of a 60 mm elbow wall
+# is off by (2.5 mm)^2 / (2 * 60 mm) = 0.05 mm, half the contacts' static penetration.
+WALL_REFRESH_STEPS = 5
+# The host (gait) runs at the drives' cyclic rate, 100 Hz (CiA 402 cyclic synchronous
+# modes; the CAN network will carry it at this rate).
+HOST_PERIOD_NS = 10_000_000
 
 
 class RobotInPipe(Component):
@@ -133,7 +140,7 @@ def build(scn: Scenario) -> Assembly:
     robot = RobotComponent(springs, params, dyn, kinds="foldable" if foldable else "rigid",
                            posture=posture, walls=walls)
     uniform = len(net) == 1 and net.placed[0].segment.__class__.__name__ == "Straight"
-    rip = RobotInPipe(robot, walls, refresh_every=0 if uniform else 2)
+    rip = RobotInPipe(robot, walls, refresh_every=0 if uniform else WALL_REFRESH_STEPS)
 
     fmus: list[FMUComponent] = []
     conns: list[tuple[str, str]] = []
@@ -162,7 +169,8 @@ def build(scn: Scenario) -> Assembly:
         rolls.append(n)
     gait = Gait(scn, params, net, drives, seas, rolls)
     host = HostController(gait, [f"{d}.w_ref" for d in drives] + [f"{r}.phi_ref" for r in rolls]
-                          + [f"{h}.q_ref" for h in seas], period_ns=scn.step_ns)
+                          + [f"{h}.q_ref" for h in seas],
+                          period_ns=max(HOST_PERIOD_NS // scn.step_ns, 1) * scn.step_ns)
     return Assembly(scn, net, params, design, springs, rip, fmus, conns, fixed, host, s0, drives, seas, rolls)
 
 
@@ -200,6 +208,9 @@ class Gait:
             i, k = int(h[5]) - 1, int(h[7])
             self.hinges.append((i * (l + link_axial) + k * self.l_sub, 1 if i != 1 else -1, i))
         self.half_gap = (params.pipe_diameter - params.module_diameter) / 2
+        self._offsets = np.array([h[0] for h in self.hinges])
+        self._sides = np.array([h[1] for h in self.hinges], dtype=float)
+        self._modules = [h[2] for h in self.hinges]
 
     def command(self, t: float, s: float) -> float:
         """Track speed command at time t with the robot at arc length s."""
@@ -219,23 +230,25 @@ class Gait:
             return self.speed
         return self.speed * min(1.0, (t - self.t_start) / self.ramp)
 
-    def fold(self, s_lead: float, offset: float, side: int) -> float:
-        """In-plane hinge angle that follows the wall circle at the hinge (0 when straight).
+    def folds(self, s_lead: float) -> np.ndarray:
+        """In-plane hinge angles that follow the wall circles at the hinges (0 when straight).
 
         The chain runs backwards along the pipe, so a left turn (curvature > 0) gives a
         negative joint angle (distal minus proximal body angle)."""
-        s_h = s_lead - offset
-        ends = np.clip([s_h - self.l_sub / 2, s_h + self.l_sub / 2], 0.0, self.net.total_length)
-        c = float(np.mean(self.net.curvature(ends)))
-        if abs(c) < 1e-9:
-            return 0.0
-        radius = 1.0 / abs(c) - math.copysign(1.0, c) * side * self.half_gap
-        return -math.copysign(2.0 * math.asin(min(1.0, self.l_sub / (2.0 * radius))), c)
+        s_h = s_lead - self._offsets
+        ends = np.clip(np.concatenate([s_h - self.l_sub / 2, s_h + self.l_sub / 2]), 0.0, self.net.total_length)
+        c = self.net.curvature(ends).reshape(2, -1).mean(axis=0)
+        out = np.zeros(len(s_h))
+        bent = np.abs(c) > 1e-9
+        if np.any(bent):
+            radius = 1.0 / np.abs(c[bent]) - np.sign(c[bent]) * self._sides[bent] * self.half_gap
+            out[bent] = -np.sign(c[bent]) * 2.0 * np.arcsin(np.minimum(1.0, self.l_sub / (2.0 * radius)))
+        return out
 
     def __call__(self, t_ns: int, outputs) -> list[float]:
         t = t_ns * 1e-9
         s = outputs["robot.ref.s"]
         v = self.command(t, s)
         roll = self.roll if t >= self.roll_at else self.roll_start
-        folds = [self.fold(s, off, side) * math.cos(outputs[f"roll_M{i + 1}.phi"]) for off, side, i in self.hinges]
-        return [v / self.r] * self.n_drives + [roll] * self.n_rolls + folds
+        q = self.folds(s) * np.cos([outputs[f"roll_M{i + 1}.phi"] for i in self._modules])
+        return [v / self.r] * self.n_drives + [roll] * self.n_rolls + list(q)
