@@ -121,7 +121,7 @@ def build(scn: Scenario) -> Assembly:
         springs = Springs(k, q0)
     else:
         springs = Springs.from_design(design)
-    dyn_kw = {}
+    dyn_kw = {"rigid_contacts": scn["robot"]["rigid_contacts"]}
     if scn["robot"]["joint_damping"] is not None:
         dyn_kw["joint_damping"] = scn["robot"]["joint_damping"]
     # The hinge end stop is the chassis' stopper: the robot model carries it (inside its

@@ -44,6 +44,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "modules": Key(str, "foldable", choices=("rigid", "foldable"), help="module build"),
         "start_s": Key(NUM, 0.3, 0.0, 1e3, help="arc length of M1's leading end along the pipe [m]"),
         "joint_damping": Key(NUM, None, 0.0, 10.0, help="passive joint damping [N m s/rad]"),
+        "rigid_contacts": Key(int, 1, 1, 5, help="wall contacts along a rigid module (1: the paper's omniball at its middle)"),
         "roll_start_deg": Key(NUM, 0.0, -180.0, 180.0,
                               help="initial roll of every module (0: hinges fold in the bend plane)"),
     },
@@ -118,6 +119,11 @@ def _check(path: Path | None, section: str, key: str, value: Any, spec: Key) -> 
             raise ScenarioError(f"{where} = {value!r} is outside the allowed range [{spec.lo:g}, {spec.hi:g}]"
                                 + (f" ({spec.help})" if spec.help else ""))
         return float(value)
+    if spec.kind is int:
+        if isinstance(value, bool) or not isinstance(value, int) or not (spec.lo <= value <= spec.hi):
+            raise ScenarioError(f"{where} must be a whole number in [{spec.lo:g}, {spec.hi:g}], got {value!r}"
+                                + (f" ({spec.help})" if spec.help else ""))
+        return value
     if spec.kind is str and not isinstance(value, str):
         raise ScenarioError(f"{where} must be a string, got {value!r}")
     if spec.choices and value not in spec.choices:
