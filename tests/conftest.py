@@ -44,6 +44,17 @@ class Loaded:
         m.instantiate()
         return m
 
+    def started(self, kind: str = "cs", name: str = "inst"):
+        """An instance through setupExperiment and initialization (CS: step mode; ME:
+        continuous-time mode)."""
+        inst = self.slave(name) if kind == "cs" else self.model(name)
+        inst.setupExperiment(startTime=0.0)
+        inst.enterInitializationMode()
+        inst.exitInitializationMode()
+        if kind == "me":
+            inst.enterContinuousTimeMode()
+        return inst
+
     def names(self, causality: str) -> list[str]:
         return [v.name for v in self.md.modelVariables if v.causality == causality]
 

@@ -76,10 +76,7 @@ def _steps(s, vr_in, n, t0, h, u=0.2):
 def test_state_save_restore_and_serialize_bit_identical(fixture_fmu: Path, load) -> None:
     for fmu in _all_fmus(fixture_fmu):
         L = load(fmu)
-        s = L.slave()
-        s.setupExperiment(startTime=0.0)
-        s.enterInitializationMode()
-        s.exitInitializationMode()
+        s = L.started("cs")
         vr_in = [L.vr[n] for n in L.names("input")]
         vr_all = [v.valueReference for v in L.md.modelVariables if v.type == "Real"]
         t = _steps(s, vr_in, 50, 0.0, 1e-3)
@@ -105,11 +102,7 @@ def test_state_save_restore_and_serialize_bit_identical(fixture_fmu: Path, load)
 def test_directional_derivatives_match_finite_differences(fixture_fmu: Path, load) -> None:
     for fmu in _all_fmus(fixture_fmu):
         L = load(fmu)
-        m = L.model()
-        m.setupExperiment(startTime=0.0)
-        m.enterInitializationMode()
-        m.exitInitializationMode()
-        m.enterContinuousTimeMode()
+        m = L.started("me")
         nx = len(L.md.derivatives)
         x_vr = [d.variable.derivative.valueReference for d in L.md.derivatives]
         dx_vr = [d.variable.valueReference for d in L.md.derivatives]
@@ -145,22 +138,14 @@ def test_directional_derivatives_match_finite_differences(fixture_fmu: Path, loa
         m.freeInstance()
 
 
-def _initialized(L):
-    s = L.slave()
-    s.setupExperiment(startTime=0.0)
-    s.enterInitializationMode()
-    s.exitInitializationMode()
-    return s
-
-
 def test_dostep_rejects_bad_step_and_time_mismatch(fixture_fmu: Path, load) -> None:
     L = load(fixture_fmu)
     for bad in [(0.0, 0.0), (0.0, -1e-3), (0.5, 1e-3)]:
-        s = _initialized(L)
+        s = L.started()
         with pytest.raises(FMICallException):
             s.doStep(*bad)
         s.freeInstance()
-    s = _initialized(L)
+    s = L.started()
     s.doStep(0.0, 1e-3)
     s.doStep(1e-3, 2.5e-3)  # variable step sizes are fine
     s.freeInstance()
@@ -189,7 +174,7 @@ def test_typed_access_boolean_integer_string(fixture_fmu: Path, load) -> None:
     for call in (lambda s: s.getInteger([99]), lambda s: s.getBoolean([5]), lambda s: s.getReal([10_000]),
                  lambda s: s.getReal([L.vr["doubleGain"] + 10]), lambda s: s.setReal([L.vr["wn"]], [1.0]),
                  lambda s: s.setReal([L.vr["a"]], [1.0])):
-        s = _initialized(L)
+        s = L.started()
         with pytest.raises(FMICallException):
             call(s)
         s.freeInstance()
@@ -197,7 +182,7 @@ def test_typed_access_boolean_integer_string(fixture_fmu: Path, load) -> None:
 
 def test_tunable_parameter_changes_calculated_parameter(fixture_fmu: Path, load) -> None:
     L = load(fixture_fmu)
-    s = _initialized(L)
+    s = L.started()
     s.doStep(0.0, 1e-3)
     s.setReal([L.vr["k"]], [80.0])
     assert s.getReal([L.vr["wn"]])[0] == pytest.approx(np.sqrt(80.0 / 0.5), rel=1e-14)
@@ -251,10 +236,7 @@ def test_plain_c_master_gets_the_same_bits_as_fmpy(fixture_fmu: Path, load, tmp_
         proc = subprocess.run(args, capture_output=True, text=True)
         assert proc.returncode == 0, proc.stderr
         plain = [float(v) for v in proc.stdout.split()]
-        s = L.slave()
-        s.setupExperiment(startTime=0.0)
-        s.enterInitializationMode()
-        s.exitInitializationMode()
+        s = L.started("cs")
         t = 0.0
         for _ in range(200):
             s.setReal([L.vr[n] for n in ins], list(u.values()))
@@ -270,11 +252,7 @@ def test_model_structure_dependencies_cover_the_jacobian(fixture_fmu: Path, load
     for fmu in _all_fmus(fixture_fmu):
         L = load(fmu)
         index = {v.valueReference: k + 1 for k, v in enumerate(L.md.modelVariables) if v.type == "Real"}
-        m = L.model()
-        m.setupExperiment(startTime=0.0)
-        m.enterInitializationMode()
-        m.exitInitializationMode()
-        m.enterContinuousTimeMode()
+        m = L.started("me")
         knowns = [d.variable.derivative.valueReference for d in L.md.derivatives] + [L.vr[n] for n in L.names("input")]
         rng = np.random.default_rng(3)
         nx = len(L.md.derivatives)
