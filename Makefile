@@ -37,5 +37,12 @@ cosim: $(STAMP) fmus
 reproduce: $(STAMP)
 	$(PY) -m cosim design report --out docs/paper-reproduction.md
 
+# Component benchmarks (master overhead vs plain FMPy, robot step, pipe queries), each
+# comparison measured within one run. Scenario real-time factors are in the summaries.
+bench: $(STAMP) fmus
+	$(PY) -m cosim.master.bench
+	$(PY) -m cosim.robot.bench
+	$(PY) -m cosim.pipe.bench
+
 clean:
 	rm -rf fmus/build results .pytest_cache

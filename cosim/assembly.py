@@ -13,7 +13,7 @@ import numpy as np
 
 from cosim.design import RobotParams, VerticalDesign, straight_posture, vertical_design
 from cosim.master import Component, FMUComponent, HostController, Port
-from cosim.pipe import Network, network_from_dict
+from cosim.pipe import Network, Straight, network_from_dict
 from cosim.robot import DynamicsParams, RobotComponent
 from cosim.robot.params import Springs
 from cosim.robot.pipe_walls import NetworkWalls, place_posture
@@ -109,7 +109,7 @@ def build(scn: Scenario) -> Assembly:
     s0 = scn["robot"]["start_s"]
     if s0 > net.total_length:
         raise ScenarioError(f"{scn.path}: [robot] start_s = {s0:g} m is beyond the pipe's end ({net.total_length:g} m)")
-    D0, mu0 = float(net.diameter(s0)), float(net.mu(s0))
+    D0 = float(net.diameter(s0))
     foldable = scn["robot"]["modules"] == "foldable"
     params = dataclasses.replace(RobotParams(), pipe_diameter=D0)
     sp = scn["springs"]
@@ -133,13 +133,12 @@ def build(scn: Scenario) -> Assembly:
     # The SEA's spring torque depends on the hinge angle directly; the robot holds it with
     # the SEA's slope inside the step (interface Jacobian), else the explicit 1 ms coupling
     # of a stiff spring to a light hinge is unstable.
-    dyn = DynamicsParams(hinge_coupling_stiffness=sea["c_spring"], hinge_coupling_damping=sea["d_spring"],
-                         gravity_direction=(0.0, -1.0), **dyn_kw)
+    dyn = DynamicsParams(hinge_coupling_stiffness=sea["c_spring"], hinge_coupling_damping=sea["d_spring"], **dyn_kw)
     walls = NetworkWalls(net)
     posture = place_posture(straight_posture(params, params.submodules if foldable else 1), net, s0)
     robot = RobotComponent(springs, params, dyn, kinds="foldable" if foldable else "rigid",
                            posture=posture, walls=walls)
-    uniform = len(net) == 1 and net.placed[0].segment.__class__.__name__ == "Straight"
+    uniform = len(net) == 1 and isinstance(net.placed[0].segment, Straight)
     rip = RobotInPipe(robot, walls, refresh_every=0 if uniform else WALL_REFRESH_STEPS)
 
     fmus: list[FMUComponent] = []
