@@ -90,6 +90,7 @@ class Assembly:
     drive_names: list[str] = field(default_factory=list)
     sea_names: list[str] = field(default_factory=list)
     roll_names: list[str] = field(default_factory=list)
+    mirrored: bool = False  # the pipe is simulated mirrored (x -> -x): M1/M3 on its right wall
 
     @property
     def components(self) -> list[Component]:
@@ -103,9 +104,33 @@ def _fmu(kind: str) -> Path:
     return p
 
 
+def mirrored_pipe(pipe: dict) -> dict:
+    """The pipe spec mirrored about the vertical through its start (x -> -x).
+
+    The planar robot keeps M1 and M3 on its left wall; putting them on the right wall (the
+    robot rolled 180 deg about the pipe axis) is the same as mirroring the pipe, and gravity
+    (along -y) is unchanged by the mirror."""
+    out = dict(pipe)
+    out["direction_deg"] = 180.0 - float(pipe.get("direction_deg", 90.0))
+    if "start" in pipe:
+        out["start"] = [-float(pipe["start"][0]), float(pipe["start"][1])]
+    out["segment"] = [dict(seg, angle_deg=-float(seg["angle_deg"])) if "angle_deg" in seg else dict(seg)
+                      for seg in pipe.get("segment", [])]
+    return out
+
+
+def wants_mirror(scn: Scenario) -> bool:
+    side = scn["robot"]["zigzag_side"]
+    if side == "inner":
+        turns = [float(seg["angle_deg"]) for seg in scn.pipe.get("segment", []) if "angle_deg" in seg]
+        return bool(turns) and turns[0] < 0
+    return side == "right"
+
+
 def build(scn: Scenario) -> Assembly:
     """Components, connections and the gait for one scenario."""
-    net = network_from_dict(scn.pipe, source=str(scn.path or "pipe"))
+    mirror = wants_mirror(scn)
+    net = network_from_dict(mirrored_pipe(scn.pipe) if mirror else scn.pipe, source=str(scn.path or "pipe"))
     s0 = scn["robot"]["start_s"]
     if s0 > net.total_length:
         raise ScenarioError(f"{scn.path}: [robot] start_s = {s0:g} m is beyond the pipe's end ({net.total_length:g} m)")
@@ -170,7 +195,8 @@ def build(scn: Scenario) -> Assembly:
     host = HostController(gait, [f"{d}.w_ref" for d in drives] + [f"{r}.phi_ref" for r in rolls]
                           + [f"{h}.q_ref" for h in seas],
                           period_ns=max(HOST_PERIOD_NS // scn.step_ns, 1) * scn.step_ns)
-    return Assembly(scn, net, params, design, springs, rip, fmus, conns, fixed, host, s0, drives, seas, rolls)
+    return Assembly(scn, net, params, design, springs, rip, fmus, conns, fixed, host, s0, drives, seas, rolls,
+                    mirrored=mirror)
 
 
 class Gait:

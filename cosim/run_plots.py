@@ -42,7 +42,11 @@ def plot_run(asm, data: dict[str, np.ndarray], snapshots: list[tuple[float, dict
         _robot(ax, pose, cmap(k / max(1, len(picks) - 1)), 0.9)
         ax.annotate(f"{ts:.2f} s", pose["start"][0], fontsize=7, color=cmap(k / max(1, len(picks) - 1)))
     ax.set_title(f"{asm.scenario.name}: robot at {len(picks)} instants")
-    ax.set_xlabel("x [m]")
+    if asm.mirrored:  # simulated mirrored (M1/M3 on the right wall): show the pipe as specified
+        ax.invert_xaxis()
+        ax.set_xlabel("x [m] of the mirrored simulation, shown flipped (M1, M3 on the right wall)")
+    if not asm.mirrored:
+        ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_aspect("equal")
     ax.xaxis.set_major_locator(plt.MaxNLocator(4))

@@ -44,6 +44,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "modules": Key(str, "foldable", choices=("rigid", "foldable"), help="module build"),
         "start_s": Key(NUM, 0.3, 0.0, 1e3, help="arc length of M1's leading end along the pipe [m]"),
         "joint_damping": Key(NUM, None, 0.0, 10.0, help="passive joint damping [N m s/rad]"),
+        "zigzag_side": Key(str, "left", choices=("left", "right", "inner"),
+                           help="wall of M1 and M3 seen in the travel direction; 'inner': the inner wall of the first elbow (the paper's minimum-energy posture, reached by rolling the robot about the pipe axis)"),
         "rigid_contacts": Key(int, 1, 1, 5, help="wall contacts along a rigid module (1: the paper's omniball at its middle)"),
         "roll_start_deg": Key(NUM, 0.0, -180.0, 180.0,
                               help="initial roll of every module (0: hinges fold in the bend plane)"),
