@@ -77,3 +77,19 @@ def test_short_run_is_bit_identical(tmp_path: Path) -> None:
         assert s["sim_time_s"] == pytest.approx(0.3)
     for key in runs[0].files:
         assert runs[0][key].tobytes() == runs[1][key].tobytes(), key
+
+
+def test_mirrored_pipe_is_the_mirror_image() -> None:
+    from cosim.assembly import mirrored_pipe, wants_mirror
+    from cosim.pipe import network_from_dict
+
+    scn = S.load("elbow90_v2h")
+    a = network_from_dict(scn.pipe)
+    b = network_from_dict(mirrored_pipe(scn.pipe))
+    s = np.linspace(0, a.total_length, 50)
+    pa, pb = a.point(s), b.point(s)
+    np.testing.assert_allclose(pb[:, 0], -pa[:, 0], atol=1e-12)
+    np.testing.assert_allclose(pb[:, 1], pa[:, 1], atol=1e-12)
+    np.testing.assert_allclose(b.curvature(s), -a.curvature(s), atol=1e-12)
+    assert wants_mirror(scn)                       # right turn, M1/M3 to the inner wall
+    assert not wants_mirror(S.load("elbow90_h2v"))  # left turn: already on the inner wall
