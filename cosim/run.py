@@ -24,6 +24,7 @@ def run_scenario(scn: Scenario | str, out_dir: Path | None = None, *, tqdm: bool
     scn = load(scn) if isinstance(scn, (str, Path)) else scn
     out = Path(out_dir) if out_dir is not None else RESULTS / scn.name
     out.mkdir(parents=True, exist_ok=True)
+    t_setup = time.perf_counter()
     asm = build(scn)
     snapshots: list[tuple[float, dict]] = []
 
@@ -35,16 +36,16 @@ def run_scenario(scn: Scenario | str, out_dir: Path | None = None, *, tqdm: bool
                     gauss_seidel_order=["robot", *[f.name for f in asm.fmus]], fixed_inputs=asm.fixed_inputs,
                     host=asm.host)
     stop_ns = int(round(scn.duration_s * 1e9))
-    t0 = time.perf_counter()
+    setup_s = time.perf_counter() - t_setup
     with master:
         res = master.run(stop_ns, out_dir=out, csv_every=10, tqdm=tqdm, progress=snap,
                          progress_interval_ns=int(SNAPSHOT_INTERVAL_S * 1e9),
                          config={"scenario": scn.sections, "pipe": scn.pipe, "actuators": scn.actuators,
                                  "springs_stiffness_Nm_per_rad": list(asm.springs.stiffness),
                                  "springs_preload_rad": list(asm.springs.preload)})
-    wall = time.perf_counter() - t0
     snap(stop_ns, stop_ns)
-    summary = summarize(asm, res.data, wall)
+    summary = summarize(asm, res.data, res.wall_time_s)  # the run itself (initialize + steps)
+    summary["setup_time_s"] = setup_s  # loading the FMUs, compiling/loading the robot
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     if plots:
         from cosim import run_plots
