@@ -37,12 +37,13 @@ cosim: $(STAMP) fmus
 reproduce: $(STAMP)
 	$(PY) -m cosim design report --out docs/paper-reproduction.md
 
-# Component benchmarks (master overhead vs plain FMPy, robot step, pipe queries), each
-# comparison measured within one run. Scenario real-time factors are in the summaries.
+# Benchmarks: master overhead per FMU-step beside a plain FMPy loop, the robot's step, the
+# pipe queries (each comparison within one run), and every scenario's real-time factor.
 bench: $(STAMP) fmus
 	$(PY) -m cosim.master.bench
 	$(PY) -m cosim.robot.bench
 	$(PY) -m cosim.pipe.bench
+	$(PY) -m cosim.bench
 
 clean:
 	rm -rf fmus/build results .pytest_cache
