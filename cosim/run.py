@@ -16,6 +16,9 @@ from cosim.scenario import Scenario, load
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 SNAPSHOT_INTERVAL_S = 0.25
+# The CSV is for people and other tools (every 50th step: 20 rows per simulated second);
+# the npz keeps every step. Formatting the CSV is the costly part of recording.
+CSV_EVERY = 50
 
 
 def run_scenario(scn: Scenario | str, out_dir: Path | None = None, *, tqdm: bool = True,
@@ -38,7 +41,7 @@ def run_scenario(scn: Scenario | str, out_dir: Path | None = None, *, tqdm: bool
     stop_ns = int(round(scn.duration_s * 1e9))
     setup_s = time.perf_counter() - t_setup
     with master:
-        res = master.run(stop_ns, out_dir=out, csv_every=10, tqdm=tqdm, progress=snap,
+        res = master.run(stop_ns, out_dir=out, csv_every=CSV_EVERY, tqdm=tqdm, progress=snap,
                          progress_interval_ns=int(SNAPSHOT_INTERVAL_S * 1e9),
                          config={"scenario": scn.sections, "pipe": scn.pipe, "actuators": scn.actuators,
                                  "springs_stiffness_Nm_per_rad": list(asm.springs.stiffness),

@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from .batch import BatchMemberError
 from .component import Component
 from .connections import Wiring
 from .errors import ComponentError, ConfigurationError, CosimError, NonFiniteOutputError, did_you_mean
@@ -38,6 +39,10 @@ from .stepcontrol import StepControl
 
 ORDERS = ("jacobi", "gauss-seidel")
 _add_reduce = np.add.reduce
+
+
+def _noop(_values) -> None:
+    pass
 ProgressCallback = Callable[[int, int], None]
 
 
@@ -97,7 +102,8 @@ class Master:
                  fixed_inputs: Mapping[str, float] | None = None,
                  host: HostFunction | HostController | None = None,
                  host_inputs: Sequence[str] | None = None, host_period_ns: int | None = None,
-                 step_control: StepControl | None = None, check_finite: bool = True):
+                 step_control: StepControl | None = None, check_finite: bool = True,
+                 batch_fmus: bool = True):
         if isinstance(host, HostController):
             if host_inputs is not None or host_period_ns is not None:
                 raise ConfigurationError("give host_inputs/host_period_ns inside the HostController, not twice")
@@ -167,6 +173,8 @@ class Master:
         self._plan = [(i, self.components[i].set_inputs, self.components[i].step,
                        self.components[i].get_outputs, self._u_views[i], self._y_views[i], self._src[i])
                       for i in self._sequence]
+        if batch_fmus:
+            self._plan = self._batched(self._plan)
         self._t0 = 0
         self._t = 0
         self._h_ctrl: int | None = None
@@ -333,6 +341,8 @@ class Master:
         except CosimError:
             raise
         except Exception as e:
+            if isinstance(e, BatchMemberError):  # name the FMU that failed, not the batch
+                i, e = e.index, e.error
             if row is not None and not self._jacobi:
                 self._fill_row(row, outputs=False, failed_at=i)
             raise self._component_error(i, t, h, e, "step") from e
@@ -342,6 +352,39 @@ class Master:
             s = _add_reduce(self._y_all)  # a NaN/inf anywhere makes the sum non-finite
             if not -math.inf < s < math.inf:
                 self._check_outputs(t, h)
+
+    def _batched(self, plan: list) -> list:
+        """Consecutive FMU components of the plan stepped by one C call (batch.py).
+
+        The batch entry gathers, sets, steps and gets inside C, so its own set/get slots
+        are no-ops on empty buffers."""
+        from .batch import FMUBatch, library
+        from .fmu import FMUComponent
+
+        lib = library()
+        if lib is None:
+            return plan
+        out, run = [], []
+        empty = np.empty(0)
+        empty_src = np.empty(0, dtype=np.intp)
+
+        def flush() -> None:
+            if len(run) < 2:
+                out.extend(run)
+            else:
+                members = [(e[0], self.components[e[0]], e[4], e[5], None if self._jacobi else e[6]) for e in run]
+                batch = FMUBatch(lib, members, self._signals)
+                out.append((run[0][0], _noop, batch.step, lambda: empty, empty, empty, empty_src))
+            run.clear()
+
+        for entry in plan:
+            if type(self.components[entry[0]]) is FMUComponent:
+                run.append(entry)
+            else:
+                flush()
+                out.append(entry)
+        flush()
+        return out
 
     def _fill_row(self, row: np.ndarray, outputs: bool, failed_at: int | None = None) -> None:
         ny = len(self._rec_y)

@@ -1,0 +1,48 @@
+"""Runs of FMUs stepped in one C call give the same bits as the per-FMU path, and a failing
+member is named as itself."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cosim import scenario as S
+from cosim.assembly import build
+from cosim.master import ComponentError, FMUComponent, Master
+from cosim.master.batch import library
+from master_helpers import DRIVE
+
+pytestmark = pytest.mark.skipif(library() is None, reason="no C compiler for the batch helper")
+
+
+def _scenario_run(order: str, batch: bool) -> dict[str, np.ndarray]:
+    scn = S.load("elbow45_roll_align")  # 15 FMUs, the robot, the host
+    asm = build(scn)
+    kw = {"gauss_seidel_order": ["robot", *[f.name for f in asm.fmus]]} if order == "gauss-seidel" else {}
+    with Master(asm.components, asm.connections, order=order, fixed_inputs=asm.fixed_inputs,
+                host=asm.host, batch_fmus=batch, **kw) as m:
+        n_entries = len(m._plan)
+        res = m.run(400_000_000)
+    assert n_entries == (2 if batch else 16)  # robot + one batch of 15 FMUs
+    return res.data
+
+
+@pytest.mark.parametrize("order", ["gauss-seidel", "jacobi"])
+def test_batched_fmus_are_bit_identical_to_the_plain_path(order: str) -> None:
+    a, b = _scenario_run(order, True), _scenario_run(order, False)
+    assert a.keys() == b.keys()
+    for k in a:
+        assert a[k].tobytes() == b[k].tobytes(), k
+
+
+def test_failing_batch_member_is_named() -> None:
+    # The second of three batched drives diverges (one 5 ms RK4 substep on its 1 kHz current
+    # loop); the error names it and the step, not the batch.
+    comps = [FMUComponent("d1", DRIVE), FMUComponent("d2", DRIVE, {"solver_max_step": 1.0}),
+             FMUComponent("d3", DRIVE)]
+    m = Master(comps, step_ns=5_000_000, order="gauss-seidel",
+               fixed_inputs={f"d{k}.w_ref": 10.0 for k in (1, 2, 3)})
+    assert len(m._plan) == 1
+    with m, pytest.raises(ComponentError) as info:
+        m.run(2_000_000_000)
+    assert info.value.component == "d2"
+    assert "fmi2DoStep failed" in str(info.value)
