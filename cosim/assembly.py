@@ -33,6 +33,11 @@ WALL_REFRESH_STEPS = 5
 # The host (gait) runs at the drives' cyclic rate, 100 Hz (CiA 402 cyclic synchronous
 # modes; the CAN network will carry it at this rate).
 HOST_PERIOD_NS = 10_000_000
+# RK4 substep inside the actuator FMUs: 4 per 1 ms step. Their fastest mode (the current
+# loop, -6.2e3 1/s) is stable up to 4.5e-4 s (modelica/README.md); against 1e-4 s the
+# drive torques and currents differ by about 0.1 % of their range
+# (tests/test_scenarios.py), for 1.4x the speed of the whole co-simulation.
+FMU_SUBSTEP_S = 2.5e-4
 
 
 class RobotInPipe(Component):
@@ -154,7 +159,8 @@ def build(scn: Scenario) -> Assembly:
     # Position mode holds each hinge at the gait's target; K_p_pos = 10 N m/rad keeps the
     # clamping moments (~0.3 N m) from folding a module by more than a few degrees.
     sea = {"c_spring": 6.0, "d_spring": 0.02, "c_stop": 0.0, "lambda_stop": 0.0,
-           "K_p_pos": 10.0, "K_d_pos": 0.2, **scn.actuators.get("HingeSEA", {})}
+           "K_p_pos": 10.0, "K_d_pos": 0.2, "solver_max_step": FMU_SUBSTEP_S,
+           **scn.actuators.get("HingeSEA", {})}
     # The SEA's spring torque depends on the hinge angle directly; the robot holds it with
     # the SEA's slope inside the step (interface Jacobian), else the explicit 1 ms coupling
     # of a stiff spring to a light hinge is unstable.
@@ -173,7 +179,8 @@ def build(scn: Scenario) -> Assembly:
     for m in MODULES:
         for side in SIDES:
             n = f"drive_{m}{side[0].upper()}"
-            fmus.append(FMUComponent(n, _fmu("DriveMotor"), scn.actuators.get("DriveMotor", {})))
+            fmus.append(FMUComponent(n, _fmu("DriveMotor"), {"solver_max_step": FMU_SUBSTEP_S,
+                                                              **scn.actuators.get("DriveMotor", {})}))
             conns += [(f"{n}.v_track", f"robot.{m}.{side}.v_track"), (f"robot.{m}.{side}.tau_load", f"{n}.tau_load")]
             drives.append(n)
         if foldable:
@@ -185,7 +192,7 @@ def build(scn: Scenario) -> Assembly:
                 fixed[f"{n}.tau_ref"] = 0.0
                 seas.append(n)
         n = f"roll_{m}"
-        roll0 = {"angle.phi": math.radians(scn["robot"]["roll_start_deg"])}
+        roll0 = {"angle.phi": math.radians(scn["robot"]["roll_start_deg"]), "solver_max_step": FMU_SUBSTEP_S}
         fmus.append(FMUComponent(n, _fmu("RollMotor"), {**roll0, **scn.actuators.get("RollMotor", {})}))
         conns += [(f"{n}.phi", f"robot.{m}.roll.phi"), (f"{n}.w", f"robot.{m}.roll.w"),
                   (f"robot.{m}.roll.tau_load", f"{n}.tau_load")]

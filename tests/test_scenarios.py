@@ -93,3 +93,21 @@ def test_mirrored_pipe_is_the_mirror_image() -> None:
     np.testing.assert_allclose(b.curvature(s), -a.curvature(s), atol=1e-12)
     assert wants_mirror(scn)                       # right turn, M1/M3 to the inner wall
     assert not wants_mirror(S.load("elbow90_h2v"))  # left turn: already on the inner wall
+
+
+def test_fmu_substep_of_the_cosimulation_is_accurate(tmp_path: Path) -> None:
+    """The actuator FMUs' RK4 substep used in the scenarios against a 2.5x finer one."""
+    from cosim.assembly import FMU_SUBSTEP_S
+    from cosim.run import run_scenario
+
+    runs = {}
+    for h in (FMU_SUBSTEP_S, 1e-4):
+        doc = copy.deepcopy(BASE)
+        doc["scenario"]["duration_s"] = 0.8
+        doc["actuators"] = {k: {"solver_max_step": h} for k in ("DriveMotor", "RollMotor")}
+        run_scenario(S.parse(doc, Path("h.toml")), tmp_path / str(h), tqdm=False, plots=False)
+        runs[h] = np.load(tmp_path / str(h) / "results.npz")
+    a, b = runs[FMU_SUBSTEP_S], runs[1e-4]
+    for key in ("drive_M1L.tau_out", "drive_M2L.i", "robot.M2.c2.own.N", "robot.ref.s"):
+        span = np.ptp(b[key])
+        assert np.max(np.abs(a[key] - b[key])) <= 5e-3 * span, key
