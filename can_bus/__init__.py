@@ -1,0 +1,16 @@
+"""CAN bus of the COCrIP drives: CANopen/CiA 402 protocol foundations.
+
+- `can_bus.dbc`: the frame layout (PDOs, SYNC, NMT, heartbeat, EMCY) as data and the
+  generated `cocrip.dbc`;
+- `can_bus.cia402`: emulated CiA 402 drive nodes (state machine, object dictionary, PDOs);
+- `can_bus.busload`: bus load per bus and control rate (`python -m can_bus load`);
+- `can_bus.drives`: drive names, kinds and node IDs.
+"""
+from can_bus.busload import BusConfig, BusLoad, BusOverload, ConfigError, bus_loads, check
+from can_bus.cia402 import DriveCommand, DriveNode, Mode, Rx, State, StateMachine, drive_nodes
+from can_bus.dbc import DBC_PATH, build_database, load_database
+from can_bus.drives import DEFAULT_NODES, Drive, DriveKind, drives
+
+__all__ = ["BusConfig", "BusLoad", "BusOverload", "ConfigError", "bus_loads", "check", "DriveCommand",
+           "DriveNode", "Mode", "Rx", "State", "StateMachine", "drive_nodes", "DBC_PATH", "build_database",
+           "load_database", "DEFAULT_NODES", "Drive", "DriveKind", "drives"]

@@ -1,0 +1,73 @@
+"""`python -m can_bus COMMAND`: bus load of a configuration, DBC regeneration."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from can_bus import busload, dbc
+
+
+def _load(ns: argparse.Namespace) -> int:
+    try:
+        cfg = busload.load_config(ns.config) if ns.config else busload.BusConfig()
+        # Flags given on the command line override the file.
+        over = {k: v for k, v in (("bitrate", ns.bitrate), ("buses", ns.buses)) if v is not None}
+        if ns.rate is not None:
+            over["rates_hz"] = tuple(ns.rate)
+        if ns.heartbeat_ms is not None:
+            over["heartbeat_s"] = ns.heartbeat_ms / 1000.0
+        if over:
+            bus_of = cfg.bus_of if over.get("buses", cfg.buses) == cfg.buses else None
+            cfg = busload.BusConfig(**{**cfg.__dict__, **over, "bus_of": bus_of})
+        if ns.nodes is not None:
+            cfg = cfg.with_first(ns.nodes)
+    except busload.ConfigError as exc:
+        print(f"error: bad CAN configuration: {exc}", file=sys.stderr)
+        return 2
+    loads = busload.bus_loads(cfg)
+    print(busload.format_report(loads, cfg))
+    try:
+        for w in busload.check(loads):
+            print(f"warning: {w}", file=sys.stderr)
+    except busload.BusOverload as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def _dbc(ns: argparse.Namespace) -> int:
+    if ns.check:
+        same = dbc.dbc_up_to_date()
+        print(f"{dbc.DBC_PATH}: {'up to date' if same else 'differs from can_bus/dbc.py (run python -m can_bus dbc)'}")
+        return 0 if same else 1
+    print(dbc.write_dbc())
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m can_bus", allow_abbrev=False, description="COCrIP CAN bus tools")
+    sub = ap.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    p = sub.add_parser("load", allow_abbrev=False, help="bus load per bus and control rate",
+                       description="Frames/s, bits per frame (worst-case and typical stuffing), utilization "
+                                   "and the highest safe rate per bus. Exit 2 above 100 %% (or on a bad "
+                                   "configuration), a warning above 70 %%.")
+    p.add_argument("--config", metavar="FILE.toml", help="bitrate, buses, rate_hz, heartbeat_ms, [nodes], [bus_of]")
+    p.add_argument("--nodes", type=int, help="use the first N drives in node-ID order (default: all 15)")
+    p.add_argument("--rate", type=float, nargs="+", metavar="HZ", help="control rate(s) in Hz (default 100)")
+    p.add_argument("--bitrate", type=int, help="bit/s (default 1000000)")
+    p.add_argument("--buses", type=int, choices=(1, 2), help="number of buses (default 1)")
+    p.add_argument("--heartbeat-ms", type=float, help="heartbeat period per drive (default 100 ms, 0: none)")
+    p.set_defaults(handler=_load)
+    p = sub.add_parser("dbc", allow_abbrev=False, help="write can_bus/cocrip.dbc from can_bus/dbc.py")
+    p.add_argument("--check", action="store_true", help="only report whether the file is up to date")
+    p.set_defaults(handler=_dbc)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    ns = build_parser().parse_args(argv)
+    return int(ns.handler(ns))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

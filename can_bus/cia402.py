@@ -1,0 +1,543 @@
+"""Emulated CiA 402 drives: the device-control state machine and a CANopen drive node.
+
+Pure and deterministic: no threads, no clock. The owner feeds frames (`receive`), calls
+`sync()` once per SYNC (synchronous RPDOs take effect, automatic transitions run, the
+TPDO is sampled), feeds the model's actual values (`set_actuals`) and reads the command
+the drive's control loop follows (`command()`). Frames the node wants to send on its own
+(EMCY, boot-up) collect in `outbox`.
+"""
+from __future__ import annotations
+
+import enum
+from collections import Counter
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+from cantools.database import can
+
+from can_bus import dbc
+from can_bus.cia402_words import (CW_FAULT_RESET, CW_HALT, SW_FOLLOWS_COMMAND, SW_INTERNAL_LIMIT,
+                                  SW_REMOTE, SW_TARGET_REACHED, SW_VOLTAGE_ENABLED,
+                                  SW_WARNING, Command, Mode, State, decode_command, state_bits,
+                                  state_of_statusword)
+from can_bus.drives import Drive, DriveKind, drives
+from can_bus.od import ObjectDictionary
+from can_bus.protocol import (EMCY_BASE, HEARTBEAT_BASE, RPDO1_BASE, RPDO2_BASE, SYNC_ID, TPDO1_BASE,
+                              NMTCommand, NMTState, error_register_for)
+
+__all__ = ["Command", "Mode", "State", "StateMachine", "DriveNode", "DriveCommand", "Rx",
+           "decode_command", "state_of_statusword", "SUPPORTED_MODES", "SETPOINT_MODE"]
+
+S = State
+# Device-control transitions: (state, command) -> (new state, CiA 402 transition number).
+_TRANSITIONS: dict[tuple[State, Command], tuple[State, str]] = {
+    (S.SWITCH_ON_DISABLED, Command.SHUTDOWN): (S.READY_TO_SWITCH_ON, "2"),
+    (S.READY_TO_SWITCH_ON, Command.SWITCH_ON): (S.SWITCHED_ON, "3"),
+    (S.READY_TO_SWITCH_ON, Command.ENABLE_OPERATION): (S.OPERATION_ENABLED, "3+4"),
+    (S.SWITCHED_ON, Command.ENABLE_OPERATION): (S.OPERATION_ENABLED, "4"),
+    (S.OPERATION_ENABLED, Command.SWITCH_ON): (S.SWITCHED_ON, "5"),
+    (S.SWITCHED_ON, Command.SHUTDOWN): (S.READY_TO_SWITCH_ON, "6"),
+    (S.READY_TO_SWITCH_ON, Command.DISABLE_VOLTAGE): (S.SWITCH_ON_DISABLED, "7"),
+    (S.READY_TO_SWITCH_ON, Command.QUICK_STOP): (S.SWITCH_ON_DISABLED, "7"),
+    (S.OPERATION_ENABLED, Command.SHUTDOWN): (S.READY_TO_SWITCH_ON, "8"),
+    (S.OPERATION_ENABLED, Command.DISABLE_VOLTAGE): (S.SWITCH_ON_DISABLED, "9"),
+    (S.SWITCHED_ON, Command.DISABLE_VOLTAGE): (S.SWITCH_ON_DISABLED, "10"),
+    (S.SWITCHED_ON, Command.QUICK_STOP): (S.SWITCH_ON_DISABLED, "10"),
+    (S.OPERATION_ENABLED, Command.QUICK_STOP): (S.QUICK_STOP_ACTIVE, "11"),
+    (S.QUICK_STOP_ACTIVE, Command.DISABLE_VOLTAGE): (S.SWITCH_ON_DISABLED, "12"),
+}
+# Commands that keep a state (not counted as invalid).
+_HOLDS: dict[State, set[Command]] = {
+    S.SWITCH_ON_DISABLED: {Command.DISABLE_VOLTAGE, Command.QUICK_STOP},
+    S.READY_TO_SWITCH_ON: {Command.SHUTDOWN},
+    S.SWITCHED_ON: {Command.SWITCH_ON},
+    S.OPERATION_ENABLED: {Command.ENABLE_OPERATION},
+    S.QUICK_STOP_ACTIVE: {Command.QUICK_STOP},
+}
+# States with the power stage on (the control loop runs).
+ENERGISED = {S.OPERATION_ENABLED, S.QUICK_STOP_ACTIVE, S.FAULT_REACTION_ACTIVE}
+
+
+class StateMachine:
+    """CiA 402 device control (figure "state machine", transitions 0..16).
+
+    `quick_stop_option` is object 0x605A: 1..3 end a quick stop in Switch on disabled once
+    the drive stands still (2 is the CiA 402 default), 5..7 stay in Quick stop active (the
+    host may re-enable with transition 16), 0 disables at once."""
+
+    def __init__(self, quick_stop_option: int = 2):
+        self.state = S.NOT_READY_TO_SWITCH_ON   # transition 0 (power on)
+        self.quick_stop_option = quick_stop_option
+        self.invalid_commands = 0
+        self.last_transition: str | None = "0"
+        self._cw = 0
+
+    def _go(self, state: State, transition: str) -> None:
+        self.state, self.last_transition = state, transition
+
+    def initialised(self) -> None:
+        """Transition 1: self-initialisation done."""
+        if self.state is S.NOT_READY_TO_SWITCH_ON:
+            self._go(S.SWITCH_ON_DISABLED, "1")
+
+    def controlword(self, cw: int) -> str | None:
+        """Apply a controlword; returns the transition taken (None: none)."""
+        edge = bool(cw & CW_FAULT_RESET) and not self._cw & CW_FAULT_RESET
+        self._cw = cw
+        if edge:
+            if self.state is S.FAULT:
+                self._go(S.SWITCH_ON_DISABLED, "15")
+                return "15"
+            return None  # a fault reset outside Fault does nothing
+        cmd = decode_command(cw)
+        if cmd is None or self.state in (S.NOT_READY_TO_SWITCH_ON, S.FAULT_REACTION_ACTIVE, S.FAULT):
+            return None  # bit 7 held, or a state that device-control commands do not leave
+        if self.state is S.QUICK_STOP_ACTIVE and cmd is Command.ENABLE_OPERATION and 5 <= self.quick_stop_option <= 8:
+            self._go(S.OPERATION_ENABLED, "16")
+            return "16"
+        nxt = _TRANSITIONS.get((self.state, cmd))
+        if nxt is None:
+            if cmd not in _HOLDS.get(self.state, set()):
+                self.invalid_commands += 1
+            return None
+        self._go(*nxt)
+        if nxt[0] is S.QUICK_STOP_ACTIVE and self.quick_stop_option == 0:
+            self._go(S.SWITCH_ON_DISABLED, "12")
+        return self.last_transition
+
+    def fault(self) -> bool:
+        """Transition 13 (a fault in any state); False if already faulted."""
+        if self.state in (S.FAULT_REACTION_ACTIVE, S.FAULT):
+            return False
+        self._go(S.FAULT_REACTION_ACTIVE, "13")
+        return True
+
+    def step(self, standstill: bool) -> str | None:
+        """The automatic transitions of one drive cycle: 14 (fault reaction completes within
+        a cycle) and 12 (quick stop ended at standstill for options 1..3)."""
+        if self.state is S.FAULT_REACTION_ACTIVE:
+            self._go(S.FAULT, "14")
+            return "14"
+        if self.state is S.QUICK_STOP_ACTIVE and 1 <= self.quick_stop_option <= 3 and standstill:
+            self._go(S.SWITCH_ON_DISABLED, "12")
+            return "12"
+        return None
+
+
+# The mode each setpoint object belongs to, and the modes each drive kind runs.
+SETPOINT_MODE: dict[int, Mode] = {0x60FF: Mode.CSV, 0x6071: Mode.CST, 0x607A: Mode.CSP}
+SUPPORTED_MODES: dict[DriveKind, tuple[Mode, ...]] = {
+    DriveKind.CRAWLER: (Mode.CSV,), DriveKind.SEA: (Mode.CST, Mode.CSP), DriveKind.ROLL: (Mode.CSV, Mode.CSP)}
+DEFAULT_MODE: dict[DriveKind, Mode] = {DriveKind.CRAWLER: Mode.CSV, DriveKind.SEA: Mode.CST, DriveKind.ROLL: Mode.CSV}
+
+# Gains and limits: the actuator models' defaults (modelica/COCrIP/Actuators), so that an
+# SDO read shows what the drive's loop runs with. (index, sub, name, value, unit)
+_PARAMS: dict[DriveKind, list[tuple[int, int, str, float, str]]] = {
+    DriveKind.CRAWLER: [
+        (0x6072, 0, "Max torque", 1.0, "N.m"),
+        (0x6073, 0, "Max current", 2.857, "A"),
+        (0x607F, 0, "Max profile velocity", 34.0, "rad/s"),
+        (0x60F9, 1, "Velocity control Kp", 0.343, "A.s/rad"),
+        (0x60F9, 2, "Velocity control Ki", 16.2, "A/rad"),
+    ],
+    DriveKind.SEA: [
+        (0x6072, 0, "Max torque", 1.0, "N.m"),
+        (0x6073, 0, "Max current", 1.0, "A"),
+        (0x607D, 1, "Min position limit", -0.6109, "rad"),
+        (0x607D, 2, "Max position limit", 0.6109, "rad"),
+        (0x60FB, 1, "Position control Kp", 1.0, "N.m/rad"),
+        (0x60FB, 2, "Position control Ki", 0.0, "N.m/(rad.s)"),
+        (0x60FB, 3, "Position control Kd", 0.05, "N.m.s/rad"),
+        (0x2001, 1, "Torque control Kp", 8.0, "1"),
+        (0x2001, 2, "Torque control Ki", 150.0, "1/s"),
+        (0x2001, 3, "Torque control deflection damping", 0.5, "N.m.s/rad"),
+        (0x2002, 1, "Series spring stiffness", 6.0, "N.m/rad"),
+        (0x2002, 2, "Series spring damping", 0.02, "N.m.s/rad"),
+    ],
+    DriveKind.ROLL: [
+        (0x6072, 0, "Max torque", 1.0, "N.m"),
+        (0x6073, 0, "Max current", 1.0, "A"),
+        (0x607F, 0, "Max profile velocity", 5.0, "rad/s"),
+        (0x60F9, 1, "Velocity control Kp", 0.631, "A.s/rad"),
+        (0x60F9, 2, "Velocity control Ki", 19.8, "A/rad"),
+        (0x60FB, 1, "Position control Kp", 12.566, "1/s"),
+    ],
+}
+
+
+_ACTUAL_OBJECT = {"VelocityActual": 0x606C, "PositionActual": 0x6064, "TorqueActual": 0x6077,
+                  "CurrentActual": 0x6078}
+
+
+class Rx(enum.Enum):
+    """What became of a received frame."""
+    ACCEPTED = "accepted"
+    WRONG_MODE = "setpoint of another mode ignored"
+    NOT_OPERATIONAL = "PDO outside NMT operational ignored"
+    BAD_LENGTH = "wrong DLC"
+    OUT_OF_RANGE = "value out of range"
+    NOT_FOR_NODE = "not addressed to this node"
+
+
+@dataclass(frozen=True)
+class DriveCommand:
+    """What the drive's control loop follows: mode and SI setpoint, or de-energised."""
+    energised: bool
+    mode: Mode
+    setpoint: float  # rad/s (CSV), N.m (CST), rad (CSP); 0 when de-energised
+
+
+class DriveNode:
+    """One CANopen CiA 402 drive: NMT slave, state machine, object dictionary, PDOs."""
+
+    def __init__(self, drive: Drive, db: can.Database | None = None):
+        self.drive = drive
+        self.kind, self.node_id = drive.kind, drive.node_id
+        self.db = db if db is not None else dbc.build_database({drive.name: drive.node_id})
+        self.rpdo1 = self.db.get_message_by_frame_id(RPDO1_BASE + self.node_id)
+        self.rpdo2 = (self.db.get_message_by_frame_id(RPDO2_BASE + self.node_id)
+                      if self.kind in dbc.POSITION_SETPOINT else None)
+        self.tpdo1 = self.db.get_message_by_frame_id(TPDO1_BASE + self.node_id)
+        self.emcy = self.db.get_message_by_frame_id(EMCY_BASE + self.node_id)
+        self.heartbeat_msg = self.db.get_message_by_frame_id(HEARTBEAT_BASE + self.node_id)
+        self.counters: Counter[str] = Counter()
+        self.outbox: list[tuple[int, bytes]] = []
+        self.voltage_present = True  # supply on: statusword bit 4
+        self._reset_application()
+        self.nmt_state: NMTState | None = None  # initialising until boot()
+
+    # -- object dictionary ------------------------------------------------------------
+    def _reset_application(self) -> None:
+        self.sm = StateMachine()
+        self.od = od = ObjectDictionary()
+        n = self.node_id
+        od.add(0x1000, 0, "Device type", 0x00020192, "ro")          # CiA 402 servo drive
+        od.add(0x1001, 0, "Error register", 0, "ro")
+        od.add(0x1005, 0, "COB-ID SYNC", SYNC_ID, "ro")
+        od.add(0x1014, 0, "COB-ID EMCY", EMCY_BASE + n, "ro")
+        od.add(0x1017, 0, "Producer heartbeat time", 100, "rw", "ms", minimum=0, maximum=0xFFFF)
+        for k, base in enumerate((RPDO1_BASE, RPDO2_BASE) if self.kind in dbc.POSITION_SETPOINT else (RPDO1_BASE,)):
+            od.add(0x1400 + k, 1, f"RPDO{k + 1} COB-ID", base + n, "ro")
+            # 1: synchronous (applied at the next SYNC); 254/255: asynchronous (at once).
+            od.add(0x1400 + k, 2, f"RPDO{k + 1} transmission type", 1, "rw", minimum=0, maximum=255)
+        od.add(0x1800, 1, "TPDO1 COB-ID", TPDO1_BASE + n, "ro")
+        od.add(0x1800, 2, "TPDO1 transmission type", 1, "ro")
+        od.add(0x603F, 0, "Error code", 0, "ro")
+        od.add(0x6007, 0, "Abort connection option code", 3, "rw", minimum=0, maximum=3)
+        od.add(0x6040, 0, "Controlword", 0, "rw", minimum=0, maximum=0xFFFF)
+        od.add(0x6041, 0, "Statusword", 0, "ro")
+        od.add(0x605A, 0, "Quick stop option code", 2, "rw", minimum=0, maximum=8)
+        od.add(0x605E, 0, "Fault reaction option code", 2, "ro")
+        mode = DEFAULT_MODE[self.kind]
+        od.add(0x6060, 0, "Modes of operation", int(mode), "rw")
+        od.add(0x6061, 0, "Modes of operation display", int(mode), "ro")
+        od.add(0x6502, 0, "Supported drive modes", sum(1 << (m - 1) for m in SUPPORTED_MODES[self.kind]), "ro")
+        od.add(0x6064, 0, "Position actual value", 0.0, "ro", "rad")
+        od.add(0x606C, 0, "Velocity actual value", 0.0, "ro", "rad/s")
+        od.add(0x6077, 0, "Torque actual value", 0.0, "ro", "N.m")
+        od.add(0x6078, 0, "Current actual value", 0.0, "ro", "A")
+        od.add(0x606D, 0, "Velocity window", 0.01, "rw", "rad/s", minimum=0)
+        od.add(0x6067, 0, "Position window", 0.002, "rw", "rad", minimum=0)
+        # CiA 402 has no torque window; manufacturer area, for "target reached" in CST.
+        od.add(0x2010, 0, "Torque window", 0.01, "rw", "N.m", minimum=0)
+        for idx in self._setpoint_objects():
+            unit = {0x60FF: "rad/s", 0x6071: "N.m", 0x607A: "rad"}[idx]
+            name = {0x60FF: "Target velocity", 0x6071: "Target torque", 0x607A: "Target position"}[idx]
+            od.add(idx, 0, name, 0.0, "rw", unit)
+        for idx, sub, name, value, unit in _PARAMS[self.kind]:
+            od.add(idx, sub, name, value, "rw", unit, minimum=0.0 if "limit" not in name else None)
+        od.on_write(0x6040, 0, self.controlword)
+        od.on_write(0x6060, 0, self._mode_written, self._check_mode)
+        od.on_write(0x605A, 0, lambda v: setattr(self.sm, "quick_stop_option", int(v)))
+        self._pending: tuple[int, float, int] | None = None  # controlword, setpoint, object
+        self._follows = False
+        self._clipped = False
+        self._saturated = False
+        self._hold = 0.0  # position held by a halt or quick stop in CSP
+        self._halted = False
+        self._wrong_mode = False  # the last setpoint belonged to another mode
+        self._sampled: State | None = None  # the state at the last SYNC
+
+    def _setpoint_objects(self) -> list[int]:
+        return sorted({0x607A if m is Mode.CSP else 0x60FF if m is Mode.CSV else 0x6071
+                       for m in SUPPORTED_MODES[self.kind]})
+
+    def _check_mode(self, value: float) -> str | None:
+        if int(value) not in [int(m) for m in SUPPORTED_MODES[self.kind]]:
+            return f"mode {int(value)} not supported (supported: {', '.join(str(int(m)) for m in SUPPORTED_MODES[self.kind])})"
+        return None
+
+    def _mode_written(self, value: float) -> None:
+        self.od.set(0x6061, 0, int(value))
+        self._follows = False  # the new mode needs its own setpoint first
+
+    @property
+    def mode(self) -> Mode:
+        return Mode(self.od.read(0x6061))
+
+    @property
+    def state(self) -> State:
+        return self.sm.state
+
+    # -- NMT ---------------------------------------------------------------------------
+    def boot(self) -> None:
+        """Power-on: boot-up message, NMT pre-operational, drive initialised (transition 1)."""
+        self.outbox.append((HEARTBEAT_BASE + self.node_id, bytes([NMTState.BOOT_UP])))
+        self.nmt_state = NMTState.PRE_OPERATIONAL
+        self.sm.initialised()
+
+    def nmt(self, command: int, node_id: int = 0) -> None:
+        """An NMT command (node_id 0 addresses every node)."""
+        if node_id not in (0, self.node_id):
+            return
+        was_operational = self.nmt_state is NMTState.OPERATIONAL
+        cmd = NMTCommand(command)
+        if cmd is NMTCommand.START:
+            self.nmt_state = NMTState.OPERATIONAL
+        elif cmd is NMTCommand.STOP:
+            self.nmt_state = NMTState.STOPPED
+        elif cmd is NMTCommand.ENTER_PRE_OPERATIONAL:
+            self.nmt_state = NMTState.PRE_OPERATIONAL
+        else:
+            if cmd is NMTCommand.RESET_NODE:
+                self._reset_application()  # a fresh drive: nothing left to react on
+                was_operational = False
+            self.nmt_state = None
+        if was_operational and self.nmt_state is not NMTState.OPERATIONAL:
+            self.communication_lost(0x8100)  # NMT took the node out of operational
+        if self.nmt_state is None:
+            self.boot()
+
+    def heartbeat(self) -> bytes | None:
+        """The heartbeat payload (None while initialising)."""
+        return None if self.nmt_state is None else bytes([int(self.nmt_state)])
+
+    def communication_lost(self, code: int = 0x8250) -> None:
+        """React as 0x6007 says (0 none, 1 fault, 2 disable voltage, 3 quick stop), with an EMCY.
+
+        The owner calls this from its setpoint watchdog; code 0x8250 is an RPDO timeout."""
+        option = int(self.od.read(0x6007))
+        if option == 1:
+            self.raise_fault(code)
+            return
+        self._emcy(code)
+        if option == 2:
+            self.sm.controlword(0x0000)
+        elif option == 3:
+            if self.sm.state is S.OPERATION_ENABLED:
+                self._enter_quick_stop()
+            else:
+                self.sm.controlword(0x0002)
+
+    # -- faults ------------------------------------------------------------------------
+    def _emcy(self, code: int, manufacturer: int = 0) -> None:
+        reg = int(error_register_for(code))
+        self.od.set(0x1001, 0, reg)
+        self.od.set(0x603F, 0, code)
+        data = self.emcy.encode({"ErrorCode": code, "ErrorRegister": reg, "Manufacturer": manufacturer})
+        self.outbox.append((self.emcy.frame_id, bytes(data)))
+
+    def raise_fault(self, code: int, manufacturer: int = 0) -> None:
+        """A drive fault (transition 13) with its EMCY; repeated faults only send the EMCY."""
+        if self.sm.state in ENERGISED:
+            self._hold = float(self.od.read(0x6064))
+        self.sm.fault()
+        self._emcy(code, manufacturer)
+
+    # -- control -----------------------------------------------------------------------
+    def _enter_quick_stop(self) -> None:
+        self._hold = float(self.od.read(0x6064))
+        self.sm.controlword(0x0002)
+
+    def controlword(self, cw: int) -> str | None:
+        """Apply a controlword now (an SDO write of 0x6040, or an RPDO taking effect)."""
+        cw = int(cw)
+        self.od.set(0x6040, 0, cw)
+        before = self.sm.state
+        if before is S.OPERATION_ENABLED and decode_command(cw) is Command.QUICK_STOP:
+            self._hold = float(self.od.read(0x6064))
+        if cw & CW_HALT and not self._halted:
+            self._hold = float(self.od.read(0x6064))
+        self._halted = bool(cw & CW_HALT)
+        t = self.sm.controlword(cw)
+        if t == "15":  # fault reset: EMCY "error reset", error register cleared
+            self.od.set(0x1001, 0, 0)
+            self.od.set(0x603F, 0, 0)
+            self.outbox.append((self.emcy.frame_id, bytes(self.emcy.encode(
+                {"ErrorCode": 0, "ErrorRegister": 0, "Manufacturer": 0}))))
+        return t
+
+    def _setpoint(self, index: int, value: float) -> Rx:
+        if SETPOINT_MODE[index] is not self.mode:
+            self._follows, self._wrong_mode = False, True
+            self.counters["wrong_mode"] += 1
+            return Rx.WRONG_MODE
+        self._wrong_mode = False
+        lo, hi = self._limits(index)
+        clipped = min(max(value, lo), hi)
+        self._clipped = clipped != value
+        self.od.set(index, 0, clipped)
+        self._follows = True
+        return Rx.ACCEPTED
+
+    def _limits(self, index: int) -> tuple[float, float]:
+        od = self.od
+        if index == 0x6071:
+            m = float(od.read(0x6072))
+            return -m, m
+        if index == 0x60FF and (0x607F, 0) in od:
+            m = float(od.read(0x607F))
+            return -m, m
+        if index == 0x607A and (0x607D, 1) in od:
+            return float(od.read(0x607D, 1)), float(od.read(0x607D, 2))
+        return float("-inf"), float("inf")
+
+    def receive(self, frame_id: int, data: bytes) -> Rx:
+        """A frame from the bus: NMT, SYNC or one of the node's RPDOs. Never raises on content."""
+        data = bytes(data)
+        if frame_id == 0x000:
+            if len(data) != 2:
+                return self._count(Rx.BAD_LENGTH)
+            if data[0] not in {int(c) for c in NMTCommand}:
+                return self._count(Rx.OUT_OF_RANGE)
+            self.nmt(data[0], data[1])
+            return Rx.ACCEPTED
+        if frame_id == SYNC_ID:
+            tpdo = self.sync()
+            if tpdo is not None:
+                self.outbox.append((self.tpdo1.frame_id, tpdo))
+            return Rx.ACCEPTED
+        return self.consume_rpdo(frame_id, data)
+
+    def _count(self, rx: Rx) -> Rx:
+        self.counters[rx.name.lower()] += 1
+        return rx
+
+    def consume_rpdo(self, frame_id: int, data: bytes) -> Rx:
+        """Decode an RPDO with the DBC and keep it for the next SYNC (or apply it now if its
+        transmission type is asynchronous). Bad frames are counted and dropped."""
+        msgs = [m for m in (self.rpdo1, self.rpdo2) if m is not None and m.frame_id == frame_id]
+        if not msgs:
+            return self._count(Rx.NOT_FOR_NODE)
+        msg = msgs[0]
+        if self.nmt_state is not NMTState.OPERATIONAL:
+            return self._count(Rx.NOT_OPERATIONAL)
+        if len(data) != msg.length:
+            return self._count(Rx.BAD_LENGTH)
+        values = msg.decode(bytes(data), decode_choices=False)
+        if dbc.out_of_range(msg, values):
+            return self._count(Rx.OUT_OF_RANGE)
+        q = dbc.SETPOINT[self.kind] if msg is self.rpdo1 else dbc.POSITION_SETPOINT[self.kind]
+        self._pending = (int(values["Controlword"]), float(values[q.name]), q.od_index)
+        if int(self.od.read(0x1400 if msg is self.rpdo1 else 0x1401, 2)) >= 254:
+            return self.apply_pending()
+        return Rx.ACCEPTED
+
+    def apply_pending(self) -> Rx:
+        """Let the buffered RPDO take effect: controlword first, then the setpoint."""
+        if self._pending is None:
+            return Rx.ACCEPTED
+        cw, value, index = self._pending
+        self._pending = None
+        self.controlword(cw)
+        return self._setpoint(index, value)
+
+    def set_actuals(self, *, position: float | None = None, velocity: float | None = None,
+                    torque: float | None = None, current: float | None = None) -> None:
+        """The model's actual values (SI) for the next TPDO."""
+        for idx, v in ((0x6064, position), (0x606C, velocity), (0x6077, torque), (0x6078, current)):
+            if v is not None:
+                self.od.set(idx, 0, float(v))
+
+    def _standstill(self) -> bool:
+        return abs(float(self.od.read(0x606C))) <= float(self.od.read(0x606D))
+
+    def sync(self) -> bytes | None:
+        """One SYNC: the pending RPDO takes effect, automatic transitions run, TPDO1 is
+        sampled (None outside NMT operational).
+
+        An automatic transition (fault reaction done, quick stop done) leaves only a state
+        that an earlier SYNC has already sampled, so the host sees every state for at
+        least one cycle."""
+        self.apply_pending()
+        if self._sampled is self.sm.state:
+            self.sm.step(self._standstill())
+        self._sampled = self.sm.state
+        return self.produce_tpdo()
+
+    def command(self) -> DriveCommand:
+        """The setpoint the control loop follows in the present state."""
+        mode, st = self.mode, self.sm.state
+        if st not in ENERGISED:
+            return DriveCommand(False, mode, 0.0)
+        halted = bool(int(self.od.read(0x6040)) & CW_HALT)
+        if st is S.OPERATION_ENABLED and not halted:
+            index = {Mode.CSV: 0x60FF, Mode.CST: 0x6071, Mode.CSP: 0x607A}[mode]
+            return DriveCommand(True, mode, float(self.od.read(index)) if self._follows else self._stop_value())
+        return DriveCommand(True, mode, self._stop_value())  # halt, quick stop, fault reaction
+
+    def _stop_value(self) -> float:
+        return self._hold if self.mode is Mode.CSP else 0.0
+
+    def _target_reached(self) -> bool:
+        od = self.od
+        if self.sm.state is not S.OPERATION_ENABLED:
+            return False
+        if int(od.read(0x6040)) & CW_HALT:
+            return self._standstill()
+        if not self._follows:
+            return False
+        if self.mode is Mode.CSV:
+            return abs(float(od.read(0x606C)) - float(od.read(0x60FF))) <= float(od.read(0x606D))
+        if self.mode is Mode.CST:
+            return abs(float(od.read(0x6077)) - float(od.read(0x6071))) <= float(od.read(0x2010))
+        return abs(float(od.read(0x6064)) - float(od.read(0x607A))) <= float(od.read(0x6067))
+
+    def statusword(self) -> int:
+        """0x6041 now. Warning (bit 7): the last setpoint belonged to another mode, or the
+        last TPDO had to saturate a value."""
+        st = self.sm.state
+        sw = state_bits(st) | SW_REMOTE
+        if self.voltage_present:
+            sw |= SW_VOLTAGE_ENABLED
+        if self._wrong_mode or self._saturated:
+            sw |= SW_WARNING
+        if self._target_reached():
+            sw |= SW_TARGET_REACHED
+        if self._clipped and st is S.OPERATION_ENABLED:
+            sw |= SW_INTERNAL_LIMIT
+        if st is S.OPERATION_ENABLED and self._follows:
+            sw |= SW_FOLLOWS_COMMAND
+        self.od.set(0x6041, 0, sw)
+        return sw
+
+    def produce_tpdo(self) -> bytes | None:
+        """TPDO1 payload from the present statusword and actual values; values beyond the
+        DBC range are sent saturated (counted, warning bit on the next TPDO)."""
+        if self.nmt_state is not NMTState.OPERATIONAL:
+            return None
+        values: dict[str, float] = {"Statusword": self.statusword()}
+        saturated = False
+        for sig in self.tpdo1.signals:
+            if sig.name == "Statusword":
+                continue
+            idx = _ACTUAL_OBJECT[sig.name]
+            v = float(self.od.read(idx))
+            c = min(max(v, sig.minimum), sig.maximum)
+            saturated |= c != v
+            values[sig.name] = c
+        if saturated:
+            self.counters["tpdo_saturated"] += 1
+        self._saturated = saturated
+        return bytes(self.tpdo1.encode(values))
+
+    def decode_tpdo(self, data: bytes) -> dict[str, float]:
+        """The TPDO1 values as the host reads them (scaled, no value names)."""
+        return self.tpdo1.decode(bytes(data), decode_choices=False)
+
+
+def drive_nodes(db: can.Database | None = None, nodes: Mapping[str, int] | None = None) -> dict[str, DriveNode]:
+    """A DriveNode per drive, sharing one database (built for `nodes` unless given)."""
+    db = db if db is not None else dbc.build_database(nodes)
+    return {d.name: DriveNode(d, db) for d in drives(nodes)}
+

@@ -1,0 +1,245 @@
+"""The CAN layout as data, and the DBC file generated from it (`can_bus/cocrip.dbc`).
+
+The description below is the single source: the drive nodes encode and decode with a
+database built from it, and the committed DBC is its output for DEFAULT_NODES (a test
+checks the two agree; `python -m can_bus dbc` regenerates the file).
+
+PDO values are SI quantities carried as scaled little-endian integers (CANopen byte
+order). The CiA 402 objects a PDO signal maps are named in its comment; unlike the CiA 402
+default units (per mille of rated torque/current, user position units), the values here
+are N.m, A, rad and rad/s.
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import cantools
+from cantools.database import can
+from cantools.database.conversion import BaseConversion
+
+from can_bus.cia402_words import CONTROLWORD_NAMES, STATUSWORD_BITS, STATUSWORD_NAMES
+from can_bus.drives import Drive, DriveKind, drives
+from can_bus.protocol import (EMCY_BASE, EMCY_CODES, HEARTBEAT_BASE, NMT_ID, RPDO1_BASE, RPDO2_BASE,
+                              SYNC_ID, TPDO1_BASE, NMTCommand, NMTState)
+
+DBC_PATH = Path(__file__).resolve().parent / "cocrip.dbc"
+HOST = "Host"  # the controller: NMT master, SYNC producer, sends the RPDOs
+DBC_VERSION = "COCrIP-cosim 1"
+
+
+@dataclass(frozen=True)
+class SignalSpec:
+    name: str
+    start: int               # bit, little-endian (Intel) numbering
+    length: int
+    signed: bool
+    scale: float
+    minimum: float           # physical range; encoding outside it is rejected
+    maximum: float
+    unit: str
+    comment: str
+    od_index: int | None = None   # CiA 402 object the signal maps (PDO mapping)
+    choices: Mapping[int, str] | None = None
+
+
+@dataclass(frozen=True)
+class MessageSpec:
+    name: str
+    frame_id: int
+    length: int
+    sender: str
+    comment: str
+    signals: tuple[SignalSpec, ...] = ()
+    cyclic: bool = False      # sent once per control cycle (counts in the bus load)
+    receivers: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class Quantity:
+    """A scaled int16 PDO quantity: name, CiA 402 object, resolution, range, unit, why."""
+    name: str
+    od_index: int
+    scale: float
+    limit: float
+    unit: str
+    note: str
+
+    def signal(self, start: int) -> SignalSpec:
+        raw = round(self.limit / self.scale)
+        assert raw <= 0x7FFF, f"{self.name}: +-{self.limit} does not fit int16 at {self.scale}"
+        text = (f"CiA 402 0x{self.od_index:04X} {self.note}. int16, {self.scale:g} {self.unit} per bit, "
+                f"range +-{self.limit:g} {self.unit} (raw +-{raw})")
+        return SignalSpec(self.name, start, 16, True, self.scale, -self.limit, self.limit, self.unit, text,
+                          self.od_index)
+
+
+# Ranges cover the actuator models (modelica/COCrIP/Actuators): the crawler gearmotor's
+# no-load speed is 12 V / 0.01 V.s/rad / 35 = 34.3 rad/s at the sprocket, the roll's
+# 12 rad/s (ratio 100); torque limits 1 N.m (+-1.5 leaves headroom for transients),
+# currents <= 2.9 A. 0.002 rad/s on the 25 mm sprocket is 0.05 mm/s of track, 1e-4 of the
+# 0.5 m/s crawl.
+CRAWLER_VELOCITY = Quantity("TargetVelocity", 0x60FF, 0.002, 40.0, "rad/s",
+                            "target velocity of the sprocket (cyclic synchronous velocity)")
+CRAWLER_VELOCITY_ACTUAL = Quantity("VelocityActual", 0x606C, 0.002, 40.0, "rad/s",
+                                   "velocity actual value of the sprocket")
+ROLL_VELOCITY = Quantity("TargetVelocity", 0x60FF, 0.0005, 12.0, "rad/s",
+                         "target velocity of the roll output (cyclic synchronous velocity)")
+ROLL_POSITION = Quantity("TargetPosition", 0x607A, 0.0002, 6.2832, "rad",
+                         "target position of the roll output (cyclic synchronous position, option)")
+ROLL_POSITION_ACTUAL = Quantity("PositionActual", 0x6064, 0.0002, 6.2832, "rad",
+                                "position actual value of the roll output (roll angle about the pipe axis)")
+SEA_TORQUE = Quantity("TargetTorque", 0x6071, 0.0001, 1.5, "N.m",
+                      "target torque of the series spring (cyclic synchronous torque)")
+SEA_POSITION = Quantity("TargetPosition", 0x607A, 0.00005, 1.0, "rad",
+                        "target hinge angle (cyclic synchronous position, option)")
+SEA_POSITION_ACTUAL = Quantity("PositionActual", 0x6064, 0.00005, 1.0, "rad",
+                               "position actual value: hinge angle")
+TORQUE_ACTUAL = Quantity("TorqueActual", 0x6077, 0.0001, 1.5, "N.m",
+                         "torque actual value at the gearbox output (SEA: series spring torque)")
+CURRENT_ACTUAL = Quantity("CurrentActual", 0x6078, 0.001, 4.0, "A", "current actual value of the motor")
+
+SETPOINT: dict[DriveKind, Quantity] = {
+    DriveKind.CRAWLER: CRAWLER_VELOCITY, DriveKind.SEA: SEA_TORQUE, DriveKind.ROLL: ROLL_VELOCITY}
+POSITION_SETPOINT: dict[DriveKind, Quantity] = {DriveKind.SEA: SEA_POSITION, DriveKind.ROLL: ROLL_POSITION}
+MOTION_ACTUAL: dict[DriveKind, Quantity] = {
+    DriveKind.CRAWLER: CRAWLER_VELOCITY_ACTUAL, DriveKind.SEA: SEA_POSITION_ACTUAL,
+    DriveKind.ROLL: ROLL_POSITION_ACTUAL}
+
+CONTROLWORD = SignalSpec(
+    "Controlword", 0, 16, False, 1, 0, 0xFFFF, "",
+    "CiA 402 0x6040 controlword: bit 0 switch on, 1 enable voltage, 2 quick stop (0 = stop), "
+    "3 enable operation, 7 fault reset (rising edge), 8 halt", 0x6040, CONTROLWORD_NAMES)
+STATUSWORD = SignalSpec(
+    "Statusword", 0, 16, False, 1, 0, 0xFFFF, "",
+    "CiA 402 0x6041 statusword: " + ", ".join(f"bit {b} {t}" for b, t in STATUSWORD_BITS.items())
+    + ". Named values: the words the drive sends in each state", 0x6041, STATUSWORD_NAMES)
+
+
+KIND_LABEL = {DriveKind.CRAWLER: "crawler drive", DriveKind.SEA: "hinge SEA", DriveKind.ROLL: "roll motor"}
+
+
+def rpdo1_name(d: Drive) -> str:
+    return f"RPDO1_{d.name}"
+
+
+def rpdo2_name(d: Drive) -> str:
+    return f"RPDO2_{d.name}"
+
+
+def tpdo1_name(d: Drive) -> str:
+    return f"TPDO1_{d.name}"
+
+
+def heartbeat_name(d: Drive) -> str:
+    return f"HEARTBEAT_{d.name}"
+
+
+def emcy_name(d: Drive) -> str:
+    return f"EMCY_{d.name}"
+
+
+def _drive_messages(d: Drive) -> list[MessageSpec]:
+    n = d.node_id
+    sp = SETPOINT[d.kind]
+    mode = "cyclic synchronous torque" if d.kind is DriveKind.SEA else "cyclic synchronous velocity"
+    out = [MessageSpec(rpdo1_name(d), RPDO1_BASE + n, 4, HOST,
+                       f"RPDO1 of {d.name} ({KIND_LABEL[d.kind]}, node {n}): controlword and the {mode} "
+                       f"setpoint, applied at the next SYNC", (CONTROLWORD, sp.signal(16)), cyclic=True,
+                       receivers=(d.name,))]
+    if d.kind in POSITION_SETPOINT:
+        out.append(MessageSpec(rpdo2_name(d), RPDO2_BASE + n, 4, HOST,
+                               f"RPDO2 of {d.name} (node {n}): controlword and the cyclic synchronous position "
+                               f"setpoint; sent instead of RPDO1 while the drive is in mode 8",
+                               (CONTROLWORD, POSITION_SETPOINT[d.kind].signal(16)), receivers=(d.name,)))
+    out.append(MessageSpec(tpdo1_name(d), TPDO1_BASE + n, 8, d.name,
+                           f"TPDO1 of {d.name} (node {n}): statusword and actual values, sampled at SYNC",
+                           (STATUSWORD, MOTION_ACTUAL[d.kind].signal(16), TORQUE_ACTUAL.signal(32),
+                            CURRENT_ACTUAL.signal(48)), cyclic=True, receivers=(HOST,)))
+    out.append(MessageSpec(heartbeat_name(d), HEARTBEAT_BASE + n, 1, d.name,
+                           f"Heartbeat of {d.name} (node {n}), at the producer heartbeat time 0x1017; "
+                           f"state 0 is the boot-up message",
+                           (SignalSpec("State", 0, 8, False, 1, 0, 127, "", "NMT state of the node", None,
+                                       {s.value: s.name.title().replace("_", "") for s in NMTState}),),
+                           receivers=(HOST,)))
+    out.append(MessageSpec(emcy_name(d), EMCY_BASE + n, 8, d.name,
+                           f"EMCY of {d.name} (node {n}): sent on entering a fault and (code 0) on its reset",
+                           (SignalSpec("ErrorCode", 0, 16, False, 1, 0, 0xFFFF, "",
+                                       "CiA 301/402 error code (0x603F)", 0x603F, EMCY_CODES),
+                            SignalSpec("ErrorRegister", 16, 8, False, 1, 0, 0xFF, "",
+                                       "0x1001 error register: bit 0 generic, 1 current, 2 voltage, "
+                                       "3 temperature, 4 communication, 5 device profile, 7 manufacturer", 0x1001),
+                            SignalSpec("Manufacturer", 24, 40, False, 1, 0, (1 << 40) - 1, "",
+                                       "manufacturer-specific bytes 3..7 (fault detail, 0 if none)")),
+                           receivers=(HOST,)))
+    return out
+
+
+def messages(nodes: Mapping[str, int] | None = None) -> list[MessageSpec]:
+    """Every message of the network for a node-ID mapping (default DEFAULT_NODES)."""
+    out = [
+        MessageSpec("NMT", NMT_ID, 2, HOST, "NMT module control from the host",
+                    (SignalSpec("Command", 0, 8, False, 1, 0, 0xFF, "", "NMT command specifier", None,
+                                {c.value: c.name.title().replace("_", "") for c in NMTCommand}),
+                     SignalSpec("NodeId", 8, 8, False, 1, 0, 127, "", "addressed node, 0 = all nodes"))),
+        MessageSpec("SYNC", SYNC_ID, 0, HOST,
+                    "SYNC at the control rate, no data (no counter): synchronous RPDOs take effect "
+                    "and TPDOs are sampled on it", cyclic=True),
+    ]
+    for d in drives(nodes):
+        out += _drive_messages(d)
+    return sorted(out, key=lambda m: m.frame_id)
+
+
+def _signal(s: SignalSpec, receivers: tuple[str, ...]) -> can.Signal:
+    return can.Signal(s.name, s.start, s.length, "little_endian", s.signed,
+                      conversion=BaseConversion.factory(s.scale, 0, dict(s.choices) if s.choices else None, False),
+                      minimum=s.minimum, maximum=s.maximum, unit=s.unit or None, comment=s.comment,
+                      receivers=list(receivers))
+
+
+def build_database(nodes: Mapping[str, int] | None = None) -> can.Database:
+    """The cantools database of the description (default node IDs: the committed DBC)."""
+    specs = messages(nodes)
+    names = [HOST] + [d.name for d in drives(nodes)]
+    msgs = [can.Message(m.frame_id, m.name, m.length, [_signal(s, m.receivers) for s in m.signals],
+                        comment=m.comment, senders=[m.sender]) for m in specs]
+    return can.Database(msgs, [can.Node(n) for n in names], version=DBC_VERSION)
+
+
+def dbc_text(nodes: Mapping[str, int] | None = None) -> str:
+    """The DBC file's text, with LF line ends (cantools writes CRLF)."""
+    return build_database(nodes).as_dbc_string().replace("\r\n", "\n")
+
+
+def write_dbc(path: Path = DBC_PATH, nodes: Mapping[str, int] | None = None) -> Path:
+    path.write_bytes(dbc_text(nodes).encode())
+    return path
+
+
+def dbc_up_to_date(path: Path = DBC_PATH) -> bool:
+    """Whether the file holds exactly what the description generates (default node IDs)."""
+    return path.exists() and path.read_bytes() == dbc_text().encode()
+
+
+def load_database(path: Path = DBC_PATH) -> can.Database:
+    """The committed DBC as cantools loads it."""
+    return cantools.database.load_file(str(path))
+
+
+def out_of_range(message: can.Message, decoded: Mapping[str, float]) -> list[str]:
+    """Signals of a decoded (scaled, choices not decoded) frame outside their range.
+
+    cantools checks ranges when encoding only; a received frame's raw integer can
+    hold values beyond the documented range, which must not reach a drive."""
+    bad = []
+    for sig in message.signals:
+        v = decoded.get(sig.name)
+        if v is None or isinstance(v, str):
+            continue
+        # Half a bit of slack: the range ends themselves decode with rounding error.
+        v, slack = float(v), abs(sig.scale) / 2
+        if (sig.minimum is not None and v < sig.minimum - slack) or (sig.maximum is not None and v > sig.maximum + slack):
+            bad.append(f"{sig.name} = {v:g} outside [{sig.minimum:g}, {sig.maximum:g}]")
+    return bad
