@@ -46,14 +46,17 @@ def main(ns: argparse.Namespace) -> int:
     if not names:
         print("error: name a scenario or use --all; scenarios: " + ", ".join(all_scenarios()), file=sys.stderr)
         return 2
-    summaries, failed = [], []
+    summaries, failed, bad = [], [], []
     for k, name in enumerate(names, 1):
         print(f"[{k}/{len(names)}] {name}", flush=True)
         stem = Path(name).stem
         out = (ns.out if len(names) == 1 else (ns.out or RESULTS) / stem) if ns.out else RESULTS / stem
         try:
             summaries.append(run_scenario(name, out, plots=not ns.no_plots))
-        except (ScenarioError, CosimError, ValueError) as exc:
+        except (ScenarioError, ValueError) as exc:  # the scenario is wrong: nothing ran
+            print(f"error: {exc}", file=sys.stderr)
+            bad.append(name)
+        except CosimError as exc:  # it ran and failed on the way; results up to then are kept
             print(f"error: {name}: {exc}", file=sys.stderr)
             failed.append((name, str(exc).splitlines()[0]))
     if summaries:
@@ -61,4 +64,6 @@ def main(ns: argparse.Namespace) -> int:
         print(table(summaries))
     for name, why in failed:
         print(f"ERROR {name}: did not run to its end: {why}")
+    if bad:
+        return 2
     return 1 if failed and not ns.keep_going else 0

@@ -111,3 +111,17 @@ def test_fmu_substep_of_the_cosimulation_is_accurate(tmp_path: Path) -> None:
     for key in ("drive_M1L.tau_out", "drive_M2L.i", "robot.M2.c2.own.N", "robot.ref.s"):
         span = np.ptp(b[key])
         assert np.max(np.abs(a[key] - b[key])) <= 5e-3 * span, key
+
+
+def test_cli_rejects_a_bad_scenario_without_traceback(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text((S.SCENARIO_DIR / "horizontal.toml").read_text().replace("speed_m_s", "sped_m_s"))
+    for arg, text in ((str(bad), "[gait] sped_m_s: unknown key (did you mean 'speed_m_s'?)"),
+                      ("vertical_acrylc", "did you mean 'vertical_acrylic'?")):
+        proc = subprocess.run([sys.executable, "-m", "cosim", "run", arg, "--out", str(tmp_path / "o")],
+                              capture_output=True, text=True)
+        assert proc.returncode == 2, proc.stderr
+        assert text in proc.stderr and "Traceback" not in proc.stderr
