@@ -4,7 +4,11 @@
   generated `cocrip.dbc`;
 - `can_bus.cia402`: emulated CiA 402 drive nodes (state machine, object dictionary, PDOs);
 - `can_bus.busload`: bus load per bus and control rate (`python -m can_bus load`);
-- `can_bus.drives`: drive names, kinds and node IDs.
+- `can_bus.drives`: drive names, kinds and node IDs;
+- `can_bus.network`: the network as one co-simulation component (`CanNetwork`, `CanConfig`),
+  built from `can_bus.wire` (arbitration and time on the wire), `can_bus.host_node` (the
+  host controller as a bus node), `can_bus.layout` (PDO signals <-> FMU ports) and
+  `can_bus.sdo` (expedited SDO). Not imported here: it needs cosim.master.
 """
 from can_bus.busload import BusConfig, BusLoad, BusOverload, ConfigError, bus_loads, check
 from can_bus.cia402 import DriveCommand, DriveNode, Mode, Rx, State, StateMachine, drive_nodes

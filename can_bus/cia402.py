@@ -8,6 +8,7 @@ the drive's control loop follows (`command()`). Frames the node wants to send on
 """
 from __future__ import annotations
 
+import copy
 import enum
 from collections import Counter
 from collections.abc import Mapping
@@ -534,6 +535,25 @@ class DriveNode:
     def decode_tpdo(self, data: bytes) -> dict[str, float]:
         """The TPDO1 values as the host reads them (scaled, no value names)."""
         return self.tpdo1.decode(bytes(data), decode_choices=False)
+
+    # -- snapshots ---------------------------------------------------------------------
+    # Fixed at construction (the database and its messages are shared, never copied).
+    _STATIC = frozenset({"drive", "kind", "node_id", "db", "rpdo1", "rpdo2", "tpdo1", "emcy", "heartbeat_msg",
+                         "sm", "od"})
+
+    def snapshot(self) -> tuple:
+        """The node's complete dynamic state (for a co-simulation rollback). The object
+        dictionary keeps its entries and hooks; only its values are taken."""
+        dyn = copy.deepcopy({k: v for k, v in vars(self).items() if k not in self._STATIC})
+        return dyn, dict(vars(self.sm)), self.od.as_dict()
+
+    def restore(self, snap: tuple) -> None:
+        """Back to a `snapshot()` of this node (hooks stay bound to this node)."""
+        dyn, sm, od = snap
+        vars(self).update(copy.deepcopy(dyn))
+        vars(self.sm).update(sm)
+        for (index, sub), value in od.items():
+            self.od.set(index, sub, value)
 
 
 def drive_nodes(db: can.Database | None = None, nodes: Mapping[str, int] | None = None) -> dict[str, DriveNode]:

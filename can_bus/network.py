@@ -1,0 +1,529 @@
+"""The CAN network as one co-simulation component: every setpoint and every feedback value
+crosses a python-can bus as a real frame, in simulation time.
+
+Inside: a CiA 402 DriveNode per drive, the HostNode (the host controller as a bus node),
+one or two buses. Each bus is a python-can virtual channel with one Bus object for the host
+side and one for the drives side; frames are sent with their simulated end-of-frame time
+as timestamp and polled with recv(timeout=0) at once (no Notifier, no threads, no wall
+clock), while `can_bus.wire` decides when each frame is on the wire and when it reaches
+its receivers: arbitration by identifier, worst-case-stuffed bit length, optional fixed
+latency, deterministic losses.
+
+Cyclic synchronous operation: every control period the host sends SYNC and its RPDOs; a
+drive takes an RPDO into effect at the next SYNC it receives, and answers each SYNC with
+its TPDO sampled from the actual values the master gave at the start of that step. So a
+setpoint the host computes at t reaches the drive's output at t + period + the SYNC's
+time on the wire (at the next master step boundary).
+
+Ports. Outputs: per drive its FMU setpoint input ('drive_M1L.w_ref', 'sea_M1H1.q_ref',
+'roll_M1.phi_ref'; the unit of that input), which the master connects to the FMU, and
+'enabled.<fmu>' (1 in Operation enabled). A drive that is not energised outputs 0 in the
+velocity and torque modes and, in position mode, its measured position (the FMUs have no
+enable input; a position loop at its own position exerts no torque). Inputs: per drive the
+actual values its TPDO carries ('drive_M1L.w_out', '.tau_out', '.i'; 'sea_M1H1.q',
+'.tau_spring', '.i'; 'roll_M1.phi', '.tau_out', '.i'), the velocity it uses internally
+('sea_M1H1.dq', 'roll_M1.w'; not on the bus), and the host's sensors ('robot.ref.s'):
+values the host reads directly, not over the bus (its own odometry / IMU).
+"""
+from __future__ import annotations
+
+import itertools
+import math
+import warnings
+from collections import Counter
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import can
+import numpy as np
+
+from can_bus import busload, dbc, sdo
+from can_bus.busload import BusConfig, BusOverload, ConfigError
+from can_bus.cia402 import DriveNode, Mode
+from can_bus.cia402_words import State
+from can_bus.drives import DEFAULT_NODES, DriveKind, drives
+from can_bus.host_node import HostFunction, HostNode
+from can_bus.layout import DEFAULT_MODES, DriveLink
+from can_bus.protocol import HEARTBEAT_BASE, NMT_ID, RPDO1_BASE, RPDO2_BASE, SYNC_ID, NMTState
+from cosim.master.component import Component, Port, as_port
+
+__all__ = ["CanConfig", "CanNetwork", "BusLoadWarning", "BusOverload", "Drop", "frame_kind"]
+
+from can_bus.wire import Drop, DropPolicy, Wire  # noqa: E402  (re-exported)
+
+LOG_FORMATS = (".log", ".asc", ".blf")
+_BAD = ("bad_length", "out_of_range", "not_for_node")  # DriveNode counters of frames it refused
+
+
+class BusLoadWarning(UserWarning):
+    """A bus above 70 % (worst-case stuffing): it runs, without the design's headroom."""
+
+
+@dataclass(frozen=True)
+class CanConfig:
+    """The network's configuration.
+
+    nodes: drive name -> node ID (can_bus.drives); bitrate in bit/s; rate_hz: control
+    (SYNC) rate, 1e9/rate_hz an integer number of ns and a multiple of the master step;
+    buses: 1 or 2 (drives split as can_bus.busload does, or by bus_of); heartbeat_s:
+    producer heartbeat period (0: none); latency_s: fixed transport latency added to
+    every frame's end of frame; stuffing: 'worst' (the bit length busload assumes) or
+    'exact' (each frame's own stuff bits); modes: drive kind -> CiA 402 mode; drops and
+    seed: frames lost on purpose (tests, fault studies)."""
+
+    nodes: Mapping[str, int] = field(default_factory=lambda: dict(DEFAULT_NODES))
+    bitrate: int = 1_000_000
+    rate_hz: float = 100.0
+    buses: int = 1
+    bus_of: Mapping[str, int] | None = None
+    heartbeat_s: float = 0.1
+    latency_s: float = 0.0
+    stuffing: str = "worst"
+    modes: Mapping[DriveKind, Mode] = field(default_factory=lambda: dict(DEFAULT_MODES))
+    drops: tuple[Drop, ...] = ()
+    seed: int = 0
+
+    @property
+    def period_ns(self) -> int:
+        p = 1e9 / self.rate_hz
+        if not math.isfinite(p) or p <= 0 or p != round(p):
+            raise ConfigError(f"control rate {self.rate_hz!r} Hz is not an integer number of ns per period")
+        return int(round(p))
+
+    @property
+    def heartbeat_ns(self) -> int:
+        return int(round(self.heartbeat_s * 1e9))
+
+    @property
+    def latency_ns(self) -> int:
+        return int(round(self.latency_s * 1e9))
+
+    def bus_config(self) -> BusConfig:
+        return BusConfig(self.bitrate, self.buses, (float(self.rate_hz),), self.heartbeat_s, dict(self.nodes),
+                         None if self.bus_of is None else dict(self.bus_of))
+
+    @classmethod
+    def for_fmus(cls, fmus: Sequence[str], **kw: Any) -> CanConfig:
+        """The configuration of the drives behind these FMU names ('drive_M1L', 'sea_M1H1',
+        'roll_M1', ...), with their default node IDs."""
+        names = [f.split("_", 1)[1] if "_" in f else f for f in fmus]
+        unknown = [f for f, n in zip(fmus, names) if n not in DEFAULT_NODES]
+        if unknown:
+            raise ConfigError(f"no drive for FMU(s) {unknown}")
+        return cls(nodes={n: DEFAULT_NODES[n] for n in names}, **kw)
+
+
+def frame_kind(frame_id: int) -> str:
+    """The CANopen function of an 11-bit identifier (pre-defined connection set)."""
+    if frame_id == NMT_ID:
+        return "NMT"
+    if frame_id == SYNC_ID:
+        return "SYNC"
+    base = frame_id & 0x780
+    return {0x080: "EMCY", 0x180: "TPDO1", 0x200: "RPDO1", 0x300: "RPDO2", 0x580: "SDO_tx", 0x600: "SDO_rx",
+            0x700: "HEARTBEAT"}.get(base, "other")
+
+
+_channels = itertools.count()
+
+
+class CanNetwork(Component):
+    """The drives' CAN network with the host controller on it, as one master component.
+
+    host: the host function (the gait), called host(t_ns, received) -> setpoints, or a
+    cosim.master.HostController (its function and inputs are taken; its period, if any,
+    must be the control period). setpoints: the '<fmu>.<input>' names the function's
+    values go to, in order (default: the HostController's inputs). sensors: host-sensor
+    inputs (Port, (name, unit) or name), read by the host directly. input_start: start
+    values of inputs (e.g. the roll angles before the first exchange). step_ns: the
+    master's step, to check the control period against (else checked at the first step).
+    Raises busload.BusOverload (with .suggested_rate) above 100 % bus load; warns
+    (BusLoadWarning) above 70 %."""
+
+    def __init__(self, config: CanConfig | None = None, host: Any = None, setpoints: Sequence[str] | None = None,
+                 sensors: Sequence[Any] = (), *, name: str = "can", input_start: Mapping[str, float] | None = None,
+                 step_ns: int | None = None):
+        cfg = config if config is not None else CanConfig()
+        self.config = cfg
+        self.period_ns = cfg.period_ns
+        if step_ns is not None and self.period_ns % step_ns:
+            raise ConfigError(f"control period {self.period_ns} ns is not a multiple of the master step {step_ns} ns")
+        if cfg.latency_s < 0 or cfg.heartbeat_s < 0:
+            raise ConfigError("latency_s and heartbeat_s must be >= 0")
+        bcfg = cfg.bus_config()
+        self.predicted = busload.bus_loads(bcfg)
+        self.warnings = busload.check(self.predicted)  # raises BusOverload above 100 %
+        for w in self.warnings:
+            warnings.warn(w, BusLoadWarning, stacklevel=2)
+
+        function, host_inputs = host, None
+        if host is not None and hasattr(host, "function") and hasattr(host, "inputs"):  # a HostController
+            function, host_inputs = host.function, list(host.inputs)
+            if getattr(host, "period_ns", None) not in (None, self.period_ns):
+                raise ConfigError(f"the host runs every {host.period_ns} ns, the bus's control period is "
+                                  f"{self.period_ns} ns")
+        if function is None:
+            function = _hold
+        setpoints = list(setpoints if setpoints is not None else host_inputs or [])
+
+        self.db = dbc.build_database(cfg.nodes)
+        per_bus = bcfg.drives_per_bus()
+        bus_index = {d.name: b for b, ds in enumerate(per_bus) for d in ds}
+        self.links: list[DriveLink] = []
+        for d in drives(cfg.nodes):
+            mode = Mode(cfg.modes.get(d.kind, DEFAULT_MODES[d.kind]))
+            self.links.append(DriveLink(d, bus_index[d.name], mode, DriveNode(d, self.db)))
+        sensor_ports = [as_port(s) for s in sensors]
+        self.host = HostNode(function, setpoints, self.links, [p.name for p in sensor_ports], cfg.buses)
+
+        start = dict(input_start or {})
+        ins: list[Port] = []
+        for lk in self.links:
+            for _sig, key, unit, _kw in lk.feedback:
+                ins.append(Port(key, unit, start.pop(key, 0.0), f"{lk.fmu}: actual value, sent in its TPDO"))
+            for key, unit, _kw in lk.internal:
+                ins.append(Port(key, unit, start.pop(key, 0.0), f"{lk.fmu}: read by the drive, not sent"))
+        for p in sensor_ports:
+            ins.append(Port(p.name, p.unit, start.pop(p.name, p.start),
+                            p.description or "host sensor: read by the host directly, not over the bus"))
+        if start:
+            raise ConfigError(f"input_start names no input: {sorted(start)}")
+        outs = [Port(lk.setpoint_port, lk.setpoint_unit, 0.0, f"{lk.fmu}: setpoint the drive applies")
+                for lk in self.links]
+        outs += [Port(f"enabled.{lk.fmu}", "", 0.0, f"{lk.fmu}: 1 in Operation enabled") for lk in self.links]
+        super().__init__(name, ins, outs)
+        names = [p.name for p in ins]
+        if len(set(names)) != len(names):
+            raise ConfigError(f"duplicate input names: {sorted({n for n in names if names.count(n) > 1})}")
+
+        index = {p.name: i for i, p in enumerate(ins)}
+        # per drive: (keyword, input index) of every actual value it reads at SYNC
+        self._actuals = [tuple((kw, index[key]) for _s, key, _u, kw in lk.feedback)
+                         + tuple((kw, index[key]) for key, _u, kw in lk.internal) for lk in self.links]
+        self._pos_in = [next((j for kw, j in a if kw == "position"), -1) for a in self._actuals]
+        self._sensor_in = np.array([index[p.name] for p in sensor_ports], dtype=np.intp)
+        n = len(self.links)
+        # frames the drives side takes: bus -> identifier -> drive indices
+        self._drive_rx: list[dict[int, tuple[int, ...]]] = [{} for _ in range(cfg.buses)]
+        for b in range(cfg.buses):
+            on_bus = tuple(i for i, lk in enumerate(self.links) if lk.bus == b)
+            self._drive_rx[b][NMT_ID] = on_bus
+            self._drive_rx[b][SYNC_ID] = on_bus
+            for i in on_bus:
+                nid = self.links[i].drive.node_id
+                for fid in (RPDO1_BASE + nid, RPDO2_BASE + nid, sdo.SDO_RX_BASE + nid):
+                    self._drive_rx[b][fid] = (i,)
+        self._u = np.array([p.start for p in ins], dtype=float)
+        self._y = np.zeros(2 * n)
+        self._uid = next(_channels)
+        self._host_bus: list[can.BusABC] = []
+        self._drive_bus: list[can.BusABC] = []
+        self.wires = [Wire(b, cfg.bitrate, cfg.latency_ns, cfg.stuffing) for b in range(cfg.buses)]
+        self.drop_policy = DropPolicy(cfg.drops, cfg.seed) if cfg.drops else None
+        self.log: list[can.Message] = []
+        self.lost: list[tuple[int, int, int]] = []  # (t ns, bus, identifier)
+        self._t0 = self._now = 0
+        self._ready = False
+
+    # -- life cycle ---------------------------------------------------------------------
+    def bind(self, inputs: np.ndarray, outputs: np.ndarray) -> None:
+        # the master's buffers: set_inputs then costs nothing and outputs are written in place
+        self._u, self._y = inputs, outputs
+
+    def _open(self) -> None:
+        if self._host_bus:
+            return
+        for b in range(self.config.buses):
+            ch = f"cocrip-can-{self._uid}-bus{b}"
+            # preserve_timestamps: the frames keep their simulated time, not the wall clock
+            self._host_bus.append(can.Bus(interface="virtual", channel=ch, receive_own_messages=False,
+                                          preserve_timestamps=True))
+            self._drive_bus.append(can.Bus(interface="virtual", channel=ch, receive_own_messages=False,
+                                           preserve_timestamps=True))
+
+    def _shutdown(self) -> None:
+        for bus in self._host_bus + self._drive_bus:
+            bus.shutdown()
+        self._host_bus, self._drive_bus = [], []
+
+    def setup(self, start_time_ns: int) -> None:
+        self._open()
+        self._t0 = self._now = start_time_ns
+        for lk in self.links:
+            lk.node = DriveNode(lk.drive, self.db)
+            # the drive's stored configuration matches the network's heartbeat
+            lk.node.od.set(0x1017, 0, int(round(self.config.heartbeat_s * 1000)))
+        self.host.reset()
+        for w in self.wires:
+            w.reset()
+        if self.drop_policy is not None:
+            self.drop_policy.reset()
+        self.log.clear()
+        self.lost.clear()
+        self._seq = 0
+        self._worst_latency: dict[str, int] = {}
+        self._unknown = 0
+        self._next_cycle = start_time_ns
+        self._next_hb = start_time_ns + self.config.heartbeat_ns if self.config.heartbeat_ns else None
+        self._dirty = np.ones(len(self.links), dtype=bool)
+        self._hold = np.zeros(len(self.links), dtype=bool)  # not energised, position mode
+        self._checked_step = False
+        for i, lk in enumerate(self.links):
+            lk.node.boot()
+            self._flush(i, start_time_ns)
+        self._outputs()
+
+    def terminate(self) -> None:
+        self._shutdown()
+
+    def close(self) -> None:
+        self._shutdown()
+
+    def __del__(self) -> None:
+        try:
+            self._shutdown()
+        except Exception:
+            pass
+
+    # -- stepping -----------------------------------------------------------------------
+    def set_inputs(self, values: np.ndarray) -> None:
+        if values is not self._u:
+            self._u[:] = values
+
+    def get_outputs(self) -> np.ndarray:
+        return self._y
+
+    def step(self, t_ns: int, h_ns: int) -> None:
+        if not self._checked_step:
+            if self.period_ns % h_ns:
+                raise ConfigError(f"control period {self.period_ns} ns is not a multiple of the master step {h_ns} ns")
+            self._checked_step = True
+        end = t_ns + h_ns
+        wires = self.wires
+        while True:
+            T = self._next_cycle
+            if self._next_hb is not None and self._next_hb < T:
+                T = self._next_hb
+            for w in wires:
+                if w.end_ns is not None and w.end_ns < T:
+                    T = w.end_ns
+                if w.inflight and w.inflight[0][0] < T:
+                    T = w.inflight[0][0]
+            if T >= end:
+                break
+            self._event(T)
+        self._now = end
+        self._outputs()
+
+    def _event(self, T: int) -> None:
+        """Everything due at T: frames leaving the wire, deliveries, the control cycle,
+        heartbeats, then arbitration on idle buses."""
+        for w in self.wires:
+            if w.end_ns == T:
+                self._finish(w, T)
+        for w in self.wires:
+            inflight = w.inflight
+            while inflight and inflight[0][0] <= T:
+                self._deliver(w, *inflight.popleft())
+        if T == self._next_cycle:
+            self._next_cycle += self.period_ns
+            for b, fid, data in self.host.cycle(T, self._u[self._sensor_in]):
+                self._queue(b, fid, data, -1, T)
+        if T == self._next_hb:
+            self._next_hb += self.config.heartbeat_ns
+            for i, lk in enumerate(self.links):
+                payload = lk.node.heartbeat()
+                if payload is not None:
+                    self._queue(lk.bus, HEARTBEAT_BASE + lk.drive.node_id, payload, i, T)
+        for w in self.wires:
+            if w.end_ns is None and w.pending:
+                w.start(T)
+
+    def _queue(self, bus: int, frame_id: int, data: bytes, source: int, t_ns: int) -> None:
+        self.wires[bus].queue((frame_id, self._seq, data, source, t_ns))
+        self._seq += 1
+
+    def _flush(self, i: int, t_ns: int) -> None:
+        node = self.links[i].node
+        if node.outbox:
+            for fid, data in node.outbox:
+                self._queue(self.links[i].bus, fid, data, i, t_ns)
+            node.outbox.clear()
+
+    def _finish(self, w: Wire, T: int) -> None:
+        (fid, _seq, data, src, queued), _start, _bits = w.finish()
+        if self.drop_policy is not None and self.drop_policy.lost(fid, T):
+            w.lost += 1
+            self.lost.append((T, w.index, fid))
+            return
+        msg = can.Message(timestamp=T / 1e9, arbitration_id=fid, is_extended_id=False, data=data, channel=w.index)
+        tx, rx = ((self._host_bus, self._drive_bus) if src < 0 else (self._drive_bus, self._host_bus))
+        tx[w.index].send(msg)
+        got = rx[w.index].recv(timeout=0)  # the virtual bus hands the frame over synchronously
+        if got is None or got.arbitration_id != fid:
+            raise RuntimeError(f"bus {w.index + 1}: frame 0x{fid:03X} did not arrive on the virtual bus")
+        self.log.append(msg)
+        w.inflight.append((T + w.latency_ns, got, src, queued))
+
+    def _deliver(self, w: Wire, t_ns: int, msg: can.Message, src: int, queued: int) -> None:
+        fid = msg.arbitration_id
+        kind = frame_kind(fid)
+        lat = t_ns - queued
+        if lat > self._worst_latency.get(kind, -1):
+            self._worst_latency[kind] = lat
+        data = bytes(msg.data)
+        if src >= 0:
+            for b, f, d in self.host.receive(fid, data, t_ns):
+                self._queue(b, f, d, -1, t_ns)
+            return
+        targets = self._drive_rx[w.index].get(fid)
+        if targets is None:
+            self._unknown += 1
+            return
+        u = self._u
+        for i in targets:
+            node = self.links[i].node
+            if fid == SYNC_ID:
+                node.set_actuals(**{kw: u[j] for kw, j in self._actuals[i]})
+                node.receive(fid, data)
+            elif fid & 0x780 == sdo.SDO_RX_BASE:
+                if node.nmt_state in (NMTState.PRE_OPERATIONAL, NMTState.OPERATIONAL):
+                    node.outbox.append((sdo.SDO_TX_BASE + node.node_id, sdo.serve(node.od, data)))
+            else:
+                node.receive(fid, data)
+                base = fid & 0x780
+                if base in (RPDO1_BASE, RPDO2_BASE) and node.od.read(0x1400 if base == RPDO1_BASE else 0x1401, 2) < 254:
+                    self._flush(i, t_ns)
+                    continue  # a synchronous RPDO waits for the SYNC: the command is unchanged
+            self._flush(i, t_ns)
+            self._dirty[i] = True
+
+    def _outputs(self) -> None:
+        y, n, u = self._y, len(self.links), self._u
+        for i in np.flatnonzero(self._dirty).tolist():
+            lk = self.links[i]
+            cmd = lk.node.command()
+            # the output is the link's setpoint input: only a drive energised in that mode
+            # drives it (before its mode is configured a drive is never energised)
+            active = cmd.energised and cmd.mode is lk.mode
+            self._hold[i] = not active and lk.position_mode
+            y[i] = cmd.setpoint if active else 0.0
+            y[n + i] = 1.0 if lk.node.state is State.OPERATION_ENABLED else 0.0
+            self._dirty[i] = False
+        if self._hold.any():
+            for i in np.flatnonzero(self._hold).tolist():
+                j = self._pos_in[i]
+                y[i] = u[j] if j >= 0 else 0.0
+
+    # -- rollback -----------------------------------------------------------------------
+    def get_state(self, reuse: Any = None) -> Any:
+        for b in self._host_bus + self._drive_bus:
+            if b.recv(timeout=0) is not None:  # every frame is taken as it is sent
+                raise RuntimeError("a frame was left on the virtual bus")
+        return {
+            "now": self._now, "t0": self._t0, "next_cycle": self._next_cycle, "next_hb": self._next_hb,
+            "seq": self._seq, "nodes": [lk.node.snapshot() for lk in self.links], "host": self.host.snapshot(),
+            "wires": [w.snapshot() for w in self.wires],
+            "drops": self.drop_policy.snapshot() if self.drop_policy is not None else None,
+            "log": len(self.log), "lost": len(self.lost), "latency": dict(self._worst_latency),
+            "unknown": self._unknown, "u": self._u.copy(), "y": self._y.copy(), "hold": self._hold.copy(),
+            "checked": self._checked_step,
+        }
+
+    def set_state(self, state: Any) -> None:
+        s = state
+        self._now, self._t0, self._next_cycle, self._next_hb, self._seq = (
+            s["now"], s["t0"], s["next_cycle"], s["next_hb"], s["seq"])
+        for lk, snap in zip(self.links, s["nodes"]):
+            lk.node.restore(snap)
+        self.host.restore(s["host"])
+        for w, snap in zip(self.wires, s["wires"]):
+            w.restore(snap)
+        if self.drop_policy is not None:
+            self.drop_policy.restore(s["drops"])
+        del self.log[s["log"]:]
+        del self.lost[s["lost"]:]
+        self._worst_latency = dict(s["latency"])
+        self._unknown = s["unknown"]
+        self._u[:] = s["u"]
+        self._y[:] = s["y"]
+        self._hold[:] = s["hold"]
+        self._dirty[:] = False
+        self._checked_step = s["checked"]
+
+    # -- traffic ------------------------------------------------------------------------
+    def write_log(self, path: str | Path) -> Path:
+        """Every frame on the bus(es), by python-can's writer for the extension: .log
+        (candump -l, what `cantools decode` reads; bus 1 is can0), .asc, .blf."""
+        path = Path(path)
+        if path.suffix.lower() not in LOG_FORMATS:
+            raise ValueError(f"{path}: log format by extension, one of {', '.join(LOG_FORMATS)}")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        writer = can.Logger(str(path))
+        try:
+            for msg in self.log:
+                writer.on_message_received(msg)
+        finally:
+            writer.stop()
+        return path
+
+    def stats(self) -> dict[str, Any]:
+        """Figures of the traffic so far: frames per second, measured and predicted load
+        per bus, worst latency (queued to delivered) per frame kind, lost and bad frames."""
+        dur = (self._now - self._t0) / 1e9
+        per_s = (lambda x: x / dur) if dur > 0 else (lambda x: math.nan)
+        buses = []
+        kinds = Counter(frame_kind(m.arbitration_id) for m in self.log)
+        for w, pred in zip(self.wires, self.predicted):
+            buses.append({"bus": w.index + 1, "drives": list(pred.drives), "frames": w.frames,
+                          "frames_per_s": per_s(w.frames), "bits": w.bits,
+                          "load": per_s(w.bits) / w.bitrate, "load_predicted": pred.utilization_worst,
+                          "lost_frames": w.lost})
+        drive_counters: dict[str, dict[str, int]] = {}
+        invalid = 0
+        for lk in self.links:
+            c = dict(lk.node.counters)
+            if lk.node.sm.invalid_commands:
+                c["invalid_commands"] = lk.node.sm.invalid_commands
+                invalid += lk.node.sm.invalid_commands
+            if c:
+                drive_counters[lk.fmu] = c
+        hb = self.config.heartbeat_ns
+        late = [lk.fmu for lk, t in zip(self.links, self.host.heartbeat_ns.tolist())
+                if hb and (t < 0 or self._now - t > 2 * hb)]
+        lost_by_id = Counter(f"0x{fid:03X}" for _t, _b, fid in self.lost)
+        return {
+            "duration_s": dur,
+            "frames": sum(w.frames for w in self.wires),
+            "frames_per_s": per_s(sum(w.frames for w in self.wires)),
+            "frames_by_kind": dict(sorted(kinds.items())),
+            "buses": buses,
+            "worst_latency_s": max(self._worst_latency.values(), default=0) / 1e9,
+            "worst_latency_by_kind_s": {k: v / 1e9 for k, v in sorted(self._worst_latency.items())},
+            "lost_frames": len(self.lost),
+            "lost_by_id": dict(sorted(lost_by_id.items())),
+            "bad_frames": sum(lk.node.counters[k] for lk in self.links for k in _BAD)
+                          + self.host.counters["bad_frames"] + self._unknown + self.host.counters["unknown_frames"],
+            "drive_counters": drive_counters,
+            "host_counters": dict(self.host.counters),
+            "emcy": len(self.host.emcy),
+            "sdo_aborts": len(self.host.sdo_aborts),
+            "heartbeat_missing": late,
+            "enabled": [lk.fmu for lk in self.links if lk.node.state is State.OPERATION_ENABLED],
+        }
+
+    def describe(self) -> dict[str, Any]:
+        c = self.config
+        return {"kind": "can", "class": f"{type(self).__module__}.{type(self).__qualname__}",
+                "drives": {lk.fmu: {"node_id": lk.drive.node_id, "bus": lk.bus + 1, "mode": lk.mode.name}
+                           for lk in self.links},
+                "bitrate": c.bitrate, "rate_hz": c.rate_hz, "buses": c.buses, "heartbeat_s": c.heartbeat_s,
+                "latency_s": c.latency_s, "stuffing": c.stuffing,
+                "predicted_load": [ld.utilization_worst for ld in self.predicted]}
+
+
+def _hold(_t_ns: int, _received: Mapping[str, float]) -> None:
+    """No host function: the drives are enabled and hold (velocity 0, position held)."""
+    return None

@@ -1,0 +1,101 @@
+"""Expedited SDO (CiA 301): the 8-byte requests and responses for one object up to 4 bytes.
+
+The drives' object dictionaries hold SI values: integer objects travel as little-endian
+signed integers of the size the client gives (uploads: 4 bytes), the others as REAL32.
+Segmented and block transfers are not needed for the parameters here and are refused
+with an abort, as a drive without them would.
+"""
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass
+
+from can_bus.od import SDOAbort, ObjectDictionary
+
+SDO_TX_BASE = 0x580  # server -> client (drive -> host)
+SDO_RX_BASE = 0x600  # client -> server (host -> drive)
+
+ABORT_COMMAND = 0x05040001    # client/server command specifier not valid
+ABORT_GENERAL = 0x08000000
+
+_CCS_DOWNLOAD = 1  # command specifiers in bits 5..7
+_CCS_UPLOAD = 2
+_SCS_UPLOAD = 2
+_SCS_DOWNLOAD = 3
+_CS_ABORT = 4
+
+
+def _head(cs: int, index: int, sub: int) -> bytes:
+    return struct.pack("<BHB", cs, index, sub)
+
+
+def download_request(index: int, sub: int, value: int | float, size: int = 4) -> bytes:
+    """Client request writing `value` (an int of `size` bytes, or a float as REAL32)."""
+    if isinstance(value, float):
+        size, data = 4, struct.pack("<f", value)
+    else:
+        if size not in (1, 2, 4):
+            raise ValueError(f"expedited integer size is 1, 2 or 4 bytes, not {size}")
+        data = int(value).to_bytes(size, "little", signed=int(value) < 0)
+    n = 4 - size
+    return _head((_CCS_DOWNLOAD << 5) | (n << 2) | 0x03, index, sub) + data + bytes(n)
+
+
+def upload_request(index: int, sub: int) -> bytes:
+    return _head(_CCS_UPLOAD << 5, index, sub) + bytes(4)
+
+
+def abort_frame(index: int, sub: int, code: int) -> bytes:
+    return _head(_CS_ABORT << 5, index, sub) + struct.pack("<I", code)
+
+
+def serve(od: ObjectDictionary, request: bytes) -> bytes:
+    """The server's response to one request (never raises on content)."""
+    if len(request) != 8:
+        return abort_frame(0, 0, ABORT_GENERAL)
+    cs, index, sub = struct.unpack_from("<BHB", request)
+    ccs = cs >> 5
+    try:
+        if ccs == _CCS_DOWNLOAD:
+            if not cs & 0x02:  # segmented
+                return abort_frame(index, sub, ABORT_COMMAND)
+            size = 4 - ((cs >> 2) & 0x03) if cs & 0x01 else 4
+            raw = bytes(request[4:4 + size])
+            if od.entry(index, sub).integer:
+                value: int | float = int.from_bytes(raw, "little", signed=True)
+            else:
+                value = struct.unpack("<f", raw.ljust(4, b"\0"))[0]
+            od.write(index, sub, value)
+            return _head(_SCS_DOWNLOAD << 5, index, sub) + bytes(4)
+        if ccs == _CCS_UPLOAD:
+            e = od.entry(index, sub)
+            data = (int(e.value) & 0xFFFFFFFF).to_bytes(4, "little") if e.integer else struct.pack("<f", e.value)
+            return _head((_SCS_UPLOAD << 5) | 0x03, index, sub) + data
+        return abort_frame(index, sub, ABORT_COMMAND)
+    except SDOAbort as exc:
+        return abort_frame(index, sub, exc.code)
+
+
+@dataclass(frozen=True)
+class Response:
+    """A server response as the client reads it."""
+    index: int
+    sub: int
+    ok: bool
+    abort_code: int = 0
+    data: bytes = b""   # upload: the 4 data bytes
+
+
+def parse_response(data: bytes) -> Response | None:
+    """None for a frame that is no expedited response."""
+    if len(data) != 8:
+        return None
+    cs, index, sub = struct.unpack_from("<BHB", data)
+    scs = cs >> 5
+    if scs == _CS_ABORT:
+        return Response(index, sub, False, struct.unpack_from("<I", data, 4)[0])
+    if scs == _SCS_DOWNLOAD:
+        return Response(index, sub, True)
+    if scs == _SCS_UPLOAD:
+        return Response(index, sub, True, 0, bytes(data[4:8]))
+    return None
