@@ -90,16 +90,22 @@ class Assembly:
     fmus: list[FMUComponent]
     connections: list[tuple[str, str]]
     fixed_inputs: dict[str, float]
-    host: HostController
+    host: HostController | None
     s_start: float
     drive_names: list[str] = field(default_factory=list)
     sea_names: list[str] = field(default_factory=list)
     roll_names: list[str] = field(default_factory=list)
     mirrored: bool = False  # the pipe is simulated mirrored (x -> -x): M1/M3 on its right wall
+    can: Component | None = None  # the CAN network, which then carries the host's setpoints
 
     @property
     def components(self) -> list[Component]:
-        return [self.robot, *self.fmus]
+        return ([self.can] if self.can is not None else []) + [self.robot, *self.fmus]
+
+    @property
+    def order(self) -> list[str]:
+        """Gauss-Seidel order: the bus samples the FMU outputs, then the robot, then the FMUs."""
+        return [c.name for c in self.components]
 
 
 def _fmu(kind: str) -> Path:
@@ -202,8 +208,42 @@ def build(scn: Scenario) -> Assembly:
     host = HostController(gait, [f"{d}.w_ref" for d in drives] + [f"{r}.phi_ref" for r in rolls]
                           + [f"{h}.q_ref" for h in seas],
                           period_ns=max(HOST_PERIOD_NS // scn.step_ns, 1) * scn.step_ns)
-    return Assembly(scn, net, params, design, springs, rip, fmus, conns, fixed, host, s0, drives, seas, rolls,
-                    mirrored=mirror)
+    asm = Assembly(scn, net, params, design, springs, rip, fmus, conns, fixed, host, s0, drives, seas, rolls,
+                   mirrored=mirror)
+    if scn["can"]["enabled"]:
+        _add_can(asm)
+    return asm
+
+
+def _add_can(asm: Assembly) -> None:
+    """Put the host on the CAN bus: the network's decoded setpoints drive the FMU inputs,
+    the FMUs' actual values (and the robot's hinge angles, which the SEAs measure) go
+    back through TPDOs, and the host sees only what crossed the bus (plus its own
+    odometry, robot.ref.s)."""
+    from can_bus.network import CanConfig, CanNetwork
+
+    c = asm.scenario["can"]
+    cfg = CanConfig.for_fmus([f.name for f in asm.fmus], bitrate=int(c["bitrate"]), rate_hz=c["rate_hz"],
+                             buses=int(c["buses"]), latency_s=c["latency_us"] * 1e-6)
+    roll0 = math.radians(asm.scenario["robot"]["roll_start_deg"])
+    net = CanNetwork(cfg, asm.host, sensors=[Port("robot.ref.s", "m")],
+                     input_start={f"{r}.phi": roll0 for r in asm.roll_names}, step_ns=asm.scenario.step_ns)
+    outputs = {f.name: {p.name for p in f.outputs} for f in asm.fmus}
+    conns = [(f"can.{lk.setpoint_port}", lk.setpoint_port) for lk in net.links]
+    for p in net.inputs:
+        if p.name == "robot.ref.s":
+            conns.append(("robot.ref.s", "can.robot.ref.s"))
+            continue
+        fmu, port = p.name.split(".", 1)
+        if port in outputs.get(fmu, ()):
+            conns.append((p.name, f"can.{p.name}"))
+        elif fmu.startswith("sea_") and port in ("q", "dq"):  # the SEA's encoder reads the hinge
+            conns.append((f"robot.{fmu[4:6]}.{fmu[6:]}.{port}", f"can.{p.name}"))
+        else:
+            raise ScenarioError(f"CAN network input '{p.name}' has no source in the assembly")
+    asm.connections += conns
+    asm.can = net
+    asm.host = None
 
 
 class Gait:

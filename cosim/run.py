@@ -35,9 +35,9 @@ def run_scenario(scn: Scenario | str, out_dir: Path | None = None, *, tqdm: bool
         snapshots.append((t_ns * 1e-9, asm.robot.robot.body_poses()))
 
     snap(0, 0)
+    gs = {"gauss_seidel_order": asm.order} if scn["scenario"]["order"] == "gauss-seidel" else {}
     master = Master(asm.components, asm.connections, step_ns=scn.step_ns, order=scn["scenario"]["order"],
-                    gauss_seidel_order=["robot", *[f.name for f in asm.fmus]], fixed_inputs=asm.fixed_inputs,
-                    host=asm.host)
+                    fixed_inputs=asm.fixed_inputs, host=asm.host, **gs)
     stop_ns = int(round(scn.duration_s * 1e9))
     setup_s = time.perf_counter() - t_setup
     with master:
@@ -49,6 +49,9 @@ def run_scenario(scn: Scenario | str, out_dir: Path | None = None, *, tqdm: bool
     snap(stop_ns, stop_ns)
     summary = summarize(asm, res.data, res.wall_time_s)  # the run itself (initialize + steps)
     summary["setup_time_s"] = setup_s  # loading the FMUs, compiling/loading the robot
+    if asm.can is not None:
+        asm.can.write_log(out / "can.log")
+        summary["can"] = asm.can.stats()
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     if plots:
         from cosim import run_plots

@@ -71,6 +71,13 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "hinge_limit_deg": Key(NUM, 35.0, 1.0, 90.0, help="SEA hinge angle limit"),
         "steady_after_s": Key(NUM, None, 0.0, 600.0, help="start of the steady window"),
     },
+    "can": {
+        "enabled": Key(bool, False, help="carry every setpoint and feedback over the emulated CAN bus"),
+        "rate_hz": Key(NUM, 100.0, 1.0, 1000.0, help="CiA 402 control cycle (SYNC rate)"),
+        "buses": Key(int, 1, 1, 2, help="number of 1 Mbit/s buses"),
+        "bitrate": Key(int, 1_000_000, 10_000, 1_000_000, help="bit/s"),
+        "latency_us": Key(NUM, 0.0, 0.0, 10_000.0, help="transport latency on top of the wire time"),
+    },
     "expect": {
         "no_slip": Key(bool, True), "drive_torque_within_saturation": Key(bool, True),
         "hinge_within_limits": Key(bool, True), "spring_torques_match_design": Key(bool, True),

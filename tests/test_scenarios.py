@@ -125,3 +125,30 @@ def test_cli_rejects_a_bad_scenario_without_traceback(tmp_path: Path) -> None:
                               capture_output=True, text=True)
         assert proc.returncode == 2, proc.stderr
         assert text in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_scenario_over_the_can_bus(tmp_path: Path) -> None:
+    """With [can] enabled every setpoint reaches the FMUs through the emulated bus: the
+    robot climbs as without it (the host then acts one control cycle later), the bus load
+    is as predicted, and the frame log decodes with the DBC."""
+    import subprocess
+    import sys
+
+    from cosim.run import run_scenario
+
+    runs = {}
+    for can in (False, True):
+        doc = copy.deepcopy(BASE)
+        doc["scenario"]["duration_s"] = 1.0
+        doc["can"] = {"enabled": can}
+        runs[can] = run_scenario(S.parse(doc, Path("c.toml")), tmp_path / str(can), tqdm=False, plots=False)
+    assert runs[True]["distance_m"] == pytest.approx(runs[False]["distance_m"], rel=0.05)
+    bus = runs[True]["can"]["buses"][0]
+    assert bus["load"] == pytest.approx(bus["load_predicted"], rel=0.03) and bus["lost_frames"] == 0
+    log = tmp_path / "True" / "can.log"
+    lines = log.read_text().splitlines()
+    tpdo = [ln for ln in lines if " can0 18" in ln][:5]
+    proc = subprocess.run([sys.executable, "-m", "cantools", "decode", "can_bus/cocrip.dbc"],
+                          input="\n".join(tpdo), capture_output=True, text=True,
+                          cwd=Path(__file__).resolve().parents[1])
+    assert proc.returncode == 0 and proc.stdout.count("TPDO1_") == len(tpdo), proc.stdout
