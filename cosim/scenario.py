@@ -7,12 +7,13 @@ range, with a did-you-mean for misspelt keys. The [pipe] table is validated by c
 """
 from __future__ import annotations
 
-import difflib
 import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from cosim.suggest import did_you_mean
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 
@@ -113,8 +114,7 @@ def _where(path: Path | None, section: str, key: str | None = None) -> str:
 
 
 def _suggest(word: str, options) -> str:
-    close = difflib.get_close_matches(word, list(options), n=1, cutoff=0.6)
-    return f" (did you mean '{close[0]}'?)" if close else f" (allowed: {', '.join(sorted(options))})"
+    return did_you_mean(word, options, "key", n=1)
 
 
 def _check(path: Path | None, section: str, key: str, value: Any, spec: Key) -> Any:

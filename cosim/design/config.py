@@ -28,11 +28,12 @@ TOML layout (every key optional; SI units, angles in keys ending in _deg):
 """
 from __future__ import annotations
 
-import difflib
 import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from cosim.suggest import did_you_mean
 
 from .errors import ConfigError, DesignError
 from .params import (DEFAULT_BEND_RADIUS, DEFAULT_MU, DEFAULT_MU_CAP, DEFAULT_SELECT_PHI,
@@ -104,8 +105,7 @@ def _convert(label: str, kind: str, value: object) -> object:
 
 
 def _unknown(where: str, key: str, known: object) -> ConfigError:
-    close = difflib.get_close_matches(key, list(known), n=1)
-    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    hint = did_you_mean(key, list(known), n=1, list_when_none=False)
     return ConfigError(f"{where}: unknown key {key!r}{hint}; known keys: "
                        + ", ".join(sorted(known)))  # type: ignore[arg-type]
 

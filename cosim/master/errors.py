@@ -6,8 +6,9 @@ component, the simulation time and the inputs of the failing step.
 """
 from __future__ import annotations
 
-import difflib
 from collections.abc import Iterable, Mapping
+
+from cosim.suggest import did_you_mean  # noqa: F401  (re-exported for the master's modules)
 
 
 class CosimError(Exception):
@@ -48,16 +49,3 @@ class ComponentError(CosimError):
 
 class NonFiniteOutputError(ComponentError):
     """A component produced a NaN or infinite output."""
-
-
-def did_you_mean(name: str, candidates: Iterable[str], what: str = "name") -> str:
-    """' (did you mean 'x'?)' or a list of the valid names when nothing is close."""
-    options = sorted(set(candidates))
-    close = difflib.get_close_matches(name, options, n=3, cutoff=0.6)
-    if close:
-        return " (did you mean " + " or ".join(f"'{c}'" for c in close) + "?)"
-    if not options:
-        return f" (there is no {what})"
-    shown = ", ".join(f"'{c}'" for c in options[:12])
-    more = f", ... ({len(options)} in all)" if len(options) > 12 else ""
-    return f" (valid {what}s: {shown}{more})"

@@ -34,11 +34,12 @@ third [[pipe.segment]] table.
 """
 from __future__ import annotations
 
-import difflib
 import math
 import tomllib
 from pathlib import Path
 from typing import Any, Mapping
+
+from cosim.suggest import did_you_mean
 
 from .errors import PipeSpecError
 from .network import DIAMETER_TOLERANCE, Network
@@ -72,8 +73,7 @@ _DEFAULTED = ("diameter", "mu")
 
 
 def _did_you_mean(key: str, known: list[str]) -> str:
-    close = difflib.get_close_matches(key, known, n=1, cutoff=0.6)
-    return f" (did you mean {close[0]!r}?)" if close else ""
+    return did_you_mean(key, known, n=1, list_when_none=False)
 
 
 def _number(where: str, key: str, value: object, what: str) -> float:
