@@ -36,7 +36,9 @@ def plot_run(asm, data: dict[str, np.ndarray], snapshots: list[tuple[float, dict
     # 1. robot in the pipe
     fig, ax = plt.subplots(figsize=(7, 7))
     draw_pipe(ax, asm.net)
-    picks = snapshots[:: max(1, len(snapshots) // 6)] + [snapshots[-1]]
+    picks = snapshots[:: max(1, len(snapshots) // 6)]
+    if picks[-1][0] != snapshots[-1][0]:
+        picks.append(snapshots[-1])
     cmap = plt.get_cmap("viridis")
     for k, (ts, pose) in enumerate(picks):
         _robot(ax, pose, cmap(k / max(1, len(picks) - 1)), 0.9)
@@ -51,6 +53,29 @@ def plot_run(asm, data: dict[str, np.ndarray], snapshots: list[tuple[float, dict
     ax.set_aspect("equal")
     ax.xaxis.set_major_locator(plt.MaxNLocator(4))
     written.append(_save(fig, out / "robot_in_pipe.png"))
+
+    # 1b. the same instants side by side, each zoomed on the robot
+    n = min(6, len(picks))
+    sel = [picks[k] for k in sorted({round(k * (len(picks) - 1) / max(1, n - 1)) for k in range(n)})]
+    n = len(sel)
+    fig, axes = plt.subplots(1, n, figsize=(2.6 * n, 4.2), squeeze=False)
+    for ax, (ts, pose) in zip(axes[0], sel):
+        draw_pipe(ax, asm.net, centreline=False, joints=False)
+        _robot(ax, pose, "tab:blue", 0.9)
+        pts = np.vstack([pose["start"], pose["end"]])
+        lo, hi = pts.min(axis=0) - 0.06, pts.max(axis=0) + 0.06
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
+        ax.set_aspect("equal")
+        if asm.mirrored:
+            ax.invert_xaxis()
+        ax.set_title(f"t = {ts:.2f} s", fontsize=9)
+        ax.tick_params(labelsize=7)
+        ax.xaxis.set_major_locator(plt.MaxNLocator(3))
+        ax.set_xlabel("x [m]", fontsize=8)
+    axes[0][0].set_ylabel("y [m]")
+    fig.suptitle(f"{asm.scenario.name}: the robot at {n} instants (zoomed)")
+    written.append(_save(fig, out / "robot_snapshots.png"))
 
     # 2. position and speed
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
