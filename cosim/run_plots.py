@@ -71,7 +71,7 @@ def plot_run(asm, data: dict[str, np.ndarray], snapshots: list[tuple[float, dict
             ax.invert_xaxis()
         ax.set_title(f"t = {ts:.2f} s", fontsize=9)
         ax.tick_params(labelsize=7)
-        ax.xaxis.set_major_locator(plt.MaxNLocator(3))
+        ax.xaxis.set_major_locator(plt.MaxNLocator(2))
         ax.set_xlabel("x [m]", fontsize=8)
     axes[0][0].set_ylabel("y [m]")
     fig.suptitle(f"{asm.scenario.name}: the robot at {n} instants (zoomed)")
