@@ -6,7 +6,7 @@ PY       := $(VENV)/bin/python
 STAMP    := $(VENV)/.installed
 COMPILER ?= pymoca
 
-.PHONY: setup fmus test cosim reproduce bench clean
+.PHONY: setup fmus test cosim reproduce bench replay clean
 
 setup: $(STAMP)
 
@@ -44,6 +44,11 @@ bench: $(STAMP) fmus
 	$(PY) -m cosim.robot.bench
 	$(PY) -m cosim.pipe.bench
 	$(PY) -m cosim.bench
+
+# Replays the shipped CAN log of the horizontal scenario against the model and reports
+# where the drives' recorded feedback and the model's differ (bit for bit here).
+replay: $(STAMP) fmus
+	$(PY) -m can_bus replay can_bus/examples/horizontal_0p5s.log --scenario horizontal --out results/replay
 
 clean:
 	rm -rf fmus/build results .pytest_cache

@@ -9,6 +9,8 @@
   built from `can_bus.wire` (arbitration and time on the wire), `can_bus.host_node` (the
   host controller as a bus node), `can_bus.layout` (PDO signals <-> FMU ports) and
   `can_bus.sdo` (expedited SDO). Not imported here: it needs cosim.master.
+- `can_bus.replay`: a recorded log's host frames replayed against a scenario, the drives'
+  feedback compared (`python -m can_bus replay`). Not imported here either.
 """
 from can_bus.busload import BusConfig, BusLoad, BusOverload, ConfigError, bus_loads, check
 from can_bus.cia402 import DriveCommand, DriveNode, Mode, Rx, State, StateMachine, drive_nodes

@@ -1,4 +1,4 @@
-"""`python -m can_bus COMMAND`: bus load of a configuration, DBC regeneration."""
+"""`python -m can_bus COMMAND`: bus load of a configuration, DBC regeneration, replay of a log."""
 from __future__ import annotations
 
 import argparse
@@ -44,6 +44,21 @@ def _dbc(ns: argparse.Namespace) -> int:
     return 0
 
 
+def _replay(ns: argparse.Namespace) -> int:
+    from can_bus import replay
+
+    try:
+        result = replay.replay(ns.log, ns.scenario, out_dir=ns.out, tolerance=ns.tolerance,
+                               duration_s=ns.duration, offset_s=ns.offset)
+    except replay.ReplayError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(replay.format_report(result.report))
+    if ns.out is not None:
+        print(f"report: {ns.out}/replay.json")
+    return 0 if result.ok else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m can_bus", allow_abbrev=False, description="COCrIP CAN bus tools")
     sub = ap.add_subparsers(dest="command", metavar="COMMAND", required=True)
@@ -61,6 +76,23 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("dbc", allow_abbrev=False, help="write can_bus/cocrip.dbc from can_bus/dbc.py")
     p.add_argument("--check", action="store_true", help="only report whether the file is up to date")
     p.set_defaults(handler=_dbc)
+    p = sub.add_parser("replay", allow_abbrev=False, help="replay a log's host frames against a scenario",
+                       description="Feed the host controller's recorded frames (NMT, SYNC, RPDOs, SDO "
+                                   "requests) from LOG into a co-simulation of SCENARIO (CAN enabled) at "
+                                   "their recorded times and compare the drives' recorded TPDO feedback "
+                                   "with the model's, per DBC signal. Exit 0 within tolerance, 1 on "
+                                   "differences, 2 on bad input.")
+    p.add_argument("log", metavar="LOG", help="recorded traffic: .log (candump -l), .asc or .blf")
+    p.add_argument("--scenario", required=True, help="scenario name (cosim/scenarios) or .toml path")
+    p.add_argument("--out", metavar="DIR", help="write replay.json, the model's can.log and the run's results here")
+    p.add_argument("--tolerance", nargs="+", metavar="TOL",
+                   help="NUMBER for every signal, or PATTERN=NUMBER (glob on 'TPDO1_M1L.VelocityActual' or "
+                        "'VelocityActual'), in the signal's unit (default: one DBC resolution step)")
+    p.add_argument("--duration", type=float, metavar="S",
+                   help="simulated time (default: to the end of the log, at most the scenario's duration)")
+    p.add_argument("--offset", type=float, default=0.0, metavar="S",
+                   help="subtracted from the log's timestamps (default 0: they are simulation time)")
+    p.set_defaults(handler=_replay)
     return ap
 
 

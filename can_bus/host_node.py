@@ -48,6 +48,14 @@ _CW_FOR: dict[State, int] = {
 
 
 class HostNode:
+    # Frames at times of the host's own choosing (can_bus.replay): the network steps to
+    # next_frame_ns and queues what due(t_ns) returns. The live host sends only at control
+    # cycles and in reaction to frames, so it has none.
+    next_frame_ns: int | None = None
+
+    def due(self, t_ns: int) -> list[OutFrame]:
+        return []
+
     def __init__(self, function: HostFunction, setpoints: Sequence[str], links: Sequence[DriveLink],
                  sensors: Sequence[str], buses: int):
         self.function = function

@@ -306,6 +306,9 @@ class CanNetwork(Component):
             T = self._next_cycle
             if self._next_hb is not None and self._next_hb < T:
                 T = self._next_hb
+            hf = self.host.next_frame_ns  # a replay host's next recorded frame (else None)
+            if hf is not None and hf < T:
+                T = hf
             for w in wires:
                 if w.end_ns is not None and w.end_ns < T:
                     T = w.end_ns
@@ -330,6 +333,9 @@ class CanNetwork(Component):
         if T == self._next_cycle:
             self._next_cycle += self.period_ns
             for b, fid, data in self.host.cycle(T, self._u[self._sensor_in]):
+                self._queue(b, fid, data, -1, T)
+        if T == self.host.next_frame_ns:
+            for b, fid, data in self.host.due(T):
                 self._queue(b, fid, data, -1, T)
         if T == self._next_hb:
             self._next_hb += self.config.heartbeat_ns

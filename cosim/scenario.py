@@ -187,7 +187,8 @@ def load(name_or_path: str | Path) -> Scenario:
         p = SCENARIO_DIR / f"{name_or_path}.toml"
     if not p.exists():
         known = sorted(f.stem for f in SCENARIO_DIR.glob("*.toml"))
-        raise ScenarioError(f"scenario '{name_or_path}' not found{_suggest(str(name_or_path), known) if known else ''}")
+        raise ScenarioError(f"scenario '{name_or_path}' not found"
+                            + (did_you_mean(str(name_or_path), known, "scenario", n=1) if known else ""))
     try:
         data = tomllib.loads(p.read_text())
     except tomllib.TOMLDecodeError as exc:

@@ -1,0 +1,45 @@
+"""Regenerate the shipped example log can_bus/examples/horizontal_0p5s.log.
+
+It is the traffic of the first 0.5 s of the 'horizontal' scenario with [can] enabled
+(start-up: boot-up, NMT start, mode SDOs, enable sequence; then the gait's first ramp),
+recorded by the co-simulation itself, so `make replay` reproduces it bit for bit:
+
+    .venv/bin/python can_bus/examples/make_example_log.py
+    .venv/bin/python -m can_bus replay can_bus/examples/horizontal_0p5s.log --scenario horizontal
+"""
+from __future__ import annotations
+
+import copy
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from cosim import scenario as S  # noqa: E402
+from cosim.run import run_scenario  # noqa: E402
+
+SCENARIO = "horizontal"
+DURATION_S = 0.5
+LOG = Path(__file__).resolve().parent / "horizontal_0p5s.log"
+
+
+def make(path: Path = LOG, scenario: str = SCENARIO, duration_s: float = DURATION_S) -> Path:
+    """Run `scenario` for duration_s with CAN enabled and copy its can.log to path."""
+    scn = S.load(scenario)
+    sections = copy.deepcopy(scn.sections)
+    sections["scenario"]["duration_s"] = duration_s
+    sections["can"]["enabled"] = True
+    scn = S.Scenario(scn.name, scn.path, sections, scn.pipe, scn.actuators)
+    with tempfile.TemporaryDirectory() as tmp:
+        run_scenario(scn, Path(tmp), tqdm=False, plots=False)
+        shutil.copyfile(Path(tmp) / "can.log", path)
+    return path
+
+
+if __name__ == "__main__":
+    p = make()
+    print(f"{p}: {p.stat().st_size} bytes")

@@ -1,0 +1,457 @@
+"""Replay of a recorded CAN log against the model: `python -m can_bus replay LOG --scenario S`.
+
+The frames the host controller sent (NMT, SYNC, RPDOs, SDO requests) are taken from the
+log and fed into a fresh co-simulation of the scenario (CAN enabled) in place of the live
+host: a ReplayHost queues each of them at its recorded start of frame, on its recorded
+bus, so the network's wire model (arbitration by identifier, bit length, latency) puts it
+on the wire exactly where it was. The drives' recorded feedback (their TPDOs in the log)
+is then compared with the model's, signal by signal as the DBC decodes them.
+
+Why the start of frame: the log keeps each frame's end of frame only. A host frame may
+have been queued earlier (waiting for a busy bus), but queueing it at any time between
+then and its start gives the same wire schedule, and its start is the one such time the
+log determines. A log the co-simulation recorded therefore replays bit for bit.
+
+Log timestamps are rounded (.log and .asc keep microseconds); the exact ns times are
+rebuilt from the wire model: a frame that follows the previous one on its bus back to back
+ends exactly one frame time after it, any other starts on the control-period or heartbeat
+grid or when an earlier frame was delivered, if one of those lies within the rounding.
+
+Exit codes of the command: 0 feedback within tolerance, 1 differences beyond tolerance or
+recorded feedback the model did not produce, 2 bad input.
+"""
+from __future__ import annotations
+
+import bisect
+import copy
+import dataclasses
+import fnmatch
+import json
+import math
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import can
+import numpy as np
+
+from can_bus import dbc, sdo
+from can_bus.host_node import HostNode, OutFrame
+
+__all__ = ["ReplayError", "LogFrame", "ReplayHost", "ReplayResult", "read_log", "replay", "parse_tolerances",
+           "format_report", "HOST_KINDS"]
+
+HOST_KINDS = ("NMT", "SYNC", "RPDO1", "RPDO2", "SDO_rx")  # what the host controller sends
+HALF_RESOLUTION_NS = 500  # .log/.asc timestamps: microseconds
+LOG_SUFFIXES = (".log", ".asc", ".blf")
+
+
+class ReplayError(ValueError):
+    """A log or scenario that cannot be replayed; the message says which and why."""
+
+
+@dataclass(frozen=True)
+class LogFrame:
+    """One frame of a log: end of frame as recorded (ns after the offset), bus (0-based)."""
+
+    t_ns: int
+    bus: int
+    frame_id: int
+    data: bytes
+    line: int  # 1-based position in the log, for messages
+
+    @property
+    def kind(self) -> str:
+        from can_bus.network import frame_kind
+        return frame_kind(self.frame_id)
+
+
+def read_log(path: str | Path, offset_s: float = 0.0, db: Any = None) -> list[LogFrame]:
+    """The data frames of a .log/.asc/.blf file, checked against the DBC (error frames and
+    remote frames are skipped). Raises ReplayError on a missing or unreadable file and on
+    a frame the DBC cannot decode (an identifier it does not know, other than SDO, or a
+    payload that does not decode)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ReplayError(f"{path}: no such log file")
+    if path.suffix.lower() not in LOG_SUFFIXES:
+        raise ReplayError(f"{path}: log format by extension, one of {', '.join(LOG_SUFFIXES)}")
+    db = db if db is not None else dbc.load_database()
+    out: list[LogFrame] = []
+    try:
+        with can.LogReader(str(path)) as reader:
+            for k, m in enumerate(reader, 1):
+                if m.is_error_frame or m.is_remote_frame:
+                    continue
+                if m.is_extended_id or m.arbitration_id > 0x7FF:
+                    raise ReplayError(f"{path}: frame {k}: extended identifier 0x{m.arbitration_id:X} "
+                                      f"(the robot's network uses 11-bit identifiers)")
+                ch = can.util.channel2int(m.channel) if m.channel is not None else 0
+                data = bytes(m.data)
+                _check_decodes(db, path, k, m.timestamp, m.arbitration_id, data)
+                t = int(round((m.timestamp - offset_s) * 1e9))
+                out.append(LogFrame(t, ch or 0, m.arbitration_id, data, k))
+    except ReplayError:
+        raise
+    except Exception as exc:  # a reader's own parse error: say which file
+        raise ReplayError(f"{path}: not a readable CAN log ({type(exc).__name__}: {exc})") from None
+    return out
+
+
+def _check_decodes(db: Any, path: Path, k: int, ts: float, fid: int, data: bytes) -> None:
+    where = f"{path}: frame {k} (t = {ts:.6f} s, 0x{fid:03X}#{data.hex().upper()})"
+    base = fid & 0x780
+    if base in (sdo.SDO_RX_BASE, sdo.SDO_TX_BASE) and fid & 0x7F:
+        if len(data) != 8:
+            raise ReplayError(f"{where}: an SDO frame has 8 data bytes, this one {len(data)}")
+        return
+    try:
+        msg = db.get_message_by_frame_id(fid)
+    except KeyError:
+        raise ReplayError(f"{where}: identifier not in the DBC ({dbc.DBC_PATH.name})") from None
+    try:
+        msg.decode(data, decode_choices=False)
+    except Exception as exc:
+        raise ReplayError(f"{where}: the DBC cannot decode it as {msg.name} ({exc})") from None
+
+
+class ReplayHost(HostNode):
+    """The host controller replaced by its recorded frames: (start of frame ns, bus,
+    identifier, data), sent at those times. It still takes the drives' frames (so the
+    network's heartbeat, EMCY and SDO figures hold) but sends nothing in reaction and
+    runs no gait."""
+
+    def __init__(self, frames: Sequence[tuple[int, int, int, bytes]], links: Sequence[Any],
+                 sensors: Sequence[str], buses: int):
+        self.frames = sorted(frames, key=lambda f: f[0])  # stable: log order within a time
+        super().__init__(_no_function, [], links, sensors, buses)
+
+    def reset(self) -> None:
+        super().reset()
+        self._k = 0
+        self.next_frame_ns = self.frames[0][0] if self.frames else None
+
+    def due(self, t_ns: int) -> list[OutFrame]:
+        out: list[OutFrame] = []
+        fr, k = self.frames, self._k
+        while k < len(fr) and fr[k][0] <= t_ns:
+            out.append((fr[k][1], fr[k][2], fr[k][3]))
+            k += 1
+        self._k = k
+        self.next_frame_ns = fr[k][0] if k < len(fr) else None
+        return out
+
+    def cycle(self, t_ns: int, sensors: np.ndarray) -> list[OutFrame]:
+        for name, x in zip(self.sensors, sensors):
+            self.values[name] = float(x)
+        return []  # the recorded SYNC and RPDOs come through due()
+
+    def receive(self, frame_id: int, data: bytes, t_ns: int) -> list[OutFrame]:
+        super().receive(frame_id, data, t_ns)
+        return []  # the recorded NMT start and SDO requests come through due()
+
+    def snapshot(self) -> tuple:
+        return super().snapshot(), self._k
+
+    def restore(self, snap: tuple) -> None:
+        base, self._k = snap
+        super().restore(base)
+        self.next_frame_ns = self.frames[self._k][0] if self._k < len(self.frames) else None
+
+
+def _no_function(_t_ns: int, _received: Any) -> None:
+    return None
+
+
+@dataclass
+class ReplayResult:
+    """A replay: the report (as in replay.json), the run's recorded arrays, the network."""
+
+    report: dict[str, Any]
+    data: dict[str, np.ndarray] = field(repr=False)
+    network: Any = field(repr=False)
+    recorded: list[LogFrame] = field(repr=False, default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return self.report["ok"]
+
+
+def parse_tolerances(items: Sequence[str | float] | None) -> tuple[float | None, list[tuple[str, float]]]:
+    """'--tolerance' values: a number (every signal, in its own unit) or PATTERN=NUMBER
+    (signals whose 'Message.Signal' or 'Signal' name matches the glob pattern; the last
+    match wins). Default: one DBC resolution step of each signal."""
+    default: float | None = None
+    rules: list[tuple[str, float]] = []
+    for it in items or ():
+        if isinstance(it, (int, float)):
+            pat, val = None, str(it)
+        elif "=" in it:
+            pat, val = it.rsplit("=", 1)
+            pat = pat.strip()
+            if not pat:
+                raise ReplayError(f"tolerance {it!r}: no signal pattern before '='")
+        else:
+            pat, val = None, it
+        try:
+            x = float(val)
+        except ValueError:
+            raise ReplayError(f"tolerance {it!r}: expected a number or PATTERN=NUMBER") from None
+        if not math.isfinite(x) or x < 0:
+            raise ReplayError(f"tolerance {it!r}: must be a finite number >= 0")
+        if pat is None:
+            default = x
+        else:
+            rules.append((pat, x))
+    return default, rules
+
+
+def _tolerance(name: str, scale: float, default: float | None, rules: list[tuple[str, float]]) -> float:
+    short = name.split(".", 1)[1]
+    for pat, x in reversed(rules):
+        if fnmatch.fnmatchcase(name, pat) or fnmatch.fnmatchcase(short, pat):
+            return x
+    return default if default is not None else abs(scale)
+
+
+def _duration_ns(bits: int, bitrate: int) -> int:
+    return (bits * 1_000_000_000 + bitrate // 2) // bitrate  # as can_bus.wire.Wire.start
+
+
+def exact_times(frames: Sequence[LogFrame], net: Any, t0_ns: int = 0) -> list[LogFrame]:
+    """The frames with their end of frame rebuilt to the ns from the network's wire model
+    (see the module doc); frames none of the rules fits keep their recorded time."""
+    period, hb = net.period_ns, net.config.heartbeat_ns
+    lat = net.config.latency_ns
+    last_end: dict[int, int] = {}
+    deliveries: deque[int] = deque(maxlen=64)
+    out: list[LogFrame] = []
+    for f in frames:
+        w = net.wires[f.bus] if f.bus < len(net.wires) else net.wires[0]
+        dur = _duration_ns(w.bits_of(f.frame_id, f.data), w.bitrate)
+        prev = last_end.get(f.bus)
+        end = f.t_ns
+        if prev is not None and abs(prev + dur - f.t_ns) <= HALF_RESOLUTION_NS:
+            end = prev + dur
+        else:
+            start = f.t_ns - dur
+            cands = [t0_ns + round((start - t0_ns) / period) * period]
+            if hb:
+                cands.append(t0_ns + round((start - t0_ns) / hb) * hb)
+            cands += deliveries
+            best = min(cands, key=lambda c: abs(c - start))
+            if abs(best - start) <= HALF_RESOLUTION_NS:
+                end = best + dur
+        last_end[f.bus] = end
+        deliveries.append(end + lat)
+        out.append(dataclasses.replace(f, t_ns=end))
+    return out
+
+
+def replay(log: str | Path, scenario: Any, *, out_dir: str | Path | None = None,
+           tolerance: Sequence[str | float] | None = None, duration_s: float | None = None,
+           offset_s: float = 0.0) -> ReplayResult:
+    """Replay the host frames of `log` against `scenario` (a name, a path or a
+    cosim.scenario.Scenario; CAN is enabled for the replay) and compare the drives'
+    feedback. duration_s: simulated time (default: to the end of the control period of
+    the log's last frame, at most the scenario's duration); offset_s: subtracted from the
+    log's timestamps (a bench log's time origin). out_dir: replay.json, the model's
+    can.log and the run's results go there (None: nothing written). Raises ReplayError."""
+    from cosim.assembly import build
+    from cosim.master import Master
+    from cosim.run import CSV_EVERY
+    from cosim.scenario import Scenario, ScenarioError, load
+
+    from can_bus.busload import ConfigError
+
+    default_tol, rules = parse_tolerances(tolerance)
+    try:
+        scn = scenario if isinstance(scenario, Scenario) else load(scenario)
+    except ScenarioError as exc:
+        raise ReplayError(str(exc)) from None
+    sections = copy.deepcopy(scn.sections)
+    sections["can"]["enabled"] = True
+    scn = dataclasses.replace(scn, sections=sections)
+    db = dbc.load_database()
+    raw = read_log(log, offset_s, db)
+    try:
+        asm = build(scn)
+    except (ScenarioError, ConfigError) as exc:
+        raise ReplayError(f"scenario {scn.name}: {exc}") from None
+    net = asm.can
+    buses = net.config.buses
+    wrong_bus = next((f for f in raw if f.bus >= buses), None)
+    if wrong_bus is not None:
+        raise ReplayError(f"{log}: frame {wrong_bus.line} is on bus {wrong_bus.bus + 1}, scenario {scn.name} "
+                          f"has {buses} bus(es)")
+    nodes = {lk.drive.node_id: lk for lk in net.links}
+    for f in raw:
+        node = f.frame_id & 0x7F
+        if f.kind not in ("NMT", "SYNC", "other") and node not in nodes:
+            raise ReplayError(f"{log}: frame {f.line} (0x{f.frame_id:03X}, {f.kind}) is for node {node}, "
+                              f"which scenario {scn.name} has no drive for "
+                              f"(its nodes: {', '.join(f'{lk.drive.name}={n}' for n, lk in sorted(nodes.items()))})")
+    rec = exact_times([f for f in raw if f.t_ns >= 0], net)
+    host_all = [f for f in rec if f.kind in HOST_KINDS]
+    if not host_all:
+        raise ReplayError(f"{log}: no host frames (NMT, SYNC, RPDO, SDO request) to replay"
+                          + (" at or after the offset" if raw else ""))
+
+    step = scn.step_ns
+    scn_stop = int(round(scn.duration_s * 1e9))
+    if duration_s is not None:
+        stop = int(round(duration_s * 1e9))
+        if stop <= 0 or stop % step:
+            raise ReplayError(f"duration {duration_s!r} s: must be a positive multiple of the step "
+                              f"({step / 1e9:g} s)")
+    else:
+        # the run must pass the end of the last frame: the period after it
+        stop = min((rec[-1].t_ns // net.period_ns + 1) * net.period_ns, scn_stop)
+        stop -= stop % step
+    host = []
+    after = 0
+    for f in host_all:
+        w = net.wires[f.bus]
+        start = f.t_ns - _duration_ns(w.bits_of(f.frame_id, f.data), w.bitrate)
+        if f.t_ns >= stop:  # would leave the wire after the run's end
+            after += 1
+            continue
+        host.append((start, f.bus, f.frame_id, f.data))
+    if not host:
+        raise ReplayError(f"{log}: no host frame within the replay's {stop / 1e9:g} s (first at "
+                          f"{host_all[0].t_ns / 1e9:.6f} s; use --offset or --duration)")
+    net.host = ReplayHost(host, net.links, net.host.sensors, buses)
+
+    out = Path(out_dir) if out_dir is not None else None
+    gs = {"gauss_seidel_order": asm.order} if scn["scenario"]["order"] == "gauss-seidel" else {}
+    try:
+        master = Master(asm.components, asm.connections, step_ns=step, order=scn["scenario"]["order"],
+                        fixed_inputs=asm.fixed_inputs, host=asm.host, **gs)
+        with master:
+            res = master.run(stop, out_dir=out, csv_every=CSV_EVERY, tqdm=False,
+                             config={"scenario": scn.sections, "replay_of": str(log)})
+    except ConfigError as exc:
+        raise ReplayError(f"scenario {scn.name}: {exc}") from None
+
+    model = [LogFrame(int(round(m.timestamp * 1e9)), int(m.channel), m.arbitration_id, bytes(m.data), k)
+             for k, m in enumerate(net.log, 1)]
+    report = compare(rec, model, db, net, stop, default_tol, rules)
+    report.update({"log": str(log), "scenario": scn.name, "offset_s": offset_s,
+                   "frames_host": {"in_log": len(host_all), "replayed": len(host), "after_end": after}})
+    report = {k: report[k] for k in ("log", "scenario", "duration_s", "offset_s", "ok", "identical",
+                                     "first_beyond", "frames_host", "frames_feedback", "signals")}
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "replay.json").write_text(json.dumps(report, indent=2))
+        net.write_log(out / "can.log")
+    return ReplayResult(report, res.data, net, rec)
+
+
+def compare(recorded: Sequence[LogFrame], model: Sequence[LogFrame], db: Any, net: Any, stop_ns: int,
+            default_tol: float | None = None, rules: Sequence[tuple[str, float]] = ()) -> dict[str, Any]:
+    """Recorded TPDOs against the model's, paired per identifier within half a control
+    period of each other; per signal the largest |model - recorded| and the first
+    recorded time the difference exceeds the signal's tolerance."""
+    half = net.period_ns // 2
+    rec_tpdo = [f for f in recorded if f.kind == "TPDO1" and f.t_ns < stop_ns]
+    mod_by_id: dict[int, list[LogFrame]] = {}
+    for f in model:
+        if f.kind == "TPDO1":
+            mod_by_id.setdefault(f.frame_id, []).append(f)
+    rec_by_id: dict[int, list[LogFrame]] = {}
+    for f in rec_tpdo:
+        rec_by_id.setdefault(f.frame_id, []).append(f)
+    log_end = max((f.t_ns for f in recorded), default=0)
+
+    signals: dict[str, dict[str, Any]] = {}
+    compared = missing = extra = 0
+    max_shift = 0
+    for fid in sorted(set(rec_by_id) | set(mod_by_id)):
+        msg = db.get_message_by_frame_id(fid)
+        rs, ms = rec_by_id.get(fid, []), mod_by_id.get(fid, [])
+        ms_t = [f.t_ns for f in ms]
+        used = [False] * len(ms)
+        pairs = []
+        for r in rs:
+            j = bisect.bisect_left(ms_t, r.t_ns - half)
+            while j < len(ms) and used[j]:
+                j += 1
+            if j < len(ms) and abs(ms_t[j] - r.t_ns) <= half:
+                used[j] = True
+                pairs.append((r, ms[j]))
+            else:
+                missing += 1
+        extra += sum(1 for u, f in zip(used, ms) if not u and f.t_ns <= log_end + half)
+        compared += len(pairs)
+        for sig in msg.signals:
+            name = f"{msg.name}.{sig.name}"
+            signals[name] = {"unit": sig.unit or "", "tolerance": _tolerance(name, sig.scale, default_tol, list(rules)),
+                             "max_error": 0.0, "max_error_at_s": None, "first_beyond_s": None,
+                             "first_beyond_error": None, "frames": len(pairs)}
+        for r, m in pairs:
+            max_shift = max(max_shift, abs(m.t_ns - r.t_ns))
+            if r.data == m.data:
+                continue
+            vr = msg.decode(r.data, decode_choices=False)
+            vm = msg.decode(m.data, decode_choices=False)
+            for sig in msg.signals:
+                s = signals[f"{msg.name}.{sig.name}"]
+                e = float(vm[sig.name]) - float(vr[sig.name])
+                if abs(e) > s["max_error"]:
+                    s["max_error"], s["max_error_at_s"] = abs(e), r.t_ns / 1e9
+                if s["first_beyond_s"] is None and abs(e) > s["tolerance"] + 1e-12 * abs(sig.scale):
+                    s["first_beyond_s"], s["first_beyond_error"] = r.t_ns / 1e9, e
+
+    def key(f: LogFrame) -> tuple:
+        return f.t_ns, f.bus, f.frame_id, f.data
+
+    # bit for bit: every model frame (all kinds) as recorded, to the ns
+    identical = [key(f) for f in model] == [key(f) for f in recorded if f.t_ns < stop_ns]
+    beyond = sorted(((s["first_beyond_s"], n) for n, s in signals.items() if s["first_beyond_s"] is not None))
+    return {
+        "duration_s": stop_ns / 1e9,
+        "ok": not beyond and missing == 0,
+        "identical": identical,
+        "first_beyond": {"signal": beyond[0][1], "time_s": beyond[0][0]} if beyond else None,
+        "frames_feedback": {"recorded": len(rec_tpdo), "compared": compared, "missing_in_model": missing,
+                            "extra_in_model": extra, "max_time_shift_s": max_shift / 1e9},
+        "signals": signals,
+    }
+
+
+def format_report(report: dict[str, Any]) -> str:
+    """The report as a table: signals with a difference, flagged ones first."""
+    fh, ff = report["frames_host"], report["frames_feedback"]
+    lines = [f"replay of {report['log']} against scenario {report['scenario']} "
+             f"({report['duration_s']:g} s simulated)",
+             f"host frames replayed: {fh['replayed']} of {fh['in_log']} in the log"
+             + (f" ({fh['after_end']} after the end)" if fh["after_end"] else ""),
+             f"feedback frames (TPDO): {ff['recorded']} recorded, {ff['compared']} compared, "
+             f"{ff['missing_in_model']} missing in the model, {ff['extra_in_model']} extra in the model, "
+             f"largest time shift {ff['max_time_shift_s'] * 1e6:g} us"]
+    sig = report["signals"]
+    diff = [(n, s) for n, s in sig.items() if s["max_error"] > 0]
+    diff.sort(key=lambda x: (x[1]["first_beyond_s"] is None, x[1]["first_beyond_s"] or 0.0, x[0]))
+    if diff:
+        w = max(len("signal"), *(len(n) for n, _ in diff))
+        lines.append("")
+        lines.append(f"{'signal':<{w}}  {'unit':<6} {'tolerance':>10} {'max error':>11} {'at [s]':>9} "
+                     f"{'first beyond [s]':>16} {'frames':>6}")
+        for n, s in diff:
+            fb = f"{s['first_beyond_s']:.6f}" if s["first_beyond_s"] is not None else "-"
+            at = f"{s['max_error_at_s']:.6f}" if s["max_error_at_s"] is not None else "-"
+            lines.append(f"{n:<{w}}  {s['unit']:<6} {s['tolerance']:>10.4g} {s['max_error']:>11.5g} {at:>9} "
+                         f"{fb:>16} {s['frames']:>6}")
+    rest = len(sig) - len(diff)
+    lines.append("")
+    lines.append(f"{rest} of {len(sig)} signals without any difference" if diff
+                 else f"all {len(sig)} signals without any difference")
+    if report["identical"]:
+        lines.append("the model's traffic reproduces the log bit for bit")
+    fb = report["first_beyond"]
+    lines.append("result: " + ("feedback within tolerance" if report["ok"] else
+                               f"DIFFERENT (first: {fb['signal']} at {fb['time_s']:.6f} s)" if fb else
+                               "DIFFERENT (recorded feedback missing in the model)"))
+    return "\n".join(lines)
