@@ -1,4 +1,5 @@
-"""`python -m can_bus COMMAND`: bus load of a configuration, DBC regeneration, replay of a log."""
+"""`python -m can_bus COMMAND`: bus load of a configuration, DBC regeneration, replay of a log,
+fuzzing of the drive nodes."""
 from __future__ import annotations
 
 import argparse
@@ -59,6 +60,14 @@ def _replay(ns: argparse.Namespace) -> int:
     return 0 if result.ok else 1
 
 
+def _fuzz(ns: argparse.Namespace) -> int:
+    from can_bus import fuzz
+
+    res = fuzz.fuzz(ns.frames, ns.seed)
+    print(fuzz.format_report(res))
+    return 0 if res.ok else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m can_bus", allow_abbrev=False, description="COCrIP CAN bus tools")
     sub = ap.add_subparsers(dest="command", metavar="COMMAND", required=True)
@@ -93,6 +102,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--offset", type=float, default=0.0, metavar="S",
                    help="subtracted from the log's timestamps (default 0: they are simulation time)")
     p.set_defaults(handler=_replay)
+    p = sub.add_parser("fuzz", allow_abbrev=False, help="random frames into the drive nodes",
+                       description="Feed seeded random frames (NMT, SYNC, RPDOs, SDO, random IDs, DLC and "
+                                   "bytes) into the 15 drive nodes; exit 1 if any raised or left a valid "
+                                   "CiA 402 state.")
+    p.add_argument("--frames", type=int, default=100_000, help="number of frames (default 100000)")
+    p.add_argument("--seed", type=int, default=0, help="generator seed (default 0)")
+    p.set_defaults(handler=_fuzz)
     return ap
 
 

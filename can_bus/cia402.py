@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import copy
 import enum
-from collections import Counter
+import math
+from collections import Counter, deque
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -30,6 +31,7 @@ __all__ = ["Command", "Mode", "State", "StateMachine", "DriveNode", "DriveComman
            "decode_command", "state_of_statusword", "SUPPORTED_MODES", "SETPOINT_MODE"]
 
 S = State
+_NMT_COMMANDS = frozenset(int(c) for c in NMTCommand)
 # Device-control transitions: (state, command) -> (new state, CiA 402 transition number).
 _TRANSITIONS: dict[tuple[State, Command], tuple[State, str]] = {
     (S.SWITCH_ON_DISABLED, Command.SHUTDOWN): (S.READY_TO_SWITCH_ON, "2"),
@@ -166,6 +168,14 @@ _PARAMS: dict[DriveKind, list[tuple[int, int, str, float, str]]] = {
 }
 
 
+# rad/s^2: a crawler drive stops from its 20 rad/s climbing speed in 0.1 s (0.5 m/s -> 0
+# over 25 mm of track), within its torque limit.
+QUICK_STOP_DECELERATION: dict[DriveKind, float] = {DriveKind.CRAWLER: 200.0, DriveKind.SEA: 50.0,
+                                                   DriveKind.ROLL: 50.0}
+# 3 control periods at the default 100 Hz cycle; the network sets it from its own rate.
+DEFAULT_RPDO_TIMEOUT_MS = 30
+BAD_LOG_LENGTH = 32
+
 _ACTUAL_OBJECT = {"VelocityActual": 0x606C, "PositionActual": 0x6064, "TorqueActual": 0x6077,
                   "CurrentActual": 0x6078}
 
@@ -202,6 +212,9 @@ class DriveNode:
         self.emcy = self.db.get_message_by_frame_id(EMCY_BASE + self.node_id)
         self.heartbeat_msg = self.db.get_message_by_frame_id(HEARTBEAT_BASE + self.node_id)
         self.counters: Counter[str] = Counter()
+        # The last refused frames (t ns or None, identifier, payload hex, reason), for the report.
+        self.bad_log: deque[tuple[int | None, int, str, str]] = deque(maxlen=BAD_LOG_LENGTH)
+        self.watchdog_trips: list[int] = []  # times (ns) the RPDO watchdog fired
         self.outbox: list[tuple[int, bytes]] = []
         self.voltage_present = True  # supply on: statusword bit 4
         self._reset_application()
@@ -221,6 +234,10 @@ class DriveNode:
             od.add(0x1400 + k, 1, f"RPDO{k + 1} COB-ID", base + n, "ro")
             # 1: synchronous (applied at the next SYNC); 254/255: asynchronous (at once).
             od.add(0x1400 + k, 2, f"RPDO{k + 1} transmission type", 1, "rw", minimum=0, maximum=255)
+            # CiA 301 RPDO deadline monitoring: no RPDO for this long while Operation
+            # enabled is a lost connection (0x6007 reaction, EMCY 0x8250); 0 switches it off.
+            od.add(0x1400 + k, 5, f"RPDO{k + 1} event timer", DEFAULT_RPDO_TIMEOUT_MS, "rw", "ms",
+                   minimum=0, maximum=0xFFFF)
         od.add(0x1800, 1, "TPDO1 COB-ID", TPDO1_BASE + n, "ro")
         od.add(0x1800, 2, "TPDO1 transmission type", 1, "ro")
         od.add(0x603F, 0, "Error code", 0, "ro")
@@ -229,6 +246,10 @@ class DriveNode:
         od.add(0x6041, 0, "Statusword", 0, "ro")
         od.add(0x605A, 0, "Quick stop option code", 2, "rw", minimum=0, maximum=8)
         od.add(0x605E, 0, "Fault reaction option code", 2, "ro")
+        # Option 2 stops on this ramp in velocity mode (position modes hold at once): a
+        # step to 0 from full speed would saturate the crawler drives.
+        od.add(0x6085, 0, "Quick stop deceleration", QUICK_STOP_DECELERATION[self.kind], "rw", "rad/s^2",
+               minimum=0.0)
         mode = DEFAULT_MODE[self.kind]
         od.add(0x6060, 0, "Modes of operation", int(mode), "rw")
         od.add(0x6061, 0, "Modes of operation display", int(mode), "ro")
@@ -258,6 +279,11 @@ class DriveNode:
         self._halted = False
         self._wrong_mode = False  # the last setpoint belonged to another mode
         self._sampled: State | None = None  # the state at the last SYNC
+        # RPDO deadline per communication object (0x1400, 0x1401), armed by the first
+        # accepted RPDO of that object and re-armed by every later one; ns.
+        self._deadline: dict[int, int] = {}
+        self._qs: tuple[float, int | None] | None = None  # quick stop in CSV: (start velocity, start ns)
+        self._now_ns: int | None = None  # time of the last frame or watchdog check
 
     def _setpoint_objects(self) -> list[int]:
         return sorted({0x607A if m is Mode.CSP else 0x60FF if m is Mode.CSV else 0x6071
@@ -347,8 +373,25 @@ class DriveNode:
 
     # -- control -----------------------------------------------------------------------
     def _enter_quick_stop(self) -> None:
-        self._hold = float(self.od.read(0x6064))
+        self._start_quick_stop()
         self.sm.controlword(0x0002)
+
+    def _start_quick_stop(self) -> None:
+        """Leaving Operation enabled by a quick stop: the position to hold (CSP) and, in
+        CSV, the velocity the 0x6085 ramp starts from (the one being commanded)."""
+        self._hold = float(self.od.read(0x6064))
+        v = float(self.od.read(0x60FF)) if self.mode is Mode.CSV and self._follows else 0.0
+        self._qs = (v, self._now_ns) if v else None
+
+    def _quick_stop_velocity(self) -> float:
+        """The CSV setpoint on the quick-stop ramp now (0 once it ends, or without a clock)."""
+        if self._qs is None:
+            return 0.0
+        v0, t0 = self._qs
+        if t0 is None or self._now_ns is None:
+            return 0.0
+        left = abs(v0) - float(self.od.read(0x6085)) * (self._now_ns - t0) / 1e9
+        return math.copysign(left, v0) if left > 0 else 0.0
 
     def controlword(self, cw: int) -> str | None:
         """Apply a controlword now (an SDO write of 0x6040, or an RPDO taking effect)."""
@@ -356,7 +399,7 @@ class DriveNode:
         self.od.set(0x6040, 0, cw)
         before = self.sm.state
         if before is S.OPERATION_ENABLED and decode_command(cw) is Command.QUICK_STOP:
-            self._hold = float(self.od.read(0x6064))
+            self._start_quick_stop()
         if cw & CW_HALT and not self._halted:
             self._hold = float(self.od.read(0x6064))
         self._halted = bool(cw & CW_HALT)
@@ -393,46 +436,87 @@ class DriveNode:
             return float(od.read(0x607D, 1)), float(od.read(0x607D, 2))
         return float("-inf"), float("inf")
 
-    def receive(self, frame_id: int, data: bytes) -> Rx:
-        """A frame from the bus: NMT, SYNC or one of the node's RPDOs. Never raises on content."""
+    def receive(self, frame_id: int, data: bytes, t_ns: int | None = None) -> Rx:
+        """A frame from the bus: NMT, SYNC or one of the node's RPDOs. Never raises on content.
+
+        t_ns (the arrival time) feeds the RPDO watchdog and the bad-frame log."""
         data = bytes(data)
+        if t_ns is not None:
+            self._now_ns = t_ns
         if frame_id == 0x000:
             if len(data) != 2:
-                return self._count(Rx.BAD_LENGTH)
-            if data[0] not in {int(c) for c in NMTCommand}:
-                return self._count(Rx.OUT_OF_RANGE)
+                return self._count(Rx.BAD_LENGTH, frame_id, data)
+            if data[0] not in _NMT_COMMANDS:
+                return self._count(Rx.OUT_OF_RANGE, frame_id, data)
             self.nmt(data[0], data[1])
             return Rx.ACCEPTED
         if frame_id == SYNC_ID:
+            if data:  # no SYNC counter (0x1019) is configured: a SYNC carries no data
+                return self._count(Rx.BAD_LENGTH, frame_id, data)
             tpdo = self.sync()
             if tpdo is not None:
                 self.outbox.append((self.tpdo1.frame_id, tpdo))
             return Rx.ACCEPTED
-        return self.consume_rpdo(frame_id, data)
+        return self.consume_rpdo(frame_id, data, t_ns)
 
-    def _count(self, rx: Rx) -> Rx:
+    def _count(self, rx: Rx, frame_id: int = -1, data: bytes = b"") -> Rx:
         self.counters[rx.name.lower()] += 1
+        if rx is not Rx.NOT_OPERATIONAL:  # a PDO before NMT start is normal, not a bad frame
+            self.bad_log.append((self._now_ns, frame_id, bytes(data).hex(), rx.value))
         return rx
 
-    def consume_rpdo(self, frame_id: int, data: bytes) -> Rx:
+    def consume_rpdo(self, frame_id: int, data: bytes, t_ns: int | None = None) -> Rx:
         """Decode an RPDO with the DBC and keep it for the next SYNC (or apply it now if its
-        transmission type is asynchronous). Bad frames are counted and dropped."""
+        transmission type is asynchronous). Bad frames (wrong DLC, undecodable, a value
+        outside its DBC range) are counted, logged and dropped: they never reach the
+        setpoint, and they do not feed the watchdog."""
+        if t_ns is not None:
+            self._now_ns = t_ns
         msgs = [m for m in (self.rpdo1, self.rpdo2) if m is not None and m.frame_id == frame_id]
         if not msgs:
-            return self._count(Rx.NOT_FOR_NODE)
+            return self._count(Rx.NOT_FOR_NODE, frame_id, data)
         msg = msgs[0]
         if self.nmt_state is not NMTState.OPERATIONAL:
-            return self._count(Rx.NOT_OPERATIONAL)
+            return self._count(Rx.NOT_OPERATIONAL, frame_id, data)
         if len(data) != msg.length:
-            return self._count(Rx.BAD_LENGTH)
-        values = msg.decode(bytes(data), decode_choices=False)
-        if dbc.out_of_range(msg, values):
-            return self._count(Rx.OUT_OF_RANGE)
+            return self._count(Rx.BAD_LENGTH, frame_id, data)
+        try:
+            values = msg.decode(bytes(data), decode_choices=False)
+        except Exception:  # cantools raises on a payload it cannot decode
+            return self._count(Rx.OUT_OF_RANGE, frame_id, data)
         q = dbc.SETPOINT[self.kind] if msg is self.rpdo1 else dbc.POSITION_SETPOINT[self.kind]
+        if dbc.out_of_range(msg, values) or not math.isfinite(float(values[q.name])):
+            return self._count(Rx.OUT_OF_RANGE, frame_id, data)
+        comm = 0x1400 if msg is self.rpdo1 else 0x1401
+        timeout_ms = float(self.od.read(comm, 5))
+        if timeout_ms > 0 and self._now_ns is not None:
+            self._deadline[comm] = self._now_ns + int(round(timeout_ms * 1e6))
+        else:
+            self._deadline.pop(comm, None)  # monitoring switched off
         self._pending = (int(values["Controlword"]), float(values[q.name]), q.od_index)
-        if int(self.od.read(0x1400 if msg is self.rpdo1 else 0x1401, 2)) >= 254:
+        if int(self.od.read(comm, 2)) >= 254:
             return self.apply_pending()
         return Rx.ACCEPTED
+
+    def watchdog(self, t_ns: int) -> bool:
+        """The RPDO deadline check at t_ns (the owner calls it on its own clock, e.g. once
+        per control period, so a timeout is seen within one period of its expiry).
+
+        An expired deadline disarms; in Operation enabled it is a lost connection: the
+        0x6007 reaction (default quick stop) with EMCY 0x8250. Returns True if it fired."""
+        self._now_ns = t_ns
+        expired = [c for c, d in self._deadline.items() if t_ns > d]
+        if not expired:
+            return False
+        for c in expired:
+            del self._deadline[c]
+        if self.sm.state is not S.OPERATION_ENABLED:
+            return False
+        self._deadline.clear()  # one reaction per loss; the next accepted RPDO re-arms
+        self.counters["rpdo_timeout"] += 1
+        self.watchdog_trips.append(t_ns)
+        self.communication_lost(0x8250)
+        return True
 
     def apply_pending(self) -> Rx:
         """Let the buffered RPDO take effect: controlword first, then the setpoint."""
@@ -461,8 +545,11 @@ class DriveNode:
         that an earlier SYNC has already sampled, so the host sees every state for at
         least one cycle."""
         self.apply_pending()
+        if self.sm.state is not S.QUICK_STOP_ACTIVE:
+            self._qs = None
         if self._sampled is self.sm.state:
-            self.sm.step(self._standstill())
+            # the quick stop ends at standstill, and not before its ramp has run down
+            self.sm.step(self._standstill() and self._quick_stop_velocity() == 0.0)
         self._sampled = self.sm.state
         return self.produce_tpdo()
 
@@ -475,6 +562,8 @@ class DriveNode:
         if st is S.OPERATION_ENABLED and not halted:
             index = {Mode.CSV: 0x60FF, Mode.CST: 0x6071, Mode.CSP: 0x607A}[mode]
             return DriveCommand(True, mode, float(self.od.read(index)) if self._follows else self._stop_value())
+        if st is S.QUICK_STOP_ACTIVE and mode is Mode.CSV:
+            return DriveCommand(True, mode, self._quick_stop_velocity())
         return DriveCommand(True, mode, self._stop_value())  # halt, quick stop, fault reaction
 
     def _stop_value(self) -> float:

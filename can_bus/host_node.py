@@ -16,7 +16,13 @@ enable sequence Shutdown 0x06, Switch on 0x07, Enable operation 0x0F in three
 consecutive control cycles, then a controlword that follows each drive's reported
 state (re-enabling a drive that dropped out, never disabling one on a stale statusword).
 The function runs from the first cycle at which every drive's TPDO has been received.
-Faults are not reset automatically.
+Faults are not reset automatically; a drive that ended a quick stop in Switch on disabled
+(its RPDO watchdog fired) is re-enabled by that rule as soon as its RPDOs arrive again.
+
+Heartbeat consumer (CiA 301 object 0x1016): once a drive's first heartbeat has arrived,
+no heartbeat for longer than the consumer time (`heartbeat_consumer_ns`; 0: off) is a
+heartbeat event, checked by `check_heartbeats` on the host's control-cycle clock and
+recorded in `heartbeat_events` (as is the heartbeat coming back).
 """
 from __future__ import annotations
 
@@ -28,8 +34,8 @@ from typing import Any
 
 import numpy as np
 
-from can_bus import sdo
-from can_bus.cia402_words import State, state_of_statusword
+from can_bus import dbc, sdo
+from can_bus.cia402_words import Mode, State, state_of_statusword
 from can_bus.layout import DriveLink
 from can_bus.protocol import (EMCY_BASE, HEARTBEAT_BASE, NMT_ID, SYNC_ID, TPDO1_BASE, NMTCommand,
                               NMTState)
@@ -55,6 +61,13 @@ class HostNode:
 
     def due(self, t_ns: int) -> list[OutFrame]:
         return []
+
+    # Consumer heartbeat time (0x1016), the same for every drive; set by the network.
+    heartbeat_consumer_ns: int = 0
+    # A velocity-mode drive that dropped out of Operation enabled (a watchdog quick stop)
+    # restarts from standstill on this ramp, not with a step to the gait's speed, which
+    # would saturate it [rad/s^2] (the gait's own 0.5 s ramp to 20 rad/s).
+    restart_accel_rad_s2: float = 40.0
 
     def __init__(self, function: HostFunction, setpoints: Sequence[str], links: Sequence[DriveLink],
                  sensors: Sequence[str], buses: int):
@@ -105,26 +118,54 @@ class HostNode:
         self.sdo_aborts: list[tuple[int, str, int, int]] = []  # (t ns, fmu, index, abort code)
         self.counters: Counter[str] = Counter()
         self.calls = 0
+        self.heartbeat_lost = np.zeros(n, dtype=bool)      # a heartbeat event is open
+        self.heartbeat_events: list[tuple[int, str, str]] = []  # (t ns, fmu, 'lost' | 'resumed')
+        self.state_log: list[tuple[int, str, State | None]] = []  # (t ns, fmu, state) on every change
+        self.was_enabled = np.zeros(n, dtype=bool)   # seen in Operation enabled since configuration
+        self.restart = np.full(n, math.nan)          # setpoint on the restart ramp (NaN: none)
+        self._last_cycle_ns: int | None = None
 
     def snapshot(self) -> tuple:
         fs = getattr(self.function, "get_state", None)
         arrays = tuple(a.copy() for a in (self.booted, self.mode_confirmed, self.tpdo_seen, self.fresh, self.cw,
-                                          self.setpoint, self.position, self.heartbeat_ns))
+                                          self.setpoint, self.position, self.heartbeat_ns, self.heartbeat_lost,
+                                          self.was_enabled, self.restart))
         return (dict(self.values), arrays, self.started, self.cycles_enabled, list(self.state), list(self.nmt_state),
                 list(self.emcy), list(self.sdo_aborts), Counter(self.counters), self.calls,
-                fs() if callable(fs) else None)
+                fs() if callable(fs) else None, list(self.heartbeat_events), list(self.state_log), self._last_cycle_ns)
 
     def restore(self, snap: tuple) -> None:
-        values, arrays, self.started, self.cycles_enabled, state, nmt, emcy, aborts, counters, self.calls, fstate = snap
+        (values, arrays, self.started, self.cycles_enabled, state, nmt, emcy, aborts, counters, self.calls, fstate,
+         hb_events, state_log, self._last_cycle_ns) = snap
         self.values.clear()
         self.values.update(values)
         for dst, src in zip((self.booted, self.mode_confirmed, self.tpdo_seen, self.fresh, self.cw, self.setpoint,
-                             self.position, self.heartbeat_ns), arrays):
+                             self.position, self.heartbeat_ns, self.heartbeat_lost, self.was_enabled, self.restart),
+                            arrays):
             dst[:] = src
         self.state, self.nmt_state = list(state), list(nmt)
         self.emcy, self.sdo_aborts, self.counters = list(emcy), list(aborts), Counter(counters)
+        self.heartbeat_events, self.state_log = list(hb_events), list(state_log)
         if fstate is not None:
             self.function.set_state(fstate)
+
+    # -- heartbeat consumer -------------------------------------------------------------
+    def consumer_heartbeat_objects(self) -> dict[int, int]:
+        """Object 0x1016 as a CANopen master holds it: sub-index -> node ID << 16 | time ms."""
+        ms = int(round(self.heartbeat_consumer_ns / 1e6))
+        return {k: (lk.drive.node_id << 16) | ms for k, lk in enumerate(self.links, 1)}
+
+    def check_heartbeats(self, t_ns: int) -> list[int]:
+        """Drives whose heartbeat is overdue at t_ns (newly; each loss is reported once)."""
+        if not self.heartbeat_consumer_ns:
+            return []
+        late = (self.heartbeat_ns >= 0) & ~self.heartbeat_lost & (t_ns - self.heartbeat_ns > self.heartbeat_consumer_ns)
+        out = np.flatnonzero(late).tolist()
+        for i in out:
+            self.heartbeat_lost[i] = True
+            self.heartbeat_events.append((t_ns, self.links[i].fmu, "lost"))
+            self.counters["heartbeat_lost"] += 1
+        return out
 
     @property
     def configured(self) -> bool:
@@ -135,7 +176,7 @@ class HostNode:
         """A frame from a drive; returns the frames the host sends in reaction (at once)."""
         i = self._tpdo.get(frame_id)
         if i is not None:
-            self._tpdo_received(i, data)
+            self._tpdo_received(i, data, t_ns)
             return []
         base, node = frame_id & 0x780, frame_id & 0x7F
         i = self._node_index.get(node)
@@ -148,6 +189,9 @@ class HostNode:
                 return []
             self.heartbeat_ns[i] = t_ns
             self.nmt_state[i] = data[0]
+            if self.heartbeat_lost[i]:
+                self.heartbeat_lost[i] = False
+                self.heartbeat_events.append((t_ns, self.links[i].fmu, "resumed"))
             if data[0] == NMTState.BOOT_UP:
                 self.booted[i] = True
                 if self.started:  # a drive rebooted: it needs its start and its mode again
@@ -189,13 +233,16 @@ class HostNode:
             out.append((lk.bus, sdo.SDO_RX_BASE + lk.drive.node_id, sdo.download_request(0x6060, 0, int(lk.mode), 1)))
         return out
 
-    def _tpdo_received(self, i: int, data: bytes) -> None:
+    def _tpdo_received(self, i: int, data: bytes, t_ns: int = -1) -> None:
         lk = self.links[i]
         msg = lk.node.tpdo1
         if len(data) != msg.length:
             self.counters["bad_frames"] += 1
             return
         v = msg.decode(bytes(data), decode_choices=False)
+        if dbc.out_of_range(msg, v):  # the drives saturate what they send: this one is garbage
+            self.counters["bad_frames"] += 1
+            return
         for sig, key, _u, kw in lk.feedback:
             x = float(v[sig])
             self.values[key] = x
@@ -203,7 +250,10 @@ class HostNode:
                 self.position[i] = x
         sw = int(v["Statusword"])
         self.values[f"{lk.fmu}.statusword"] = float(sw)
-        self.state[i] = state_of_statusword(sw)
+        st = state_of_statusword(sw)
+        if st is not self.state[i]:
+            self.state_log.append((t_ns, lk.fmu, st))
+        self.state[i] = st
         self.tpdo_seen[i] = self.fresh[i] = True
 
     # -- the control cycle ------------------------------------------------------------
@@ -217,6 +267,8 @@ class HostNode:
         if self.tpdo_seen.all():
             self._run_function(t_ns)
         k = self.cycles_enabled
+        dt = (t_ns - self._last_cycle_ns) / 1e9 if self._last_cycle_ns is not None else 0.0
+        self._last_cycle_ns = t_ns
         for i, lk in enumerate(self.links):
             if k < len(ENABLE_SEQUENCE):
                 cw = ENABLE_SEQUENCE[k]
@@ -228,6 +280,8 @@ class HostNode:
             self.fresh[i] = False
             if self._commanded[i] and self.calls:
                 value = self.setpoint[i]
+                if lk.mode is Mode.CSV:
+                    value = self._restart_ramp(i, value, dt)
             elif lk.position_mode:
                 value = self.position[i] if math.isfinite(self.position[i]) else 0.0
             else:
@@ -237,6 +291,23 @@ class HostNode:
             out.append((lk.bus, lk.rpdo.frame_id, bytes(data)))
         self.cycles_enabled = k + 1
         return out
+
+    def _restart_ramp(self, i: int, value: float, dt: float) -> float:
+        """The velocity sent to drive i: the function's, or, after the drive dropped out of
+        Operation enabled, a ramp from standstill that ends where it meets the function's."""
+        st = self.state[i]
+        if st is State.OPERATION_ENABLED:
+            self.was_enabled[i] = True
+        elif self.was_enabled[i]:
+            self.restart[i] = 0.0  # not enabled (again): it will start from standstill
+            return 0.0
+        r = self.restart[i]
+        if math.isnan(r):
+            return value
+        step = self.restart_accel_rad_s2 * dt
+        r = value if abs(value - r) <= step else r + math.copysign(step, value - r)
+        self.restart[i] = math.nan if r == value else r
+        return r
 
     def _run_function(self, t_ns: int) -> None:
         result = self.function(t_ns, self.view)

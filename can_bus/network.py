@@ -42,6 +42,7 @@ import numpy as np
 from can_bus import busload, dbc, sdo
 from can_bus.busload import BusConfig, BusOverload, ConfigError
 from can_bus.cia402 import DriveNode, Mode
+from can_bus.faults import Fault, FaultPolicy
 from can_bus.cia402_words import State
 from can_bus.drives import DEFAULT_NODES, DriveKind, drives
 from can_bus.host_node import HostFunction, HostNode
@@ -49,7 +50,7 @@ from can_bus.layout import DEFAULT_MODES, DriveLink
 from can_bus.protocol import HEARTBEAT_BASE, NMT_ID, RPDO1_BASE, RPDO2_BASE, SYNC_ID, NMTState
 from cosim.master.component import Component, Port, as_port
 
-__all__ = ["CanConfig", "CanNetwork", "BusLoadWarning", "BusOverload", "Drop", "frame_kind"]
+__all__ = ["CanConfig", "CanNetwork", "BusLoadWarning", "BusOverload", "Drop", "Fault", "frame_kind"]
 
 from can_bus.wire import Drop, DropPolicy, Wire  # noqa: E402  (re-exported)
 
@@ -71,7 +72,11 @@ class CanConfig:
     producer heartbeat period (0: none); latency_s: fixed transport latency added to
     every frame's end of frame; stuffing: 'worst' (the bit length busload assumes) or
     'exact' (each frame's own stuff bits); modes: drive kind -> CiA 402 mode; drops and
-    seed: frames lost on purpose (tests, fault studies)."""
+    seed: frames lost on purpose (tests, fault studies); faults: injected faults
+    (can_bus.faults: drop, delay, corrupt, silent node, bus-off); rpdo_timeout_s: the
+    drives' RPDO watchdog (0x1400:5; None: 3 control periods, 0: off);
+    heartbeat_consumer_s: the host's consumer heartbeat time (0x1016; None: 1.5 producer
+    periods, 0: off)."""
 
     nodes: Mapping[str, int] = field(default_factory=lambda: dict(DEFAULT_NODES))
     bitrate: int = 1_000_000
@@ -84,6 +89,21 @@ class CanConfig:
     modes: Mapping[DriveKind, Mode] = field(default_factory=lambda: dict(DEFAULT_MODES))
     drops: tuple[Drop, ...] = ()
     seed: int = 0
+    faults: tuple[Fault, ...] = ()
+    rpdo_timeout_s: float | None = None
+    heartbeat_consumer_s: float | None = None
+
+    @property
+    def rpdo_timeout_ns(self) -> int:
+        if self.rpdo_timeout_s is None:
+            return 3 * self.period_ns
+        return int(round(self.rpdo_timeout_s * 1e9))
+
+    @property
+    def heartbeat_consumer_ns(self) -> int:
+        if self.heartbeat_consumer_s is None:
+            return int(round(1.5 * self.heartbeat_ns))
+        return int(round(self.heartbeat_consumer_s * 1e9))
 
     @property
     def period_ns(self) -> int:
@@ -152,6 +172,8 @@ class CanNetwork(Component):
             raise ConfigError(f"control period {self.period_ns} ns is not a multiple of the master step {step_ns} ns")
         if cfg.latency_s < 0 or cfg.heartbeat_s < 0:
             raise ConfigError("latency_s and heartbeat_s must be >= 0")
+        if cfg.rpdo_timeout_ns < 0 or cfg.rpdo_timeout_ns > 0xFFFF * 1_000_000 or cfg.heartbeat_consumer_ns < 0:
+            raise ConfigError("rpdo_timeout_s must be in [0, 65.535] s and heartbeat_consumer_s >= 0")
         bcfg = cfg.bus_config()
         self.predicted = busload.bus_loads(bcfg)
         self.warnings = busload.check(self.predicted)  # raises BusOverload above 100 %
@@ -177,6 +199,7 @@ class CanNetwork(Component):
             self.links.append(DriveLink(d, bus_index[d.name], mode, DriveNode(d, self.db)))
         sensor_ports = [as_port(s) for s in sensors]
         self.host = HostNode(function, setpoints, self.links, [p.name for p in sensor_ports], cfg.buses)
+        self.host.heartbeat_consumer_ns = cfg.heartbeat_consumer_ns
 
         start = dict(input_start or {})
         ins: list[Port] = []
@@ -222,6 +245,8 @@ class CanNetwork(Component):
         self._drive_bus: list[can.BusABC] = []
         self.wires = [Wire(b, cfg.bitrate, cfg.latency_ns, cfg.stuffing) for b in range(cfg.buses)]
         self.drop_policy = DropPolicy(cfg.drops, cfg.seed) if cfg.drops else None
+        self.faults = (FaultPolicy(cfg.faults, self.db, {lk.drive.name: i for i, lk in enumerate(self.links)},
+                                   cfg.buses, cfg.seed) if cfg.faults else None)
         self.log: list[can.Message] = []
         self.lost: list[tuple[int, int, int]] = []  # (t ns, bus, identifier)
         self._t0 = self._now = 0
@@ -253,15 +278,24 @@ class CanNetwork(Component):
         self._t0 = self._now = start_time_ns
         for lk in self.links:
             lk.node = DriveNode(lk.drive, self.db)
-            # the drive's stored configuration matches the network's heartbeat
+            # the drive's stored configuration matches the network's heartbeat and rate
             lk.node.od.set(0x1017, 0, int(round(self.config.heartbeat_s * 1000)))
+            for comm in (0x1400, 0x1401):
+                if (comm, 5) in lk.node.od:
+                    lk.node.od.set(comm, 5, self.config.rpdo_timeout_ns / 1e6)
         self.host.reset()
         for w in self.wires:
             w.reset()
         if self.drop_policy is not None:
             self.drop_policy.reset()
+        if self.faults is not None:
+            self.faults.reset()
         self.log.clear()
         self.lost.clear()
+        self.suppressed = 0  # frames a silent node or a bus-off kept off the wire
+        self._corrupt_seq: set[int] = set()
+        # per corrupted frame delivered to a receiver: (t ns, id, receiver, detectable, rejected)
+        self.corrupt_deliveries: list[tuple[int, int, str, bool, bool]] = []
         self._seq = 0
         self._worst_latency: dict[str, int] = {}
         self._unknown = 0
@@ -332,6 +366,14 @@ class CanNetwork(Component):
                 self._deliver(w, *inflight.popleft())
         if T == self._next_cycle:
             self._next_cycle += self.period_ns
+            # the drives' RPDO watchdogs and the host's heartbeat consumer, on the cycle clock
+            for i, lk in enumerate(self.links):
+                if lk.node.watchdog(T):
+                    self._flush(i, T)
+                    self._dirty[i] = True
+                elif lk.node.state is State.QUICK_STOP_ACTIVE:
+                    self._dirty[i] = True  # the stop ramp runs on the drive's clock, SYNC or not
+            self.host.check_heartbeats(T)
             for b, fid, data in self.host.cycle(T, self._u[self._sensor_in]):
                 self._queue(b, fid, data, -1, T)
         if T == self.host.next_frame_ns:
@@ -348,6 +390,15 @@ class CanNetwork(Component):
                 w.start(T)
 
     def _queue(self, bus: int, frame_id: int, data: bytes, source: int, t_ns: int) -> None:
+        f = self.faults
+        if f is not None:
+            if f.suppressed(bus, source, t_ns):
+                self.suppressed += 1
+                return
+            bad = f.corrupt(bus, frame_id, data, t_ns)
+            if bad is not None:
+                data = bad
+                self._corrupt_seq.add(self._seq)
         self.wires[bus].queue((frame_id, self._seq, data, source, t_ns))
         self._seq += 1
 
@@ -359,10 +410,14 @@ class CanNetwork(Component):
             node.outbox.clear()
 
     def _finish(self, w: Wire, T: int) -> None:
-        (fid, _seq, data, src, queued), _start, _bits = w.finish()
-        if self.drop_policy is not None and self.drop_policy.lost(fid, T):
+        (fid, seq, data, src, queued), _start, _bits = w.finish()
+        dropped = self.drop_policy is not None and self.drop_policy.lost(fid, T)
+        if self.faults is not None and self.faults.lost(w.index, fid, T):
+            dropped = True
+        if dropped:
             w.lost += 1
             self.lost.append((T, w.index, fid))
+            self._corrupt_seq.discard(seq)
             return
         msg = can.Message(timestamp=T / 1e9, arbitration_id=fid, is_extended_id=False, data=data, channel=w.index)
         tx, rx = ((self._host_bus, self._drive_bus) if src < 0 else (self._drive_bus, self._host_bus))
@@ -371,15 +426,30 @@ class CanNetwork(Component):
         if got is None or got.arbitration_id != fid:
             raise RuntimeError(f"bus {w.index + 1}: frame 0x{fid:03X} did not arrive on the virtual bus")
         self.log.append(msg)
-        w.inflight.append((T + w.latency_ns, got, src, queued))
+        corrupt = seq in self._corrupt_seq
+        if corrupt:
+            self._corrupt_seq.discard(seq)
+        extra = self.faults.delay_ns(w.index, fid, T) if self.faults is not None else 0
+        item = (T + w.latency_ns + extra, got, src, queued, corrupt)
+        q = w.inflight
+        if not q or q[-1][0] <= item[0]:
+            q.append(item)
+        else:  # a delayed frame: keep the deliveries in time order (stable for equal times)
+            k = len(q)
+            while k > 0 and q[k - 1][0] > item[0]:
+                k -= 1
+            q.insert(k, item)
 
-    def _deliver(self, w: Wire, t_ns: int, msg: can.Message, src: int, queued: int) -> None:
+    def _deliver(self, w: Wire, t_ns: int, msg: can.Message, src: int, queued: int, corrupt: bool = False) -> None:
         fid = msg.arbitration_id
         kind = frame_kind(fid)
         lat = t_ns - queued
         if lat > self._worst_latency.get(kind, -1):
             self._worst_latency[kind] = lat
         data = bytes(msg.data)
+        if corrupt:
+            self._deliver_corrupt(w, t_ns, fid, data, src)
+            return
         if src >= 0:
             for b, f, d in self.host.receive(fid, data, t_ns):
                 self._queue(b, f, d, -1, t_ns)
@@ -393,18 +463,56 @@ class CanNetwork(Component):
             node = self.links[i].node
             if fid == SYNC_ID:
                 node.set_actuals(**{kw: u[j] for kw, j in self._actuals[i]})
-                node.receive(fid, data)
+                node.receive(fid, data, t_ns)
             elif fid & 0x780 == sdo.SDO_RX_BASE:
                 if node.nmt_state in (NMTState.PRE_OPERATIONAL, NMTState.OPERATIONAL):
                     node.outbox.append((sdo.SDO_TX_BASE + node.node_id, sdo.serve(node.od, data)))
             else:
-                node.receive(fid, data)
+                node.receive(fid, data, t_ns)
                 base = fid & 0x780
                 if base in (RPDO1_BASE, RPDO2_BASE) and node.od.read(0x1400 if base == RPDO1_BASE else 0x1401, 2) < 254:
                     self._flush(i, t_ns)
                     continue  # a synchronous RPDO waits for the SYNC: the command is unchanged
             self._flush(i, t_ns)
             self._dirty[i] = True
+
+    def _deliver_corrupt(self, w: Wire, t_ns: int, fid: int, data: bytes, src: int) -> None:
+        """A corrupted frame, delivered as any other, with what each receiver made of it
+        (refused: counted as a bad frame, or an SDO request answered with an abort)."""
+        detectable = self.faults.detectable(fid, data)
+        if src >= 0:
+            before = self.host.counters["bad_frames"] + self.host.counters["unknown_frames"]
+            for b, f, d in self.host.receive(fid, data, t_ns):
+                self._queue(b, f, d, -1, t_ns)
+            rejected = self.host.counters["bad_frames"] + self.host.counters["unknown_frames"] > before
+            self.corrupt_deliveries.append((t_ns, fid, "host", detectable, rejected))
+            return
+        targets = self._drive_rx[w.index].get(fid, ())
+        if not targets:
+            self._unknown += 1
+            self.corrupt_deliveries.append((t_ns, fid, "none", detectable, True))
+            return
+        for i in targets:
+            node = self.links[i].node
+            before = sum(node.counters[k] for k in _BAD)
+            n_out = len(node.outbox)
+            self._to_drive(i, fid, data, t_ns)
+            aborted = fid & 0x780 == sdo.SDO_RX_BASE and any(d[:1] == b"\x80" for _f, d in node.outbox[n_out:])
+            rejected = aborted or sum(node.counters[k] for k in _BAD) > before
+            self.corrupt_deliveries.append((t_ns, fid, self.links[i].fmu, detectable, rejected))
+            self._flush(i, t_ns)
+            self._dirty[i] = True
+
+    def _to_drive(self, i: int, fid: int, data: bytes, t_ns: int) -> None:
+        node = self.links[i].node
+        if fid == SYNC_ID:
+            node.set_actuals(**{kw: self._u[j] for kw, j in self._actuals[i]})
+            node.receive(fid, data, t_ns)
+        elif fid & 0x780 == sdo.SDO_RX_BASE:
+            if node.nmt_state in (NMTState.PRE_OPERATIONAL, NMTState.OPERATIONAL):
+                node.outbox.append((sdo.SDO_TX_BASE + node.node_id, sdo.serve(node.od, data)))
+        else:
+            node.receive(fid, data, t_ns)
 
     def _outputs(self) -> None:
         y, n, u = self._y, len(self.links), self._u
@@ -433,6 +541,9 @@ class CanNetwork(Component):
             "seq": self._seq, "nodes": [lk.node.snapshot() for lk in self.links], "host": self.host.snapshot(),
             "wires": [w.snapshot() for w in self.wires],
             "drops": self.drop_policy.snapshot() if self.drop_policy is not None else None,
+            "faults": self.faults.snapshot() if self.faults is not None else None,
+            "suppressed": self.suppressed, "corrupt_seq": set(self._corrupt_seq),
+            "corrupt_deliveries": len(self.corrupt_deliveries),
             "log": len(self.log), "lost": len(self.lost), "latency": dict(self._worst_latency),
             "unknown": self._unknown, "u": self._u.copy(), "y": self._y.copy(), "hold": self._hold.copy(),
             "checked": self._checked_step,
@@ -449,6 +560,10 @@ class CanNetwork(Component):
             w.restore(snap)
         if self.drop_policy is not None:
             self.drop_policy.restore(s["drops"])
+        if self.faults is not None:
+            self.faults.restore(s["faults"])
+        self.suppressed, self._corrupt_seq = s["suppressed"], set(s["corrupt_seq"])
+        del self.corrupt_deliveries[s["corrupt_deliveries"]:]
         del self.log[s["log"]:]
         del self.lost[s["lost"]:]
         self._worst_latency = dict(s["latency"])
@@ -518,6 +633,36 @@ class CanNetwork(Component):
             "sdo_aborts": len(self.host.sdo_aborts),
             "heartbeat_missing": late,
             "enabled": [lk.fmu for lk in self.links if lk.node.state is State.OPERATION_ENABLED],
+            "rpdo_timeout_s": self.config.rpdo_timeout_ns / 1e9,
+            "heartbeat_consumer_s": self.config.heartbeat_consumer_ns / 1e9,
+            "watchdog_trips": {lk.fmu: [t / 1e9 for t in lk.node.watchdog_trips]
+                               for lk in self.links if lk.node.watchdog_trips},
+            "heartbeat_events": [{"t_s": t / 1e9, "drive": fmu, "event": ev}
+                                 for t, fmu, ev in self.host.heartbeat_events],
+            "emcy_frames": [{"t_s": t / 1e9, "drive": fmu, "code": f"0x{code:04X}"}
+                            for t, fmu, code in self.host.emcy[:100]],
+            "bad_frame_log": {lk.fmu: [{"t_s": None if t is None else t / 1e9, "id": f"0x{fid:03X}", "data": d,
+                                        "reason": why} for t, fid, d, why in lk.node.bad_log]
+                              for lk in self.links if lk.node.bad_log},
+            **({"faults": self.fault_report()} if self.faults is not None else {}),
+        }
+
+    def fault_report(self) -> dict[str, Any]:
+        """What the injected faults did: per fault the frames affected, frames kept off the
+        wire, and per corrupted frame delivered whether its receiver refused it."""
+        deliveries = self.corrupt_deliveries
+        must = [d for d in deliveries if d[3]]
+        return {
+            "faults": self.faults.report(),
+            "suppressed_frames": self.suppressed,
+            "corrupted_frames": len(self.faults.corrupted),
+            "corrupt_deliveries": len(deliveries),
+            "corrupt_detectable": len(must),
+            "corrupt_detectable_rejected": sum(1 for d in must if d[4]),
+            "corrupt_undetectable_applied": sum(1 for d in deliveries if not d[3] and not d[4]),
+            "corrupted": [{"t_s": c["t_ns"] / 1e9, "id": f"0x{c['id']:03X}", "sent": c["sent"],
+                           "corrupted": c["corrupted"], "detectable": c["detectable"]}
+                          for c in self.faults.corrupted[:50]],
         }
 
     def describe(self) -> dict[str, Any]:

@@ -220,14 +220,23 @@ def _add_can(asm: Assembly) -> None:
     the FMUs' actual values (and the robot's hinge angles, which the SEAs measure) go
     back through TPDOs, and the host sees only what crossed the bus (plus its own
     odometry, robot.ref.s)."""
+    from can_bus.faults import FaultSpecError, parse_faults
     from can_bus.network import CanConfig, CanNetwork
 
     c = asm.scenario["can"]
+    ms = lambda v: None if v is None else v * 1e-3  # noqa: E731
     cfg = CanConfig.for_fmus([f.name for f in asm.fmus], bitrate=int(c["bitrate"]), rate_hz=c["rate_hz"],
-                             buses=int(c["buses"]), latency_s=c["latency_us"] * 1e-6)
+                             buses=int(c["buses"]), latency_s=c["latency_us"] * 1e-6,
+                             faults=parse_faults(c.get("fault", [])), seed=int(c.get("seed", 0)),
+                             rpdo_timeout_s=ms(c.get("rpdo_timeout_ms")),
+                             heartbeat_consumer_s=ms(c.get("heartbeat_consumer_ms")))
     roll0 = math.radians(asm.scenario["robot"]["roll_start_deg"])
-    net = CanNetwork(cfg, asm.host, sensors=[Port("robot.ref.s", "m")],
-                     input_start={f"{r}.phi": roll0 for r in asm.roll_names}, step_ns=asm.scenario.step_ns)
+    try:
+        net = CanNetwork(cfg, asm.host, sensors=[Port("robot.ref.s", "m")],
+                         input_start={f"{r}.phi": roll0 for r in asm.roll_names}, step_ns=asm.scenario.step_ns)
+    except FaultSpecError as exc:  # a frame or drive this build does not have (e.g. hinges of rigid modules)
+        where = f"{asm.scenario.path}: " if asm.scenario.path else ""
+        raise ScenarioError(f"{where}[[can.fault]]: {exc}") from None
     outputs = {f.name: {p.name for p in f.outputs} for f in asm.fmus}
     conns = [(f"can.{lk.setpoint_port}", lk.setpoint_port) for lk in net.links]
     for p in net.inputs:

@@ -93,3 +93,169 @@ def velocity_tracking(data, window: np.ndarray, v_cmd: np.ndarray, tol: float) -
 def climbs(distance: float, wanted: float) -> dict[str, Any]:
     return {"passed": bool(distance >= 0.9 * wanted), "value": distance, "limit": 0.9 * wanted, "unit": "m",
             "note": "distance along the pipe vs 90 % of the commanded distance"}
+
+
+# -- CAN runs with injected faults -----------------------------------------------------
+
+def _windows(net, i: int, kinds: tuple[str, ...]) -> list[tuple[int, int]]:
+    """[start, stop) ns windows in which faults of these kinds remove every frame the
+    host sends drive i (its RPDO: 'drop' every frame, 'bus_off' of its bus) or every frame
+    drive i sends ('silent', 'bus_off'), merged."""
+    lk, pol, end = net.links[i], net.faults, net._now
+    out = []
+    for k, f in enumerate(pol.faults):
+        if f.kind not in kinds:
+            continue
+        hit = ((f.kind == "drop" and f.every == 1 and lk.rpdo.frame_id in pol.ids[k]
+                and f.bus in (None, lk.bus + 1))
+               or (f.kind == "bus_off" and f.bus == lk.bus + 1)
+               or (f.kind == "silent" and pol.source[k] == i))
+        if hit:
+            out.append((int(round(f.start_s * 1e9)), min(end, int(round(min(f.stop_s, 1e6) * 1e9)))))
+    out.sort()
+    merged: list[tuple[int, int]] = []
+    for a, b in out:
+        if merged and a <= merged[-1][1]:
+            merged[-1] = (merged[-1][0], max(b, merged[-1][1]))
+        else:
+            merged.append((a, b))
+    return merged
+
+
+def _enabled_at(data, t: np.ndarray, fmu: str, t_ns: int) -> bool:
+    col = data.get(f"can.enabled.{fmu}")
+    if col is None:
+        return True
+    k = max(int(np.searchsorted(t, t_ns / 1e9)) - 1, 0)
+    return bool(col[k] > 0.5)
+
+
+def watchdog_stopped(net, data, t: np.ndarray) -> dict[str, Any]:
+    """Every drive whose setpoints were cut for longer than its RPDO timeout (plus one
+    control period of detection) while enabled: watchdog fired within timeout + one period
+    of the cut, EMCY 0x8250 reached the host, and the host saw the drive stop (Quick stop
+    active, or Fault with 0x6007 = 1). No watchdog fired outside a cut."""
+    timeout, period = net.config.rpdo_timeout_ns, net.period_ns
+    limit = timeout + period
+    expected, late, missing, spurious, worst = {}, [], [], [], 0
+    for i, lk in enumerate(net.links):
+        wins = _windows(net, i, ("drop", "bus_off"))
+        trips = list(lk.node.watchdog_trips)
+        for a, b in wins:
+            in_win = [x for x in trips if a < x <= b + limit]
+            trips = [x for x in trips if x not in in_win]
+            if not timeout or b - a <= limit or not _enabled_at(data, t, lk.fmu, a):
+                continue  # too short to be sure of a trip (or the drive was not running)
+            if not in_win:
+                missing.append(lk.fmu)
+                continue
+            trip = in_win[0]
+            delay = trip - a
+            worst = max(worst, delay)
+            emcy = [tt for tt, f, code in net.host.emcy if f == lk.fmu and code == 0x8250 and tt >= trip]
+            # an EMCY sent while the drive's own frames cannot reach the bus is lost with them
+            muted = any(a2 <= trip < b2 for a2, b2 in _windows(net, i, ("silent", "bus_off")))
+            seen = sorted({st.value for tt, f, st in net.host.state_log if f == lk.fmu and tt >= trip and st is not None
+                           and st.name in ("QUICK_STOP_ACTIVE", "FAULT", "FAULT_REACTION_ACTIVE")})
+            expected[lk.fmu] = {"cut_s": [a / 1e9, b / 1e9], "trip_s": trip / 1e9, "delay_s": delay / 1e9,
+                                "emcy_at_host_s": emcy[0] / 1e9 if emcy else None, "host_saw": seen}
+            expected[lk.fmu]["emcy_sendable"] = not muted
+            if delay > limit or not (emcy or muted) or not seen:
+                late.append(lk.fmu)
+        spurious += [(lk.fmu, x / 1e9) for x in trips]
+    if not expected and not missing and not spurious:
+        return {"passed": True, "value": None, "limit": limit / 1e9, "unit": "s",
+                "note": "no fault cut a drive's setpoints for longer than its RPDO timeout"}
+    return {"passed": not (late or missing or spurious), "value": worst / 1e9, "limit": limit / 1e9, "unit": "s",
+            "rpdo_timeout_s": timeout / 1e9, "drives": expected, "not_stopped": missing, "late_or_unseen": late,
+            "unexpected_trips": spurious,
+            "note": "setpoints cut -> RPDO watchdog quick stop: worst delay from the cut to the trip vs "
+                    "timeout + one control period; EMCY 0x8250 and the stopped state seen by the host"}
+
+
+def holds_on_springs(net, data, t: np.ndarray, limit_m: float) -> dict[str, Any]:
+    """While the watchdog has the drives stopped (first trip to all of them enabled again),
+    the robot does not slide back: largest drop of the position below its running maximum."""
+    trips = {lk.fmu: lk.node.watchdog_trips[0] for lk in net.links if lk.node.watchdog_trips}
+    if not trips:
+        return {"passed": True, "value": None, "limit": limit_m, "unit": "m", "note": "no watchdog stop"}
+    t0 = min(trips.values()) / 1e9
+    k0 = int(np.searchsorted(t, t0))
+    k1 = len(t)
+    cols = [data[f"can.enabled.{f}"] for f in trips if f"can.enabled.{f}" in data]
+    if cols:
+        on = np.all(np.vstack(cols) > 0.5, axis=0)
+        after = np.flatnonzero(on[k0 + 1:])
+        if after.size:
+            k1 = k0 + 1 + int(after[0])
+    s = data["robot.ref.s"][k0:k1 + 1]
+    back = float(np.max(np.maximum.accumulate(s) - s)) if s.size else 0.0
+    v = data["robot.ref.v"][k0:k1 + 1]
+    return {"passed": bool(back <= limit_m), "value": back, "limit": limit_m, "unit": "m",
+            "window_s": [t0, float(t[min(k1, len(t) - 1)])], "travel_while_stopping_m": float(s.max() - s[0]),
+            "speed_at_end_m_s": float(v[-1]) if v.size else None,
+            "note": "largest slide back along the pipe while the drives are stopped by their watchdog"}
+
+
+def missing_heartbeat(net) -> dict[str, Any]:
+    """Every drive silenced (or on a bus that went off) for longer than the consumer
+    heartbeat time plus a control period is reported missing by the host within that
+    time of the fault's start, and no other is."""
+    consumer, period = net.config.heartbeat_consumer_ns, net.period_ns
+    limit = consumer + period
+    events = [(tt, f) for tt, f, ev in net.host.heartbeat_events if ev == "lost"]
+    expected, missing, spurious, worst = {}, [], [], 0
+    for i, lk in enumerate(net.links):
+        mine = [tt for tt, f in events if f == lk.fmu]
+        for a, b in _windows(net, i, ("silent", "bus_off")):
+            hit = [x for x in mine if a < x <= b + limit]
+            mine = [x for x in mine if x not in hit]
+            if not consumer or b - a <= limit:
+                continue
+            if not hit:
+                missing.append(lk.fmu)
+                continue
+            worst = max(worst, hit[0] - a)
+            back = [tt / 1e9 for tt, f, ev in net.host.heartbeat_events if f == lk.fmu and ev == "resumed" and tt >= b]
+            expected[lk.fmu] = {"silent_s": [a / 1e9, b / 1e9], "reported_s": hit[0] / 1e9,
+                                "delay_s": (hit[0] - a) / 1e9, "resumed_s": back[0] if back else None}
+        spurious += [(lk.fmu, x / 1e9) for x in mine]
+    if not expected and not missing and not spurious:
+        return {"passed": True, "value": None, "limit": limit / 1e9, "unit": "s",
+                "note": "no fault silenced a drive; no heartbeat reported missing"}
+    ok = not (missing or spurious) and worst <= limit
+    return {"passed": ok, "value": worst / 1e9, "limit": limit / 1e9, "unit": "s",
+            "consumer_heartbeat_s": consumer / 1e9, "drives": expected, "not_reported": missing,
+            "unexpected_reports": spurious,
+            "note": "host's heartbeat consumer (0x1016): worst delay from a node going silent to the report"}
+
+
+def bad_frames_rejected(net, data) -> dict[str, Any]:
+    """Corrupted frames that the DBC shows to be bad (wrong DLC, undecodable, out of range)
+    are all refused and counted by their receivers, and no setpoint output ever left its
+    signal's range."""
+    rep = net.fault_report()
+    outside = []
+    for lk in net.links:
+        col = data.get(f"can.{lk.setpoint_port}")
+        if col is not None and not lk.position_mode and np.any((col < lk.lo) | (col > lk.hi) | ~np.isfinite(col)):
+            outside.append(lk.fmu)
+    n, got = rep["corrupt_detectable"], rep["corrupt_detectable_rejected"]
+    if not rep["corrupted_frames"]:
+        return {"passed": not outside, "value": 0, "limit": 0, "unit": "frames", "setpoints_out_of_range": outside,
+                "note": "no corrupted frames injected"}
+    return {"passed": bool(got == n and not outside), "value": got, "limit": n, "unit": "frames",
+            "corrupted_frames": rep["corrupted_frames"], "deliveries": rep["corrupt_deliveries"],
+            "undetectable_applied": rep["corrupt_undetectable_applied"], "setpoints_out_of_range": outside,
+            "note": "corrupted frames refused by their receivers vs those a receiver can tell are bad; "
+                    "a flipped bit that leaves every signal in range is a valid frame (no checksum in the layout)"}
+
+
+def fault_checks(net, data, t: np.ndarray, hold_drift_m: float) -> dict[str, dict[str, Any]]:
+    """The checks of a CAN run with injected faults."""
+    return {
+        "watchdog_stopped_drives": watchdog_stopped(net, data, t),
+        "robot_holds_on_springs": holds_on_springs(net, data, t, hold_drift_m),
+        "host_saw_missing_heartbeat": missing_heartbeat(net),
+        "bad_frames_rejected": bad_frames_rejected(net, data),
+    }

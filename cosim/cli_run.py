@@ -23,16 +23,23 @@ def register(subparsers) -> None:
 
 
 def table(summaries: list[dict]) -> str:
-    names = list(summaries[0]["checks"]) if summaries else []
+    names: list[str] = []  # the union of every run's checks, in first-seen order
+    for s in summaries:
+        names += [n for n in s["checks"] if n not in names]
     short = {"drive_torque_within_saturation": "torque", "no_slip": "no_slip", "hinge_within_limits": "hinge",
-             "spring_torques_match_design": "springs", "velocity_tracking": "speed", "climbs": "distance"}
+             "spring_torques_match_design": "springs", "velocity_tracking": "speed", "climbs": "distance",
+             "watchdog_stopped_drives": "watchdog", "robot_holds_on_springs": "holds",
+             "host_saw_missing_heartbeat": "heartbeat", "bad_frames_rejected": "badframes"}
     head = f"{'scenario':<20} {'dist[m]':>8} {'RTF':>6}  " + " ".join(f"{short.get(n, n):>9}" for n in names)
     lines = [head, "-" * len(head)]
     for s in summaries:
         cells = []
         for n in names:
+            if n not in s["checks"]:
+                cells.append(f"{'-':>9}")
+                continue
             ok = s["checks"][n]["passed"]
-            mark = ("pass" if ok else "FAIL") + ("" if s["as_expected"][n] else "!")
+            mark = ("pass" if ok else "FAIL") + ("" if s["as_expected"].get(n, True) else "!")
             cells.append(f"{mark:>9}")
         lines.append(f"{s['scenario']:<20} {s['distance_m']:>8.3f} {s['real_time_factor']:>6.1f}  " + " ".join(cells))
     lines.append("'!': not what the scenario expects (its [expect] table); details in results/<scenario>/summary.json")

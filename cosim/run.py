@@ -82,6 +82,8 @@ def summarize(asm: Assembly, data: dict[str, np.ndarray], wall_time_s: float) ->
         "velocity_tracking": checks.velocity_tracking(data, window, v_cmd, c["velocity_tolerance_m_s"]),
         "climbs": checks.climbs(distance, wanted),
     }
+    if asm.can is not None and asm.can.faults is not None:
+        result.update(checks.fault_checks(asm.can, data, t, c["hold_drift_m"]))
     expect = scn["expect"]
     sim_time = float(t[-1] - t[0])
     return {

@@ -71,6 +71,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "spring_torque_tolerance": Key(NUM, 0.15, 0.0, 10.0, help="relative, spring torques vs design"),
         "hinge_limit_deg": Key(NUM, 35.0, 1.0, 90.0, help="SEA hinge angle limit"),
         "steady_after_s": Key(NUM, None, 0.0, 600.0, help="start of the steady window"),
+        "hold_drift_m": Key(NUM, 0.005, 0.0, 1.0,
+                            help="CAN faults: largest slide back along the pipe while the drives are stopped"),
     },
     "can": {
         "enabled": Key(bool, False, help="carry every setpoint and feedback over the emulated CAN bus"),
@@ -78,11 +80,21 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "buses": Key(int, 1, 1, 2, help="number of 1 Mbit/s buses"),
         "bitrate": Key(int, 1_000_000, 10_000, 1_000_000, help="bit/s"),
         "latency_us": Key(NUM, 0.0, 0.0, 10_000.0, help="transport latency on top of the wire time"),
+        "rpdo_timeout_ms": Key(NUM, None, 0.0, 65_535.0,
+                               help="drives' setpoint watchdog, RPDO event timer 0x1400:5 (default: 3 control "
+                                    "periods; 0: off)"),
+        "heartbeat_consumer_ms": Key(NUM, None, 0.0, 65_535.0,
+                                     help="host's consumer heartbeat time 0x1016 (default: 1.5 heartbeat periods)"),
+        "seed": Key(int, 0, 0, 2**31 - 1, help="seed of the random parts of fault injection"),
+        # [[can.fault]] tables are validated by _faults (can_bus.faults)
     },
     "expect": {
         "no_slip": Key(bool, True), "drive_torque_within_saturation": Key(bool, True),
         "hinge_within_limits": Key(bool, True), "spring_torques_match_design": Key(bool, True),
         "velocity_tracking": Key(bool, True), "climbs": Key(bool, True),
+        # CAN runs with [[can.fault]] tables (cosim.checks.fault_checks)
+        "watchdog_stopped_drives": Key(bool, True), "robot_holds_on_springs": Key(bool, True),
+        "host_saw_missing_heartbeat": Key(bool, True), "bad_frames_rejected": Key(bool, True),
     },
 }
 ACTUATOR_TYPES = ("DriveMotor", "HingeSEA", "RollMotor")
@@ -154,6 +166,8 @@ def parse(data: dict[str, Any], path: Path | None = None, name: str | None = Non
         given = data.get(section, {})
         if not isinstance(given, dict):
             raise ScenarioError(f"{_where(path, section)} must be a table")
+        if section == "can":
+            given = {k: v for k, v in given.items() if k != "fault"}
         for key in given:
             if key not in keys:
                 raise ScenarioError(f"{_where(path, section, key)}: unknown key{_suggest(key, keys)}")
@@ -164,6 +178,7 @@ def parse(data: dict[str, Any], path: Path | None = None, name: str | None = Non
             else:
                 out[key] = spec.default
         sections[section] = out
+    sections["can"]["fault"] = _faults(path, data.get("can", {}), sections["can"]["enabled"])
     if sections["scenario"]["duration_s"] is None:
         raise ScenarioError(f"{_where(path, 'scenario', 'duration_s')} is required (simulated time in s)")
     if "pipe" not in data:
@@ -178,6 +193,36 @@ def parse(data: dict[str, Any], path: Path | None = None, name: str | None = Non
         actuators[typ] = {k: float(v) for k, v in params.items()}
     nm = sections["scenario"]["name"] or name or (path.stem if path else "scenario")
     return Scenario(name=nm, path=path, sections=sections, pipe=data["pipe"], actuators=actuators)
+
+
+def _faults(path: Path | None, can: Any, enabled: bool) -> list[dict[str, Any]]:
+    """The [[can.fault]] tables, validated (kinds, fields, windows, frame names against the
+    default node layout; the assembly resolves them against the drives it builds)."""
+    tables = can.get("fault", []) if isinstance(can, dict) else []
+    if isinstance(tables, dict):
+        tables = [tables]
+    if not tables:
+        return []
+    from can_bus import dbc
+    from can_bus.drives import DEFAULT_NODES
+    from can_bus.faults import FaultSpecError, parse_faults, resolve_ids
+
+    where = _where(path, "can", "fault")
+    if not enabled:
+        raise ScenarioError(f"{where}: fault injection needs the bus: set [can] enabled = true")
+    try:
+        faults = parse_faults(tables)
+        db = dbc.build_database(DEFAULT_NODES)
+        for k, f in enumerate(faults, 1):
+            try:
+                resolve_ids(f.ids, db)
+                if f.kind == "silent" and f.node not in DEFAULT_NODES:
+                    raise FaultSpecError(f"node: no drive {f.node!r}{did_you_mean(str(f.node), DEFAULT_NODES, 'drive', n=2)}")
+            except FaultSpecError as exc:
+                raise FaultSpecError(f"fault #{k}: {exc}") from None
+    except FaultSpecError as exc:
+        raise ScenarioError(f"{where}: {exc}") from None
+    return [f.as_dict() for f in faults]
 
 
 def load(name_or_path: str | Path) -> Scenario:

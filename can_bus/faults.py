@@ -1,0 +1,305 @@
+"""Fault injection on the emulated CAN network: frames dropped, delayed or corrupted over a
+time window, a node that goes silent, a bus-off period.
+
+A fault spec is a table (a scenario's `[[can.fault]]`, or a dict in code):
+
+    kind     "drop" | "delay" | "corrupt" | "silent" | "bus_off"
+    ids      frames it applies to (drop, delay, corrupt): COB-IDs (0x201 or 513) or DBC
+             message names ("RPDO1_M1L", "SYNC", "NMT"; shell-style patterns such as
+             "RPDO1_M?L" allowed); required for those kinds
+    node     the drive that goes silent ("M2L"): it keeps receiving but none of its
+             frames (TPDO, heartbeat, EMCY, SDO responses) reach the bus; required for silent
+    start_s  window start [s] (default 0); stop_s: window end [s] (default: to the end)
+    every    drop/delay/corrupt: the every-th matching frame in the window (default 1: all)
+    delay_us delay: extra delivery delay [us] (required, > 0)
+    bus      1-based bus it applies to (default: every bus); bus_off: the bus that carries
+             nothing in the window (default 1)
+    corrupt  corrupt: "bits" (flip `bits` payload bits, default) or "dlc" (wrong length)
+    bits     corrupt: number of flipped bits (default 1)
+
+Windows are half-open, [start_s, stop_s). Silent and bus-off act when a frame is queued,
+corruption too (the wire carries the corrupted frame for its real length), drops and
+delays when the frame leaves the wire. Everything random comes from the network's seed.
+"""
+from __future__ import annotations
+
+import fnmatch
+import math
+from collections import Counter
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from cosim.suggest import did_you_mean
+
+FAULT_KINDS = ("drop", "delay", "corrupt", "silent", "bus_off")
+CORRUPT_MODES = ("bits", "dlc")
+FIELDS = ("kind", "ids", "node", "start_s", "stop_s", "every", "delay_us", "bus", "corrupt", "bits")
+_NEEDS_IDS = ("drop", "delay", "corrupt")
+# Which fields each kind reads (others are refused, so a misplaced one is not silently ignored).
+_ALLOWED: dict[str, frozenset[str]] = {
+    "drop": frozenset({"kind", "ids", "start_s", "stop_s", "every", "bus"}),
+    "delay": frozenset({"kind", "ids", "start_s", "stop_s", "every", "bus", "delay_us"}),
+    "corrupt": frozenset({"kind", "ids", "start_s", "stop_s", "every", "bus", "corrupt", "bits"}),
+    "silent": frozenset({"kind", "node", "start_s", "stop_s"}),
+    "bus_off": frozenset({"kind", "start_s", "stop_s", "bus"}),
+}
+
+
+class FaultSpecError(ValueError):
+    """A fault spec that cannot be used; the message names the field and the fix."""
+
+
+@dataclass(frozen=True)
+class Fault:
+    """One injected fault (see the module docstring); ids are names or COB-IDs as given."""
+
+    kind: str
+    ids: tuple[int | str, ...] = ()
+    node: str | None = None
+    start_s: float = 0.0
+    stop_s: float = math.inf
+    every: int = 1
+    delay_us: float = 0.0
+    bus: int | None = None
+    corrupt: str = "bits"
+    bits: int = 1
+
+    def __post_init__(self) -> None:
+        check(self)
+
+    def active(self, t_ns: int) -> bool:
+        t = t_ns / 1e9
+        return self.start_s <= t < self.stop_s
+
+    def as_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {"kind": self.kind, "start_s": self.start_s,
+                             "stop_s": None if math.isinf(self.stop_s) else self.stop_s}
+        if self.kind in _NEEDS_IDS:
+            d.update(ids=list(self.ids), every=self.every)
+        if self.kind == "delay":
+            d["delay_us"] = self.delay_us
+        if self.kind == "corrupt":
+            d.update(corrupt=self.corrupt, bits=self.bits)
+        if self.kind == "silent":
+            d["node"] = self.node
+        if self.kind != "silent" and self.bus is not None:
+            d["bus"] = self.bus
+        return d
+
+
+def _num(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def check(f: Fault) -> None:
+    """Field-level validation (names are resolved against a database by resolve_ids)."""
+    if f.kind not in FAULT_KINDS:
+        raise FaultSpecError(f"kind = {f.kind!r} is not a fault kind{did_you_mean(str(f.kind), FAULT_KINDS, 'kind', n=1)}")
+    if not _num(f.start_s) or f.start_s < 0:
+        raise FaultSpecError(f"start_s must be a number >= 0, got {f.start_s!r}")
+    if not (_num(f.stop_s) or f.stop_s == math.inf):
+        raise FaultSpecError(f"stop_s must be a number, got {f.stop_s!r}")
+    if f.stop_s <= f.start_s:
+        raise FaultSpecError(f"stop_s = {f.stop_s:g} is not after start_s = {f.start_s:g} (the window is [start_s, stop_s))")
+    if f.kind in _NEEDS_IDS:
+        if not f.ids:
+            raise FaultSpecError(f"a {f.kind} fault needs ids (COB-IDs or DBC message names such as 'RPDO1_M1L')")
+        for i in f.ids:
+            if isinstance(i, bool) or not isinstance(i, (int, str)) or (isinstance(i, int) and not 0 <= i <= 0x7FF):
+                raise FaultSpecError(f"ids: {i!r} is neither an 11-bit COB-ID (0..0x7FF) nor a message name")
+        if isinstance(f.every, bool) or not isinstance(f.every, int) or f.every < 1:
+            raise FaultSpecError(f"every must be a whole number >= 1 (1: every frame), got {f.every!r}")
+    if f.kind == "delay" and (not _num(f.delay_us) or f.delay_us <= 0):
+        raise FaultSpecError(f"a delay fault needs delay_us > 0 (extra delivery delay in us), got {f.delay_us!r}")
+    if f.kind == "silent" and (not isinstance(f.node, str) or not f.node):
+        raise FaultSpecError("a silent fault needs node (the drive that stops sending, e.g. 'M2L')")
+    if f.bus is not None and (isinstance(f.bus, bool) or not isinstance(f.bus, int) or f.bus < 1):
+        raise FaultSpecError(f"bus must be a bus number >= 1, got {f.bus!r}")
+    if f.kind == "corrupt":
+        if f.corrupt not in CORRUPT_MODES:
+            raise FaultSpecError(f"corrupt = {f.corrupt!r} is not one of {', '.join(CORRUPT_MODES)}"
+                                 f"{did_you_mean(str(f.corrupt), CORRUPT_MODES, 'mode', n=1, list_when_none=False)}")
+        if isinstance(f.bits, bool) or not isinstance(f.bits, int) or not 1 <= f.bits <= 64:
+            raise FaultSpecError(f"bits must be a whole number in 1..64, got {f.bits!r}")
+
+
+def parse_fault(table: Mapping[str, Any]) -> Fault:
+    """A Fault from a spec table; FaultSpecError names what is wrong."""
+    if not isinstance(table, Mapping):
+        raise FaultSpecError(f"a fault must be a table, got {table!r}")
+    if "kind" not in table:
+        raise FaultSpecError(f"kind is required (one of {', '.join(FAULT_KINDS)})")
+    kind = table["kind"]
+    if kind not in FAULT_KINDS:
+        raise FaultSpecError(f"kind = {kind!r} is not a fault kind{did_you_mean(str(kind), FAULT_KINDS, 'kind', n=1)}")
+    for key in table:
+        if key not in FIELDS:
+            raise FaultSpecError(f"{key}: unknown field{did_you_mean(str(key), FIELDS, 'field', n=1)}")
+        if key not in _ALLOWED[kind]:
+            raise FaultSpecError(f"{key}: not a field of a {kind} fault (its fields: {', '.join(sorted(_ALLOWED[kind]))})")
+    kw = dict(table)
+    if "ids" in kw:
+        ids = kw["ids"]
+        if isinstance(ids, (str, int)) and not isinstance(ids, bool):
+            ids = [ids]
+        if not isinstance(ids, (list, tuple)):
+            raise FaultSpecError(f"ids must be a list of COB-IDs or message names, got {ids!r}")
+        kw["ids"] = tuple(ids)
+    for k in ("start_s", "stop_s", "delay_us"):
+        if k in kw and _num(kw[k]):
+            kw[k] = float(kw[k])
+    if kw.get("stop_s", 0.0) is None:
+        kw.pop("stop_s")
+    if kind == "bus_off" and kw.get("bus") is None:
+        kw["bus"] = 1
+    return Fault(**kw)
+
+
+def parse_faults(tables: Sequence[Mapping[str, Any]]) -> tuple[Fault, ...]:
+    """Every spec of a list; the error says which one (1-based) is wrong."""
+    if not isinstance(tables, (list, tuple)):
+        raise FaultSpecError(f"faults must be a list of tables ([[can.fault]]), got {tables!r}")
+    out = []
+    for k, t in enumerate(tables, 1):
+        try:
+            out.append(parse_fault(t))
+        except FaultSpecError as exc:
+            raise FaultSpecError(f"fault #{k}: {exc}") from None
+    return tuple(out)
+
+
+def resolve_ids(ids: Sequence[int | str], db: Any) -> tuple[int, ...]:
+    """COB-IDs of names (DBC message names, patterns allowed) and numbers."""
+    names = {m.name: m.frame_id for m in db.messages}
+    out: list[int] = []
+    for i in ids:
+        if isinstance(i, int):
+            out.append(i)
+            continue
+        hits = [fid for n, fid in names.items() if fnmatch.fnmatchcase(n, i)]
+        if not hits:
+            raise FaultSpecError(f"ids: no message {i!r} on this network{did_you_mean(i, names, 'message name', n=2)}")
+        out += hits
+    return tuple(sorted(set(out)))
+
+
+class FaultPolicy:
+    """Applies a network's faults frame by frame; counts what each did.
+
+    drive_index: drive name -> the network's source index of that drive; buses: number
+    of buses; db: the network's DBC database (names, and the expected DLC per ID)."""
+
+    def __init__(self, faults: Sequence[Fault], db: Any, drive_index: Mapping[str, int], buses: int, seed: int):
+        self.faults = tuple(faults)
+        self.ids: list[frozenset[int]] = []
+        self.source: list[int | None] = []
+        for f in self.faults:
+            self.ids.append(frozenset(resolve_ids(f.ids, db)) if f.kind in _NEEDS_IDS else frozenset())
+            if f.bus is not None and f.bus > buses:
+                raise FaultSpecError(f"{f.kind} fault: bus {f.bus}, but the network has {buses} bus(es)")
+            if f.kind == "silent":
+                if f.node not in drive_index:
+                    raise FaultSpecError(f"silent fault: no drive {f.node!r} on this network"
+                                         f"{did_you_mean(str(f.node), drive_index, 'drive', n=2)}")
+                self.source.append(drive_index[f.node])
+            else:
+                self.source.append(None)
+        self._length = {m.frame_id: m.length for m in db.messages}
+        self._db = db
+        self.seed = seed
+        self.reset()
+
+    def reset(self) -> None:
+        self.rng = np.random.default_rng(self.seed + 0x5EED)
+        self.seen: Counter[tuple[int, int]] = Counter()  # (fault, id) -> matching frames in the window
+        self.hits: Counter[int] = Counter()               # fault -> frames it acted on
+        self.corrupted: list[dict[str, Any]] = []         # what each corruption made of a frame
+
+    def _match(self, k: int, bus: int, fid: int, t_ns: int) -> bool:
+        f = self.faults[k]
+        if fid not in self.ids[k] or (f.bus is not None and f.bus != bus + 1) or not f.active(t_ns):
+            return False
+        self.seen[(k, fid)] += 1
+        return self.seen[(k, fid)] % f.every == 0
+
+    def suppressed(self, bus: int, source: int, t_ns: int) -> bool:
+        """A frame queued at t_ns that never reaches the wire: its sender is silent, or its
+        bus is off."""
+        out = False
+        for k, f in enumerate(self.faults):
+            if ((f.kind == "silent" and self.source[k] == source) or (f.kind == "bus_off" and f.bus == bus + 1)) \
+                    and f.active(t_ns):
+                self.hits[k] += 1
+                out = True
+        return out
+
+    def corrupt(self, bus: int, fid: int, data: bytes, t_ns: int) -> bytes | None:
+        """The corrupted payload of a frame queued at t_ns, or None (left alone)."""
+        out = None
+        for k, f in enumerate(self.faults):
+            if f.kind != "corrupt" or not self._match(k, bus, fid, t_ns):
+                continue
+            d = bytearray(data if out is None else out)
+            if f.corrupt == "dlc" or not d:  # nothing to flip in an empty frame: wrong DLC then
+                n = len(d)
+                new = int(self.rng.choice([m for m in range(9) if m != n]))
+                d = d[:new] if new < n else d + bytes(self.rng.integers(0, 256, new - n, dtype=np.uint8).tolist())
+            else:
+                nbits = 8 * len(d)
+                for b in self.rng.choice(nbits, size=min(f.bits, nbits), replace=False).tolist():
+                    d[b // 8] ^= 1 << (b % 8)
+            out = bytes(d)
+            self.hits[k] += 1
+        if out is not None:
+            self.corrupted.append({"t_ns": t_ns, "id": fid, "sent": data.hex(), "corrupted": out.hex(),
+                                   "detectable": self.detectable(fid, out)})
+        return out
+
+    def detectable(self, fid: int, data: bytes) -> bool:
+        """Whether a receiver can tell the frame is bad from the DBC alone: wrong DLC, not
+        decodable, or a value outside its range. A flipped bit that leaves every signal in
+        range is a valid frame to any receiver (the layout has no checksum)."""
+        from can_bus.dbc import out_of_range
+
+        n = self._length.get(fid)
+        if n is None:
+            return True  # no such message on this network: every receiver ignores it
+        if len(data) != n:
+            return True
+        try:
+            msg = self._db.get_message_by_frame_id(fid)
+            return bool(out_of_range(msg, msg.decode(bytes(data), decode_choices=False)))
+        except Exception:
+            return True
+
+    def lost(self, bus: int, fid: int, t_ns: int) -> bool:
+        """A frame ending at t_ns that reaches no receiver."""
+        out = False
+        for k, f in enumerate(self.faults):
+            if f.kind == "drop" and self._match(k, bus, fid, t_ns):
+                self.hits[k] += 1
+                out = True
+        return out
+
+    def delay_ns(self, bus: int, fid: int, t_ns: int) -> int:
+        """Extra delivery delay of a frame ending at t_ns."""
+        extra = 0
+        for k, f in enumerate(self.faults):
+            if f.kind == "delay" and self._match(k, bus, fid, t_ns):
+                self.hits[k] += 1
+                extra += int(round(f.delay_us * 1e3))
+        return extra
+
+    def report(self) -> list[dict[str, Any]]:
+        return [{**f.as_dict(), "frames_affected": self.hits[k]} for k, f in enumerate(self.faults)]
+
+    def snapshot(self) -> tuple:
+        return Counter(self.seen), Counter(self.hits), list(self.corrupted), self.rng.bit_generator.state
+
+    def restore(self, snap: tuple) -> None:
+        seen, hits, corrupted, rng = snap
+        self.seen, self.hits, self.corrupted = Counter(seen), Counter(hits), list(corrupted)
+        self.rng.bit_generator.state = rng
