@@ -458,21 +458,13 @@ class CanNetwork(Component):
         if targets is None:
             self._unknown += 1
             return
-        u = self._u
         for i in targets:
             node = self.links[i].node
-            if fid == SYNC_ID:
-                node.set_actuals(**{kw: u[j] for kw, j in self._actuals[i]})
-                node.receive(fid, data, t_ns)
-            elif fid & 0x780 == sdo.SDO_RX_BASE:
-                if node.nmt_state in (NMTState.PRE_OPERATIONAL, NMTState.OPERATIONAL):
-                    node.outbox.append((sdo.SDO_TX_BASE + node.node_id, sdo.serve(node.od, data)))
-            else:
-                node.receive(fid, data, t_ns)
-                base = fid & 0x780
-                if base in (RPDO1_BASE, RPDO2_BASE) and node.od.read(0x1400 if base == RPDO1_BASE else 0x1401, 2) < 254:
-                    self._flush(i, t_ns)
-                    continue  # a synchronous RPDO waits for the SYNC: the command is unchanged
+            self._to_drive(i, fid, data, t_ns)
+            base = fid & 0x780
+            if base in (RPDO1_BASE, RPDO2_BASE) and node.od.read(0x1400 if base == RPDO1_BASE else 0x1401, 2) < 254:
+                self._flush(i, t_ns)
+                continue  # a synchronous RPDO waits for the SYNC: the command is unchanged
             self._flush(i, t_ns)
             self._dirty[i] = True
 

@@ -386,14 +386,18 @@ def output_function(layout: Layout) -> ca.Function:
                        ["x0", "x1", "acc", "u", "walls", "p", "h"], ["y", "centres"])
 
 
-def hinge_start_function(layout: Layout) -> ca.Function:
-    """(x, u, walls, p) -> [q_h; dq_h] of every hinge, as the SEAs saw them."""
-    pl = param_layout(layout)
+def _state_symbols(layout: Layout) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, "_Syms"]:
+    """Symbols (x, u, walls, p) of a state-only function, with their named views."""
     x = ca.SX.sym("x", layout.nx)
     u = ca.SX.sym("u", layout.nu)
     walls = ca.SX.sym("walls", layout.nw)
-    p = ca.SX.sym("p", pl.size)
-    s = _Syms(layout, u, walls, p)
+    p = ca.SX.sym("p", param_layout(layout).size)
+    return x, u, walls, p, _Syms(layout, u, walls, p)
+
+
+def hinge_start_function(layout: Layout) -> ca.Function:
+    """(x, u, walls, p) -> [q_h; dq_h] of every hinge, as the SEAs saw them."""
+    x, u, walls, p, s = _state_symbols(layout)
     sl = layout.state_slices()
     _, _, hinge = _joint_torques(layout, s, _kinematics(layout, s, x[sl["q"]], x[sl["v"]]))
     out = [qh for qh, _ in hinge] + [dqh for _, dqh in hinge]
@@ -437,12 +441,7 @@ def energy_function(layout: Layout) -> ca.Function:
     1/2 k_b z^2, hinge hold and misalignment springs 1/2 (k_hold + k_mis sin^2 phi) q^2.
     """
     nb = layout.nb
-    pl = param_layout(layout)
-    x = ca.SX.sym("x", layout.nx)
-    u = ca.SX.sym("u", layout.nu)
-    walls = ca.SX.sym("walls", layout.nw)
-    p = ca.SX.sym("p", pl.size)
-    s = _Syms(layout, u, walls, p)
+    x, u, walls, p, s = _state_symbols(layout)
     sl = layout.state_slices()
     q, v, z = x[sl["q"]], x[sl["v"]], x[sl["z"]]
     kin = _kinematics(layout, s, q, v)
