@@ -24,10 +24,12 @@ fmus: $(STAMP)
 test: $(STAMP) fmus
 	$(PY) -m pytest -q
 
-# The main job: the quasi-static spring design of the paper, then every co-simulation
-# scenario into results/<scenario>/ with a summary table of the checks.
+# The main job: the quasi-static spring design of the paper (and with equal traction
+# sharing, which the scenarios' springs use), then every co-simulation scenario into
+# results/<scenario>/ with a summary table of the checks.
 cosim: $(STAMP) fmus
 	$(PY) -m cosim design vertical --pipe-diameter 0.075 --mu 0.5
+	$(PY) -m cosim design vertical --pipe-diameter 0.075 --mu 0.5 --sharing equal
 	$(PY) -m cosim design mu-lim --pipe-diameter 0.075 --mu 0.5
 	mkdir -p results/design
 	$(PY) -m cosim design bend --pipe-diameter 0.075 --bend-radius 0.06 --steps 360 --plot results/design/bend_stiffness.png

@@ -150,7 +150,7 @@ def build(scn: Scenario) -> Assembly:
     params = dataclasses.replace(RobotParams(), pipe_diameter=D0)
     sp = scn["springs"]
     design_params = dataclasses.replace(params, pipe_diameter=sp["design_diameter"] or D0)
-    design = vertical_design(design_params, mu=sp["design_mu"] or DEFAULT_DESIGN_MU)
+    design = vertical_design(design_params, mu=sp["design_mu"] or DEFAULT_DESIGN_MU, sharing=sp["sharing"])
     if sp["stiffness_Nm_per_deg"] is not None:
         k = tuple(float(v) * 180.0 / math.pi for v in sp["stiffness_Nm_per_deg"])
         q0 = tuple(math.radians(v) for v in sp["preload_deg"]) if sp["preload_deg"] else design.preload
@@ -289,6 +289,11 @@ class Gait:
             i, k = int(h[5]) - 1, int(h[7])
             self.hinges.append((i * (l + link_axial) + k * self.l_sub, 1 if i != 1 else -1, i))
         self.half_gap = (params.pipe_diameter - params.module_diameter) / 2
+        # Each module's centre behind M1's leading end and its wall, for the bend speeds.
+        self._mod_offsets = np.array([i * (l + link_axial) + l / 2 for i in range(3)])
+        self._mod_sides = np.array([1.0, -1.0, 1.0])
+        self._mod_half = l / 2
+        self.drive_module = [int(d[7]) - 1 for d in drives]   # names drive_M<i><L/R>
         self._offsets = np.array([h[0] for h in self.hinges])
         self._sides = np.array([h[1] for h in self.hinges], dtype=float)
         self._modules = [h[2] for h in self.hinges]
@@ -326,10 +331,26 @@ class Gait:
             out[bent] = -np.sign(c[bent]) * 2.0 * np.arcsin(np.minimum(1.0, self.l_sub / (2.0 * radius)))
         return out
 
+    def track_scale(self, s_lead: float) -> np.ndarray:
+        """Track speed of each module over the crawl speed of the pipe's centre line.
+
+        In a bend the robot turns about the bend's centre, so a track on the wall at
+        distance D/2 from the centre line must run at (1 -/+ kappa D/2) times the centre
+        line's speed (inner/outer wall) to roll without slipping, like the wheels of a
+        differential drive in a curve; 1 in straight pipe.
+        """
+        s_m = s_lead - self._mod_offsets
+        ends = np.clip(np.concatenate([s_m - self._mod_half, s_m, s_m + self._mod_half]),
+                       0.0, self.net.total_length)
+        kappa = self.net.curvature(ends).reshape(3, -1).mean(axis=0)
+        half_d = self.net.diameter(np.clip(s_m, 0.0, self.net.total_length)) / 2
+        return 1.0 - kappa * self._mod_sides * half_d
+
     def __call__(self, t_ns: int, outputs) -> list[float]:
         t = t_ns * 1e-9
         s = outputs["robot.ref.s"]
         v = self.command(t, s)
         roll = self.roll if t >= self.roll_at else self.roll_start
         q = self.folds(s) * np.cos([outputs[f"roll_M{i + 1}.phi"] for i in self._modules])
-        return [v / self.r] * self.n_drives + [roll] * self.n_rolls + list(q)
+        w = v / self.r * self.track_scale(s)
+        return [float(w[m]) for m in self.drive_module] + [roll] * self.n_rolls + list(q)

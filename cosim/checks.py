@@ -44,21 +44,49 @@ def drive_torque(data, tau_max: float, required: float) -> dict[str, Any]:
                     "design_required_Nm is the quasi-static torque per motor for climbing"}
 
 
-def no_slip(data, t: np.ndarray, from_s: float = 0.0) -> dict[str, Any]:
-    """Sliding of loaded contacts from from_s on (before it, the model settles from the
-    quasi-static posture onto its compliant contacts: not a property of the robot)."""
-    slides = _cols(data, ".slide", "robot.")
-    worst, where = 0.0, []
+def _tracks(slides: list[str]) -> dict[str, list[str]]:
+    """Slide columns grouped by track: a module's contacts on one wall ("M1.c2.own" and
+    "M1.2.own" belong to track "M1.own"). One drive pair moves the whole track."""
+    out: dict[str, list[str]] = {}
     for c in slides:
-        n = data[c[:-len("slide")] + "N"]
-        s = np.where((n > LOADED_N) & (t >= from_s), data[c], 0.0)
-        if np.any(s > 0):
-            k = np.flatnonzero(s > 0)
-            where.append({"contact": c[len("robot."):-len(".slide")], "first_s": float(t[k[0]]),
-                          "last_s": float(t[k[-1]]), "fraction": float(len(k) / len(t))})
-            worst = max(worst, float(len(k) / len(t)))
+        name = c[len("robot."):-len(".slide")]
+        module, *_, wall = name.split(".")
+        out.setdefault(f"{module}.{wall}", []).append(c)
+    return out
+
+
+def _spans(hit: np.ndarray, t: np.ndarray) -> dict[str, float]:
+    k = np.flatnonzero(hit)
+    return {"first_s": float(t[k[0]]), "last_s": float(t[k[-1]]), "fraction": float(len(k) / len(t))}
+
+
+def no_slip(data, t: np.ndarray, from_s: float = 0.0) -> dict[str, Any]:
+    """Gross slip of the crawler tracks from from_s on (before it, the model settles from
+    the quasi-static posture onto its compliant contacts: not a property of the robot).
+
+    A track slips when every loaded contact of it slides at once: its traction has
+    reached mu times its normal force, the track's friction cone. A single lightly
+    loaded contact sliding while the others stick (partial slip: the track's load moves
+    to the contacts that hold) does not move the track; it is listed under
+    partial_slip, as information.
+    """
+    slides = _cols(data, ".slide", "robot.")
+    active = t >= from_s
+    worst, where, partial = 0.0, [], []
+    for track, cols in _tracks(slides).items():
+        loaded = np.array([data[c[:-len("slide")] + "N"] > LOADED_N for c in cols])
+        sliding = np.array([data[c] > 0 for c in cols]) & loaded
+        gross = active & np.any(loaded, axis=0) & np.all(sliding | ~loaded, axis=0)
+        if np.any(gross):
+            where.append({"track": track, **_spans(gross, t)})
+            worst = max(worst, where[-1]["fraction"])
+        for c, s in zip(cols, sliding):
+            if np.any(s & active & ~gross):
+                partial.append({"contact": c[len("robot."):-len(".slide")], **_spans(s & active & ~gross, t)})
     return {"passed": not where, "value": worst, "limit": 0.0, "unit": "fraction of run", "from_s": from_s,
-            "slipping": where, "note": "loaded contacts whose friction bristle saturated at mu N"}
+            "slipping": where, "partial_slip": partial,
+            "note": "tracks (a module's contacts on one wall) whose loaded contacts all slid at mu N at once; "
+                    "partial_slip: single contacts that slid while the rest of their track held"}
 
 
 def hinge_limits(data, limit_rad: float) -> dict[str, Any]:
@@ -71,15 +99,32 @@ def hinge_limits(data, limit_rad: float) -> dict[str, Any]:
             "unit": "deg", "note": "largest |SEA hinge angle|"}
 
 
-def spring_torques(data, window: np.ndarray, design_torques, tol: float) -> dict[str, Any]:
+def straight_window(net, s_lead: np.ndarray, robot_length: float, samples: int = 9) -> np.ndarray:
+    """Samples where the whole robot (arc lengths s_lead - robot_length .. s_lead) lies in
+    straight pipe of one diameter: the straight-pipe design and the speed command apply
+    there; in a bend or a cone the springs and tracks do other work."""
+    span = s_lead[:, None] - np.linspace(0.0, robot_length, samples)[None, :]
+    span = np.clip(span, 0.0, net.total_length).ravel()
+    kappa = np.abs(net.curvature(span)).reshape(len(s_lead), samples)
+    slope = np.abs(net.diameter_slope(span)).reshape(len(s_lead), samples)
+    return np.all((kappa < 1e-9) & (slope < 1e-9), axis=1)
+
+
+def spring_torques(data, window: np.ndarray, quasi_static: np.ndarray, tol: float) -> dict[str, Any]:
+    """Mean passive joint torques in the window vs the quasi-static ones.
+
+    quasi_static is (n, 4): the moments the same springs give in the straight-pipe
+    posture of the local diameter (cosim.design), per sample; at the design diameter
+    these are the LP's torques."""
     if not np.any(window):
-        return {"passed": False, "value": None, "limit": tol, "note": "no steady climbing window"}
+        return {"passed": False, "value": None, "limit": tol, "note": "no steady climbing window in straight pipe"}
     got = np.array([np.mean(data[f"robot.J{k}.tau"][window]) for k in (1, 2, 3, 4)])
-    want = np.asarray(design_torques, dtype=float)
+    want = np.mean(np.asarray(quasi_static, dtype=float)[window], axis=0)
     rel = np.abs(got - want) / np.maximum(np.abs(want), 1e-6)
     return {"passed": bool(np.all(rel <= tol)), "value": float(np.max(rel)), "limit": tol, "unit": "relative",
             "dynamic_Nm": got.tolist(), "quasi_static_Nm": want.tolist(),
-            "note": "mean passive joint torques J1..J4 in steady climbing vs the LP design"}
+            "note": "mean passive joint torques J1..J4 in steady crawling in straight pipe vs the quasi-static "
+                    "moments of the same springs in that pipe (the LP design at its diameter)"}
 
 
 def velocity_tracking(data, window: np.ndarray, v_cmd: np.ndarray, tol: float) -> dict[str, Any]:
@@ -87,7 +132,7 @@ def velocity_tracking(data, window: np.ndarray, v_cmd: np.ndarray, tol: float) -
         return {"passed": False, "value": None, "limit": tol, "note": "no steady climbing window"}
     err = np.abs(data["robot.ref.v"][window] - v_cmd[window])
     return {"passed": bool(np.max(err) <= tol), "value": float(np.max(err)), "limit": tol, "unit": "m/s",
-            "note": "max |robot speed - commanded track speed| in steady crawling"}
+            "note": "max |robot speed - commanded track speed| in steady crawling in straight pipe"}
 
 
 def climbs(distance: float, wanted: float) -> dict[str, Any]:

@@ -30,7 +30,8 @@ def table(summaries: list[dict]) -> str:
              "spring_torques_match_design": "springs", "velocity_tracking": "speed", "climbs": "distance",
              "watchdog_stopped_drives": "watchdog", "robot_holds_on_springs": "holds",
              "host_saw_missing_heartbeat": "heartbeat", "bad_frames_rejected": "badframes"}
-    head = f"{'scenario':<20} {'dist[m]':>8} {'RTF':>6}  " + " ".join(f"{short.get(n, n):>9}" for n in names)
+    w = max([20] + [len(s["scenario"]) for s in summaries])
+    head = f"{'scenario':<{w}} {'dist[m]':>8} {'RTF':>6}  " + " ".join(f"{short.get(n, n):>9}" for n in names)
     lines = [head, "-" * len(head)]
     for s in summaries:
         cells = []
@@ -41,7 +42,7 @@ def table(summaries: list[dict]) -> str:
             ok = s["checks"][n]["passed"]
             mark = ("pass" if ok else "FAIL") + ("" if s["as_expected"].get(n, True) else "!")
             cells.append(f"{mark:>9}")
-        lines.append(f"{s['scenario']:<20} {s['distance_m']:>8.3f} {s['real_time_factor']:>6.1f}  " + " ".join(cells))
+        lines.append(f"{s['scenario']:<{w}} {s['distance_m']:>8.3f} {s['real_time_factor']:>6.1f}  " + " ".join(cells))
     lines.append("'!': not what the scenario expects (its [expect] table); details in results/<scenario>/summary.json")
     return "\n".join(lines)
 

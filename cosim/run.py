@@ -1,6 +1,7 @@
 """Run one scenario: assemble, co-simulate, write results, checks, summary and plots."""
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -11,6 +12,7 @@ import numpy as np
 
 from cosim import checks
 from cosim.assembly import DEFAULT_DESIGN_MU, Assembly, build
+from cosim.design.vertical import friction_needed, spring_moments
 from cosim.master import Master
 from cosim.scenario import Scenario, load
 
@@ -59,6 +61,47 @@ def run_scenario(scn: Scenario | str, out_dir: Path | None = None, *, tqdm: bool
     return summary
 
 
+def robot_span(p) -> float:
+    """An upper bound of the robot's length along the pipe (links taken axial), m."""
+    return 3 * p.module_length + 2 * p.link_length
+
+
+def quasi_static_moments(asm: Assembly, s_lead: np.ndarray, window: np.ndarray) -> np.ndarray:
+    """(n, 4) spring moments of the robot's springs in the straight posture of the pipe
+    diameter under the robot's middle, where window is set (zero elsewhere)."""
+    out = np.zeros((len(s_lead), 4))
+    if not np.any(window):
+        return out
+    mid = np.clip(s_lead - robot_span(asm.params) / 2, 0.0, asm.net.total_length)
+    diam = np.round(np.asarray(asm.net.diameter(mid), dtype=float), 9)
+    for D in np.unique(diam[window]):
+        p = dataclasses.replace(asm.params, pipe_diameter=float(D))
+        out[window & (diam == D)] = spring_moments(p, asm.springs.stiffness, asm.springs.preload)
+    return out
+
+
+def quasi_static_slip(asm: Assembly) -> dict[str, Any] | None:
+    """What the quasi-static model says of these springs where the robot starts, if that is
+    straight pipe: the smallest mu that holds it with equal traction sharing (what the
+    identical velocity-controlled drives make) and with the best sharing (the paper's)."""
+    s0 = asm.s_start
+    span = np.linspace(s0 - robot_span(asm.params), s0, 9).clip(0.0, asm.net.total_length)
+    if np.any(np.abs(asm.net.curvature(span)) > 1e-9) or np.any(np.abs(asm.net.diameter_slope(span)) > 1e-9):
+        return None
+    rob = asm.scenario["robot"]
+    contacts = rob["rigid_contacts"] if rob["modules"] == "rigid" else asm.params.submodules
+    inclination = math.pi - float(asm.net.direction_at(s0))   # design frame: travel along +y
+    p = dataclasses.replace(asm.params, pipe_diameter=float(asm.net.diameter(s0)))
+    mu = float(asm.net.mu(s0))
+    need = {sh: friction_needed(p, asm.springs.stiffness, asm.springs.preload, inclination=inclination,
+                                contacts=contacts if contacts > 1 else asm.params.submodules, sharing=sh) for sh in ("equal", "optimal")}
+    finite = {sh: (v if math.isfinite(v) else None) for sh, v in need.items()}  # None: no mu holds
+    return {"pipe_mu": mu, "diameter_m": p.pipe_diameter, "inclination_deg": math.degrees(inclination),
+            "mu_needed_equal_sharing": finite["equal"], "mu_needed_optimal_sharing": finite["optimal"],
+            "predicts_slip": bool(mu < need["equal"]),
+            "note": "cosim.design.friction_needed for these springs at the start (straight pipe)"}
+
+
 def summarize(asm: Assembly, data: dict[str, np.ndarray], wall_time_s: float) -> dict[str, Any]:
     scn = asm.scenario
     t = data["time_s"]
@@ -67,7 +110,7 @@ def summarize(asm: Assembly, data: dict[str, np.ndarray], wall_time_s: float) ->
     v_cmd = data[f"{asm.drive_names[0]}.w_ref"] * asm.params.sprocket_radius
     s = data["robot.ref.s"]
     distance = float(s[-1] - s[0])
-    window = checks.steady_window(t, v_cmd, g["speed_m_s"])
+    window = checks.steady_window(t, v_cmd, g["speed_m_s"]) & checks.straight_window(asm.net, s, robot_span(asm.params))
     if scn["checks"]["steady_after_s"] is not None:
         window &= t >= scn["checks"]["steady_after_s"]
     wanted = g["stop_after_m"] if g["stop_after_m"] is not None else float(np.trapezoid(v_cmd, t))
@@ -75,10 +118,10 @@ def summarize(asm: Assembly, data: dict[str, np.ndarray], wall_time_s: float) ->
     c = scn["checks"]
     result = {
         "drive_torque_within_saturation": checks.drive_torque(data, 1.0 * scn.actuators.get("DriveMotor", {}).get("tau_max", 1.0), required),
-        "no_slip": checks.no_slip(data, t, g["start_s"]),
+        "no_slip": {**checks.no_slip(data, t, g["start_s"]), "quasi_static": quasi_static_slip(asm)},
         "hinge_within_limits": checks.hinge_limits(data, math.radians(c["hinge_limit_deg"])),
-        "spring_torques_match_design": checks.spring_torques(data, window, asm.design.joint_torques,
-                                                             c["spring_torque_tolerance"]),
+        "spring_torques_match_design": checks.spring_torques(
+            data, window, quasi_static_moments(asm, s, window), c["spring_torque_tolerance"]),
         "velocity_tracking": checks.velocity_tracking(data, window, v_cmd, c["velocity_tolerance_m_s"]),
         "climbs": checks.climbs(distance, wanted),
     }

@@ -54,6 +54,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
     "springs": {
         "design_mu": Key(NUM, None, 0.05, 2.0, help="mu the springs are designed for (default: the pipe's at the start)"),
         "design_diameter": Key(NUM, None, 0.05, 0.2, help="pipe diameter the springs are designed for [m]"),
+        "sharing": Key(str, "equal", choices=("equal", "optimal"),
+                       help="traction split the design assumes: 'equal' (what identical velocity-controlled drives make) or 'optimal' (the paper's LP)"),
         "stiffness_Nm_per_deg": Key(list, None, help="explicit k1..k4 instead of the design"),
         "preload_deg": Key(list, None, help="relaxed angles q0 of J1..J4"),
     },

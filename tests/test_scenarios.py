@@ -152,3 +152,36 @@ def test_scenario_over_the_can_bus(tmp_path: Path) -> None:
                           input="\n".join(tpdo), capture_output=True, text=True,
                           cwd=Path(__file__).resolve().parents[1])
     assert proc.returncode == 0 and proc.stdout.count("TPDO1_") == len(tpdo), proc.stdout
+
+
+def _glossy(sharing: str, duration: float = 1.0) -> S.Scenario:
+    doc = tomllib.loads((S.SCENARIO_DIR / "vertical_glossy.toml").read_text())
+    doc["scenario"]["duration_s"] = duration
+    doc["springs"] = {"sharing": sharing}
+    return S.parse(doc, Path(f"glossy_{sharing}.toml"))
+
+
+@pytest.mark.parametrize("sharing", ["equal", "optimal"])
+def test_slip_on_glossy_paper_is_what_the_quasi_static_model_predicts(sharing: str, tmp_path: Path) -> None:
+    """Two models, one answer: the dynamic run slips exactly when the fixed-spring LP with
+    equal traction sharing needs more friction than the wall has."""
+    from cosim.run import run_scenario
+
+    s = run_scenario(_glossy(sharing), tmp_path, tqdm=False, plots=False)
+    slip = s["checks"]["no_slip"]
+    qs = slip["quasi_static"]
+    assert qs["pipe_mu"] == 0.55 and qs["predicts_slip"] == (sharing == "optimal")
+    assert slip["passed"] == (not qs["predicts_slip"])
+
+
+def test_identical_drives_share_the_weight_about_equally(tmp_path: Path) -> None:
+    """At rest (before the gait starts) each module carries about a third of the traction:
+    the assumption behind the equal-sharing spring design (within +-20 % of a third)."""
+    from cosim.run import run_scenario
+
+    run_scenario(_glossy("equal", 0.1), tmp_path, tqdm=False, plots=False)
+    d = np.load(tmp_path / "results.npz")
+    last = slice(-20, None)    # the last 20 ms before crawling starts
+    F = np.array([sum(np.mean(d[f"robot.M{i}.c{k}.own.F"][last]) for k in (1, 2, 3)) for i in (1, 2, 3)])
+    share = F / F.sum()
+    assert np.all(np.abs(share - 1 / 3) < 1 / 15), share

@@ -133,24 +133,26 @@ def _run_vertical(ns: argparse.Namespace) -> int:
     s = _settings(ns)
     if ns.stiffness is not None:
         k = np.asarray(ns.stiffness) * 180 / math.pi      # N m/deg -> N m/rad
-        chk = check_springs(s.robot, s.mu, k, preload=s.preload, inclination=s.inclination)
+        chk = check_springs(s.robot, s.mu, k, preload=s.preload, inclination=s.inclination,
+                            sharing=ns.sharing)
         if ns.json:
             _print_json(chk.to_dict())
             return 0
         print(f"Fixed springs in the straight pipe: D = {s.robot.pipe_diameter:g} m, "
-              f"mu = {s.mu:g}: the robot holds (needs mu >= {chk.mu_min_feasible:.4f}).")
+              f"mu = {s.mu:g}, {ns.sharing} traction sharing: the robot holds (needs mu >= "
+              f"{chk.mu_min_feasible:.4f}).")
         print(_table(["contact", "N [N]", "F [N]"],
                      [[n, a, f] for n, a, f in zip(chk.contact_names, chk.normal_forces,
                                                    chk.friction_forces)]))
         return 0
     d = vertical_design(s.robot, s.mu, inclination=s.inclination, contacts=s.contacts,
-                        preload=s.preload)
+                        preload=s.preload, sharing=ns.sharing)
     if ns.json:
         _print_json(d.to_dict())
         return 0
     print(f"Straight-pipe spring design: D = {s.robot.pipe_diameter:g} m, mu = {s.mu:g}, "
           f"inclination {math.degrees(s.inclination):g} deg, {d.contacts} contact(s) "
-          "per module")
+          f"per module, {d.sharing} traction sharing")
     print(f"theta1 = {math.degrees(d.theta1):.2f} deg, theta2 = {math.degrees(d.theta2):.2f} "
           "deg (paper eq. vert_theta)\n")
     rows = [[f"J{j + 1}", math.degrees(q), math.degrees(q0), t, k]
@@ -281,6 +283,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="relaxed spring angles of J1..J4 [deg] (0 -90 -90 0)")
     v.add_argument("--stiffness", **stiff,
                    help="check these springs [N m/deg] at --mu instead of designing")
+    v.add_argument("--sharing", choices=("optimal", "equal"), default="optimal",
+                   help="traction split between the modules: 'optimal' (the paper's LP picks "
+                        "it, default) or 'equal' (what identical velocity-controlled drives do)")
     v.set_defaults(handler=_run_vertical)
 
     b = sub.add_parser("bend", parents=[common], allow_abbrev=False,

@@ -140,14 +140,34 @@ def _elastic(A_ub: np.ndarray, b_ub: np.ndarray, A_eq: np.ndarray, b_eq: np.ndar
     return out
 
 
+SHARING = ("optimal", "equal")
+
+
+def _equal_share_rows(contacts: Contacts, nv: int) -> np.ndarray:
+    """Rows of (traction of module i) - (traction of module i+1) = 0 over [F, ...]."""
+    nc = len(contacts.module)
+    S = np.zeros((contacts.n_modules, nc))
+    S[contacts.module, np.arange(nc)] = 1.0
+    rows = np.zeros((contacts.n_modules - 1, nv))
+    rows[:, :nc] = S[:-1] - S[1:]
+    return rows
+
+
 def spring_lp(eq: Equilibrium, b: np.ndarray, contacts: Contacts, mu: float,
-              method: str = "highs") -> list[LPResult]:
+              method: str = "highs", sharing: str = "optimal") -> list[LPResult]:
     """Paper eq. (spring_opti): min sum_j |tau_j| s.t. equilibrium, no slip, motor limit.
 
     `b` is (m,) or (k, m) for a batch; returns one LPResult per right-hand side.
     |tau_j| is linearized as tau_j = p_j - n_j with p, n >= 0 and cost p + n (at the
     optimum one of the two is zero).
+
+    sharing = "optimal" is the paper's problem: the LP picks how the modules share the
+    traction. "equal" adds that every module carries the same traction, which is what
+    identical velocity-controlled drives do on a statically indeterminate robot (the
+    split follows their equal servo and track compliance, not the friction margins; see
+    docs/quasistatic.md): springs that hold then hold for the split the drives make.
     """
+    _check_sharing(sharing)
     red = _Reduced(eq)
     B = np.atleast_2d(np.asarray(b, dtype=float))
     nc, ns = eq.n_contacts, eq.n_springs
@@ -157,8 +177,12 @@ def spring_lp(eq: Equilibrium, b: np.ndarray, contacts: Contacts, mu: float,
     c = np.r_[np.zeros(2 * nc), np.ones(2 * ns)]
     A_ub, b_ub = _friction_rows(nc, mu, contacts, nv)
     bounds = [(None, None)] * nc + [(0, None)] * (nc + 2 * ns)
-    sols = _solve(c, A_ub, np.tile(b_ub, (len(B), 1)), A_eq, B[:, red.rows], bounds,
-                  method)
+    B_eq = B[:, red.rows]
+    if sharing == "equal":
+        share = _equal_share_rows(contacts, nv)
+        A_eq = np.vstack([A_eq, share])
+        B_eq = np.hstack([B_eq, np.zeros((len(B), len(share)))])
+    sols = _solve(c, A_ub, np.tile(b_ub, (len(B), 1)), A_eq, B_eq, bounds, method)
     out = []
     for (status, z, fun, msg), bi in zip(sols, B):
         if status != 0:
@@ -169,15 +193,23 @@ def spring_lp(eq: Equilibrium, b: np.ndarray, contacts: Contacts, mu: float,
     return out
 
 
+def _check_sharing(sharing: str) -> None:
+    if sharing not in SHARING:
+        raise ValueError(f"traction sharing must be one of {', '.join(SHARING)}, got {sharing!r}")
+
+
 def fixed_spring_lp(eq: Equilibrium, b: np.ndarray, tau: np.ndarray, contacts: Contacts,
                     mu: float, objective: str = "feasibility",
-                    method: str = "highs", options: dict | None = None) -> list[LPResult]:
+                    method: str = "highs", options: dict | None = None,
+                    sharing: str = "optimal") -> list[LPResult]:
     """Equilibrium with the spring moments fixed to `tau` (one row per problem or shared).
 
     objective: "feasibility" (any point) or "max_normal" (maximize sum N, the paper's
     eq. fric_opti with its sum N^2 replaced by the linear sum N: maximizing a convex
     function is not a convex problem, and both push the normal forces up).
+    sharing: as in spring_lp ("equal": every module carries the same traction).
     """
+    _check_sharing(sharing)
     red = _Reduced(eq)
     B = np.atleast_2d(np.asarray(b, dtype=float))
     T = np.broadcast_to(np.atleast_2d(np.asarray(tau, dtype=float)), (len(B), eq.n_springs))
@@ -193,6 +225,10 @@ def fixed_spring_lp(eq: Equilibrium, b: np.ndarray, tau: np.ndarray, contacts: C
         raise ValueError(f"unknown objective {objective!r}")
     A_ub, b_ub = _friction_rows(nc, mu, contacts, 2 * nc)
     bounds = [(None, None)] * nc + [(0, None)] * nc
+    if sharing == "equal":
+        share = _equal_share_rows(contacts, 2 * nc)
+        A_eq = np.vstack([A_eq, share])
+        b_eq = np.hstack([b_eq, np.zeros((len(B), len(share)))])
     if objective == "feasibility" and len(B) > 1:
         sols = _elastic(A_ub, b_ub, A_eq, b_eq, bounds, method)
     else:
@@ -208,7 +244,8 @@ def fixed_spring_lp(eq: Equilibrium, b: np.ndarray, tau: np.ndarray, contacts: C
 
 
 def min_feasible_mu(eq: Equilibrium, b: np.ndarray, tau: np.ndarray, contacts: Contacts,
-                    mu_hi: float = 10.0, rtol: float = 1e-9) -> tuple[float, LPResult]:
+                    mu_hi: float = 10.0, rtol: float = 1e-9,
+                    sharing: str = "optimal") -> tuple[float, LPResult]:
     """Smallest mu for which the fixed-spring equilibrium is feasible, by bisection.
 
     Feasibility is monotone in mu (the friction cones only grow), so bisection on the
@@ -216,7 +253,8 @@ def min_feasible_mu(eq: Equilibrium, b: np.ndarray, tau: np.ndarray, contacts: C
     Raises InfeasibleError if even mu_hi is not enough (motor limit or geometry).
     """
     def feasible(mu: float) -> LPResult:
-        return fixed_spring_lp(eq, b, tau, contacts, mu, "feasibility", options=TIGHT)[0]
+        return fixed_spring_lp(eq, b, tau, contacts, mu, "feasibility", options=TIGHT,
+                               sharing=sharing)[0]
 
     top = feasible(mu_hi)
     if not top.ok:

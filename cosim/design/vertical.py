@@ -56,6 +56,7 @@ class VerticalDesign:
     module_traction: tuple[float, ...]            # per module, N
     drive_torque: tuple[float, ...]               # per drive motor of each module, N m
     objective: float                              # sum |tau_j|, N m
+    sharing: str = "optimal"                      # traction split, lp.spring_lp
 
     @property
     def stiffness_per_deg(self) -> tuple[float, ...]:
@@ -64,7 +65,7 @@ class VerticalDesign:
     def to_dict(self) -> dict:
         """JSON-ready record with user units (deg, N m/deg) named by suffix."""
         return {
-            "case": "straight", "mu": self.mu,
+            "case": "straight", "mu": self.mu, "traction_sharing": self.sharing,
             "pipe_diameter_m": self.params.pipe_diameter,
             "inclination_deg": math.degrees(self.inclination),
             "contacts_per_module": self.contacts,
@@ -92,13 +93,16 @@ def _contact_names(model: Model) -> tuple[str, ...]:
 
 def vertical_design(params: RobotParams | None = None, mu: float = 0.7, *,
                     inclination: float = VERTICAL, contacts: int = 1,
-                    preload: object | None = None, method: str = "highs") -> VerticalDesign:
+                    preload: object | None = None, method: str = "highs",
+                    sharing: str = "optimal") -> VerticalDesign:
     """Solve the spring LP in a straight pipe and derive stiffness and preload.
 
     contacts = 1 is the paper's model (one contact in the middle of each module); more
     split each module into that many submodules with straight, held fold hinges;
     inclination in rad (pi/2: vertical climb, see model.straight_gravity); preload = 4
-    relaxed angles (rad), None for the paper's convention (springs.PAPER_PRELOAD).
+    relaxed angles (rad), None for the paper's convention (springs.PAPER_PRELOAD);
+    sharing: "optimal" (the paper's LP picks the traction split) or "equal" (every module
+    carries the same traction, lp.spring_lp).
     Raises InfeasibleError when no equilibrium exists (e.g. drive limit too low).
     """
     params = RobotParams() if params is None else params
@@ -107,17 +111,18 @@ def vertical_design(params: RobotParams | None = None, mu: float = 0.7, *,
     model = Model.straight(params, _check_contacts(contacts))
     g = straight_gravity(params.gravity, inclination)
     b = model.eq.rhs(g)
-    res = spring_lp(model.eq, b, model.contacts, mu, method=method)[0]
+    res = spring_lp(model.eq, b, model.contacts, mu, method=method, sharing=sharing)[0]
     if not res.ok:
         raise InfeasibleError(
             f"no quasi-static equilibrium in the straight pipe with mu = {mu:g} and the "
-            f"drive limit {params.traction_max:g} N per module ({res.status}); "
+            f"drive limit {params.traction_max:g} N per module, {sharing} traction sharing "
+            f"({res.status}); "
             f"the robot weighs {params.total_mass * params.gravity:.3f} N")
-    return _design_record(model, res.x, mu, inclination, q0)
+    return _design_record(model, res.x, mu, inclination, q0, sharing)
 
 
 def _design_record(model: Model, x: np.ndarray, mu: float, inclination: float,
-                   q0: tuple[float, ...]) -> VerticalDesign:
+                   q0: tuple[float, ...], sharing: str = "optimal") -> VerticalDesign:
     eq, params, post = model.eq, model.params, model.posture
     theta1, theta2 = straight_link_angles(params.pipe_diameter, params.module_diameter,
                                           params.link_length)
@@ -137,7 +142,14 @@ def _design_record(model: Model, x: np.ndarray, mu: float, inclination: float,
         module_traction=tuple(map(float, traction)),
         drive_torque=tuple(map(float, traction * params.sprocket_radius
                                / params.drives_per_module)),
-        objective=float(np.abs(tau).sum()))
+        objective=float(np.abs(tau).sum()), sharing=sharing)
+
+
+def spring_moments(params: RobotParams, stiffness: object, preload: object) -> np.ndarray:
+    """Moments (N m) of springs k (N m/rad) relaxed at `preload` (rad) in the straight-pipe
+    posture of params.pipe_diameter: tau = k (q0 - q(D))."""
+    q = Model.straight(params, 1).posture.spring_angles
+    return torque_from_stiffness(np.asarray(stiffness, float), q, np.asarray(preload, float))
 
 
 @dataclass(frozen=True)
@@ -166,18 +178,9 @@ class SpringCheck:
                 "mu_min_feasible": self.mu_min_feasible}
 
 
-def check_springs(params: RobotParams | None, mu: float, stiffness: object, *,
-                  preload: object | None = None, inclination: float = VERTICAL,
-                  contacts: int | None = None) -> SpringCheck:
-    """Can springs (k in N m/rad, relaxed angles `preload`) hold the robot at `mu`?
-
-    The contact model defaults to the foldable module's submodules (params.submodules,
-    hinges straight and held): one contact per module would leave the contact forces
-    over-determined once the springs are fixed (7 equations, 6 forces). Raises
-    InfeasibleError, naming the smallest mu that would do, when the robot slips.
-    """
-    params = RobotParams() if params is None else params
-    mu = check_mu(mu)
+def _fixed_spring_problem(params: RobotParams, stiffness: object, preload: object | None,
+                          inclination: float, contacts: int | None
+                          ) -> tuple[Model, np.ndarray, np.ndarray]:
     q0 = np.array(check_preload(preload))
     k = np.asarray(stiffness, dtype=float).ravel()
     if k.shape != (4,) or not np.all(np.isfinite(k)):
@@ -185,19 +188,48 @@ def check_springs(params: RobotParams | None, mu: float, stiffness: object, *,
     n = params.submodules if contacts is None else _check_contacts(contacts)
     model = Model.straight(params, n)
     tau = torque_from_stiffness(k, model.posture.spring_angles, q0)
-    b = model.eq.rhs(straight_gravity(params.gravity, inclination))
-    res = fixed_spring_lp(model.eq, b, tau, model.contacts, mu, "feasibility")[0]
+    return model, model.eq.rhs(straight_gravity(params.gravity, inclination)), tau
+
+
+def _mu_needed(model: Model, b: np.ndarray, tau: np.ndarray, mu_hi: float, sharing: str) -> float:
     try:
-        mu_min, _ = min_feasible_mu(model.eq, b, tau, model.contacts,
-                                    mu_hi=max(10.0, 2 * mu))
+        return float(min_feasible_mu(model.eq, b, tau, model.contacts, mu_hi=mu_hi,
+                                     sharing=sharing)[0])
     except InfeasibleError:
-        mu_min = math.inf
+        return math.inf
+
+
+def friction_needed(params: RobotParams, stiffness: object, preload: object | None = None, *,
+                    inclination: float = VERTICAL, contacts: int | None = None,
+                    sharing: str = "optimal", mu_hi: float = 10.0) -> float:
+    """Smallest wall mu at which springs k (N m/rad) relaxed at `preload` hold the robot
+    in a straight pipe (inf if none up to mu_hi); contacts and sharing as check_springs."""
+    model, b, tau = _fixed_spring_problem(params, stiffness, preload, inclination, contacts)
+    return _mu_needed(model, b, tau, mu_hi, sharing)
+
+
+def check_springs(params: RobotParams | None, mu: float, stiffness: object, *,
+                  preload: object | None = None, inclination: float = VERTICAL,
+                  contacts: int | None = None, sharing: str = "optimal") -> SpringCheck:
+    """Can springs (k in N m/rad, relaxed angles `preload`) hold the robot at `mu`?
+
+    The contact model defaults to the foldable module's submodules (params.submodules,
+    hinges straight and held): one contact per module would leave the contact forces
+    over-determined once the springs are fixed (7 equations, 6 forces). sharing:
+    "optimal" (any traction split) or "equal" (every module the same traction). Raises
+    InfeasibleError, naming the smallest mu that would do, when the robot slips.
+    """
+    params = RobotParams() if params is None else params
+    mu = check_mu(mu)
+    model, b, tau = _fixed_spring_problem(params, stiffness, preload, inclination, contacts)
+    res = fixed_spring_lp(model.eq, b, tau, model.contacts, mu, "feasibility", sharing=sharing)[0]
+    mu_min = _mu_needed(model, b, tau, max(10.0, 2 * mu), sharing)
     if not res.ok:
         hint = (f"these springs need mu >= {mu_min:.4f}" if math.isfinite(mu_min) else
                 "no mu makes these springs hold the robot (stiffen them or change the preload)")
         raise InfeasibleError(
             f"the robot slips: with these springs no equilibrium exists at mu = {mu:g} "
-            f"({res.status}); {hint}")
+            f"with {sharing} traction sharing ({res.status}); {hint}")
     x = res.x
     return SpringCheck(mu=mu, joint_torques=tuple(map(float, tau)),
                        contact_names=_contact_names(model),
