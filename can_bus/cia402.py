@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 from cantools.database import can
 
-from can_bus import dbc
+from can_bus import dbc, parameters
 from can_bus.cia402_words import (CW_FAULT_RESET, CW_HALT, SW_FOLLOWS_COMMAND, SW_INTERNAL_LIMIT,
                                   SW_REMOTE, SW_TARGET_REACHED, SW_VOLTAGE_ENABLED,
                                   SW_WARNING, Command, Mode, State, decode_command, state_bits,
@@ -133,41 +133,6 @@ SUPPORTED_MODES: dict[DriveKind, tuple[Mode, ...]] = {
     DriveKind.CRAWLER: (Mode.CSV,), DriveKind.SEA: (Mode.CST, Mode.CSP), DriveKind.ROLL: (Mode.CSV, Mode.CSP)}
 DEFAULT_MODE: dict[DriveKind, Mode] = {DriveKind.CRAWLER: Mode.CSV, DriveKind.SEA: Mode.CST, DriveKind.ROLL: Mode.CSV}
 
-# Gains and limits: the actuator models' defaults (modelica/COCrIP/Actuators), so that an
-# SDO read shows what the drive's loop runs with. (index, sub, name, value, unit)
-_PARAMS: dict[DriveKind, list[tuple[int, int, str, float, str]]] = {
-    DriveKind.CRAWLER: [
-        (0x6072, 0, "Max torque", 1.0, "N.m"),
-        (0x6073, 0, "Max current", 2.857, "A"),
-        (0x607F, 0, "Max profile velocity", 34.0, "rad/s"),
-        (0x60F9, 1, "Velocity control Kp", 0.343, "A.s/rad"),
-        (0x60F9, 2, "Velocity control Ki", 16.2, "A/rad"),
-    ],
-    DriveKind.SEA: [
-        (0x6072, 0, "Max torque", 1.0, "N.m"),
-        (0x6073, 0, "Max current", 1.0, "A"),
-        (0x607D, 1, "Min position limit", -0.6109, "rad"),
-        (0x607D, 2, "Max position limit", 0.6109, "rad"),
-        (0x60FB, 1, "Position control Kp", 1.0, "N.m/rad"),
-        (0x60FB, 2, "Position control Ki", 0.0, "N.m/(rad.s)"),
-        (0x60FB, 3, "Position control Kd", 0.05, "N.m.s/rad"),
-        (0x2001, 1, "Torque control Kp", 8.0, "1"),
-        (0x2001, 2, "Torque control Ki", 150.0, "1/s"),
-        (0x2001, 3, "Torque control deflection damping", 0.5, "N.m.s/rad"),
-        (0x2002, 1, "Series spring stiffness", 6.0, "N.m/rad"),
-        (0x2002, 2, "Series spring damping", 0.02, "N.m.s/rad"),
-    ],
-    DriveKind.ROLL: [
-        (0x6072, 0, "Max torque", 1.0, "N.m"),
-        (0x6073, 0, "Max current", 1.0, "A"),
-        (0x607F, 0, "Max profile velocity", 5.0, "rad/s"),
-        (0x60F9, 1, "Velocity control Kp", 0.631, "A.s/rad"),
-        (0x60F9, 2, "Velocity control Ki", 19.8, "A/rad"),
-        (0x60FB, 1, "Position control Kp", 12.566, "1/s"),
-    ],
-}
-
-
 # rad/s^2: a crawler drive stops from its 20 rad/s climbing speed in 0.1 s (0.5 m/s -> 0
 # over 25 mm of track), within its torque limit.
 QUICK_STOP_DECELERATION: dict[DriveKind, float] = {DriveKind.CRAWLER: 200.0, DriveKind.SEA: 50.0,
@@ -266,8 +231,7 @@ class DriveNode:
             unit = {0x60FF: "rad/s", 0x6071: "N.m", 0x607A: "rad"}[idx]
             name = {0x60FF: "Target velocity", 0x6071: "Target torque", 0x607A: "Target position"}[idx]
             od.add(idx, 0, name, 0.0, "rw", unit)
-        for idx, sub, name, value, unit in _PARAMS[self.kind]:
-            od.add(idx, sub, name, value, "rw", unit, minimum=0.0 if "limit" not in name else None)
+        parameters.add_entries(od, self.kind)   # gains and limits (can_bus.parameters)
         od.on_write(0x6040, 0, self.controlword)
         od.on_write(0x6060, 0, self._mode_written, self._check_mode)
         od.on_write(0x605A, 0, lambda v: setattr(self.sm, "quick_stop_option", int(v)))

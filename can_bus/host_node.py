@@ -124,6 +124,27 @@ class HostNode:
         self.was_enabled = np.zeros(n, dtype=bool)   # seen in Operation enabled since configuration
         self.restart = np.full(n, math.nan)          # setpoint on the restart ramp (NaN: none)
         self._last_cycle_ns: int | None = None
+        self._plan_next = 0                 # next entry of sdo_plan to send
+        self.sdo_results: list[dict[str, Any]] = []   # one per planned write sent
+        self._sdo_pending: dict[tuple[int, int, int], int] = {}  # (drive, index, sub) -> result
+
+    # Parameter writes during the run: (t ns, drive index, index, sub, value SI), sorted;
+    # each is sent (expedited SDO download, REAL32) with the first control cycle at or
+    # after its time once the drives are configured. Set by the network.
+    sdo_plan: Sequence[tuple[int, int, int, int, float]] = ()
+
+    def _planned_sdo(self, t_ns: int) -> list[OutFrame]:
+        out: list[OutFrame] = []
+        plan = self.sdo_plan
+        while self._plan_next < len(plan) and plan[self._plan_next][0] <= t_ns:
+            _t, i, index, sub, value = plan[self._plan_next]
+            self._plan_next += 1
+            lk = self.links[i]
+            self._sdo_pending[(i, index, sub)] = len(self.sdo_results)
+            self.sdo_results.append({"sent_s": t_ns / 1e9, "fmu": lk.fmu, "object": f"0x{index:04X}:{sub}",
+                                     "value": value, "status": "sent"})
+            out.append((lk.bus, sdo.SDO_RX_BASE + lk.drive.node_id, sdo.download_request(index, sub, float(value))))
+        return out
 
     def snapshot(self) -> tuple:
         fs = getattr(self.function, "get_state", None)
@@ -132,11 +153,14 @@ class HostNode:
                                           self.was_enabled, self.restart))
         return (dict(self.values), arrays, self.started, self.cycles_enabled, list(self.state), list(self.nmt_state),
                 list(self.emcy), list(self.sdo_aborts), Counter(self.counters), self.calls,
-                fs() if callable(fs) else None, list(self.heartbeat_events), list(self.state_log), self._last_cycle_ns)
+                fs() if callable(fs) else None, list(self.heartbeat_events), list(self.state_log), self._last_cycle_ns,
+                self._plan_next, [dict(r) for r in self.sdo_results], dict(self._sdo_pending))
 
     def restore(self, snap: tuple) -> None:
         (values, arrays, self.started, self.cycles_enabled, state, nmt, emcy, aborts, counters, self.calls, fstate,
-         hb_events, state_log, self._last_cycle_ns) = snap
+         hb_events, state_log, self._last_cycle_ns, self._plan_next, results, pending) = snap
+        self.sdo_results = [dict(r) for r in results]
+        self._sdo_pending = dict(pending)
         self.values.clear()
         self.values.update(values)
         for dst, src in zip((self.booted, self.mode_confirmed, self.tpdo_seen, self.fresh, self.cw, self.setpoint,
@@ -206,7 +230,12 @@ class HostNode:
             r = sdo.parse_response(data)
             if r is None:
                 self.counters["bad_frames"] += 1
-            elif not r.ok:
+                return []
+            k = self._sdo_pending.pop((i, r.index, r.sub), None)
+            if k is not None:  # a planned parameter write: its outcome
+                self.sdo_results[k].update(status="ok" if r.ok else f"abort 0x{r.abort_code:08X}",
+                                           answered_s=t_ns / 1e9)
+            if not r.ok:
                 self.sdo_aborts.append((t_ns, self.links[i].fmu, r.index, r.abort_code))
             elif r.index == 0x6060:
                 self.mode_confirmed[i] = True
@@ -264,6 +293,7 @@ class HostNode:
             self.values[name] = float(x)
         if not self.configured:
             return out
+        out += self._planned_sdo(t_ns)
         if self.tpdo_seen.all():
             self._run_function(t_ns)
         k = self.cycles_enabled

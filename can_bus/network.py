@@ -47,6 +47,7 @@ from can_bus.cia402_words import State
 from can_bus.drives import DEFAULT_NODES, DriveKind, drives
 from can_bus.host_node import HostFunction, HostNode
 from can_bus.layout import DEFAULT_MODES, DriveLink
+from can_bus.parameters import ParameterAccess, ParameterBridge, SdoWrite, resolve_sdo_writes
 from can_bus.protocol import HEARTBEAT_BASE, NMT_ID, RPDO1_BASE, RPDO2_BASE, SYNC_ID, NMTState
 from cosim.master.component import Component, Port, as_port
 
@@ -164,7 +165,8 @@ class CanNetwork(Component):
 
     def __init__(self, config: CanConfig | None = None, host: Any = None, setpoints: Sequence[str] | None = None,
                  sensors: Sequence[Any] = (), *, name: str = "can", input_start: Mapping[str, float] | None = None,
-                 step_ns: int | None = None):
+                 step_ns: int | None = None, parameter_access: ParameterAccess | None = None,
+                 sdo_writes: Sequence[SdoWrite] = ()):
         cfg = config if config is not None else CanConfig()
         self.config = cfg
         self.period_ns = cfg.period_ns
@@ -200,6 +202,9 @@ class CanNetwork(Component):
         sensor_ports = [as_port(s) for s in sensors]
         self.host = HostNode(function, setpoints, self.links, [p.name for p in sensor_ports], cfg.buses)
         self.host.heartbeat_consumer_ns = cfg.heartbeat_consumer_ns
+        self.host.sdo_plan = resolve_sdo_writes(sdo_writes, self.links)  # raises SdoSpecError
+        self._param_access = parameter_access
+        self.params = ParameterBridge([], None)   # bound to the drive nodes in setup()
 
         start = dict(input_start or {})
         ins: list[Port] = []
@@ -304,6 +309,10 @@ class CanNetwork(Component):
         self._dirty = np.ones(len(self.links), dtype=bool)
         self._hold = np.zeros(len(self.links), dtype=bool)  # not energised, position mode
         self._checked_step = False
+        # the FMUs' gains and limits behind the drives' dictionaries (read at the first step,
+        # when every FMU is initialized)
+        self.params = ParameterBridge(self.links, self._param_access)
+        self._params_read = False
         for i, lk in enumerate(self.links):
             lk.node.boot()
             self._flush(i, start_time_ns)
@@ -334,6 +343,9 @@ class CanNetwork(Component):
             if self.period_ns % h_ns:
                 raise ConfigError(f"control period {self.period_ns} ns is not a multiple of the master step {h_ns} ns")
             self._checked_step = True
+        if not self._params_read:
+            self.params.refresh()
+            self._params_read = True
         end = t_ns + h_ns
         wires = self.wires
         while True:
@@ -501,6 +513,7 @@ class CanNetwork(Component):
             node.set_actuals(**{kw: self._u[j] for kw, j in self._actuals[i]})
             node.receive(fid, data, t_ns)
         elif fid & 0x780 == sdo.SDO_RX_BASE:
+            self.params.at(t_ns)  # a parameter write reaches the FMU now
             if node.nmt_state in (NMTState.PRE_OPERATIONAL, NMTState.OPERATIONAL):
                 node.outbox.append((sdo.SDO_TX_BASE + node.node_id, sdo.serve(node.od, data)))
         else:
@@ -538,7 +551,8 @@ class CanNetwork(Component):
             "corrupt_deliveries": len(self.corrupt_deliveries),
             "log": len(self.log), "lost": len(self.lost), "latency": dict(self._worst_latency),
             "unknown": self._unknown, "u": self._u.copy(), "y": self._y.copy(), "hold": self._hold.copy(),
-            "checked": self._checked_step,
+            "checked": self._checked_step, "params_read": self._params_read,
+            "param_writes": len(self.params.writes),
         }
 
     def set_state(self, state: Any) -> None:
@@ -565,6 +579,8 @@ class CanNetwork(Component):
         self._hold[:] = s["hold"]
         self._dirty[:] = False
         self._checked_step = s["checked"]
+        self._params_read = s["params_read"]
+        del self.params.writes[s["param_writes"]:]
 
     # -- traffic ------------------------------------------------------------------------
     def write_log(self, path: str | Path) -> Path:
@@ -636,6 +652,9 @@ class CanNetwork(Component):
             "bad_frame_log": {lk.fmu: [{"t_s": None if t is None else t / 1e9, "id": f"0x{fid:03X}", "data": d,
                                         "reason": why} for t, fid, d, why in lk.node.bad_log]
                               for lk in self.links if lk.node.bad_log},
+            "parameter_writes": [{"t_s": w.t_ns / 1e9, "drive": w.fmu, "object": f"0x{w.index:04X}:{w.sub}",
+                                  "fmu_variable": w.fmu_var, "value": w.value} for w in self.params.writes],
+            "sdo_writes": [dict(r) for r in self.host.sdo_results],
             **({"faults": self.fault_report()} if self.faults is not None else {}),
         }
 

@@ -97,6 +97,7 @@ class Assembly:
     roll_names: list[str] = field(default_factory=list)
     mirrored: bool = False  # the pipe is simulated mirrored (x -> -x): M1/M3 on its right wall
     can: Component | None = None  # the CAN network, which then carries the host's setpoints
+    gait: "Gait | None" = None    # the host's gait (behind the bus or the in-process host)
 
     @property
     def components(self) -> list[Component]:
@@ -209,7 +210,7 @@ def build(scn: Scenario) -> Assembly:
                           + [f"{h}.q_ref" for h in seas],
                           period_ns=max(HOST_PERIOD_NS // scn.step_ns, 1) * scn.step_ns)
     asm = Assembly(scn, net, params, design, springs, rip, fmus, conns, fixed, host, s0, drives, seas, rolls,
-                   mirrored=mirror)
+                   mirrored=mirror, gait=gait)
     if scn["can"]["enabled"]:
         _add_can(asm)
     return asm
@@ -222,6 +223,7 @@ def _add_can(asm: Assembly) -> None:
     odometry, robot.ref.s)."""
     from can_bus.faults import FaultSpecError, parse_faults
     from can_bus.network import CanConfig, CanNetwork
+    from can_bus.parameters import ParameterAccess, SdoSpecError, parse_sdo_writes
 
     c = asm.scenario["can"]
     ms = lambda v: None if v is None else v * 1e-3  # noqa: E731
@@ -231,12 +233,18 @@ def _add_can(asm: Assembly) -> None:
                              rpdo_timeout_s=ms(c.get("rpdo_timeout_ms")),
                              heartbeat_consumer_s=ms(c.get("heartbeat_consumer_ms")))
     roll0 = math.radians(asm.scenario["robot"]["roll_start_deg"])
+    fmus = {f.name: f for f in asm.fmus}
+    access = ParameterAccess(lambda fmu, names: fmus[fmu].get_reals(names),
+                             lambda fmu, values: fmus[fmu].set_tunable(values))
+    where = f"{asm.scenario.path}: " if asm.scenario.path else ""
     try:
         net = CanNetwork(cfg, asm.host, sensors=[Port("robot.ref.s", "m")],
-                         input_start={f"{r}.phi": roll0 for r in asm.roll_names}, step_ns=asm.scenario.step_ns)
+                         input_start={f"{r}.phi": roll0 for r in asm.roll_names}, step_ns=asm.scenario.step_ns,
+                         parameter_access=access, sdo_writes=parse_sdo_writes(c.get("sdo", [])))
     except FaultSpecError as exc:  # a frame or drive this build does not have (e.g. hinges of rigid modules)
-        where = f"{asm.scenario.path}: " if asm.scenario.path else ""
         raise ScenarioError(f"{where}[[can.fault]]: {exc}") from None
+    except SdoSpecError as exc:
+        raise ScenarioError(f"{where}[[can.sdo]]: {exc}") from None
     outputs = {f.name: {p.name for p in f.outputs} for f in asm.fmus}
     conns = [(f"can.{lk.setpoint_port}", lk.setpoint_port) for lk in net.links]
     for p in net.inputs:

@@ -77,7 +77,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
                             help="CAN faults: largest slide back along the pipe while the drives are stopped"),
     },
     "can": {
-        "enabled": Key(bool, False, help="carry every setpoint and feedback over the emulated CAN bus"),
+        "enabled": Key(bool, True, help="carry every setpoint and feedback over the emulated CAN bus (false: the host writes the FMU inputs directly)"),
         "rate_hz": Key(NUM, 100.0, 1.0, 1000.0, help="CiA 402 control cycle (SYNC rate)"),
         "buses": Key(int, 1, 1, 2, help="number of 1 Mbit/s buses"),
         "bitrate": Key(int, 1_000_000, 10_000, 1_000_000, help="bit/s"),
@@ -169,7 +169,7 @@ def parse(data: dict[str, Any], path: Path | None = None, name: str | None = Non
         if not isinstance(given, dict):
             raise ScenarioError(f"{_where(path, section)} must be a table")
         if section == "can":
-            given = {k: v for k, v in given.items() if k != "fault"}
+            given = {k: v for k, v in given.items() if k not in ("fault", "sdo")}
         for key in given:
             if key not in keys:
                 raise ScenarioError(f"{_where(path, section, key)}: unknown key{_suggest(key, keys)}")
@@ -181,6 +181,7 @@ def parse(data: dict[str, Any], path: Path | None = None, name: str | None = Non
                 out[key] = spec.default
         sections[section] = out
     sections["can"]["fault"] = _faults(path, data.get("can", {}), sections["can"]["enabled"])
+    sections["can"]["sdo"] = _sdo_writes(path, data.get("can", {}), sections["can"]["enabled"])
     if sections["scenario"]["duration_s"] is None:
         raise ScenarioError(f"{_where(path, 'scenario', 'duration_s')} is required (simulated time in s)")
     if "pipe" not in data:
@@ -225,6 +226,26 @@ def _faults(path: Path | None, can: Any, enabled: bool) -> list[dict[str, Any]]:
     except FaultSpecError as exc:
         raise ScenarioError(f"{where}: {exc}") from None
     return [f.as_dict() for f in faults]
+
+
+def _sdo_writes(path: Path | None, can: Any, enabled: bool) -> list[dict[str, Any]]:
+    """The [[can.sdo]] tables: parameter writes the host sends during the run (fields
+    checked here; drives and objects against the built network in the assembly)."""
+    tables = can.get("sdo", []) if isinstance(can, dict) else []
+    if isinstance(tables, dict):
+        tables = [tables]
+    if not tables:
+        return []
+    from can_bus.parameters import SdoSpecError, parse_sdo_writes
+
+    where = _where(path, "can", "sdo")
+    if not enabled:
+        raise ScenarioError(f"{where}: parameter writes go over the bus: set [can] enabled = true")
+    try:
+        parse_sdo_writes(tables)
+    except SdoSpecError as exc:
+        raise ScenarioError(f"{where}: {exc}") from None
+    return [dict(t) for t in tables]
 
 
 def load(name_or_path: str | Path) -> Scenario:

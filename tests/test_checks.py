@@ -66,7 +66,7 @@ def test_straight_window_excludes_the_bend() -> None:
 def test_gait_speeds_the_outer_track_in_a_bend() -> None:
     doc = {"scenario": {"duration_s": 0.1}, "pipe": ELBOW, "robot": {"start_s": 0.6}}
     asm = build(S.parse(doc, None))
-    gait = asm.host.function
+    gait = asm.gait
     assert np.allclose(gait.track_scale(0.6), 1.0)               # straight pipe
     # M1's centre 0.07 m behind its leading end: put it in the middle of the elbow.
     arc = (0.06 + 0.075 / 2) * math.pi / 2

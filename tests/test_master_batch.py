@@ -15,14 +15,14 @@ pytestmark = pytest.mark.skipif(library() is None, reason="no C compiler for the
 
 
 def _scenario_run(order: str, batch: bool) -> dict[str, np.ndarray]:
-    scn = S.load("elbow45_roll_align")  # 15 FMUs, the robot, the host
+    scn = S.load("elbow45_roll_align")  # 15 FMUs, the robot, the CAN network
     asm = build(scn)
-    kw = {"gauss_seidel_order": ["robot", *[f.name for f in asm.fmus]]} if order == "gauss-seidel" else {}
+    kw = {"gauss_seidel_order": asm.order} if order == "gauss-seidel" else {}
     with Master(asm.components, asm.connections, order=order, fixed_inputs=asm.fixed_inputs,
                 host=asm.host, batch_fmus=batch, **kw) as m:
         n_entries = len(m._plan)
         res = m.run(400_000_000)
-    assert n_entries == (2 if batch else 16)  # robot + one batch of 15 FMUs
+    assert n_entries == (3 if batch else 17)  # network, robot + one batch of 15 FMUs
     return res.data
 
 

@@ -16,7 +16,7 @@ import shutil
 import tempfile
 import weakref
 from collections import deque
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from ctypes import POINTER, byref, c_double, c_int, c_size_t, c_void_p
 from pathlib import Path
 from typing import Any
@@ -236,6 +236,41 @@ class FMUComponent(Component):
             self.slave.setInteger(*groups["Integer"])
         if groups["Boolean"][0]:
             self.slave.setBoolean(*groups["Boolean"])
+
+    def _real_vrs(self, names: Sequence[str], tunable: bool) -> list[int]:
+        by_name = {v.name: v for v in self.model_description.modelVariables}
+        vrs, problems = [], []
+        for n in names:
+            v = by_name.get(n)
+            if v is None or v.type != "Real":
+                problems.append(f"component '{self.name}': no Real variable '{n}'"
+                                + did_you_mean(n, [x.name for x in self.model_description.modelVariables
+                                                   if x.type == "Real"], "variable"))
+            elif tunable and not (v.causality == "parameter" and v.variability == "tunable"):
+                problems.append(f"component '{self.name}': '{n}' is a {v.variability} {v.causality}, not a "
+                                "tunable parameter: it cannot change during the run")
+            else:
+                vrs.append(v.valueReference)
+        if problems:
+            raise ConfigurationError(problems)
+        return vrs
+
+    def get_reals(self, names: Sequence[str]) -> list[float]:
+        """Present values of Real variables by name (parameters included)."""
+        return list(self.slave.getReal(self._real_vrs(names, tunable=False)))
+
+    def set_tunable(self, values: Mapping[str, float]) -> None:
+        """Set tunable Real parameters between steps (FMI 2.0 step mode); the FMU
+        recomputes the parameters calculated from them."""
+        vrs = self._real_vrs(list(values), tunable=True)
+        self.slave.setReal(vrs, [float(self._coerce_real(k, x)) for k, x in values.items()])
+
+    def _coerce_real(self, name: str, value: Any) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
+                or not np.isfinite(float(value)):
+            raise ConfigurationError(f"component '{self.name}': parameter '{name}' must be a finite number, "
+                                     f"got {value!r}")
+        return float(value)
 
     # -- life cycle ---------------------------------------------------------------------
     def setup(self, start_time_ns: int) -> None:
