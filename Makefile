@@ -39,12 +39,10 @@ cosim: $(STAMP) fmus
 reproduce: $(STAMP)
 	$(PY) -m cosim design report --out docs/paper-reproduction.md
 
-# Benchmarks: master overhead per FMU-step beside a plain FMPy loop, the robot's step, the
-# pipe queries (each comparison within one run), and every scenario's real-time factor.
+# Benchmarks: every speed figure measured in one run (scenario real-time factors with and
+# without CAN, master overhead per FMU-step beside a plain FMPy loop, the contact model,
+# scaling, FMU build time, sweep throughput) into results/bench.json and docs/benchmarks.md.
 bench: $(STAMP) fmus
-	$(PY) -m cosim.master.bench
-	$(PY) -m cosim.robot.bench
-	$(PY) -m cosim.pipe.bench
 	$(PY) -m cosim.bench
 
 # Replays the shipped CAN log of the horizontal scenario against the model and reports

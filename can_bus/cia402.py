@@ -583,7 +583,7 @@ class DriveNode:
         if saturated:
             self.counters["tpdo_saturated"] += 1
         self._saturated = saturated
-        return bytes(self.tpdo1.encode(values))
+        return bytes(self.tpdo1.encode(values, strict=False))  # clipped to the DBC range above
 
     def decode_tpdo(self, data: bytes) -> dict[str, float]:
         """The TPDO1 values as the host reads them (scaled, no value names)."""

@@ -1,38 +1,324 @@
-"""Real-time factor of every scenario (`make bench`): median of repeats, measured in one run.
+"""`make bench`: every speed figure of the pipeline, measured in one run, into
+results/bench.json and the generated docs/benchmarks.md.
 
-The component benchmarks (master overhead per FMU-step vs a plain FMPy loop, the robot's
-step, the pipe queries) are cosim.master.bench, cosim.robot.bench and cosim.pipe.bench.
+    python -m cosim.bench [--repeats 3] [--quick] [--skip-sweep] [--out-json F] [--out-md F]
+
+Figures (each the median of `repeats` with its min..max):
+  scenarios   real-time factor (simulated s per wall s of the run) of every scenario,
+              with and without the CAN bus
+  master      per FMU-step cost: a plain FMPy loop, FMUComponent, the master over 6
+              FMUs, and the raw fmi2DoStep; the master's overhead is master - doStep
+  robot       the contact model per 1 ms communication step and per substep
+  scaling     real-time factor against the number of actuator FMUs (1, 3, 15, 60) and
+              against the communication step
+  build       FMU build time of the Modelica package, cold and cached
+  sweep       tuning-sweep throughput (points per minute) with 1 and 2 workers
+
+Ratios hold only within one run (the machine is shared); the file records the machine,
+the versions and the date.
 """
 from __future__ import annotations
 
 import argparse
+import datetime
+import json
+import os
+import platform
 import statistics
+import subprocess
+import sys
 import tempfile
+import time
+import tomllib
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
-from cosim.run import run_scenario
-from cosim.scenario import all_scenarios
+ROOT = Path(__file__).resolve().parents[1]
+OUT_JSON = ROOT / "results" / "bench.json"
+OUT_MD = ROOT / "docs" / "benchmarks.md"
+TARGET_RTF = 50.0          # issue: full robot (15 FMUs + contact + CAN) on one core
+TARGET_OVERHEAD_US = 1.5   # issue: master overhead per FMU-step
+
+
+def spread(values: Sequence[float]) -> dict[str, float]:
+    return {"median": statistics.median(values), "min": min(values), "max": max(values), "n": len(values)}
+
+
+def _progress(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+# -- scenarios ----------------------------------------------------------------------------
+
+def scenario_rtf(names: Sequence[str], repeats: int, duration_s: float | None = None) -> dict[str, Any]:
+    """RTF of each scenario with and without CAN, alternating the two so that load on the
+    machine hits both alike."""
+    from cosim import scenario as S
+    from cosim.run import run_scenario
+
+    out: dict[str, Any] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in names:
+            doc = tomllib.loads((S.SCENARIO_DIR / f"{name}.toml").read_text())
+            if duration_s is not None:
+                doc["scenario"]["duration_s"] = min(duration_s, doc["scenario"]["duration_s"])
+            faults = bool(doc.get("can", {}).get("fault") or doc.get("can", {}).get("sdo"))
+            rtf: dict[str, list[float]] = {"can": [], "no_can": []}
+            for k in range(repeats):
+                for can in ((True,) if faults else (True, False)):
+                    d = json.loads(json.dumps(doc))
+                    d.setdefault("can", {})["enabled"] = can
+                    s = run_scenario(S.parse(d, Path(f"{name}.toml")), Path(tmp) / f"{name}-{can}-{k}",
+                                     tqdm=False, plots=False)
+                    rtf["can" if can else "no_can"].append(s["real_time_factor"])
+            out[name] = {k: spread(v) for k, v in rtf.items() if v}
+            _progress(f"  {name}: " + ", ".join(f"{k} {v['median']:.1f}x" for k, v in out[name].items() if v))
+    return out
+
+
+# -- scaling ------------------------------------------------------------------------------
+
+def _actuator_set(n: int) -> list[tuple[str, str]]:
+    """n actuator FMUs in the robot's proportions (6 drives : 6 SEAs : 3 roll motors)."""
+    robot = ["DriveMotor"] * 6 + ["HingeSEA"] * 6 + ["RollMotor"] * 3
+    order = [robot[i] for i in (0, 6, 12, 1, 7, 2, 8, 13, 3, 9, 4, 10, 14, 5, 11)]
+    return [(f"a{i}", order[i % 15]) for i in range(n)]
+
+
+def fmu_scaling(counts: Sequence[int], repeats: int, sim_s: float = 1.0) -> dict[str, Any]:
+    """RTF of the master stepping n actuator FMUs (inputs held at an operating point,
+    1 ms step, the co-simulation's RK4 substep, no recording): what the FMUs and the
+    master cost without robot or bus."""
+    from cosim.assembly import FMU_SUBSTEP_S
+    from cosim.master import FMUComponent, Master
+
+    build = ROOT / "fmus" / "build"
+    out = {}
+    for n in counts:
+        vals = []
+        for _ in range(repeats):
+            comps = [FMUComponent(name, build / f"{cls}.fmu", {"solver_max_step": FMU_SUBSTEP_S})
+                     for name, cls in _actuator_set(n)]
+            fixed = {f"{c.name}.{p.name}": (10.0 if j == 0 else 0.1) for c in comps for j, p in enumerate(c.inputs)}
+            m = Master(comps, [], step_ns=1_000_000, fixed_inputs=fixed)
+            try:
+                m.initialize(0)
+                t = time.perf_counter()
+                m.advance(int(sim_s * 1e9))
+                vals.append(sim_s / (time.perf_counter() - t))
+            finally:
+                m.terminate()
+                m.close()
+        out[str(n)] = spread(vals)
+        _progress(f"  {n} FMUs: {out[str(n)]['median']:.0f}x")
+    return out
+
+
+def step_scaling(name: str, steps_ms: Sequence[float], repeats: int, duration_s: float = 1.0) -> dict[str, Any]:
+    from cosim import scenario as S
+    from cosim.run import run_scenario
+
+    doc = tomllib.loads((S.SCENARIO_DIR / f"{name}.toml").read_text())
+    doc["scenario"]["duration_s"] = duration_s
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for h in steps_ms:
+            d = json.loads(json.dumps(doc))
+            d["scenario"]["step_ms"] = h
+            vals = [run_scenario(S.parse(d, Path(f"{name}.toml")), Path(tmp) / f"{h}-{k}", tqdm=False,
+                                 plots=False)["real_time_factor"] for k in range(repeats)]
+            out[str(h)] = spread(vals)
+            _progress(f"  {name} step {h} ms: {out[str(h)]['median']:.1f}x")
+    return {"scenario": name, "with_can": True, "rtf_by_step_ms": out}
+
+
+# -- components ---------------------------------------------------------------------------
+
+def master_overhead(repeats: int, steps: int) -> dict[str, Any]:
+    from cosim.master.bench import measure
+
+    r = measure(steps=steps, repeats=repeats)
+    r["overhead_us"] = r["master"]["median_us"] - r["doStep"]["median_us"]
+    r["plain_overhead_us"] = r["plain"]["median_us"] - r["doStep"]["median_us"]
+    return r
+
+
+def robot_cost() -> dict[str, Any]:
+    from cosim.robot.bench import bench
+    from cosim.robot.params import DynamicsParams
+
+    sub = DynamicsParams().substeps
+    out = {}
+    for kinds in ("rigid", "foldable"):
+        r = bench(kinds, n=2000)
+        step = r["set_inputs+step+get_outputs"]["us_per_step"]
+        out[kinds] = {"us_per_step": step, "us_per_substep": step / sub, "substeps_per_step": sub,
+                      "us_per_step_with_wall_refresh": r["... + refresh_walls"]["us_per_step"]}
+    return out
+
+
+def build_time() -> dict[str, Any]:
+    """`python -m fmus build-all` into a fresh directory (cold: --force, so nothing is
+    reused but the compiled FMI wrapper object), then again (cached)."""
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for label, extra in (("cold_s", ["--force"]), ("cached_s", [])):
+            t = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "fmus", "build-all", "-o", tmp, *extra], check=True,
+                           capture_output=True, cwd=ROOT)
+            out[label] = time.perf_counter() - t
+    return out
+
+
+def sweep_throughput() -> dict[str, Any] | None:
+    try:
+        from cosim.tuning.sweep import throughput
+    except ImportError:
+        return None
+    return throughput()
+
+
+# -- report -------------------------------------------------------------------------------
+
+def _versions() -> dict[str, str]:
+    from importlib.metadata import version
+
+    out = {"python": platform.python_version()}
+    for p in ("numpy", "scipy", "fmpy", "casadi", "python-can", "cantools", "pymoca", "dask"):
+        try:
+            out[p] = version(p)
+        except Exception:
+            out[p] = "-"
+    return out
+
+
+def _machine() -> dict[str, Any]:
+    cpu = platform.processor() or ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "system": platform.platform()}
+
+
+def _f(x: dict[str, float] | None, unit: str = "x", fmt: str = ".1f") -> str:
+    if not x:
+        return "-"
+    return f"{x['median']:{fmt}}{unit} [{x['min']:{fmt}}..{x['max']:{fmt}}]"
+
+
+def _us(d: dict[str, float]) -> dict[str, float]:
+    return {"median": d["median_us"], "min": d["min_us"], "max": d["max_us"]}
+
+
+def markdown(r: dict[str, Any]) -> str:
+    m = r["master"]
+    lines = [
+        "# Benchmarks", "",
+        f"Generated by `make bench` (`python -m cosim.bench`) on {r['date']}; do not edit by hand.", "",
+        f"Machine: {r['machine']['cpu']}, {r['machine']['cores']} cores, {r['machine']['system']}.  ",
+        "Versions: " + ", ".join(f"{k} {v}" for k, v in r["versions"].items()) + ".", "",
+        f"Each figure is the median of {r['repeats']} runs [min..max], all measured in this one run; "
+        "ratios between figures hold within it, absolute values move with the machine's load.", "",
+        "## Real-time factor of the scenarios", "",
+        "Simulated seconds per wall second of the run (set-up excluded), 1 ms communication step, "
+        "recording every step. `CAN`: every setpoint and feedback over the emulated bus (the default); "
+        "`no CAN`: the host writes the FMU inputs directly.", "",
+        "| scenario | CAN | no CAN |", "| --- | --- | --- |",
+    ]
+    for name, v in r["scenarios"].items():
+        lines.append(f"| {name} | {_f(v.get('can'))} | {_f(v.get('no_can'))} |")
+    full = r["scenarios"].get("elbow45_roll_align", {}).get("can")
+    if full:
+        lines += ["", f"Target: the full robot (15 actuator FMUs, contact model, CAN; elbow45_roll_align) "
+                      f"at {TARGET_RTF:.0f}x: measured {full['median']:.1f}x "
+                      f"({'met' if full['median'] >= TARGET_RTF else 'not met'})."]
+    lines += [
+        "", "## Master overhead per FMU-step", "",
+        f"{m['fmu']}, {m['steps']} steps, microseconds per FMU-step:", "",
+        "| path | us per FMU-step |", "| --- | --- |",
+        f"| plain FMPy loop (`FMU2Slave` setReal + doStep + getReal) | {_f(_us(m['plain']), '', '.2f')} |",
+        f"| `FMUComponent` set_inputs + step + get_outputs | {_f(_us(m['component']), '', '.2f')} |",
+        f"| `Master.advance` over {m['n_fmus_master']} FMUs (one C call per step for all) | {_f(_us(m['master']), '', '.2f')} |",
+        f"| raw `fmi2DoStep` (the FMU's own work) | {_f(_us(m['doStep']), '', '.2f')} |",
+        "",
+        f"Master overhead = master - doStep = **{m['overhead_us']:.2f} us** per FMU-step (target "
+        f"{TARGET_OVERHEAD_US} us; {'met' if m['overhead_us'] <= TARGET_OVERHEAD_US else 'not met'}); the plain "
+        f"FMPy loop spends {m['plain_overhead_us']:.2f} us beside the FMU's own work, "
+        f"{m['plain_overhead_us'] / max(m['overhead_us'], 1e-9):.1f}x the master's.",
+    ]
+    rb = r["robot"]
+    lines += ["", "## Contact model", "",
+              "| robot build | us per 1 ms step | substeps | us per substep | us per step with wall refresh |",
+              "| --- | --- | --- | --- | --- |"]
+    for k, v in rb.items():
+        lines.append(f"| {k} | {v['us_per_step']:.1f} | {v['substeps_per_step']} | {v['us_per_substep']:.2f} | "
+                     f"{v['us_per_step_with_wall_refresh']:.1f} |")
+    sc = r["scaling"]
+    lines += ["", "## Scaling", "",
+              "Master over n actuator FMUs alone (the robot's mix of drives, SEAs and roll motors; "
+              "1 ms step with the co-simulation's 0.25 ms RK4 substeps, no robot, no bus, no recording):", "",
+              "| FMUs | real-time factor |", "| --- | --- |"]
+    lines += [f"| {n} | {_f(v, 'x', '.0f')} |" for n, v in sc["fmus"].items()]
+    st = sc["step"]
+    lines += ["", f"{st['scenario']} (with CAN) against the communication step:", "",
+              "| step [ms] | real-time factor |", "| --- | --- |"]
+    lines += [f"| {h} | {_f(v)} |" for h, v in st["rtf_by_step_ms"].items()]
+    b = r["build"]
+    lines += ["", "## FMU build", "",
+              f"All classes of modelica/COCrIP: cold {b['cold_s']:.1f} s, cached {b['cached_s']:.2f} s "
+              "(each a `python -m fmus build-all` process, interpreter start included)."]
+    sw = r.get("sweep")
+    lines += ["", "## Sweep throughput", ""]
+    if sw:
+        lines.append(f"{sw.get('study', 'the small study')}: {sw['points_per_min_1']:.1f} points/min with 1 worker, "
+                     f"{sw['points_per_min_2']:.1f} with 2: {sw['points_per_min_2'] / sw['points_per_min_1']:.2f}x.")
+    else:
+        lines.append("Not measured in this run.")
+    return "\n".join(lines) + "\n"
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m cosim.bench", description=__doc__)
+    ap = argparse.ArgumentParser(prog="python -m cosim.bench", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter, allow_abbrev=False)
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("scenarios", nargs="*")
+    ap.add_argument("--quick", action="store_true", help="1 repeat, 1 s scenarios: a smoke run")
+    ap.add_argument("--skip-sweep", action="store_true")
+    ap.add_argument("--out-json", type=Path, default=OUT_JSON)
+    ap.add_argument("--out-md", type=Path, default=OUT_MD)
+    ap.add_argument("scenarios", nargs="*", help="default: every scenario")
     ns = ap.parse_args(argv)
+    if ns.repeats < 1:
+        ap.error("--repeats must be >= 1")
+    from cosim.scenario import all_scenarios
+
+    repeats = 1 if ns.quick else ns.repeats
     names = ns.scenarios or all_scenarios()
-    print(f"real-time factor (simulated s per wall s of the run), median of {ns.repeats} [min..max]")
-    with tempfile.TemporaryDirectory() as tmp:
-        for name in names:
-            rtf = []
-            for k in range(ns.repeats):
-                try:
-                    s = run_scenario(name, Path(tmp) / f"{name}-{k}", tqdm=False, plots=False)
-                except Exception as exc:  # a scenario that cannot run is reported, not fatal
-                    print(f"  {name:<20} did not run: {str(exc).splitlines()[0]}")
-                    break
-                rtf.append(s["real_time_factor"])
-            if rtf:
-                print(f"  {name:<20} {statistics.median(rtf):7.1f}x  [{min(rtf):.1f}..{max(rtf):.1f}]")
+    r: dict[str, Any] = {"date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+                         "machine": _machine(), "versions": _versions(), "repeats": repeats}
+    steps: list[tuple[str, Callable[[], Any]]] = [
+        ("master", lambda: master_overhead(max(repeats, 3), 5_000 if ns.quick else 20_000)),
+        ("robot", robot_cost),
+        ("build", build_time),
+        ("scenarios", lambda: scenario_rtf(names, repeats, 1.0 if ns.quick else None)),
+        ("scaling", lambda: {"fmus": fmu_scaling((1, 3, 15, 60), repeats),
+                             "step": step_scaling("vertical_acrylic", (0.5, 1.0, 2.0, 5.0), repeats)}),
+    ]
+    if not ns.skip_sweep:
+        steps.append(("sweep", sweep_throughput))
+    for key, fn in steps:
+        _progress(f"[bench] {key}")
+        r[key] = fn()
+    ns.out_json.parent.mkdir(parents=True, exist_ok=True)
+    ns.out_json.write_text(json.dumps(r, indent=2))
+    ns.out_md.parent.mkdir(parents=True, exist_ok=True)
+    ns.out_md.write_text(markdown(r))
+    print(markdown(r))
+    print(f"written: {ns.out_json}, {ns.out_md}")
     return 0
 
 

@@ -14,24 +14,34 @@ from master_helpers import DRIVE
 pytestmark = pytest.mark.skipif(library() is None, reason="no C compiler for the batch helper")
 
 
-def _scenario_run(order: str, batch: bool) -> dict[str, np.ndarray]:
-    scn = S.load("elbow45_roll_align")  # 15 FMUs, the robot, the CAN network
-    asm = build(scn)
+def _scenario_run(name: str, order: str, batch: bool, stop_ns: int = 300_000_000) -> dict[str, np.ndarray]:
+    asm = build(S.load(name))
     kw = {"gauss_seidel_order": asm.order} if order == "gauss-seidel" else {}
     with Master(asm.components, asm.connections, order=order, fixed_inputs=asm.fixed_inputs,
                 host=asm.host, batch_fmus=batch, **kw) as m:
         n_entries = len(m._plan)
-        res = m.run(400_000_000)
-    assert n_entries == (3 if batch else 17)  # network, robot + one batch of 15 FMUs
+        res = m.run(stop_ns)
+    n_fmus, others = len(asm.fmus), len(asm.components) - len(asm.fmus)
+    assert n_entries == (others + 1 if batch else others + n_fmus)  # all FMUs in one batch
     return res.data
+
+
+def _same_bits(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> None:
+    assert a.keys() == b.keys()
+    for k in a:
+        assert a[k].tobytes() == b[k].tobytes(), k
 
 
 @pytest.mark.parametrize("order", ["gauss-seidel", "jacobi"])
 def test_batched_fmus_are_bit_identical_to_the_plain_path(order: str) -> None:
-    a, b = _scenario_run(order, True), _scenario_run(order, False)
-    assert a.keys() == b.keys()
-    for k in a:
-        assert a[k].tobytes() == b[k].tobytes(), k
+    # the full robot (15 FMUs, the robot, the CAN network), both coupling orders
+    _same_bits(_scenario_run("elbow45_roll_align", order, True, 400_000_000),
+               _scenario_run("elbow45_roll_align", order, False, 400_000_000))
+
+
+@pytest.mark.parametrize("name", S.all_scenarios())
+def test_fast_path_is_bit_identical_on_every_scenario(name: str) -> None:
+    _same_bits(_scenario_run(name, "gauss-seidel", True), _scenario_run(name, "gauss-seidel", False))
 
 
 def test_failing_batch_member_is_named() -> None:
