@@ -52,7 +52,8 @@ def run_scenario(scn: Scenario | str, out_dir: Path | None = None, *, tqdm: bool
     summary = summarize(asm, res.data, res.wall_time_s)  # the run itself (initialize + steps)
     summary["setup_time_s"] = setup_s  # loading the FMUs, compiling/loading the robot
     if asm.can is not None:
-        asm.can.write_log(out / "can.log")
+        for ext in ["log", *(scn["can"]["logs"] or [])]:
+            asm.can.write_log(out / f"can.{ext}")
         summary["can"] = asm.can.stats()
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     if plots:

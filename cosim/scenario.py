@@ -88,6 +88,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "heartbeat_consumer_ms": Key(NUM, None, 0.0, 65_535.0,
                                      help="host's consumer heartbeat time 0x1016 (default: 1.5 heartbeat periods)"),
         "seed": Key(int, 0, 0, 2**31 - 1, help="seed of the random parts of fault injection"),
+        "logs": Key(list, None, choices=("asc", "blf"), help="more traffic logs beside can.log (Vector ASC, BLF)"),
         # [[can.fault]] tables are validated by _faults (can_bus.faults)
     },
     "expect": {
@@ -149,6 +150,12 @@ def _check(path: Path | None, section: str, key: str, value: Any, spec: Key) -> 
         return value
     if spec.kind is str and not isinstance(value, str):
         raise ScenarioError(f"{where} must be a string, got {value!r}")
+    if spec.kind is list and spec.choices:  # a list of names
+        bad = [v for v in value if v not in spec.choices] if isinstance(value, list) else [value]
+        if bad:
+            raise ScenarioError(f"{where}: {bad[0]!r} is not one of {', '.join(spec.choices)} (a list, e.g. "
+                                f"[\"{spec.choices[0]}\"])")
+        return value
     if spec.choices and value not in spec.choices:
         raise ScenarioError(f"{where} = {value!r} is not one of {', '.join(spec.choices)}")
     if spec.kind is list:

@@ -185,3 +185,22 @@ def test_identical_drives_share_the_weight_about_equally(tmp_path: Path) -> None
     F = np.array([sum(np.mean(d[f"robot.M{i}.c{k}.own.F"][last]) for k in (1, 2, 3)) for i in (1, 2, 3)])
     share = F / F.sum()
     assert np.all(np.abs(share - 1 / 3) < 1 / 15), share
+
+
+def test_traffic_logs_on_request_hold_the_same_frames(tmp_path: Path) -> None:
+    import can
+
+    from cosim.run import run_scenario
+
+    doc = copy.deepcopy(BASE)
+    doc["scenario"]["duration_s"] = 0.1
+    doc["can"] = {"logs": ["asc", "blf"]}
+    run_scenario(S.parse(doc, Path("logs.toml")), tmp_path, tqdm=False, plots=False)
+    frames = {ext: [(m.arbitration_id, bytes(m.data)) for m in can.LogReader(tmp_path / f"can.{ext}")]
+              for ext in ("log", "asc", "blf")}
+    assert len(frames["log"]) > 100
+    assert frames["asc"] == frames["log"] and frames["blf"] == frames["log"]
+    bad = copy.deepcopy(BASE)
+    bad["can"] = {"logs": ["csv"]}
+    with pytest.raises(S.ScenarioError, match="'csv' is not one of asc, blf"):
+        S.parse(bad, Path("x.toml"))
