@@ -1,6 +1,6 @@
 """CAN bus of the COCrIP drives: CANopen/CiA 402 protocol foundations.
 
-- `can_bus.dbc`: the frame layout (PDOs, SYNC, NMT, heartbeat, EMCY) as data and the
+- `can_bus.dbc`: the frame layout (PDOs, SYNC, NMT, heartbeat, EMCY, SDO) as data and the
   generated `cocrip.dbc`;
 - `can_bus.cia402`: emulated CiA 402 drive nodes (state machine, object dictionary, PDOs);
 - `can_bus.busload`: bus load per bus and control rate (`python -m can_bus load`);
@@ -10,7 +10,10 @@
   host controller as a bus node), `can_bus.layout` (PDO signals <-> FMU ports) and
   `can_bus.sdo` (expedited SDO). Not imported here: it needs cosim.master.
 - `can_bus.replay`: a recorded log's host frames replayed against a scenario, the drives'
-  feedback compared (`python -m can_bus replay`). Not imported here either.
+  feedback compared (`python -m can_bus replay`; .log, .asc or .blf, time origin from the
+  log itself unless --offset is given). Not imported here either.
+- `can_bus.socketcan`: whether a Linux vcan interface can be used (created where permitted),
+  to run drives on the kernel's CAN stack.
 """
 from can_bus.busload import BusConfig, BusLoad, BusOverload, ConfigError, bus_loads, check
 from can_bus.cia402 import DriveCommand, DriveNode, Mode, Rx, State, StateMachine, drive_nodes

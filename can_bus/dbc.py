@@ -8,6 +8,11 @@ PDO values are SI quantities carried as scaled little-endian integers (CANopen b
 order). The CiA 402 objects a PDO signal maps are named in its comment; unlike the CiA 402
 default units (per mille of rated torque/current, user position units), the values here
 are N.m, A, rad and rad/s.
+
+The SDO channel of each drive (request 0x600 + node ID, response 0x580 + node ID) is laid
+out as an expedited transfer: command specifier, object index and subindex, 4 data bytes
+as one unsigned integer (its meaning depends on the object: see the Data comment). SDO
+traffic is not cyclic: the bus load does not count it.
 """
 from __future__ import annotations
 
@@ -22,7 +27,8 @@ from cantools.database.conversion import BaseConversion
 from can_bus.cia402_words import CONTROLWORD_NAMES, STATUSWORD_BITS, STATUSWORD_NAMES
 from can_bus.drives import Drive, DriveKind, drives
 from can_bus.protocol import (EMCY_BASE, EMCY_CODES, HEARTBEAT_BASE, NMT_ID, RPDO1_BASE, RPDO2_BASE,
-                              SYNC_ID, TPDO1_BASE, NMTCommand, NMTState)
+                              SDO_RX_BASE, SDO_TX_BASE, SYNC_ID, TPDO1_BASE, NMTCommand, NMTState)
+from can_bus.sdo import REQUEST_SPECIFIERS, RESPONSE_SPECIFIERS
 
 DBC_PATH = Path(__file__).resolve().parent / "cocrip.dbc"
 HOST = "Host"  # the controller: NMT master, SYNC producer, sends the RPDOs
@@ -119,6 +125,48 @@ STATUSWORD = SignalSpec(
 
 KIND_LABEL = {DriveKind.CRAWLER: "crawler drive", DriveKind.SEA: "hinge SEA", DriveKind.ROLL: "roll motor"}
 
+# The drives' objects by name, so that a decoded SDO frame says which object it reads or
+# writes (CiA 301 communication area 0x1000.., manufacturer area 0x2000.., CiA 402 0x6000..).
+# Every object of a drive's dictionary is here (a test checks it).
+SDO_OBJECTS: dict[int, str] = {
+    0x1000: "DeviceType", 0x1001: "ErrorRegister", 0x1005: "CobIdSync", 0x1014: "CobIdEmcy",
+    0x1016: "ConsumerHeartbeatTime", 0x1017: "ProducerHeartbeatTime",
+    0x1400: "Rpdo1CommunicationParameter", 0x1401: "Rpdo2CommunicationParameter",
+    0x1800: "Tpdo1CommunicationParameter",
+    0x2001: "TorqueControlParameters", 0x2002: "SeriesSpring", 0x2003: "VelocityLoopCrossover",
+    0x2010: "TorqueWindow",
+    0x6007: "AbortConnectionOptionCode", 0x603F: "ErrorCode", 0x6040: "Controlword", 0x6041: "Statusword",
+    0x605A: "QuickStopOptionCode", 0x605E: "FaultReactionOptionCode", 0x6060: "ModesOfOperation",
+    0x6061: "ModesOfOperationDisplay", 0x6064: "PositionActualValue", 0x6067: "PositionWindow",
+    0x606C: "VelocityActualValue", 0x606D: "VelocityWindow", 0x6071: "TargetTorque", 0x6072: "MaxTorque",
+    0x6073: "MaxCurrent", 0x6077: "TorqueActualValue", 0x6078: "CurrentActualValue", 0x607A: "TargetPosition",
+    0x607D: "SoftwarePositionLimit", 0x607F: "MaxProfileVelocity", 0x6085: "QuickStopDeceleration",
+    0x60F9: "VelocityControlParameters", 0x60FB: "PositionControlParameters", 0x60FF: "TargetVelocity",
+    0x6502: "SupportedDriveModes",
+}
+
+
+def _sdo_signals(specifiers: Mapping[int, str], services: str, data: str) -> tuple[SignalSpec, ...]:
+    return (
+        SignalSpec("Command", 0, 8, False, 1, 0, 0xFF, "",
+                   f"CiA 301 SDO command specifier: bits 5..7 the service ({services}), bits 2..3 n (data "
+                   f"bytes not used), bit 1 expedited, bit 0 size indicated", None, specifiers),
+        SignalSpec("Index", 8, 16, False, 1, 0, 0xFFFF, "", "object index", None, SDO_OBJECTS),
+        SignalSpec("SubIndex", 24, 8, False, 1, 0, 0xFF, "", "object subindex"),
+        SignalSpec("Data", 32, 32, False, 1, 0, 0xFFFFFFFF, "", data),
+    )
+
+
+SDO_REQUEST_SIGNALS = _sdo_signals(
+    REQUEST_SPECIFIERS, "1 initiate download, 2 initiate upload, 4 abort",
+    "download: the value written, little-endian in the first 4 - n bytes (integer objects as signed "
+    "integers, e.g. 0x6060 modes of operation 8 CSP, 9 CSV, 10 CST; the others as REAL32 bits); "
+    "upload request: 0; abort: the CiA 301 abort code")
+SDO_RESPONSE_SIGNALS = _sdo_signals(
+    RESPONSE_SPECIFIERS, "3 initiate download response, 2 initiate upload response, 4 abort",
+    "upload response: the object's value (integer objects as 32-bit integers, the others as REAL32 bits); "
+    "download response: 0; abort: the CiA 301 abort code (e.g. 0x06090030 value range, 0x06020000 no object)")
+
 
 def rpdo1_name(d: Drive) -> str:
     return f"RPDO1_{d.name}"
@@ -138,6 +186,14 @@ def heartbeat_name(d: Drive) -> str:
 
 def emcy_name(d: Drive) -> str:
     return f"EMCY_{d.name}"
+
+
+def sdo_request_name(d: Drive) -> str:
+    return f"SDO_REQUEST_{d.name}"
+
+
+def sdo_response_name(d: Drive) -> str:
+    return f"SDO_RESPONSE_{d.name}"
 
 
 def _drive_messages(d: Drive) -> list[MessageSpec]:
@@ -173,6 +229,18 @@ def _drive_messages(d: Drive) -> list[MessageSpec]:
                             SignalSpec("Manufacturer", 24, 40, False, 1, 0, (1 << 40) - 1, "",
                                        "manufacturer-specific bytes 3..7 (fault detail, 0 if none)")),
                            receivers=(HOST,)))
+    out.append(MessageSpec(sdo_request_name(d), SDO_RX_BASE + n, 8, HOST,
+                           f"SDO request (client to server) to {d.name} (node {n}), COB-ID 0x600 + node ID "
+                           f"(CiA 301 SDO server parameter 0x1200:1): expedited transfer of one object of up to "
+                           f"4 bytes; the host writes the modes of operation 0x6060 with it at start-up, and a "
+                           f"scenario's parameter writes ([[can.sdo]]) during the run. "
+                           f"Segmented and block transfers are refused with abort 0x05040001",
+                           SDO_REQUEST_SIGNALS, receivers=(d.name,)))
+    out.append(MessageSpec(sdo_response_name(d), SDO_TX_BASE + n, 8, d.name,
+                           f"SDO response (server to client) of {d.name} (node {n}), COB-ID 0x580 + node ID "
+                           f"(CiA 301 SDO server parameter 0x1200:2): confirms a download, carries an upload's "
+                           f"value, or aborts with a CiA 301 abort code",
+                           SDO_RESPONSE_SIGNALS, receivers=(HOST,)))
     return out
 
 

@@ -10,6 +10,8 @@ EMCY_BASE = 0x080
 TPDO1_BASE = 0x180
 RPDO1_BASE = 0x200
 RPDO2_BASE = 0x300
+SDO_TX_BASE = 0x580  # SDO server -> client (drive -> host), object 0x1200:2
+SDO_RX_BASE = 0x600  # SDO client -> server (host -> drive), object 0x1200:1
 HEARTBEAT_BASE = 0x700
 
 

@@ -17,6 +17,31 @@ rebuilt from the wire model: a frame that follows the previous one on its bus ba
 ends exactly one frame time after it, any other starts on the control-period or heartbeat
 grid or when an earlier frame was delivered, if one of those lies within the rounding.
 
+Formats: .log (candump -l: every CAN run's can.log), .asc (Vector ASCII) and .blf (Vector
+binary logging file; a run writes can.asc and can.blf too with [can] logs = ["asc",
+"blf"]), read with python-can's CanutilsLogReader, ASCReader and BLFReader; the file's
+extension says which.
+
+Time origin: where simulation time 0 lies in the log's own time. By default the log itself
+says, by the first frame's timestamp (its end of frame):
+- a timestamp before 1990-01-01 as a Unix time (631152000 s, the bound python-can's BLF
+  writer uses) that leaves room for the frame's own time on the wire: the timestamps are
+  simulation times, taken as they are (offset 0). The .log and .blf files the
+  co-simulation writes are read so, and so is a .log excerpt that begins later than the
+  run did;
+- a wall-clock (Unix) timestamp, i.e. a bench recording, or a first frame that ends
+  earlier than its time on the wire after 0, as in an .asc file (python-can's ASC writer
+  stores every time relative to the first frame, which is then at 0): the first frame is
+  taken to have started at simulation time 0, where a co-simulation run starts its first
+  frames (the host's first SYNC and the drives' boot-up messages are queued at t = 0).
+An excerpt that does not begin with the run's first frame needs --offset when it is an
+.asc file, or a .blf one (python-can's BLF writer keeps a time before 1990 only relative
+to the millisecond of the first frame).
+`--offset S` (replay(offset_s=S)) overrides the rule: S is subtracted from the timestamps
+as python-can reads them (.log: as recorded; .asc: relative to its first frame; .blf:
+wall-clock times as recorded, others relative to the first frame's millisecond).
+Frames before the origin are not replayed.
+
 Exit codes of the command: 0 feedback within tolerance, 1 differences beyond tolerance or
 recorded feedback the model did not produce, 2 bad input.
 """
@@ -37,15 +62,23 @@ from typing import Any
 import can
 import numpy as np
 
-from can_bus import dbc, sdo
+from can_bus import dbc
 from can_bus.host_node import HostNode, OutFrame
 
-__all__ = ["ReplayError", "LogFrame", "ReplayHost", "ReplayResult", "read_log", "replay", "parse_tolerances",
-           "format_report", "HOST_KINDS"]
+__all__ = ["ReplayError", "LogFrame", "TimeOrigin", "ReplayHost", "ReplayResult", "read_log", "time_origin",
+           "replay", "parse_tolerances", "format_report", "HOST_KINDS", "LOG_FORMATS"]
 
 HOST_KINDS = ("NMT", "SYNC", "RPDO1", "RPDO2", "SDO_rx")  # what the host controller sends
 HALF_RESOLUTION_NS = 500  # .log/.asc timestamps: microseconds
-LOG_SUFFIXES = (".log", ".asc", ".blf")
+# extension -> (what it is, python-can's reader)
+LOG_FORMATS: dict[str, tuple[str, type]] = {
+    ".log": ("candump -l", can.CanutilsLogReader),
+    ".asc": ("Vector ASCII", can.ASCReader),
+    ".blf": ("Vector binary logging file", can.BLFReader),
+}
+# Timestamps from 1990-01-01 (Unix time) on are a wall clock's, not simulation time: the
+# bound python-can's BLF writer uses to tell the two apart.
+WALL_CLOCK_S = 631_152_000.0
 
 
 class ReplayError(ValueError):
@@ -54,7 +87,8 @@ class ReplayError(ValueError):
 
 @dataclass(frozen=True)
 class LogFrame:
-    """One frame of a log: end of frame as recorded (ns after the offset), bus (0-based)."""
+    """One frame of a log: end of frame as recorded (ns of simulation time, see the module
+    doc's time origin), bus (0-based)."""
 
     t_ns: int
     bus: int
@@ -68,20 +102,61 @@ class LogFrame:
         return frame_kind(self.frame_id)
 
 
-def read_log(path: str | Path, offset_s: float = 0.0, db: Any = None) -> list[LogFrame]:
-    """The data frames of a .log/.asc/.blf file, checked against the DBC (error frames and
-    remote frames are skipped). Raises ReplayError on a missing or unreadable file and on
-    a frame the DBC cannot decode (an identifier it does not know, other than SDO, or a
-    payload that does not decode)."""
+@dataclass(frozen=True)
+class _Stamped:
+    """A frame with its timestamp as python-can's reader returns it (s, the log's own time)."""
+
+    timestamp: float
+    bus: int
+    frame_id: int
+    data: bytes
+    line: int
+
+    @property
+    def kind(self) -> str:
+        from can_bus.network import frame_kind
+        return frame_kind(self.frame_id)
+
+
+@dataclass(frozen=True)
+class TimeOrigin:
+    """Simulation time 0 in a log's own time: offset_s is subtracted from its timestamps.
+    rule: 'given' (--offset), 'simulation time' (timestamps taken as they are) or 'first
+    frame' (the first frame started at 0); why: the reason, for the report."""
+
+    offset_s: float
+    rule: str
+    why: str
+
+    def describe(self) -> str:
+        return f"{self.rule}, offset {self.offset_s:.9g} s ({self.why})"
+
+
+def _frame_ns(wires: Sequence[Any] | None, bus: int, frame_id: int, data: bytes) -> int:
+    """A frame's time on the wire (default: one 1 Mbit/s bus, worst-case stuffing)."""
+    if not wires:
+        from can_bus.wire import Wire
+        wires = [Wire(0, 1_000_000)]
+    w = wires[bus] if bus < len(wires) else wires[0]
+    return _duration_ns(w.bits_of(frame_id, data), w.bitrate)
+
+
+def _read_stamped(path: str | Path, db: Any) -> list[_Stamped]:
+    """The data frames of a log with their timestamps as recorded, each checked against the
+    DBC (error and remote frames are skipped)."""
     path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in LOG_FORMATS:
+        formats = ", ".join(f"{ext} ({what})" for ext, (what, _r) in LOG_FORMATS.items())
+        raise ReplayError(f"{path}: unsupported log file extension {path.suffix or '(none)'!r} (the extension "
+                          f"says the format); supported: {formats}")
     if not path.is_file():
         raise ReplayError(f"{path}: no such log file")
-    if path.suffix.lower() not in LOG_SUFFIXES:
-        raise ReplayError(f"{path}: log format by extension, one of {', '.join(LOG_SUFFIXES)}")
-    db = db if db is not None else dbc.load_database()
-    out: list[LogFrame] = []
+    what, reader_class = LOG_FORMATS[suffix]
+    out: list[_Stamped] = []
     try:
-        with can.LogReader(str(path)) as reader:
+        reader = reader_class(str(path))
+        try:
             for k, m in enumerate(reader, 1):
                 if m.is_error_frame or m.is_remote_frame:
                     continue
@@ -91,22 +166,67 @@ def read_log(path: str | Path, offset_s: float = 0.0, db: Any = None) -> list[Lo
                 ch = can.util.channel2int(m.channel) if m.channel is not None else 0
                 data = bytes(m.data)
                 _check_decodes(db, path, k, m.timestamp, m.arbitration_id, data)
-                t = int(round((m.timestamp - offset_s) * 1e9))
-                out.append(LogFrame(t, ch or 0, m.arbitration_id, data, k))
+                out.append(_Stamped(float(m.timestamp), ch or 0, m.arbitration_id, data, k))
+        finally:
+            reader.stop()
     except ReplayError:
         raise
     except Exception as exc:  # a reader's own parse error: say which file
-        raise ReplayError(f"{path}: not a readable CAN log ({type(exc).__name__}: {exc})") from None
+        raise ReplayError(f"{path}: not a readable {suffix} ({what}) CAN log "
+                          f"({type(exc).__name__}: {exc})") from None
+    if not out:
+        raise ReplayError(f"{path}: no CAN data frames in it (is it a {what} log?)")
     return out
+
+
+def time_origin(frames: Sequence[Any], wires: Sequence[Any] | None = None,
+                offset_s: float | None = None) -> TimeOrigin:
+    """Where simulation time 0 lies in a log whose frames carry python-can timestamps
+    (`.timestamp`, s, in log order): the rule of the module doc; offset_s overrides it.
+    wires: the network's, for the first frame's time on the wire."""
+    if offset_s is not None:
+        if not math.isfinite(offset_s):
+            raise ReplayError(f"offset {offset_s!r} s: must be a finite number")
+        return TimeOrigin(float(offset_s), "given", "--offset")
+    first = min(frames, key=lambda f: f.timestamp)
+    dur = _frame_ns(wires, first.bus, first.frame_id, first.data)
+    start_s = first.timestamp - dur / 1e9
+    if first.timestamp >= WALL_CLOCK_S:
+        return TimeOrigin(start_s, "first frame", "wall-clock timestamps: the first frame started at 0")
+    if first.timestamp * 1e9 < dur - HALF_RESOLUTION_NS:
+        return TimeOrigin(start_s, "first frame", f"the first frame ends at {first.timestamp:.6f} s, before its "
+                                                  f"{dur / 1e3:g} us on the wire: times relative to it; it started at 0")
+    return TimeOrigin(0.0, "simulation time", "timestamps as recorded")
+
+
+def _place(frames: Sequence[_Stamped], origin: TimeOrigin, wires: Sequence[Any] | None) -> list[LogFrame]:
+    """The frames in simulation time (ns)."""
+    if origin.rule == "first frame":
+        # relative to the first frame: the difference of two large wall-clock floats keeps
+        # their precision, a difference to the (computed) origin would not
+        first = min(frames, key=lambda f: f.timestamp)
+        t0 = _frame_ns(wires, first.bus, first.frame_id, first.data)
+        return [LogFrame(int(round((f.timestamp - first.timestamp) * 1e9)) + t0, f.bus, f.frame_id, f.data, f.line)
+                for f in frames]
+    return [LogFrame(int(round((f.timestamp - origin.offset_s) * 1e9)), f.bus, f.frame_id, f.data, f.line)
+            for f in frames]
+
+
+def read_log(path: str | Path, offset_s: float | None = None, db: Any = None,
+             wires: Sequence[Any] | None = None) -> list[LogFrame]:
+    """The data frames of a .log/.asc/.blf file in simulation time, checked against the DBC
+    (error frames and remote frames are skipped). offset_s: subtracted from the timestamps
+    (None: the time origin by the rule of the module doc; wires: the network's, for the
+    first frame's time on the wire, default one 1 Mbit/s bus). Raises ReplayError on a
+    missing, unsupported or unreadable file and on a frame the DBC cannot decode (an
+    identifier it does not know, or a payload that does not decode)."""
+    db = db if db is not None else dbc.load_database()
+    stamped = _read_stamped(path, db)
+    return _place(stamped, time_origin(stamped, wires, offset_s), wires)
 
 
 def _check_decodes(db: Any, path: Path, k: int, ts: float, fid: int, data: bytes) -> None:
     where = f"{path}: frame {k} (t = {ts:.6f} s, 0x{fid:03X}#{data.hex().upper()})"
-    base = fid & 0x780
-    if base in (sdo.SDO_RX_BASE, sdo.SDO_TX_BASE) and fid & 0x7F:
-        if len(data) != 8:
-            raise ReplayError(f"{where}: an SDO frame has 8 data bytes, this one {len(data)}")
-        return
     try:
         msg = db.get_message_by_frame_id(fid)
     except KeyError:
@@ -252,13 +372,14 @@ def exact_times(frames: Sequence[LogFrame], net: Any, t0_ns: int = 0) -> list[Lo
 
 def replay(log: str | Path, scenario: Any, *, out_dir: str | Path | None = None,
            tolerance: Sequence[str | float] | None = None, duration_s: float | None = None,
-           offset_s: float = 0.0) -> ReplayResult:
+           offset_s: float | None = None) -> ReplayResult:
     """Replay the host frames of `log` against `scenario` (a name, a path or a
     cosim.scenario.Scenario; CAN is enabled for the replay) and compare the drives'
     feedback. duration_s: simulated time (default: to the end of the control period of
     the log's last frame, at most the scenario's duration); offset_s: subtracted from the
-    log's timestamps (a bench log's time origin). out_dir: replay.json, the model's
-    can.log and the run's results go there (None: nothing written). Raises ReplayError."""
+    log's timestamps (None: the time origin the log itself gives, see the module doc).
+    out_dir: replay.json, the model's can.log and the run's results go there (None:
+    nothing written). Raises ReplayError."""
     from cosim.assembly import build
     from cosim.master import Master
     from cosim.run import CSV_EVERY
@@ -275,29 +396,35 @@ def replay(log: str | Path, scenario: Any, *, out_dir: str | Path | None = None,
     sections["can"]["enabled"] = True
     scn = dataclasses.replace(scn, sections=sections)
     db = dbc.load_database()
-    raw = read_log(log, offset_s, db)
+    stamped = _read_stamped(log, db)  # the log's errors before the (slower) build
+    if offset_s is not None:
+        time_origin(stamped, None, offset_s)  # a bad --offset, too
     try:
         asm = build(scn)
     except (ScenarioError, ConfigError) as exc:
         raise ReplayError(f"scenario {scn.name}: {exc}") from None
     net = asm.can
     buses = net.config.buses
-    wrong_bus = next((f for f in raw if f.bus >= buses), None)
+    wrong_bus = next((f for f in stamped if f.bus >= buses), None)
     if wrong_bus is not None:
         raise ReplayError(f"{log}: frame {wrong_bus.line} is on bus {wrong_bus.bus + 1}, scenario {scn.name} "
                           f"has {buses} bus(es)")
     nodes = {lk.drive.node_id: lk for lk in net.links}
-    for f in raw:
+    for f in stamped:
         node = f.frame_id & 0x7F
         if f.kind not in ("NMT", "SYNC", "other") and node not in nodes:
             raise ReplayError(f"{log}: frame {f.line} (0x{f.frame_id:03X}, {f.kind}) is for node {node}, "
                               f"which scenario {scn.name} has no drive for "
                               f"(its nodes: {', '.join(f'{lk.drive.name}={n}' for n, lk in sorted(nodes.items()))})")
+    origin = time_origin(stamped, net.wires, offset_s)
+    raw = _place(stamped, origin, net.wires)
     rec = exact_times([f for f in raw if f.t_ns >= 0], net)
     host_all = [f for f in rec if f.kind in HOST_KINDS]
     if not host_all:
+        before = sum(1 for f in raw if f.t_ns < 0 and f.kind in HOST_KINDS)
         raise ReplayError(f"{log}: no host frames (NMT, SYNC, RPDO, SDO request) to replay"
-                          + (" at or after the offset" if raw else ""))
+                          + (f" at or after the time origin ({origin.describe()}; {before} before it)"
+                             if before else ""))
 
     step = scn.step_ns
     scn_stop = int(round(scn.duration_s * 1e9))
@@ -321,7 +448,8 @@ def replay(log: str | Path, scenario: Any, *, out_dir: str | Path | None = None,
         host.append((start, f.bus, f.frame_id, f.data))
     if not host:
         raise ReplayError(f"{log}: no host frame within the replay's {stop / 1e9:g} s (first at "
-                          f"{host_all[0].t_ns / 1e9:.6f} s; use --offset or --duration)")
+                          f"{host_all[0].t_ns / 1e9:.6f} s, time origin: {origin.describe()}; "
+                          f"use --offset or --duration)")
     net.host = ReplayHost(host, net.links, net.host.sensors, buses)
 
     out = Path(out_dir) if out_dir is not None else None
@@ -338,9 +466,10 @@ def replay(log: str | Path, scenario: Any, *, out_dir: str | Path | None = None,
     model = [LogFrame(int(round(m.timestamp * 1e9)), int(m.channel), m.arbitration_id, bytes(m.data), k)
              for k, m in enumerate(net.log, 1)]
     report = compare(rec, model, db, net, stop, default_tol, rules)
-    report.update({"log": str(log), "scenario": scn.name, "offset_s": offset_s,
+    report.update({"log": str(log), "scenario": scn.name, "offset_s": origin.offset_s,
+                   "time_origin": {"rule": origin.rule, "why": origin.why},
                    "frames_host": {"in_log": len(host_all), "replayed": len(host), "after_end": after}})
-    report = {k: report[k] for k in ("log", "scenario", "duration_s", "offset_s", "ok", "identical",
+    report = {k: report[k] for k in ("log", "scenario", "duration_s", "offset_s", "time_origin", "ok", "identical",
                                      "first_beyond", "frames_host", "frames_feedback", "signals")}
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
@@ -431,6 +560,9 @@ def format_report(report: dict[str, Any]) -> str:
              f"feedback frames (TPDO): {ff['recorded']} recorded, {ff['compared']} compared, "
              f"{ff['missing_in_model']} missing in the model, {ff['extra_in_model']} extra in the model, "
              f"largest time shift {ff['max_time_shift_s'] * 1e6:g} us"]
+    origin = report.get("time_origin")
+    if origin:
+        lines.insert(1, f"time origin: {origin['rule']}, offset {report['offset_s']:.9g} s ({origin['why']})")
     sig = report["signals"]
     diff = [(n, s) for n, s in sig.items() if s["max_error"] > 0]
     diff.sort(key=lambda x: (x[1]["first_beyond_s"] is None, x[1]["first_beyond_s"] or 0.0, x[0]))

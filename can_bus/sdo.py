@@ -11,9 +11,7 @@ import struct
 from dataclasses import dataclass
 
 from can_bus.od import SDOAbort, ObjectDictionary
-
-SDO_TX_BASE = 0x580  # server -> client (drive -> host)
-SDO_RX_BASE = 0x600  # client -> server (host -> drive)
+from can_bus.protocol import SDO_RX_BASE, SDO_TX_BASE  # noqa: F401  (callers use sdo.SDO_RX_BASE)
 
 ABORT_COMMAND = 0x05040001    # client/server command specifier not valid
 ABORT_GENERAL = 0x08000000
@@ -23,6 +21,16 @@ _CCS_UPLOAD = 2
 _SCS_UPLOAD = 2
 _SCS_DOWNLOAD = 3
 _CS_ABORT = 4
+
+# Byte 0 of the expedited frames used here (CiA 301 command specifier: bits 5..7 the
+# service, 2..3 the unused data bytes n, 1 expedited, 0 size indicated), by name as the
+# DBC shows them.
+REQUEST_SPECIFIERS: dict[int, str] = {
+    0x22: "DownloadRequestNoSize", 0x23: "DownloadRequest4Bytes", 0x2B: "DownloadRequest2Bytes",
+    0x2F: "DownloadRequest1Byte", 0x40: "UploadRequest", 0x80: "Abort"}
+RESPONSE_SPECIFIERS: dict[int, str] = {
+    0x42: "UploadResponseNoSize", 0x43: "UploadResponse4Bytes", 0x4B: "UploadResponse2Bytes",
+    0x4F: "UploadResponse1Byte", 0x60: "DownloadResponse", 0x80: "Abort"}
 
 
 def _head(cs: int, index: int, sub: int) -> bytes:

@@ -38,10 +38,11 @@ def test_message_set_and_ids():
         assert ids[f"TPDO1_{name}"] == 0x180 + n
         assert ids[f"HEARTBEAT_{name}"] == 0x700 + n
         assert ids[f"EMCY_{name}"] == 0x080 + n
+        assert ids[f"SDO_REQUEST_{name}"] == 0x600 + n and ids[f"SDO_RESPONSE_{name}"] == 0x580 + n
     # Position mode (RPDO2) only where the drive supports it: hinges and roll motors.
     assert {m.name[6:] for m in DB.messages if m.name.startswith("RPDO2_")} == \
         {d.name for d in drives() if d.kind is not DriveKind.CRAWLER}
-    assert len(DB.messages) == 2 + 4 * 15 + 9
+    assert len(DB.messages) == 2 + 6 * 15 + 9
     assert all(m.length <= 8 for m in DB.messages)
 
 

@@ -222,11 +222,11 @@ def test_logs_decode_with_the_dbc_and_python_can_readers(tmp_path):
     m.run(150 * MS)
     log = frames(net)
     sdo_ids = {fid for _t, fid, _d in log if 0x580 < fid < 0x680}
-    assert len(sdo_ids) == 30  # SDO (modes of operation) is the one service the DBC has no layout for
-    decoded = [DB.decode_message(fid, d) for _t, fid, d in log if fid not in sdo_ids]
-    assert len(decoded) == len(log) - 30
-    assert {"RPDO1_M1L", "RPDO2_M1H1", "RPDO2_M1", "TPDO1_M3H2", "SYNC", "NMT", "HEARTBEAT_M3"} <= \
-        {DB.get_message_by_frame_id(fid).name for _t, fid, _d in log if fid not in sdo_ids}
+    assert len(sdo_ids) == 30  # the modes of operation written to and confirmed by each drive
+    decoded = [DB.decode_message(fid, d) for _t, fid, d in log]
+    assert len(decoded) == len(log)
+    assert {"RPDO1_M1L", "RPDO2_M1H1", "RPDO2_M1", "TPDO1_M3H2", "SYNC", "NMT", "HEARTBEAT_M3",
+            "SDO_REQUEST_M1L", "SDO_RESPONSE_M3"} <= {DB.get_message_by_frame_id(fid).name for _t, fid, _d in log}
     for ext in (".log", ".asc", ".blf"):
         path = net.write_log(tmp_path / f"can{ext}")
         back = list(can.LogReader(str(path)))
@@ -237,7 +237,7 @@ def test_logs_decode_with_the_dbc_and_python_can_readers(tmp_path):
                           stdin=open(tmp_path / "can.log"), capture_output=True, text=True, check=True).stdout
     lines = text.splitlines()
     assert len(lines) == len(log)
-    assert sum("Unknown frame id" in ln for ln in lines) == 30
+    assert not any("Unknown frame id" in ln for ln in lines)
     assert "RPDO2_M1H1(Controlword: EnableOperation, TargetPosition: 0.2 rad)" in text
     assert "TPDO1_M1L(Statusword: OperationEnabled_Following" in text
 
