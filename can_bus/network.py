@@ -59,6 +59,20 @@ LOG_FORMATS = (".log", ".asc", ".blf")
 _BAD = ("bad_length", "out_of_range", "not_for_node")  # DriveNode counters of frames it refused
 
 
+class Frame(can.Message):
+    """A classic CAN data frame as python-can carries it, with a direct copy: the virtual
+    bus deep-copies every frame it delivers, and the generic deepcopy machinery was a
+    fifth of the network's time. Same fields, same values."""
+
+    __slots__ = ()
+
+    def __deepcopy__(self, memo: Any) -> "Frame":
+        return Frame(timestamp=self.timestamp, arbitration_id=self.arbitration_id, is_extended_id=self.is_extended_id,
+                     is_remote_frame=self.is_remote_frame, is_error_frame=self.is_error_frame, channel=self.channel,
+                     dlc=self.dlc, data=bytearray(self.data), is_fd=self.is_fd, is_rx=self.is_rx,
+                     bitrate_switch=self.bitrate_switch, error_state_indicator=self.error_state_indicator)
+
+
 class BusLoadWarning(UserWarning):
     """A bus above 70 % (worst-case stuffing): it runs, without the design's headroom."""
 
@@ -431,7 +445,7 @@ class CanNetwork(Component):
             self.lost.append((T, w.index, fid))
             self._corrupt_seq.discard(seq)
             return
-        msg = can.Message(timestamp=T / 1e9, arbitration_id=fid, is_extended_id=False, data=data, channel=w.index)
+        msg = Frame(timestamp=T / 1e9, arbitration_id=fid, is_extended_id=False, data=data, channel=w.index)
         tx, rx = ((self._host_bus, self._drive_bus) if src < 0 else (self._drive_bus, self._host_bus))
         tx[w.index].send(msg)
         got = rx[w.index].recv(timeout=0)  # the virtual bus hands the frame over synchronously

@@ -68,7 +68,10 @@ class ObjectDictionary:
 
     def read(self, index: int, sub: int = 0) -> Value:
         """SDO upload."""
-        return self._entry(index, sub).value
+        try:
+            return self._entries[(index, sub)].value   # the hot path: drives read every cycle
+        except KeyError:
+            return self._entry(index, sub).value       # raises the abort
 
     def write(self, index: int, sub: int, value: Value) -> None:
         """SDO download: access, type and range are checked, then the drive's hook runs."""

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import time
@@ -81,6 +82,15 @@ def quasi_static_moments(asm: Assembly, s_lead: np.ndarray, window: np.ndarray) 
     return out
 
 
+@functools.lru_cache(maxsize=64)
+def _friction_needed(params, stiffness: tuple, preload: tuple, inclination: float, contacts: int,
+                     sharing: str) -> float:
+    # 1e-6 is three digits more than the summary needs, at half the bisection steps;
+    # cached because a sweep runs the same springs many times
+    return friction_needed(params, stiffness, preload, inclination=inclination, contacts=contacts,
+                           sharing=sharing, rtol=1e-6)
+
+
 def quasi_static_slip(asm: Assembly) -> dict[str, Any] | None:
     """What the quasi-static model says of these springs where the robot starts, if that is
     straight pipe: the smallest mu that holds it with equal traction sharing (what the
@@ -94,8 +104,9 @@ def quasi_static_slip(asm: Assembly) -> dict[str, Any] | None:
     inclination = math.pi - float(asm.net.direction_at(s0))   # design frame: travel along +y
     p = dataclasses.replace(asm.params, pipe_diameter=float(asm.net.diameter(s0)))
     mu = float(asm.net.mu(s0))
-    need = {sh: friction_needed(p, asm.springs.stiffness, asm.springs.preload, inclination=inclination,
-                                contacts=contacts if contacts > 1 else asm.params.submodules, sharing=sh) for sh in ("equal", "optimal")}
+    need = {sh: _friction_needed(p, tuple(asm.springs.stiffness), tuple(asm.springs.preload), inclination,
+                                 contacts if contacts > 1 else asm.params.submodules, sh)
+            for sh in ("equal", "optimal")}
     finite = {sh: (v if math.isfinite(v) else None) for sh, v in need.items()}  # None: no mu holds
     return {"pipe_mu": mu, "diameter_m": p.pipe_diameter, "inclination_deg": math.degrees(inclination),
             "mu_needed_equal_sharing": finite["equal"], "mu_needed_optimal_sharing": finite["optimal"],

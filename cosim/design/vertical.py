@@ -191,9 +191,10 @@ def _fixed_spring_problem(params: RobotParams, stiffness: object, preload: objec
     return model, model.eq.rhs(straight_gravity(params.gravity, inclination)), tau
 
 
-def _mu_needed(model: Model, b: np.ndarray, tau: np.ndarray, mu_hi: float, sharing: str) -> float:
+def _mu_needed(model: Model, b: np.ndarray, tau: np.ndarray, mu_hi: float, sharing: str,
+               rtol: float = 1e-9) -> float:
     try:
-        return float(min_feasible_mu(model.eq, b, tau, model.contacts, mu_hi=mu_hi,
+        return float(min_feasible_mu(model.eq, b, tau, model.contacts, mu_hi=mu_hi, rtol=rtol,
                                      sharing=sharing)[0])
     except InfeasibleError:
         return math.inf
@@ -201,11 +202,12 @@ def _mu_needed(model: Model, b: np.ndarray, tau: np.ndarray, mu_hi: float, shari
 
 def friction_needed(params: RobotParams, stiffness: object, preload: object | None = None, *,
                     inclination: float = VERTICAL, contacts: int | None = None,
-                    sharing: str = "optimal", mu_hi: float = 10.0) -> float:
+                    sharing: str = "optimal", mu_hi: float = 10.0, rtol: float = 1e-9) -> float:
     """Smallest wall mu at which springs k (N m/rad) relaxed at `preload` hold the robot
-    in a straight pipe (inf if none up to mu_hi); contacts and sharing as check_springs."""
+    in a straight pipe (inf if none up to mu_hi), to relative tolerance rtol; contacts and
+    sharing as check_springs."""
     model, b, tau = _fixed_spring_problem(params, stiffness, preload, inclination, contacts)
-    return _mu_needed(model, b, tau, mu_hi, sharing)
+    return _mu_needed(model, b, tau, mu_hi, sharing, rtol)
 
 
 def check_springs(params: RobotParams | None, mu: float, stiffness: object, *,
