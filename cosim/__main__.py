@@ -10,7 +10,7 @@ import argparse
 import importlib
 import sys
 
-COMMAND_MODULES = ("cosim.design.cli", "cosim.cli_run")
+COMMAND_MODULES = ("cosim.design.cli", "cosim.cli_run", "cosim.tuning.cli_sweep", "cosim.tuning.cli_tune")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -26,6 +26,10 @@ SIDES = ("left", "right")
 # 10 % below the glossy paper's 0.55, the lowest friction the robot must climb on, so the
 # minimum-torque springs keep a margin there (at their design mu they have none).
 DEFAULT_DESIGN_MU = 0.5
+# The SEA settings of the co-simulation (see build): the chassis carries the end stop, and
+# position gains that keep the clamping moments from folding a module by more than a few
+# degrees. cosim.tuning analyses the loops with the same values.
+HINGE_SEA_COSIM = {"c_stop": 0.0, "lambda_stop": 0.0, "K_p_pos": 10.0, "K_d_pos": 0.2}
 # Local walls are exact per segment; a stale one only matters for a contact crossing onto
 # the next segment: in 5 ms at 0.5 m/s a straight wall kept instead of a 60 mm elbow wall
 # is off by (2.5 mm)^2 / (2 * 60 mm) = 0.05 mm, half the contacts' static penetration.
@@ -165,8 +169,7 @@ def build(scn: Scenario) -> Assembly:
     # substeps), so the SEA FMU's own end stop is switched off here.
     # Position mode holds each hinge at the gait's target; K_p_pos = 10 N m/rad keeps the
     # clamping moments (~0.3 N m) from folding a module by more than a few degrees.
-    sea = {"c_spring": 6.0, "d_spring": 0.02, "c_stop": 0.0, "lambda_stop": 0.0,
-           "K_p_pos": 10.0, "K_d_pos": 0.2, "solver_max_step": FMU_SUBSTEP_S,
+    sea = {"c_spring": 6.0, "d_spring": 0.02, **HINGE_SEA_COSIM, "solver_max_step": FMU_SUBSTEP_S,
            **scn.actuators.get("HingeSEA", {})}
     # The SEA's spring torque depends on the hinge angle directly; the robot holds it with
     # the SEA's slope inside the step (interface Jacobian), else the explicit 1 ms coupling

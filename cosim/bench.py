@@ -171,12 +171,21 @@ def build_time() -> dict[str, Any]:
     return out
 
 
-def sweep_throughput() -> dict[str, Any] | None:
-    try:
-        from cosim.tuning.sweep import throughput
-    except ImportError:
-        return None
-    return throughput()
+def sweep_throughput(repeats: int) -> dict[str, Any]:
+    """Co-simulations per minute of the bench study with 1 and 2 worker processes
+    (the whole study from scratch each time, pool start-up included), alternated."""
+    from cosim.tuning.study import load
+    from cosim.tuning.sweep import points_per_minute
+
+    study = load(ROOT / "cosim" / "tuning" / "studies" / "bench.toml")
+    runs: dict[int, list[float]] = {1: [], 2: []}
+    for _ in range(repeats):
+        for n, v in points_per_minute(study, (1, 2)).items():
+            runs[n].append(v)
+    one, two = spread(runs[1]), spread(runs[2])
+    return {"study": "cosim/tuning/studies/bench.toml", "points_per_min_1": one["median"],
+            "points_per_min_2": two["median"], "workers_1": one, "workers_2": two,
+            "speedup_2_over_1": two["median"] / one["median"]}
 
 
 # -- report -------------------------------------------------------------------------------
@@ -275,8 +284,9 @@ def markdown(r: dict[str, Any]) -> str:
     sw = r.get("sweep")
     lines += ["", "## Sweep throughput", ""]
     if sw:
-        lines.append(f"{sw.get('study', 'the small study')}: {sw['points_per_min_1']:.1f} points/min with 1 worker, "
-                     f"{sw['points_per_min_2']:.1f} with 2: {sw['points_per_min_2'] / sw['points_per_min_1']:.2f}x.")
+        lines.append(f"`{sw['study']}` (each point a full co-simulation): {_f(sw['workers_1'], '', '.1f')} points/min "
+                     f"with 1 worker, {_f(sw['workers_2'], '', '.1f')} with 2: **{sw['speedup_2_over_1']:.2f}x** "
+                     "(target 1.8x).")
     else:
         lines.append("Not measured in this run.")
     return "\n".join(lines) + "\n"
@@ -309,7 +319,7 @@ def main(argv: list[str] | None = None) -> int:
                              "step": step_scaling("vertical_acrylic", (0.5, 1.0, 2.0, 5.0), repeats)}),
     ]
     if not ns.skip_sweep:
-        steps.append(("sweep", sweep_throughput))
+        steps.append(("sweep", lambda: sweep_throughput(repeats)))
     for key, fn in steps:
         _progress(f"[bench] {key}")
         r[key] = fn()

@@ -1,0 +1,528 @@
+"""Study files (cosim/tuning/studies/*.toml): which scenario parameters a sweep varies,
+over which values, on which scenarios. Loading validates every entry before anything runs.
+
+    [study]
+    name = "small"                        # default: the file stem
+    description = "one line"
+    scenarios = ["vertical_acrylic"]      # names in cosim/scenarios, or .toml paths
+    sampler = "grid"                      # grid (every combination) | random | lhs
+    samples = 20                          # random, lhs: number of points
+    seed = 0                              # random, lhs
+
+    [overrides]                           # set in every run, before the swept parameters
+    "scenario.duration_s" = 1.5           # (unquoted dotted keys mean the same)
+
+    [[param]]
+    path = "actuators.DriveMotor.w_vel"   # a scenario-override path (below)
+    values = [60.0, 188.5, 500.0]         # grid: these values ...
+    [[param]]
+    path = "pipe.mu"
+    min = 0.35                            # ... or min, max and count (random, lhs: min, max)
+    max = 0.7
+    count = 4
+    scale = "linear"                      # or "log" (evenly spaced in log; min > 0)
+
+Paths, in the scenario files' units (SI; angles only in keys ending _deg):
+    <section>.<key>                   any key of [scenario] [robot] [springs] [gait] [checks] [can] [expect]
+    springs.stiffness_Nm_per_deg[i]   one joint, i = 0 (J1) .. 3 (J4); the others keep the design's
+    springs.preload_deg[i]
+    pipe.<key>                        mu, diameter, direction_deg, start[i]: the pipe's defaults
+    pipe.segment[i].<key>             a key of the i-th [[pipe.segment]] table (from 0)
+    actuators.<Type>.<parameter>      a settable parameter of fmus/build/<Type>.fmu
+A parameter value the scenario rejects (out of range) fails that point only; an unknown
+path fails the whole study at load time, with a did-you-mean.
+"""
+from __future__ import annotations
+
+import copy
+import functools
+import hashlib
+import itertools
+import json
+import math
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+from cosim import scenario as S
+from cosim.suggest import did_you_mean
+
+STUDY_DIR = Path(__file__).resolve().parent / "studies"
+SAMPLERS = ("grid", "random", "lhs")
+SCALES = ("linear", "log")
+TOP_KEYS = ("study", "overrides", "param")
+STUDY_KEYS = ("name", "description", "scenarios", "sampler", "samples", "seed")
+PARAM_KEYS = ("path", "values", "min", "max", "count", "scale", "label")
+# Scenario lists that a single index may address, and their lengths.
+LISTS = {("springs", "stiffness_Nm_per_deg"): 4, ("springs", "preload_deg"): 4, ("pipe", "start"): 2}
+
+
+class StudyError(ValueError):
+    """A study that cannot run; the message names the file, the entry and how to fix it."""
+
+
+@dataclass(frozen=True)
+class Target:
+    """Where a value goes in a scenario document: keys and list indices from the top."""
+    path: str
+    steps: tuple[str | int, ...]
+    kind: str  # float, int, bool, str or list
+
+    @property
+    def numeric(self) -> bool:
+        return self.kind in ("float", "int")
+
+
+@dataclass(frozen=True)
+class Param:
+    target: Target
+    values: tuple[Any, ...] | None  # explicit grid values, else lo/hi(/count)
+    lo: float | None = None
+    hi: float | None = None
+    count: int | None = None
+    scale: str = "linear"
+    label: str = ""
+
+    @property
+    def path(self) -> str:
+        return self.target.path
+
+    def grid(self) -> list[Any]:
+        if self.values is not None:
+            return list(self.values)
+        u = [k / (self.count - 1) for k in range(self.count)]
+        return [self.from_unit(x) for x in u]
+
+    def from_unit(self, u: float) -> Any:
+        """The value at u in [0, 1] of the range (log scale: evenly spaced in log)."""
+        if self.scale == "log":
+            x = math.exp(math.log(self.lo) + u * (math.log(self.hi) - math.log(self.lo)))
+        else:
+            x = self.lo + u * (self.hi - self.lo)
+        x = min(max(x, self.lo), self.hi)  # no rounding past the ends
+        return int(round(x)) if self.target.kind == "int" else float(x)
+
+    def spec(self) -> dict[str, Any]:
+        d = {"path": self.path, "scale": self.scale}
+        if self.values is not None:
+            d["values"] = list(self.values)
+        else:
+            d.update(min=self.lo, max=self.hi, count=self.count)
+        return d
+
+
+@dataclass(frozen=True)
+class ScenarioRef:
+    label: str       # the scenario's name (the file stem unless it sets [scenario] name)
+    path: Path
+    doc: dict[str, Any]  # the parsed TOML, which the runs copy and modify
+    sha: str         # of the file's text: a changed scenario file changes the study
+
+
+@dataclass
+class Study:
+    path: Path | None
+    name: str
+    description: str
+    scenarios: list[ScenarioRef]
+    overrides: list[tuple[Target, Any]]
+    params: list[Param]
+    sampler: str = "grid"
+    samples: int | None = None
+    seed: int = 0
+
+    @property
+    def where(self) -> str:
+        return str(self.path) if self.path else "study"
+
+    def points(self) -> list[dict[str, Any]]:
+        """Every point: path -> value, in a fixed order (grid: the last parameter fastest)."""
+        if not self.params:
+            return [{}]
+        if self.sampler == "grid":
+            return [dict(zip((p.path for p in self.params), combo))
+                    for combo in itertools.product(*(p.grid() for p in self.params))]
+        import numpy as np
+        d = len(self.params)
+        if self.sampler == "lhs":
+            from scipy.stats import qmc
+            u = qmc.LatinHypercube(d=d, rng=self.seed).random(self.samples)
+        else:
+            u = np.random.default_rng(self.seed).random((self.samples, d))
+        return [{p.path: p.from_unit(float(u[i, j])) for j, p in enumerate(self.params)}
+                for i in range(self.samples)]
+
+    def manifest(self) -> dict[str, Any]:
+        """What determines the results: a sweep directory belongs to one manifest."""
+        pts = self.points()
+        body = {"scenarios": {s.label: s.sha for s in self.scenarios},
+                "overrides": {t.path: v for t, v in self.overrides}, "points": pts}
+        fp = hashlib.sha256(json.dumps(body, sort_keys=True, default=repr).encode()).hexdigest()[:16]
+        return {"fingerprint": fp, "study_file": self.where, "name": self.name,
+                "scenarios": body["scenarios"], "overrides": body["overrides"],
+                "sampler": self.sampler, "samples": self.samples, "seed": self.seed,
+                "params": [p.spec() for p in self.params], "points": len(pts)}
+
+
+# -- paths ---------------------------------------------------------------------------
+
+_TOKEN = re.compile(r"^([A-Za-z_]\w*)(?:\[(\d+)\])?$")
+
+
+def _kind(spec: S.Key) -> str:
+    if spec.kind is S.NUM:
+        return "float"
+    return {int: "int", bool: "bool", str: "str", list: "list"}.get(spec.kind, "str")
+
+
+@functools.lru_cache(maxsize=None)
+def actuator_parameters(typ: str) -> tuple[dict[str, str], dict[str, str]]:
+    """(settable Real parameters, calculated parameters) of an actuator FMU: name -> description."""
+    from fmpy import read_model_description
+
+    fmu = Path(S.__file__).resolve().parents[1] / "fmus" / "build" / f"{typ}.fmu"
+    if not fmu.exists():
+        raise ValueError(f"{fmu} is missing: build the actuator FMUs first (make fmus)")
+    md = read_model_description(str(fmu))
+    settable = {v.name: v.description or "" for v in md.modelVariables
+                if v.causality == "parameter" and v.type == "Real"}
+    calculated = {v.name: v.description or "" for v in md.modelVariables if v.causality == "calculatedParameter"}
+    return settable, calculated
+
+
+def _known_paths() -> list[str]:
+    from cosim.pipe.spec import PIPE_KEYS
+    out = [f"{sec}.{key}" for sec, keys in S.SCHEMA.items() for key in keys]
+    out += [f"pipe.{k}" for k in PIPE_KEYS if k != "segment"]
+    return out + [f"actuators.{t}" for t in S.ACTUATOR_TYPES]
+
+
+def _unknown(path: str, options: Sequence[str], what: str = "parameter", valid: str = "") -> ValueError:
+    hint = did_you_mean(path, options, what, n=2, list_when_none=False)
+    if not hint:
+        hint = f" ({valid or 'valid: ' + ', '.join(sorted(options))})"
+    return ValueError(f"unknown {what} '{path}'{hint}")
+
+
+_SECTIONS = "valid: " + ", ".join(f"{s}.<key>" for s in S.SCHEMA) + ", pipe.<key>, pipe.segment[i].<key>, " \
+    "actuators.<Type>.<parameter>"
+
+
+def _index(path: str, section: str, key: str, idx: int | None) -> None:
+    n = LISTS.get((section, key))
+    if idx is None:
+        return
+    if n is None:
+        raise ValueError(f"'{path}': {section}.{key} is not a list, drop the [{idx}]")
+    if idx >= n:
+        raise ValueError(f"'{path}': index {idx} is out of range, {section}.{key} has {n} entries ([0] .. [{n - 1}])")
+
+
+def _actuator(path: str, rest: str) -> Target:
+    typ, _, name = rest.partition(".")
+    if typ not in S.ACTUATOR_TYPES:
+        raise ValueError(f"unknown actuator '{typ}' in '{path}'"
+                         + did_you_mean(typ, S.ACTUATOR_TYPES, "actuator type", n=1))
+    settable, calculated = actuator_parameters(typ)
+    if name in calculated:
+        why = f" ({calculated[name]})" if calculated[name] else ""
+        raise ValueError(f"'{path}': {typ}'s {name} is calculated from other parameters{why}; "
+                         f"sweep the parameters it is calculated from instead (settable: "
+                         + ", ".join(sorted(settable)) + ")")
+    if name not in settable:
+        raise ValueError(f"unknown {typ} parameter '{name}' in '{path}'"
+                         + did_you_mean(name, settable, f"{typ} parameter", n=2))
+    return Target(path, ("actuators", typ, name), "float")
+
+
+def _pipe(path: str, parts: list[str], scenarios: Sequence[ScenarioRef]) -> Target:
+    from cosim.pipe.spec import _DEFAULTED, PIPE_KEYS, SEGMENT_KEYS
+
+    m = _TOKEN.match(parts[1]) if len(parts) > 1 else None
+    if m is None:
+        raise _unknown(path, [f"pipe.{k}" for k in PIPE_KEYS if k != "segment"] + ["pipe.segment[i].<key>"])
+    key, idx = m.group(1), None if m.group(2) is None else int(m.group(2))
+    if key == "segment":
+        if idx is None or len(parts) != 3:
+            raise ValueError(f"'{path}': address one key of one segment, e.g. 'pipe.segment[0].mu'")
+        seg_key = parts[2]
+        for ref in scenarios:
+            segs = ref.doc.get("pipe", {}).get("segment", [])
+            if idx >= len(segs):
+                raise ValueError(f"'{path}': scenario {ref.label} has {len(segs)} pipe segment(s), "
+                                 f"pipe.segment[0] .. pipe.segment[{len(segs) - 1}]")
+            typ = segs[idx].get("type", "")
+            allowed = SEGMENT_KEYS.get(typ, {})
+            if seg_key not in allowed:
+                raise ValueError(f"'{path}': pipe.segment[{idx}] of scenario {ref.label} is a {typ} segment, "
+                                 f"which has no key '{seg_key}'" + did_you_mean(seg_key, allowed, "key", n=2))
+        return Target(path, ("pipe", "segment", idx, seg_key), "float")
+    if len(parts) != 2 or key not in PIPE_KEYS:
+        raise _unknown(path, [f"pipe.{k}" for k in PIPE_KEYS if k != "segment"] + ["pipe.segment[i].<key>"])
+    if key == "start":
+        if idx is not None and idx >= 2:
+            raise ValueError(f"'{path}': pipe.start is [x, y]: index 0 or 1")
+        return Target(path, ("pipe", "start", idx) if idx is not None else ("pipe", "start"),
+                      "float" if idx is not None else "list")
+    if idx is not None:
+        raise ValueError(f"'{path}': pipe.{key} is not a list, drop the [{idx}]")
+    if key in _DEFAULTED:
+        # The [pipe] key is only a default: where a segment sets its own, sweeping it does nothing.
+        for ref in scenarios:
+            for i, seg in enumerate(ref.doc.get("pipe", {}).get("segment", [])):
+                if key in seg:
+                    raise ValueError(f"'{path}' is the default of segments that do not set their own {key}, "
+                                     f"but scenario {ref.label}'s pipe.segment[{i}] sets {key}: sweep "
+                                     f"'pipe.segment[{i}].{key}' instead")
+    return Target(path, ("pipe", key), "float")
+
+
+def resolve(path: Any, scenarios: Sequence[ScenarioRef]) -> Target:
+    """The target of a scenario-override path, checked against the scenario schema, the
+    actuator FMUs and the given scenarios' pipes; ValueError says what is wrong."""
+    if not isinstance(path, str) or not path.strip():
+        raise ValueError(f"a path must be a string like 'pipe.mu', got {path!r}")
+    parts = path.split(".")
+    head = parts[0]
+    if head == "actuators":
+        return _actuator(path, path[len("actuators."):])
+    if head == "pipe":
+        return _pipe(path, parts, scenarios)
+    if head not in S.SCHEMA or len(parts) != 2:
+        raise _unknown(path, _known_paths(), valid=_SECTIONS)
+    m = _TOKEN.match(parts[1])
+    keys = S.SCHEMA[head]
+    if m is None or m.group(1) not in keys:
+        raise _unknown(path, [f"{head}.{k}" for k in keys])
+    key, idx = m.group(1), None if m.group(2) is None else int(m.group(2))
+    _index(path, head, key, idx)
+    if idx is not None:
+        return Target(path, (head, key, idx), "float")
+    return Target(path, (head, key), _kind(keys[key]))
+
+
+# -- applying values -----------------------------------------------------------------
+
+def design_springs_deg(scn: S.Scenario) -> tuple[list[float], list[float]]:
+    """(k1..k4 in N m/deg, q0 in deg) of the springs the scenario's run would use: taken
+    from the assembly itself, so they stay the design whatever it becomes."""
+    from cosim.assembly import build
+
+    asm = build(scn)
+    try:
+        return ([k * math.pi / 180 for k in asm.springs.stiffness],
+                [math.degrees(q) for q in asm.springs.preload])
+    finally:
+        for f in asm.fmus:
+            f.close()
+
+
+def _assign(doc: dict[str, Any], target: Target, value: Any, path: Path | None) -> None:
+    *head, last = target.steps
+    node: Any = doc
+    for k, step in enumerate(head):
+        if isinstance(step, int):
+            node = node[step]
+        elif k + 1 < len(head) or not isinstance(last, int):
+            node = node.setdefault(step, {})
+        else:  # the list one entry of which is set: the scenario's, else its default
+            if node.get(step) is None:
+                node[step] = _default_list(doc, head[0], step, path)
+            node[step] = list(node[step])
+            node = node[step]
+    node[last] = value
+
+
+def _default_list(doc: dict[str, Any], section: str, key: str, path: Path | None) -> list[float]:
+    if section == "pipe":
+        return [0.0, 0.0]
+    k_deg, q0_deg = design_springs_deg(S.parse(copy.deepcopy(doc), path))
+    if key == "preload_deg" and doc.get("springs", {}).get("stiffness_Nm_per_deg") is None:
+        # explicit preloads only count together with explicit stiffness (cosim.assembly)
+        doc.setdefault("springs", {})["stiffness_Nm_per_deg"] = k_deg
+    return k_deg if key == "stiffness_Nm_per_deg" else q0_deg
+
+
+def scenario_with(ref: ScenarioRef, assignments: Sequence[tuple[Target, Any]]) -> S.Scenario:
+    """The scenario with these values set (in order); ScenarioError if it rejects one."""
+    doc = copy.deepcopy(ref.doc)
+    for target, value in assignments:
+        _assign(doc, target, value, ref.path)
+    return S.parse(doc, ref.path)
+
+
+# -- loading -------------------------------------------------------------------------
+
+def _flatten(table: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in table.items():
+        p = f"{prefix}.{k}" if prefix else k
+        if isinstance(v, dict):
+            out.update(_flatten(v, p))
+        else:
+            out[p] = v
+    return out
+
+
+def _scenario_ref(name: Any, study_path: Path | None) -> ScenarioRef:
+    if not isinstance(name, str) or not name:
+        raise S.ScenarioError(f"a scenario is a name or a .toml path, got {name!r}")
+    p = Path(name)
+    if p.suffix:
+        here = [study_path.parent / p] if study_path is not None and not p.is_absolute() else []
+        found = next((c for c in [*here, p] if c.exists()), None)
+        if found is None:
+            raise S.ScenarioError(f"scenario file '{name}' not found (looked in "
+                                  + ", ".join(str(c.parent.resolve()) for c in [*here, p]) + ")")
+        p = found
+    scn = S.load(p if p.suffix else name)  # validates the scenario (did-you-mean for names)
+    text = Path(scn.path).read_text()
+    return ScenarioRef(scn.name, Path(scn.path), tomllib.loads(text), hashlib.sha256(text.encode()).hexdigest()[:16])
+
+
+def _number(where: str, key: str, v: Any) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise StudyError(f"{where}: {key} must be a finite number, got {v!r}")
+    return float(v)
+
+
+def _param(where: str, raw: Any, sampler: str, scenarios: Sequence[ScenarioRef]) -> Param:
+    if not isinstance(raw, dict):
+        raise StudyError(f"{where} must be a table with path = ... and values or min/max")
+    for k in raw:
+        if k not in PARAM_KEYS:
+            raise StudyError(f"{where}: unknown key '{k}'{did_you_mean(k, PARAM_KEYS, 'key', n=1)}")
+    if "path" not in raw:
+        raise StudyError(f"{where}: path is required, e.g. path = \"pipe.mu\"")
+    try:
+        target = resolve(raw["path"], scenarios)
+    except ValueError as exc:
+        raise StudyError(f"{where}: {exc}") from None
+    where = f"{where} ({target.path})"
+    scale = raw.get("scale", "linear")
+    if scale not in SCALES:
+        raise StudyError(f"{where}: scale = {scale!r} is not one of {', '.join(SCALES)}")
+    label = str(raw.get("label", target.path))
+    if "values" in raw:
+        vals = raw["values"]
+        if any(k in raw for k in ("min", "max", "count")):
+            raise StudyError(f"{where}: give either values or min/max/count, not both")
+        if sampler != "grid":
+            raise StudyError(f"{where}: sampler '{sampler}' draws from a range: give min and max instead of values")
+        if not isinstance(vals, list) or not vals:
+            raise StudyError(f"{where}: values = {vals!r} is empty: give at least one value")
+        seen = [json.dumps(v, sort_keys=True) for v in vals]
+        if len(set(seen)) != len(seen):
+            raise StudyError(f"{where}: values repeat ({vals!r}): each point would run twice")
+        return Param(target, tuple(vals), scale=scale, label=label)
+    missing = [k for k in ("min", "max") + (("count",) if sampler == "grid" else ()) if k not in raw]
+    if missing:
+        raise StudyError(f"{where}: give values = [...] or min, max" + (", count" if sampler == "grid" else "")
+                         + f" (missing {', '.join(missing)})")
+    if not target.numeric:
+        raise StudyError(f"{where}: {target.path} is not a number ({target.kind}): list its values = [...]")
+    lo, hi = _number(where, "min", raw["min"]), _number(where, "max", raw["max"])
+    if not hi > lo:
+        raise StudyError(f"{where}: empty range: min = {lo:g} must be below max = {hi:g} "
+                         "(for a single value use values = [x])")
+    if scale == "log" and lo <= 0:
+        raise StudyError(f"{where}: scale = \"log\" needs min > 0, got {lo:g}")
+    count = None
+    if sampler == "grid":
+        count = raw["count"]
+        if isinstance(count, bool) or not isinstance(count, int) or count < 2:
+            raise StudyError(f"{where}: count must be a whole number >= 2 (points from min to max), got {count!r}")
+    elif "count" in raw:
+        raise StudyError(f"{where}: count is for sampler = \"grid\"; '{sampler}' draws [study] samples points")
+    if target.kind == "int" and count and count > int(math.floor(hi) - math.ceil(lo)) + 1:
+        raise StudyError(f"{where}: {target.path} is a whole number: count = {count} repeats values in [{lo:g}, {hi:g}]")
+    return Param(target, None, lo, hi, count, scale, label)
+
+
+def parse(data: dict[str, Any], path: Path | None = None) -> Study:
+    """Validate a parsed study file: keys, scenarios, override and parameter paths, ranges,
+    and the overrides' values on every scenario."""
+    where = str(path) if path else "study"
+    for k in data:
+        if k not in TOP_KEYS:
+            hint = " (a swept parameter is a [[param]] table)" if k == "params" else did_you_mean(k, TOP_KEYS, "table", n=1)
+            raise StudyError(f"{where}: unknown table [{k}]{hint}")
+    st = data.get("study")
+    if not isinstance(st, dict):
+        raise StudyError(f"{where}: the [study] table is required (with scenarios = [...])")
+    for k in st:
+        if k not in STUDY_KEYS:
+            raise StudyError(f"{where}: [study] {k}: unknown key{did_you_mean(k, STUDY_KEYS, 'key', n=1)}")
+    names = st.get("scenarios")
+    if not isinstance(names, list) or not names:
+        raise StudyError(f"{where}: [study] scenarios must list at least one scenario, e.g. "
+                         f"scenarios = [\"vertical_acrylic\"] (known: {', '.join(S.all_scenarios())})")
+    refs = []
+    for name in names:
+        try:
+            refs.append(_scenario_ref(name, path))
+        except S.ScenarioError as exc:
+            raise StudyError(f"{where}: [study] scenarios: {exc}") from None
+    labels = [r.label for r in refs]
+    if len(set(labels)) != len(labels):
+        raise StudyError(f"{where}: [study] scenarios: a scenario is listed twice ({', '.join(labels)})")
+    sampler = st.get("sampler", "grid")
+    if sampler not in SAMPLERS:
+        raise StudyError(f"{where}: [study] sampler = {sampler!r} is not one of {', '.join(SAMPLERS)}")
+    samples = st.get("samples")
+    if sampler == "grid" and samples is not None:
+        raise StudyError(f"{where}: [study] samples is for sampler = \"random\" or \"lhs\"; a grid runs every combination")
+    if sampler != "grid" and (isinstance(samples, bool) or not isinstance(samples, int) or samples < 1):
+        raise StudyError(f"{where}: [study] sampler = \"{sampler}\" needs samples = a whole number >= 1, got {samples!r}")
+    seed = st.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise StudyError(f"{where}: [study] seed must be a whole number >= 0, got {seed!r}")
+
+    raw_over = data.get("overrides", {})
+    if not isinstance(raw_over, dict):
+        raise StudyError(f"{where}: [overrides] must be a table of path = value")
+    overrides = []
+    for p, v in _flatten(raw_over).items():
+        try:
+            overrides.append((resolve(p, refs), v))
+        except ValueError as exc:
+            raise StudyError(f"{where}: [overrides] {exc}") from None
+    raw_params = data.get("param", [])
+    if isinstance(raw_params, dict):
+        raw_params = [raw_params]
+    params = [_param(f"{where}: [[param]] #{i + 1}", raw, sampler, refs) for i, raw in enumerate(raw_params)]
+    dup = [p.path for p in params if [q.path for q in params].count(p.path) > 1]
+    if dup:
+        raise StudyError(f"{where}: [[param]] {dup[0]} is swept twice: merge its values into one table")
+    clash = [p.path for p in params if p.path in {t.path for t, _ in overrides}]
+    if clash:
+        raise StudyError(f"{where}: {clash[0]} is both in [overrides] and swept: drop one")
+    if sampler != "grid" and not params:
+        raise StudyError(f"{where}: sampler = \"{sampler}\" needs at least one [[param]] to draw")
+    for ref in refs:  # a bad override would fail every point: refuse it now
+        try:
+            scn = scenario_with(ref, overrides)
+            from cosim.pipe import network_from_dict
+            network_from_dict(scn.pipe, source=str(ref.path))
+        except ValueError as exc:
+            raise StudyError(f"{where}: [overrides] on scenario {ref.label}: {exc}") from None
+    name = st.get("name") or (path.stem if path else "study")
+    return Study(path, str(name), str(st.get("description", "")), refs, overrides, params, sampler, samples, seed)
+
+
+def load(name_or_path: str | Path) -> Study:
+    """A study by path, or by name (cosim/tuning/studies/NAME.toml)."""
+    p = Path(name_or_path)
+    if not p.suffix and not p.exists():
+        p = STUDY_DIR / f"{name_or_path}.toml"
+    if not p.is_file():
+        known = sorted(f.stem for f in STUDY_DIR.glob("*.toml"))
+        raise StudyError(f"study file '{name_or_path}' not found"
+                         + did_you_mean(str(name_or_path), known, "shipped study", n=1))
+    try:
+        data = tomllib.loads(p.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise StudyError(f"{p}: not valid TOML: {exc}") from None
+    return parse(data, p)

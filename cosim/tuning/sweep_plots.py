@@ -1,0 +1,266 @@
+"""Plots of a sweep's table (PNG): where in parameter space every check passes, the Pareto
+front of speed tracking error against peak drive torque, and where slip begins as the
+wall friction falls (the dynamic counterpart of the paper's mu vs mu_lim figure).
+
+Each plot needs its quantities in the study; plot_sweep says why it skipped one.
+"""
+from __future__ import annotations
+
+import math
+import re
+import statistics
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from cosim.tuning.study import Study  # noqa: E402
+
+TRACKING = "velocity_tracking.value"
+TORQUE = "drive_torque_within_saturation.value"
+SLIP = "no_slip.value"
+MU_PATH = re.compile(r"^pipe\.(segment\[\d+\]\.)?mu$")
+COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+
+
+def _num(v: Any) -> float | None:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        return None
+    return float(v)
+
+
+def _ok(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    return [r for r in rows if r.get("status") == "ok"]
+
+
+def _log_axis(values: list[float], scale: str) -> bool:
+    pos = [v for v in values if v > 0]
+    return scale == "log" or (len(pos) == len(values) and len(pos) > 1 and max(pos) / min(pos) >= 10)
+
+
+def _grid(n: int) -> tuple[int, int]:
+    cols = min(n, 3)
+    return math.ceil(n / cols), cols
+
+
+def _cells(rows: list[dict], px: str, py: str) -> dict[tuple[float, float], list[dict]]:
+    cells: dict[tuple[float, float], list[dict]] = defaultdict(list)
+    for r in rows:
+        x, y = _num(r.get(px)), _num(r.get(py))
+        if x is not None and y is not None:
+            cells[(x, y)].append(r)
+    return cells
+
+
+def _heatmap(ax, cells: dict[tuple[float, float], list[dict]], cmap):
+    """Grid studies: one cell per value pair, colour = fraction passing, text k/n."""
+    import numpy as np
+
+    xs, ys = sorted({k[0] for k in cells}), sorted({k[1] for k in cells})
+    frac = np.full((len(ys), len(xs)), np.nan)
+    for (x, y), rs in cells.items():
+        ok = _ok(rs)
+        i, j = ys.index(y), xs.index(x)
+        n_pass = sum(bool(r.get("all_passed")) for r in ok)
+        if ok:
+            frac[i, j] = n_pass / len(ok)
+        text = f"{n_pass}/{len(ok)}" if ok else "error"
+        if len(rs) > len(ok) and ok:
+            text += f"\n+{len(rs) - len(ok)} error"
+        ax.text(j, i, text, ha="center", va="center", fontsize=8)
+    im = ax.imshow(frac, origin="lower", cmap=cmap, vmin=0, vmax=1, aspect="auto")
+    ax.set_xticks(range(len(xs)), [f"{v:.4g}" for v in xs])
+    ax.set_yticks(range(len(ys)), [f"{v:.4g}" for v in ys])
+    return im
+
+
+def _scatter(ax, cells: dict[tuple[float, float], list[dict]], cmap, logx: bool, logy: bool):
+    """Sampled studies: one marker per point, colour = fraction of its runs passing."""
+    xs, ys, frac, failed = [], [], [], []
+    for (x, y), rs in sorted(cells.items()):
+        ok = _ok(rs)
+        if not ok:
+            failed.append((x, y))
+            continue
+        xs.append(x), ys.append(y), frac.append(sum(bool(r.get("all_passed")) for r in ok) / len(ok))
+    sc = ax.scatter(xs, ys, c=frac, cmap=cmap, vmin=0, vmax=1, s=45, edgecolors="k", lw=0.4)
+    if failed:
+        ax.scatter(*zip(*failed), marker="x", c="k", s=40, label="run failed (status error)")
+        ax.legend(loc="best", fontsize=7)
+    if logx:
+        ax.set_xscale("log")
+    if logy:
+        ax.set_yscale("log")
+    ax.grid(alpha=0.3)
+    return sc
+
+
+def pass_region(rows: list[dict[str, Any]], study: Study, out: Path) -> Path | str:
+    params = [p for p in study.params if p.target.numeric]
+    if len(params) < 2:
+        return f"needs two swept numeric parameters, the study has {len(params)}"
+    px, py = params[:2]
+    rest = [p.label for p in study.params if p not in (px, py)]
+    nr, nc = _grid(len(study.scenarios))
+    fig, axes = plt.subplots(nr, nc, figsize=(4.6 * nc + 1.2, 4.0 * nr), squeeze=False, layout="constrained")
+    cmap = plt.get_cmap("RdYlGn").with_extremes(bad="0.85")  # grey: every run of the cell failed to run
+    im = None
+    for ax, ref in zip(axes.flat, study.scenarios):
+        cells = _cells([r for r in rows if r["scenario"] == ref.label], px.path, py.path)
+        if not cells:
+            ax.set_title(f"{ref.label}: no runs")
+            continue
+        if study.sampler == "grid":
+            im = _heatmap(ax, cells, cmap)
+        else:
+            im = _scatter(ax, cells, cmap, _log_axis([k[0] for k in cells], px.scale),
+                          _log_axis([k[1] for k in cells], py.scale))
+        ax.set_xlabel(px.label)
+        ax.set_ylabel(py.label)
+        ax.set_title(ref.label)
+    for ax in list(axes.flat)[len(study.scenarios):]:
+        ax.axis("off")
+    if im is not None:
+        fig.colorbar(im, ax=axes, shrink=0.85, label="fraction of runs passing every check")
+    over = f"\nk/n: runs passing of those over {', '.join(rest)}" if rest and study.sampler == "grid" else ""
+    fig.suptitle(f"{study.name}: where every check passes{over}", fontsize=10)
+    path = out / "pass_region.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def pareto_front(points: list[tuple[float, float, dict]]) -> list[tuple[float, float, dict]]:
+    """The points no other point beats in both x and y (both minimized), sorted by x."""
+    front, best_y = [], math.inf
+    for x, y, r in sorted(points, key=lambda p: (p[0], p[1])):
+        if y < best_y:
+            front.append((x, y, r))
+            best_y = y
+    return front
+
+
+def _single(rows: list[dict], col: str) -> float | None:
+    vals = {_num(r.get(col)) for r in rows} - {None}
+    return vals.pop() if len(vals) == 1 else None
+
+
+def pareto(rows: list[dict[str, Any]], study: Study, out: Path) -> Path | str:
+    ok = [r for r in _ok(rows) if _num(r.get(TRACKING)) is not None and _num(r.get(TORQUE)) is not None]
+    if not ok:
+        return ("no run has both a speed tracking error and a peak drive torque (the runs need a steady "
+                "crawling window: a longer scenario.duration_s)")
+    fig, ax = plt.subplots(figsize=(7.5, 5.2))
+    floor = 1e-7  # m/s: below it the error is the integrator's, plotted at the floor
+    for i, ref in enumerate(study.scenarios):
+        pts = [(max(float(r[TRACKING]), floor), float(r[TORQUE]), r) for r in ok if r["scenario"] == ref.label]
+        if not pts:
+            continue
+        c = COLORS[i % len(COLORS)]
+        passed = [p for p in pts if p[2].get("all_passed")]
+        failed = [p for p in pts if not p[2].get("all_passed")]
+        if passed:
+            ax.scatter([p[0] for p in passed], [p[1] for p in passed], color=c, s=28, label=f"{ref.label}: every check passes")
+        if failed:
+            ax.scatter([p[0] for p in failed], [p[1] for p in failed], facecolors="none", edgecolors=c, s=28,
+                       label=f"{ref.label}: some check fails")
+        # The front of the runs that pass every check (what a designer may pick from);
+        # of all runs when none does.
+        front = pareto_front(passed or pts)
+        ax.step([p[0] for p in front], [p[1] for p in front], where="post", color=c, lw=1.2, alpha=0.8,
+                ls="-" if passed else "--")
+        for k, (x, y, r) in enumerate(front[:10]):
+            ax.annotate(f"p{r['point']}", (x, y), textcoords="offset points", xytext=(4, 4 + 8 * (k % 2)),
+                        fontsize=7, color=c)
+    tol = _single(ok, "velocity_tracking.limit")
+    if tol is not None:
+        ax.axvline(tol, color="grey", ls="--", lw=1, label=f"speed tolerance {tol:g} m/s")
+    tau = _single(ok, "drive_torque_within_saturation.limit")
+    if tau is not None:
+        ax.axhline(tau, color="grey", ls=":", lw=1, label=f"torque limit {tau:g} N m")
+    ax.set_xscale("log")
+    ax.set_xlabel("max speed tracking error in steady crawling [m/s]")
+    ax.set_ylabel("peak drive torque [N m]")
+    ax.set_title(f"{study.name}: Pareto front of the runs passing every check (pN: point N; dashed: "
+                 f"of all runs, where none passes)\nboth minimized; errors below {floor:g} m/s drawn at it",
+                 fontsize=9)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    path = out / "pareto.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def _bins(values: list[float]) -> dict[float, float]:
+    """value -> its group's centre: the values themselves, or 10 bins for many values."""
+    uniq = sorted(set(values))
+    if len(uniq) <= 12:
+        return {v: v for v in uniq}
+    lo, hi = uniq[0], uniq[-1]
+    w = (hi - lo) / 10
+    return {v: lo + w * (min(int((v - lo) / w), 9) + 0.5) for v in uniq}
+
+
+def slip_vs_mu(rows: list[dict[str, Any]], study: Study, out: Path) -> Path | str:
+    mu = next((p for p in study.params if MU_PATH.match(p.path)), None)
+    if mu is None:
+        return "needs a swept wall friction (pipe.mu or pipe.segment[i].mu)"
+    ok = [r for r in _ok(rows) if _num(r.get(mu.path)) is not None and _num(r.get(SLIP)) is not None]
+    if not ok:
+        return "no run finished with a no_slip value"
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7.5, 6.4), sharex=True, height_ratios=(3, 2))
+    for i, ref in enumerate(study.scenarios):
+        rs = [r for r in ok if r["scenario"] == ref.label]
+        if not rs:
+            continue
+        c = COLORS[i % len(COLORS)]
+        x = [float(r[mu.path]) for r in rs]
+        top.scatter(x, [float(r[SLIP]) for r in rs], color=c, s=14, alpha=0.5)
+        groups: dict[float, list[dict]] = defaultdict(list)
+        centre = _bins(x)
+        for xv, r in zip(x, rs):
+            groups[centre[xv]].append(r)
+        g = sorted(groups)
+        top.plot(g, [statistics.median(float(r[SLIP]) for r in groups[m]) for m in g], color=c, lw=1.5,
+                 label=f"{ref.label} (median)")
+        bottom.plot(g, [sum(bool(r.get("no_slip.passed")) for r in groups[m]) / len(groups[m]) for m in g],
+                    "o-", color=c, ms=4, label=ref.label)
+        slipping = [m for m in g if any(not r.get("no_slip.passed") for r in groups[m])]
+        if slipping and max(slipping) < g[-1]:
+            onset = max(slipping)
+            above = min(m for m in g if m > onset)
+            bottom.axvspan(onset, above, color=c, alpha=0.12)
+            bottom.annotate(f"{ref.label}: slip begins\nbetween {onset:.3g} and {above:.3g}", (onset, 0.03),
+                            color=c, fontsize=7, rotation=90, ha="right", va="bottom")
+    dmu = _single(ok, "design_mu")
+    if dmu is not None:
+        for ax in (top, bottom):
+            ax.axvline(dmu, color="k", ls="--", lw=1)
+        top.annotate(f" springs designed for mu = {dmu:g}\n (quasi-static limit)", (dmu, top.get_ylim()[1]),
+                     va="top", fontsize=7)
+    top.set_ylabel("fraction of the run with\na track in gross slip")
+    top.set_title(f"{study.name}: where slip begins as {mu.label} falls", fontsize=10)
+    top.legend(fontsize=7)
+    top.grid(alpha=0.3)
+    bottom.set_ylabel("fraction of runs\nwithout slip")
+    bottom.set_xlabel(mu.label)
+    bottom.set_ylim(-0.05, 1.05)
+    bottom.grid(alpha=0.3)
+    fig.tight_layout()
+    path = out / "slip_vs_mu.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_sweep(rows: list[dict[str, Any]], study: Study, out: Path) -> dict[str, Path | str]:
+    """name -> the PNG written, or why it was not."""
+    out = Path(out)
+    return {name: fn(rows, study, out) for name, fn in
+            (("pass_region", pass_region), ("pareto", pareto), ("slip_vs_mu", slip_vs_mu))}
