@@ -6,7 +6,7 @@ PY       := $(VENV)/bin/python
 STAMP    := $(VENV)/.installed
 COMPILER ?= pymoca
 
-.PHONY: setup fmus test cosim reproduce bench replay clean
+.PHONY: setup fmus test cosim reproduce bench tune replay clean
 
 setup: $(STAMP)
 
@@ -44,6 +44,13 @@ reproduce: $(STAMP)
 # scaling, FMU build time, sweep throughput) into results/bench.json and docs/benchmarks.md.
 bench: $(STAMP) fmus
 	$(PY) -m cosim.bench
+
+# Tuning: the actuators' loops linearized (margins, bandwidth, step response, requirements
+# from the design) into results/tuning/, then the shipped small gain sweep (72
+# co-simulations in parallel worker processes) into results/sweep_small/ with its plots.
+tune: $(STAMP) fmus
+	$(PY) -m cosim tune loops --out results/tuning
+	$(PY) -m cosim sweep small --out results/sweep_small
 
 # Replays the shipped CAN log of the horizontal scenario against the model and reports
 # where the drives' recorded feedback and the model's differ (bit for bit here).

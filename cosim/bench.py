@@ -172,18 +172,19 @@ def build_time() -> dict[str, Any]:
 
 
 def sweep_throughput(repeats: int) -> dict[str, Any]:
-    """Co-simulations per minute of the bench study with 1 and 2 worker processes
-    (the whole study from scratch each time, pool start-up included), alternated."""
+    """Co-simulations per minute of the shipped small study (72 runs) serially and with 2
+    worker processes (the whole study from scratch each time, pool start-up included),
+    alternated. A shorter study would mostly measure the workers' start-up."""
     from cosim.tuning.study import load
     from cosim.tuning.sweep import points_per_minute
 
-    study = load(ROOT / "cosim" / "tuning" / "studies" / "bench.toml")
+    study = load(ROOT / "cosim" / "tuning" / "studies" / "small.toml")
     runs: dict[int, list[float]] = {1: [], 2: []}
     for _ in range(repeats):
         for n, v in points_per_minute(study, (1, 2)).items():
             runs[n].append(v)
     one, two = spread(runs[1]), spread(runs[2])
-    return {"study": "cosim/tuning/studies/bench.toml", "points_per_min_1": one["median"],
+    return {"study": "cosim/tuning/studies/small.toml", "points_per_min_1": one["median"],
             "points_per_min_2": two["median"], "workers_1": one, "workers_2": two,
             "speedup_2_over_1": two["median"] / one["median"]}
 
