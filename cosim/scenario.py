@@ -205,21 +205,28 @@ def parse(data: dict[str, Any], path: Path | None = None, name: str | None = Non
     return Scenario(name=nm, path=path, sections=sections, pipe=data["pipe"], actuators=actuators)
 
 
+def _can_tables(path: Path | None, can: Any, key: str, enabled: bool, what: str) -> tuple[list, str]:
+    """The [[can.<key>]] tables of a scenario (a single table counts as a list of one) and
+    where they are; they need the bus."""
+    tables = can.get(key, []) if isinstance(can, dict) else []
+    if isinstance(tables, dict):
+        tables = [tables]
+    where = _where(path, "can", key)
+    if tables and not enabled:
+        raise ScenarioError(f"{where}: {what}: set [can] enabled = true")
+    return tables, where
+
+
 def _faults(path: Path | None, can: Any, enabled: bool) -> list[dict[str, Any]]:
     """The [[can.fault]] tables, validated (kinds, fields, windows, frame names against the
     default node layout; the assembly resolves them against the drives it builds)."""
-    tables = can.get("fault", []) if isinstance(can, dict) else []
-    if isinstance(tables, dict):
-        tables = [tables]
+    tables, where = _can_tables(path, can, "fault", enabled, "fault injection needs the bus")
     if not tables:
         return []
     from can_bus import dbc
     from can_bus.drives import DEFAULT_NODES
     from can_bus.faults import FaultSpecError, parse_faults, resolve_ids
 
-    where = _where(path, "can", "fault")
-    if not enabled:
-        raise ScenarioError(f"{where}: fault injection needs the bus: set [can] enabled = true")
     try:
         faults = parse_faults(tables)
         db = dbc.build_database(DEFAULT_NODES)
@@ -238,16 +245,11 @@ def _faults(path: Path | None, can: Any, enabled: bool) -> list[dict[str, Any]]:
 def _sdo_writes(path: Path | None, can: Any, enabled: bool) -> list[dict[str, Any]]:
     """The [[can.sdo]] tables: parameter writes the host sends during the run (fields
     checked here; drives and objects against the built network in the assembly)."""
-    tables = can.get("sdo", []) if isinstance(can, dict) else []
-    if isinstance(tables, dict):
-        tables = [tables]
+    tables, where = _can_tables(path, can, "sdo", enabled, "parameter writes go over the bus")
     if not tables:
         return []
     from can_bus.parameters import SdoSpecError, parse_sdo_writes
 
-    where = _where(path, "can", "sdo")
-    if not enabled:
-        raise ScenarioError(f"{where}: parameter writes go over the bus: set [can] enabled = true")
     try:
         parse_sdo_writes(tables)
     except SdoSpecError as exc:

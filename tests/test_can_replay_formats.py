@@ -4,11 +4,9 @@ that begins after its time origin keep their frames in place; --offset still ove
 an unsupported file gives a clear error."""
 from __future__ import annotations
 
-import copy
 import json
 import subprocess
 import sys
-import tomllib
 from pathlib import Path
 
 import can
@@ -16,6 +14,7 @@ import pytest
 
 from can_bus import replay
 from can_bus.network import frame_kind
+from can_helpers import short_can_run
 from cosim import scenario as S
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -28,18 +27,8 @@ BENCH_T0_S = 1_700_000_000.25  # a wall clock's Unix time at the run's start
 def recorded(tmp_path_factory: pytest.TempPathFactory) -> tuple[S.Scenario, Path, list[can.Message]]:
     """A short horizontal CAN run: its scenario, a directory holding its traffic as
     can.log, can.asc and can.blf (the network's own writer), and the frames."""
-    from cosim.assembly import build
-    from cosim.master import Master
-
-    doc = tomllib.loads((S.SCENARIO_DIR / "horizontal.toml").read_text())
-    doc["scenario"]["duration_s"] = DURATION_S
-    doc["can"] = {"enabled": True}
-    scn = S.parse(copy.deepcopy(doc), Path("horizontal.toml"))
-    asm = build(scn)
-    master = Master(asm.components, asm.connections, step_ns=scn.step_ns, order=scn["scenario"]["order"],
-                    fixed_inputs=asm.fixed_inputs, host=asm.host)
-    with master:
-        master.run(int(round(DURATION_S * 1e9)))
+    asm = short_can_run("horizontal", DURATION_S)
+    scn = asm.scenario
     out = tmp_path_factory.mktemp("formats")
     for ext in (".log", ".asc", ".blf"):
         asm.can.write_log(out / f"can{ext}")

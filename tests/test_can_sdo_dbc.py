@@ -3,10 +3,8 @@ and command line), the start-up writes of the modes of operation decode to what 
 sent, and the SDO messages change nothing the bus load or the drives build on."""
 from __future__ import annotations
 
-import copy
 import subprocess
 import sys
-import tomllib
 from pathlib import Path
 
 import can
@@ -16,7 +14,7 @@ import pytest
 from can_bus import busload, dbc, sdo
 from can_bus.cia402 import DriveNode
 from can_bus.drives import DEFAULT_NODES, drives
-from cosim import scenario as S
+from can_helpers import short_can_run
 
 ROOT = Path(__file__).resolve().parents[1]
 DURATION_S = 0.05  # the start-up (boot-up, NMT start, mode SDOs) and the enable sequence
@@ -25,18 +23,7 @@ DURATION_S = 0.05  # the start-up (boot-up, NMT start, mode SDOs) and the enable
 @pytest.fixture(scope="module")
 def run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[int, int]]:
     """A short horizontal run with CAN enabled: its can.log and node ID -> mode written."""
-    from cosim.assembly import build
-    from cosim.master import Master
-
-    doc = tomllib.loads((S.SCENARIO_DIR / "horizontal.toml").read_text())
-    doc["scenario"]["duration_s"] = DURATION_S
-    doc["can"] = {"enabled": True}
-    scn = S.parse(copy.deepcopy(doc), Path("horizontal.toml"))
-    asm = build(scn)
-    master = Master(asm.components, asm.connections, step_ns=scn.step_ns, order=scn["scenario"]["order"],
-                    fixed_inputs=asm.fixed_inputs, host=asm.host)
-    with master:
-        master.run(int(round(DURATION_S * 1e9)))
+    asm = short_can_run("horizontal", DURATION_S)
     log = asm.can.write_log(tmp_path_factory.mktemp("sdo") / "can.log")
     return log, {lk.drive.node_id: int(lk.mode) for lk in asm.can.links}
 
