@@ -225,6 +225,45 @@ def _us(d: dict[str, float]) -> dict[str, float]:
     return {"median": d["median_us"], "min": d["min_us"], "max": d["max_us"]}
 
 
+def budget(r: dict[str, Any]) -> dict[str, float] | None:
+    """Microseconds per 1 ms step of the full robot (elbow45_roll_align), split by the
+    figures of this run: the 15 FMUs alone (scaling), the foldable robot's step, the bus
+    (the run with CAN less the run without), and the rest of the run without CAN (master,
+    gait, wall queries of the elbow, recording)."""
+    sc = r.get("scenarios", {}).get("elbow45_roll_align", {})
+    if "can" not in sc or "no_can" not in sc:
+        return None
+    with_can, without = 1e3 / sc["can"]["median"], 1e3 / sc["no_can"]["median"]
+    fmus = 1e3 / r["scaling"]["fmus"]["15"]["median"]
+    robot = r["robot"]["foldable"]["us_per_step"]
+    return {"total_us": with_can, "fmus_us": fmus, "robot_us": robot, "can_us": with_can - without,
+            "rest_us": without - fmus - robot, "budget_us": 1e3 / TARGET_RTF}
+
+
+def _budget(r: dict[str, Any]) -> list[str]:
+    b = budget(r)
+    if b is None:
+        return []
+    rows = [("15 actuator FMUs (their own RK4 work and the master's batch call)", b["fmus_us"]),
+            ("robot: chain dynamics and contacts, 5 substeps", b["robot_us"]),
+            ("CAN network: drive nodes, host node, frames on the python-can virtual bus", b["can_us"]),
+            ("the rest: master bookkeeping, gait, wall queries in the elbow, recording every step",
+             b["rest_us"])]
+    out = ["", "### Where the full robot's time goes", "",
+           f"One 1 ms step of elbow45_roll_align with the bus takes {b['total_us']:.0f} us; 50x real time "
+           f"leaves {b['budget_us']:.0f} us. From the figures of this run:", "",
+           "| part | us per step |", "| --- | --- |"]
+    out += [f"| {name} | {v:.0f} |" for name, v in rows]
+    out += ["", "The FMUs and the robot alone nearly fill the 20 us. The bus is the largest part: every "
+                "frame is a python-can message through the virtual bus (a copy and two thread-safe queue "
+                "operations), encoded and decoded with cantools and handled by a Python CiA 402 state "
+                "machine: 33 frames per 10 ms cycle (15 RPDOs, 15 TPDOs, a SYNC, heartbeats). Reaching 50x would take the drive nodes and "
+                "the frame path into compiled code (keeping python-can at the edges: logging, replay, "
+                "real buses), and a cheaper robot step (fewer substeps, or the contact model vectorized "
+                "across the 9 submodules)."]
+    return out
+
+
 def markdown(r: dict[str, Any]) -> str:
     m = r["master"]
     lines = [
@@ -247,6 +286,7 @@ def markdown(r: dict[str, Any]) -> str:
         lines += ["", f"Target: the full robot (15 actuator FMUs, contact model, CAN; elbow45_roll_align) "
                       f"at {TARGET_RTF:.0f}x: measured {full['median']:.1f}x "
                       f"({'met' if full['median'] >= TARGET_RTF else 'not met'})."]
+    lines += _budget(r)
     lines += [
         "", "## Master overhead per FMU-step", "",
         f"{m['fmu']}, {m['steps']} steps, microseconds per FMU-step:", "",
@@ -325,6 +365,7 @@ def main(argv: list[str] | None = None) -> int:
         _progress(f"[bench] {key}")
         r[key] = fn()
     ns.out_json.parent.mkdir(parents=True, exist_ok=True)
+    r["full_robot_budget"] = budget(r)
     ns.out_json.write_text(json.dumps(r, indent=2))
     ns.out_md.parent.mkdir(parents=True, exist_ok=True)
     ns.out_md.write_text(markdown(r))

@@ -22,7 +22,9 @@ def _cols(data: dict[str, np.ndarray], suffix: str, prefix: str = "") -> list[st
 
 def steady_window(t: np.ndarray, v_cmd: np.ndarray, speed: float, settle_s: float = 0.15) -> np.ndarray:
     """Samples where the command has been at the crawl speed for settle_s."""
-    at = np.abs(v_cmd - speed) <= 1e-9 * max(1.0, abs(speed))
+    # 1e-4 m/s: the command crossed the bus as a scaled integer (0.002 rad/s steps of the
+    # crawler's target velocity, 5e-5 m/s of track speed); far below any speed error checked
+    at = np.abs(v_cmd - speed) <= 1e-4
     ok = np.zeros_like(at)
     start = None
     for k, a in enumerate(at):

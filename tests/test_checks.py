@@ -73,3 +73,12 @@ def test_gait_speeds_the_outer_track_in_a_bend() -> None:
     scale = gait.track_scale(1.0 + arc / 2 + 0.07)
     kappa = 1 / (0.06 + 0.075 / 2)                                # left turn
     assert scale[0] == pytest.approx(1 - kappa * 0.075 / 2, rel=1e-9)   # M1 on the inner (left) wall
+
+
+def test_steady_window_takes_the_speed_as_the_bus_quantized_it() -> None:
+    t = np.arange(400) * 1e-3
+    v = np.where(t < 0.1, t / 0.1 * 0.33337, 0.33337)
+    v_bus = np.round(v / 0.025 / 0.002) * 0.002 * 0.025     # 0.002 rad/s steps on a 25 mm sprocket
+    ok = checks.steady_window(t, v_bus, 0.33337)
+    assert not ok[t < 0.25].any() and ok[t >= 0.26].all()   # 0.15 s after the command reached the speed
+    assert not checks.steady_window(t, v_bus, 0.34).any()    # a different speed is not steady crawling
