@@ -12,6 +12,7 @@ Figures (each the median of `repeats` with its min..max):
   scaling     real-time factor against the number of actuator FMUs (1, 3, 15, 60) and
               against the communication step
   build       FMU build time of the Modelica package, cold and cached
+  can_fuzz    100,000 random frames into the drive nodes: no exception, valid states
   sweep       tuning-sweep throughput (points per minute) with 1 and 2 workers
 
 Ratios hold only within one run (the machine is shared); the file records the machine,
@@ -171,6 +172,13 @@ def build_time() -> dict[str, Any]:
     return out
 
 
+def can_fuzz(frames: int = 100_000) -> dict[str, Any]:
+    """The drive nodes under random frames (can_bus.fuzz): no exception, valid states."""
+    from can_bus.fuzz import fuzz
+
+    return fuzz(frames=frames, seed=0).report()
+
+
 def sweep_throughput(repeats: int) -> dict[str, Any]:
     """Co-simulations per minute of the shipped small study (72 runs) serially and with 2
     worker processes (the whole study from scratch each time, pool start-up included),
@@ -322,6 +330,12 @@ def markdown(r: dict[str, Any]) -> str:
     lines += ["", "## FMU build", "",
               f"All classes of modelica/COCrIP: cold {b['cold_s']:.1f} s, cached {b['cached_s']:.2f} s "
               "(each a `python -m fmus build-all` process, interpreter start included)."]
+    fz = r.get("can_fuzz")
+    if fz:
+        lines += ["", "## CAN fuzzing", "",
+                  f"{fz['frames']} random frames into the drive nodes (seed {fz['seed']}): "
+                  f"{'no exception, every state valid' if fz['ok'] else 'FAILURES: see results/bench.json'}; "
+                  f"{fz['frames_per_s']:.0f} frames/s."]
     sw = r.get("sweep")
     lines += ["", "## Sweep throughput", ""]
     if sw:
@@ -356,6 +370,7 @@ def main(argv: list[str] | None = None) -> int:
         ("robot", robot_cost),
         ("build", build_time),
         ("scenarios", lambda: scenario_rtf(names, repeats, 1.0 if ns.quick else None)),
+        ("can_fuzz", lambda: can_fuzz(10_000 if ns.quick else 100_000)),
         ("scaling", lambda: {"fmus": fmu_scaling((1, 3, 15, 60), repeats),
                              "step": step_scaling("vertical_acrylic", (0.5, 1.0, 2.0, 5.0), repeats)}),
     ]
