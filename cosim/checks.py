@@ -298,6 +298,26 @@ def bad_frames_rejected(net, data) -> dict[str, Any]:
                     "a flipped bit that leaves every signal in range is a valid frame (no checksum in the layout)"}
 
 
+# The bus design (can_bus.busload): headroom below 70 % load on every bus.
+BUS_LOAD_LIMIT = 0.70
+_PDO_KINDS = ("SYNC", "RPDO1", "RPDO2", "TPDO1")
+
+
+def can_bus(stats: dict[str, Any], period_s: float) -> dict[str, Any]:
+    """The bus against its design: load under 70 % on every bus, every cyclic frame (SYNC,
+    RPDOs, TPDOs) delivered within one control period of being queued, none lost, no
+    frame refused as bad."""
+    load = max(b["load"] for b in stats["buses"])
+    lat = {k: v for k, v in stats["worst_latency_by_kind_s"].items() if k in _PDO_KINDS}
+    worst = max(lat.values(), default=0.0)
+    ok = load <= BUS_LOAD_LIMIT and worst <= period_s and stats["lost_frames"] == 0 and stats["bad_frames"] == 0
+    return {"passed": bool(ok), "value": load, "limit": BUS_LOAD_LIMIT, "unit": "bus load",
+            "worst_cyclic_latency_s": worst, "control_period_s": period_s, "lost_frames": stats["lost_frames"],
+            "bad_frames": stats["bad_frames"],
+            "note": "largest measured bus load vs the 70 % design headroom; also: every SYNC/RPDO/TPDO delivered "
+                    "within one control period, no frame lost, none refused"}
+
+
 def fault_checks(net, data, t: np.ndarray, hold_drift_m: float) -> dict[str, dict[str, Any]]:
     """The checks of a CAN run with injected faults."""
     return {

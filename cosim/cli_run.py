@@ -28,6 +28,7 @@ def table(summaries: list[dict]) -> str:
         names += [n for n in s["checks"] if n not in names]
     short = {"drive_torque_within_saturation": "torque", "no_slip": "no_slip", "hinge_within_limits": "hinge",
              "spring_torques_match_design": "springs", "velocity_tracking": "speed", "climbs": "distance",
+             "can_bus_within_design": "bus",
              "watchdog_stopped_drives": "watchdog", "robot_holds_on_springs": "holds",
              "host_saw_missing_heartbeat": "heartbeat", "bad_frames_rejected": "badframes"}
     w = max([20] + [len(s["scenario"]) for s in summaries])

@@ -55,7 +55,6 @@ def run_scenario(scn: Scenario | str, out_dir: Path | None = None, *, tqdm: bool
     if asm.can is not None:
         for ext in ["log", *(scn["can"]["logs"] or [])]:
             asm.can.write_log(out / f"can.{ext}")
-        summary["can"] = asm.can.stats()
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     if plots:
         from cosim import run_plots
@@ -137,6 +136,9 @@ def summarize(asm: Assembly, data: dict[str, np.ndarray], wall_time_s: float) ->
         "velocity_tracking": checks.velocity_tracking(data, window, v_cmd, c["velocity_tolerance_m_s"]),
         "climbs": checks.climbs(distance, wanted),
     }
+    stats = asm.can.stats() if asm.can is not None else None
+    if stats is not None:
+        result["can_bus_within_design"] = checks.can_bus(stats, asm.can.period_ns / 1e9)
     if asm.can is not None and asm.can.faults is not None:
         result.update(checks.fault_checks(asm.can, data, t, c["hold_drift_m"]))
     expect = scn["expect"]
@@ -147,6 +149,7 @@ def summarize(asm: Assembly, data: dict[str, np.ndarray], wall_time_s: float) ->
         "real_time_factor": sim_time / wall_time_s if wall_time_s > 0 else math.inf,
         "distance_m": distance, "checks": result,
         "as_expected": {k: bool(v["passed"] == expect[k]) for k, v in result.items()},
+        **({"can": stats} if stats is not None else {}),
         "springs": {"design_mu": scn["springs"]["design_mu"] or DEFAULT_DESIGN_MU,
                     "stiffness_Nm_per_deg": [k * math.pi / 180 for k in asm.springs.stiffness],
                     "preload_deg": [math.degrees(q) for q in asm.springs.preload]},

@@ -94,7 +94,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
     "expect": {
         "no_slip": Key(bool, True), "drive_torque_within_saturation": Key(bool, True),
         "hinge_within_limits": Key(bool, True), "spring_torques_match_design": Key(bool, True),
-        "velocity_tracking": Key(bool, True), "climbs": Key(bool, True),
+        "velocity_tracking": Key(bool, True), "climbs": Key(bool, True), "can_bus_within_design": Key(bool, True),
         # CAN runs with [[can.fault]] tables (cosim.checks.fault_checks)
         "watchdog_stopped_drives": Key(bool, True), "robot_holds_on_springs": Key(bool, True),
         "host_saw_missing_heartbeat": Key(bool, True), "bad_frames_rejected": Key(bool, True),

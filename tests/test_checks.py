@@ -82,3 +82,18 @@ def test_steady_window_takes_the_speed_as_the_bus_quantized_it() -> None:
     ok = checks.steady_window(t, v_bus, 0.33337)
     assert not ok[t < 0.25].any() and ok[t >= 0.26].all()   # 0.15 s after the command reached the speed
     assert not checks.steady_window(t, v_bus, 0.34).any()    # a different speed is not steady crawling
+
+
+def _stats(load: float = 0.36, rpdo_latency: float = 0.003, lost: int = 0, bad: int = 0) -> dict:
+    return {"buses": [{"load": 0.2}, {"load": load}], "lost_frames": lost, "bad_frames": bad,
+            "worst_latency_by_kind_s": {"SYNC": 5e-5, "RPDO1": rpdo_latency, "TPDO1": 0.002,
+                                        "SDO_rx": 0.05}}  # SDOs are not cyclic: not judged
+
+
+def test_can_bus_check_against_the_design() -> None:
+    ok = checks.can_bus(_stats(), 0.01)
+    assert ok["passed"] and ok["value"] == 0.36 and ok["worst_cyclic_latency_s"] == 0.003
+    assert not checks.can_bus(_stats(load=0.71), 0.01)["passed"]          # above the 70 % headroom
+    assert not checks.can_bus(_stats(rpdo_latency=0.011), 0.01)["passed"]  # later than one period
+    assert not checks.can_bus(_stats(lost=1), 0.01)["passed"]
+    assert not checks.can_bus(_stats(bad=2), 0.01)["passed"]
