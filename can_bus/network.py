@@ -91,7 +91,9 @@ class CanConfig:
     (can_bus.faults: drop, delay, corrupt, silent node, bus-off); rpdo_timeout_s: the
     drives' RPDO watchdog (0x1400:5; None: 3 control periods, 0: off);
     heartbeat_consumer_s: the host's consumer heartbeat time (0x1016; None: 1.5 producer
-    periods, 0: off)."""
+    periods, 0: off); interpolate: the drives ramp linearly from the setpoint they run to
+    a new one over one control period (CiA 402 interpolation time period 0x60C2) instead
+    of stepping to it."""
 
     nodes: Mapping[str, int] = field(default_factory=lambda: dict(DEFAULT_NODES))
     bitrate: int = 1_000_000
@@ -107,6 +109,7 @@ class CanConfig:
     faults: tuple[Fault, ...] = ()
     rpdo_timeout_s: float | None = None
     heartbeat_consumer_s: float | None = None
+    interpolate: bool = False
 
     @property
     def rpdo_timeout_ns(self) -> int:
@@ -322,6 +325,10 @@ class CanNetwork(Component):
         self._next_hb = start_time_ns + self.config.heartbeat_ns if self.config.heartbeat_ns else None
         self._dirty = np.ones(len(self.links), dtype=bool)
         self._hold = np.zeros(len(self.links), dtype=bool)  # not energised, position mode
+        # interpolation (config.interpolate): per drive the ramp from _from to _to that
+        # started at _t_from (ns); the output follows it for one control period
+        n = len(self.links)
+        self._from, self._to, self._t_from = np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.int64)
         self._checked_step = False
         # the FMUs' gains and limits behind the drives' dictionaries (read at the first step,
         # when every FMU is initialized)
@@ -535,6 +542,7 @@ class CanNetwork(Component):
 
     def _outputs(self) -> None:
         y, n, u = self._y, len(self.links), self._u
+        interp = self.config.interpolate
         for i in np.flatnonzero(self._dirty).tolist():
             lk = self.links[i]
             cmd = lk.node.command()
@@ -542,9 +550,17 @@ class CanNetwork(Component):
             # drives it (before its mode is configured a drive is never energised)
             active = cmd.energised and cmd.mode is lk.mode
             self._hold[i] = not active and lk.position_mode
-            y[i] = cmd.setpoint if active else 0.0
+            target = cmd.setpoint if active else 0.0
+            if interp and active:  # ramp from where the output is now to the new target
+                self._from[i], self._to[i], self._t_from[i] = y[i], target, self._now
+            else:
+                y[i] = self._from[i] = self._to[i] = target
             y[n + i] = 1.0 if lk.node.state is State.OPERATION_ENABLED else 0.0
             self._dirty[i] = False
+        if interp:
+            frac = np.clip((self._now - self._t_from) / self.period_ns, 0.0, 1.0)
+            ramping = self._from != self._to
+            y[:n][ramping] = (self._from + (self._to - self._from) * frac)[ramping]
         if self._hold.any():
             for i in np.flatnonzero(self._hold).tolist():
                 j = self._pos_in[i]
@@ -566,6 +582,7 @@ class CanNetwork(Component):
             "log": len(self.log), "lost": len(self.lost), "latency": dict(self._worst_latency),
             "unknown": self._unknown, "u": self._u.copy(), "y": self._y.copy(), "hold": self._hold.copy(),
             "checked": self._checked_step, "params_read": self._params_read,
+            "interp": (self._from.copy(), self._to.copy(), self._t_from.copy()),
             "param_writes": len(self.params.writes),
         }
 
@@ -594,6 +611,8 @@ class CanNetwork(Component):
         self._dirty[:] = False
         self._checked_step = s["checked"]
         self._params_read = s["params_read"]
+        for dst, src in zip((self._from, self._to, self._t_from), s["interp"]):
+            dst[:] = src
         del self.params.writes[s["param_writes"]:]
 
     # -- traffic ------------------------------------------------------------------------

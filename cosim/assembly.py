@@ -234,7 +234,8 @@ def _add_can(asm: Assembly) -> None:
                              buses=int(c["buses"]), latency_s=c["latency_us"] * 1e-6,
                              faults=parse_faults(c.get("fault", [])), seed=int(c.get("seed", 0)),
                              rpdo_timeout_s=ms(c.get("rpdo_timeout_ms")),
-                             heartbeat_consumer_s=ms(c.get("heartbeat_consumer_ms")))
+                             heartbeat_consumer_s=ms(c.get("heartbeat_consumer_ms")),
+                             interpolate=bool(c["interpolate"]))
     roll0 = math.radians(asm.scenario["robot"]["roll_start_deg"])
     fmus = {f.name: f for f in asm.fmus}
     access = ParameterAccess(lambda fmu, names: fmus[fmu].get_reals(names),

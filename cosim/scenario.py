@@ -89,6 +89,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
                                      help="host's consumer heartbeat time 0x1016 (default: 1.5 heartbeat periods)"),
         "seed": Key(int, 0, 0, 2**31 - 1, help="seed of the random parts of fault injection"),
         "logs": Key(list, None, choices=("asc", "blf"), help="more traffic logs beside can.log (Vector ASC, BLF)"),
+        "interpolate": Key(bool, False, help="drives ramp to each new setpoint over one control period (CiA 402 "
+                                             "interpolation, 0x60C2) instead of stepping to it"),
         # [[can.fault]] tables are validated by _faults (can_bus.faults)
     },
     "expect": {

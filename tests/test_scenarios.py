@@ -204,3 +204,24 @@ def test_traffic_logs_on_request_hold_the_same_frames(tmp_path: Path) -> None:
     bad["can"] = {"logs": ["csv"]}
     with pytest.raises(S.ScenarioError, match="'csv' is not one of asc, blf"):
         S.parse(bad, Path("x.toml"))
+
+
+def test_interpolating_drives_remove_the_setpoint_staircase_ringing(tmp_path: Path) -> None:
+    """The 100 Hz velocity staircase of the ramp rings through the contacts; drives that
+    ramp to each setpoint over the control period (CiA 402 interpolation) remove most of it,
+    and climb the same."""
+    from cosim.run import run_scenario
+
+    ptp, dist = {}, {}
+    for interp in (False, True):
+        doc = copy.deepcopy(BASE)
+        doc["scenario"]["duration_s"] = 0.5
+        doc["can"] = {"interpolate": interp}
+        s = run_scenario(S.parse(doc, Path("i.toml")), tmp_path / str(interp), tqdm=False, plots=False)
+        d = np.load(tmp_path / str(interp) / "results.npz")
+        ramp = (d["time_s"] > 0.2) & (d["time_s"] < 0.45)
+        ptp[interp] = float(np.ptp(d["robot.M1.c1.own.N"][ramp]))
+        dist[interp] = s["distance_m"]
+    assert ptp[False] > 0.05                     # the ringing is there (N about 1 N) ...
+    assert ptp[True] < ptp[False] / 4            # ... and interpolation takes most of it out
+    assert dist[True] == pytest.approx(dist[False], abs=0.01)   # one control period of lag at most
