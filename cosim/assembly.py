@@ -216,7 +216,26 @@ def build(scn: Scenario) -> Assembly:
                    mirrored=mirror, gait=gait)
     if scn["can"]["enabled"]:
         _add_can(asm)
+    if scn.connections:
+        _declared_connections(asm)
     return asm
+
+
+def _declared_connections(asm: Assembly) -> None:
+    """The scenario's own connections: each replaces whatever fed its input; the whole
+    wiring is then checked (names with a did-you-mean, units) before anything runs."""
+    from cosim.master import ConfigurationError, Wiring, parse_connection
+
+    declared = [parse_connection(c) for c in asm.scenario.connections]
+    targets = {c.target for c in declared}
+    kept = [c for c in asm.connections if parse_connection(c).target not in targets]
+    asm.connections = kept + [(c.source, c.target) for c in declared]
+    host_inputs = list(asm.host.inputs) if asm.host is not None else None
+    try:
+        Wiring(asm.components, asm.connections, asm.fixed_inputs, host_inputs)
+    except ConfigurationError as exc:
+        where = f"{asm.scenario.path}: " if asm.scenario.path else ""
+        raise ScenarioError(f"{where}connections: {exc}") from None
 
 
 def _add_can(asm: Assembly) -> None:

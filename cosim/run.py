@@ -47,6 +47,7 @@ def run_scenario(scn: Scenario | str, out_dir: Path | None = None, *, tqdm: bool
         res = master.run(stop_ns, out_dir=out, csv_every=CSV_EVERY, tqdm=tqdm, progress=snap,
                          progress_interval_ns=int(SNAPSHOT_INTERVAL_S * 1e9),
                          config={"scenario": scn.sections, "pipe": scn.pipe, "actuators": scn.actuators,
+                                 "connections": [f"{a} -> {b}" for a, b in asm.connections],
                                  "springs_stiffness_Nm_per_rad": list(asm.springs.stiffness),
                                  "springs_preload_rad": list(asm.springs.preload)})
     snap(stop_ns, stop_ns)

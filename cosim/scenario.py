@@ -112,6 +112,7 @@ class Scenario:
     sections: dict[str, dict[str, Any]]
     pipe: dict[str, Any]
     actuators: dict[str, dict[str, float]] = field(default_factory=dict)
+    connections: tuple[str, ...] = ()   # 'comp.output -> comp.input', on top of the assembly's
 
     def __getitem__(self, section: str) -> dict[str, Any]:
         return self.sections[section]
@@ -168,11 +169,12 @@ def _check(path: Path | None, section: str, key: str, value: Any, spec: Key) -> 
 
 def parse(data: dict[str, Any], path: Path | None = None, name: str | None = None) -> Scenario:
     """Validate a parsed TOML document; fill defaults."""
-    allowed = set(SCHEMA) | {"pipe", "actuators"}
+    allowed = set(SCHEMA) | {"pipe", "actuators", "connections"}
     for section in data:
         if section not in allowed:
             raise ScenarioError(f"{path or 'scenario'}: unknown section [{section}]{_suggest(section, allowed)}")
     sections: dict[str, dict[str, Any]] = {}
+    connections = _connections(path, data.get("connections", []))
     for section, keys in SCHEMA.items():
         given = data.get(section, {})
         if not isinstance(given, dict):
@@ -204,7 +206,26 @@ def parse(data: dict[str, Any], path: Path | None = None, name: str | None = Non
                 raise ScenarioError(f"{_where(path, 'actuators.' + typ, k)} must be a number, got {v!r}")
         actuators[typ] = {k: float(v) for k, v in params.items()}
     nm = sections["scenario"]["name"] or name or (path.stem if path else "scenario")
-    return Scenario(name=nm, path=path, sections=sections, pipe=data["pipe"], actuators=actuators)
+    return Scenario(name=nm, path=path, sections=sections, pipe=data["pipe"], actuators=actuators,
+                    connections=connections)
+
+
+def _connections(path: Path | None, value: Any) -> tuple[str, ...]:
+    """`connections = ["a.y -> b.u", ...]` (before any table in the file): connections
+    added to the assembly's, each replacing the one that fed the same input. Names and
+    units are checked against the built components (cosim.assembly.build)."""
+    from cosim.master import parse_connection
+
+    where = f"{path or 'scenario'}: connections"
+    if not isinstance(value, list) or not all(isinstance(c, str) for c in value):
+        raise ScenarioError(f"{where} must be a list of strings such as \"drive_M1L.w_out -> robot.M1.left.w\" "
+                            f"(at the top of the file, before any [table]), got {value!r}")
+    for c in value:
+        try:
+            parse_connection(c)
+        except ValueError as exc:
+            raise ScenarioError(f"{where}: {exc}") from None
+    return tuple(value)
 
 
 def _can_tables(path: Path | None, can: Any, key: str, enabled: bool, what: str) -> tuple[list, str]:

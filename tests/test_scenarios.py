@@ -225,3 +225,19 @@ def test_interpolating_drives_remove_the_setpoint_staircase_ringing(tmp_path: Pa
     assert ptp[False] > 0.05                     # the ringing is there (N about 1 N) ...
     assert ptp[True] < ptp[False] / 4            # ... and interpolation takes most of it out
     assert dist[True] == pytest.approx(dist[False], abs=0.01)   # one control period of lag at most
+
+
+def test_declared_connections_replace_the_assembly_wiring_and_are_checked() -> None:
+    doc = copy.deepcopy(BASE)
+    doc["connections"] = ["drive_M1L.v_track -> robot.M1.right.v_track"]  # one drive moves both tracks
+    asm = build(S.parse(doc, Path("c.toml")))
+    feeding = [src for src, dst in asm.connections if dst == "robot.M1.right.v_track"]
+    assert feeding == ["drive_M1L.v_track"]
+    with Master(asm.components, asm.connections, fixed_inputs=asm.fixed_inputs, host=asm.host) as m:
+        assert m.wiring is not None
+    for bad, message in (("drive_M1L.w_out -> drive_M1R.tau_load", "unit mismatch"),
+                         ("drive_M1L.w_ot -> robot.M1.left.v_track", "did you mean 'w_out'"),
+                         ("drive_M1L.w_out => robot.M1.left.v_track", "must read")):
+        doc["connections"] = [bad]
+        with pytest.raises(S.ScenarioError, match=message):
+            build(S.parse(doc, Path("c.toml")))
