@@ -159,17 +159,18 @@ def robot_cost() -> dict[str, Any]:
     return out
 
 
-def build_time() -> dict[str, Any]:
+def build_time(repeats: int) -> dict[str, Any]:
     """`python -m fmus build-all` into a fresh directory (cold: --force, so nothing is
-    reused but the compiled FMI wrapper object), then again (cached)."""
-    out = {}
-    with tempfile.TemporaryDirectory() as tmp:
-        for label, extra in (("cold_s", ["--force"]), ("cached_s", [])):
-            t = time.perf_counter()
-            subprocess.run([sys.executable, "-m", "fmus", "build-all", "-o", tmp, *extra], check=True,
-                           capture_output=True, cwd=ROOT)
-            out[label] = time.perf_counter() - t
-    return out
+    reused but the compiled FMI wrapper object), then again (cached); `repeats` times."""
+    runs: dict[str, list[float]] = {"cold_s": [], "cached_s": []}
+    for _ in range(repeats):
+        with tempfile.TemporaryDirectory() as tmp:
+            for label, extra in (("cold_s", ["--force"]), ("cached_s", [])):
+                t = time.perf_counter()
+                subprocess.run([sys.executable, "-m", "fmus", "build-all", "-o", tmp, *extra], check=True,
+                               capture_output=True, cwd=ROOT)
+                runs[label].append(time.perf_counter() - t)
+    return {k: spread(v) for k, v in runs.items()}
 
 
 def can_fuzz(frames: int = 100_000) -> dict[str, Any]:
@@ -328,7 +329,7 @@ def markdown(r: dict[str, Any]) -> str:
     lines += [f"| {h} | {_f(v)} |" for h, v in st["rtf_by_step_ms"].items()]
     b = r["build"]
     lines += ["", "## FMU build", "",
-              f"All classes of modelica/COCrIP: cold {b['cold_s']:.1f} s, cached {b['cached_s']:.2f} s "
+              f"All classes of modelica/COCrIP: cold {_f(b['cold_s'], ' s')}, cached {_f(b['cached_s'], ' s', '.2f')} "
               "(each a `python -m fmus build-all` process, interpreter start included)."]
     fz = r.get("can_fuzz")
     if fz:
@@ -368,7 +369,7 @@ def main(argv: list[str] | None = None) -> int:
     steps: list[tuple[str, Callable[[], Any]]] = [
         ("master", lambda: master_overhead(max(repeats, 3), 5_000 if ns.quick else 20_000)),
         ("robot", robot_cost),
-        ("build", build_time),
+        ("build", lambda: build_time(repeats)),
         ("scenarios", lambda: scenario_rtf(names, repeats, 1.0 if ns.quick else None)),
         ("can_fuzz", lambda: can_fuzz(10_000 if ns.quick else 100_000)),
         ("scaling", lambda: {"fmus": fmu_scaling((1, 3, 15, 60), repeats),
