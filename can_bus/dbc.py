@@ -16,6 +16,8 @@ traffic is not cyclic: the bus load does not count it.
 """
 from __future__ import annotations
 
+import math
+import weakref
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -296,18 +298,32 @@ def load_database(path: Path = DBC_PATH) -> can.Database:
     return cantools.database.load_file(str(path))
 
 
+_BOUNDS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _bounds(message: can.Message) -> tuple[tuple[str, float, float, float | None, float | None], ...]:
+    # per message object (every frame is checked): name, the range widened by half a bit
+    # (the ends themselves decode with rounding error), the range
+    b = _BOUNDS.get(message)
+    if b is None:
+        b = tuple((sig.name,
+                   -math.inf if sig.minimum is None else sig.minimum - abs(sig.scale) / 2,
+                   math.inf if sig.maximum is None else sig.maximum + abs(sig.scale) / 2,
+                   sig.minimum, sig.maximum) for sig in message.signals)
+        _BOUNDS[message] = b
+    return b
+
+
 def out_of_range(message: can.Message, decoded: Mapping[str, float]) -> list[str]:
     """Signals of a decoded (scaled, choices not decoded) frame outside their range.
 
     cantools checks ranges when encoding only; a received frame's raw integer can
     hold values beyond the documented range, which must not reach a drive."""
     bad = []
-    for sig in message.signals:
-        v = decoded.get(sig.name)
+    for name, lo, hi, mn, mx in _bounds(message):
+        v = decoded.get(name)
         if v is None or isinstance(v, str):
             continue
-        # Half a bit of slack: the range ends themselves decode with rounding error.
-        v, slack = float(v), abs(sig.scale) / 2
-        if (sig.minimum is not None and v < sig.minimum - slack) or (sig.maximum is not None and v > sig.maximum + slack):
-            bad.append(f"{sig.name} = {v:g} outside [{sig.minimum:g}, {sig.maximum:g}]")
+        if not lo <= v <= hi:
+            bad.append(f"{name} = {float(v):g} outside [{mn:g}, {mx:g}]")
     return bad
