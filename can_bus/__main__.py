@@ -45,6 +45,18 @@ def _dbc(ns: argparse.Namespace) -> int:
     return 0
 
 
+def _eds(ns: argparse.Namespace) -> int:
+    from can_bus import eds
+
+    if ns.check:
+        same = eds.eds_up_to_date()
+        print(f"{eds.EDS_DIR}: {'up to date' if same else 'differs from the drives (run python -m can_bus eds)'}")
+        return 0 if same else 1
+    for p in eds.write_eds():
+        print(p)
+    return 0
+
+
 def _replay(ns: argparse.Namespace) -> int:
     from can_bus import replay
 
@@ -85,6 +97,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("dbc", allow_abbrev=False, help="write can_bus/cocrip.dbc from can_bus/dbc.py")
     p.add_argument("--check", action="store_true", help="only report whether the file is up to date")
     p.set_defaults(handler=_dbc)
+    p = sub.add_parser("eds", allow_abbrev=False, help="write can_bus/eds/<kind>.eds, the drives' object "
+                                                     "dictionaries as CANopen EDS files")
+    p.add_argument("--check", action="store_true", help="only report whether the files are up to date")
+    p.set_defaults(handler=_eds)
     p = sub.add_parser("replay", allow_abbrev=False, help="replay a log's host frames against a scenario",
                        description="Feed the host controller's recorded frames (NMT, SYNC, RPDOs, SDO "
                                    "requests) from LOG into a co-simulation of SCENARIO (CAN enabled) at "

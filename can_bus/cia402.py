@@ -205,6 +205,16 @@ class DriveNode:
                    minimum=0, maximum=0xFFFF)
         od.add(0x1800, 1, "TPDO1 COB-ID", TPDO1_BASE + n, "ro")
         od.add(0x1800, 2, "TPDO1 transmission type", 1, "ro")
+        # The static PDO mappings (CiA 301 0x1600/0x1A00: object << 16 | sub << 8 | bits),
+        # as the DBC lays the PDOs out.
+        for index, msg in ((0x1600, self.rpdo1), (0x1601, self.rpdo2), (0x1A00, self.tpdo1)):
+            if msg is None:
+                continue
+            sigs = sorted(msg.signals, key=lambda sg: sg.start)
+            od.add(index, 0, f"{msg.name.split('_')[0]} number of mapped objects", len(sigs), "ro")
+            for k, sg in enumerate(sigs, 1):
+                od.add(index, k, f"{msg.name.split('_')[0]} mapped object {k}",
+                       (dbc.SIGNAL_OBJECT[sg.name] << 16) | sg.length, "ro")
         od.add(0x603F, 0, "Error code", 0, "ro")
         od.add(0x6007, 0, "Abort connection option code", 3, "rw", minimum=0, maximum=3)
         od.add(0x6040, 0, "Controlword", 0, "rw", minimum=0, maximum=0xFFFF)
@@ -232,6 +242,13 @@ class DriveNode:
             name = {0x60FF: "Target velocity", 0x6071: "Target torque", 0x607A: "Target position"}[idx]
             od.add(idx, 0, name, 0.0, "rw", unit)
         parameters.add_entries(od, self.kind)   # gains and limits (can_bus.parameters)
+        # CiA 301: a record's sub-index 0 holds its highest sub-index
+        subs: dict[int, list[int]] = {}
+        for e in od:
+            subs.setdefault(e.index, []).append(e.sub)
+        for index, ss in subs.items():
+            if 0 not in ss:
+                od.add(index, 0, "Highest sub-index supported", max(ss), "ro")
         od.on_write(0x6040, 0, self.controlword)
         od.on_write(0x6060, 0, self._mode_written, self._check_mode)
         od.on_write(0x605A, 0, lambda v: setattr(self.sm, "quick_stop_option", int(v)))

@@ -134,7 +134,8 @@ SDO_OBJECTS: dict[int, str] = {
     0x1000: "DeviceType", 0x1001: "ErrorRegister", 0x1005: "CobIdSync", 0x1014: "CobIdEmcy",
     0x1016: "ConsumerHeartbeatTime", 0x1017: "ProducerHeartbeatTime",
     0x1400: "Rpdo1CommunicationParameter", 0x1401: "Rpdo2CommunicationParameter",
-    0x1800: "Tpdo1CommunicationParameter",
+    0x1600: "Rpdo1Mapping", 0x1601: "Rpdo2Mapping",
+    0x1800: "Tpdo1CommunicationParameter", 0x1A00: "Tpdo1Mapping",
     0x2001: "TorqueControlParameters", 0x2002: "SeriesSpring", 0x2003: "VelocityLoopCrossover",
     0x2010: "TorqueWindow",
     0x6007: "AbortConnectionOptionCode", 0x603F: "ErrorCode", 0x6040: "Controlword", 0x6041: "Statusword",
@@ -260,6 +261,12 @@ def messages(nodes: Mapping[str, int] | None = None) -> list[MessageSpec]:
     for d in drives(nodes):
         out += _drive_messages(d)
     return sorted(out, key=lambda m: m.frame_id)
+
+
+# PDO signal name -> the CiA 402 object it maps (the same for every drive): the drives'
+# PDO mapping objects 0x1600/0x1601/0x1A00 are written from it.
+SIGNAL_OBJECT: dict[str, int] = {s.name: s.od_index for m in messages() for s in m.signals
+                                 if s.od_index is not None and m.name.startswith(("RPDO", "TPDO"))}
 
 
 def _signal(s: SignalSpec, receivers: tuple[str, ...]) -> can.Signal:

@@ -1,0 +1,85 @@
+"""The drives' object dictionaries as CANopen EDS files (`can_bus/eds/<kind>.eds`), written
+with the canopen library, so that CANopen tools (and canopen's own SDO client) know every
+object the emulated drives serve.
+
+One file per drive kind (crawler, sea, roll), taken from the kind's first drive: its
+node-specific defaults (the COB-IDs of 0x1014, 0x1400, 0x1800) are that node's. Data types
+follow what the SDO server (can_bus.sdo) puts on the wire: integer objects as INTEGER32
+(signed, little-endian), the SI quantities as REAL32. Object names are the dictionary's;
+records take the DBC's object names (dbc.SDO_OBJECTS); their sub-index 0 (the highest
+sub-index) is INTEGER32 too, where CiA 301 has UNSIGNED8, because the server sends every
+integer as 4 bytes. `python -m can_bus eds` regenerates the files; a test
+checks the committed ones are what the drives serve.
+"""
+from __future__ import annotations
+
+from collections import defaultdict
+from pathlib import Path
+
+from canopen import objectdictionary as cod
+
+from can_bus import dbc
+from can_bus.cia402 import DriveNode
+from can_bus.drives import DriveKind, drives
+
+EDS_DIR = Path(__file__).resolve().parent / "eds"
+
+
+def drive_od(kind: DriveKind) -> cod.ObjectDictionary:
+    """canopen's object dictionary of a drive of this kind, from the emulated drive's."""
+    drive = next(d for d in drives() if d.kind is kind)
+    node = DriveNode(drive, dbc.build_database())
+    by_index: dict[int, list] = defaultdict(list)
+    for e in node.od:
+        by_index[e.index].append(e)
+    od = cod.ObjectDictionary()
+    od.device_information.product_name = f"COCrIP emulated {kind.value} drive (CiA 402)"
+    od.device_information.vendor_name = "COCrIP-cosim"
+    for index, entries in sorted(by_index.items()):
+        if len(entries) == 1 and entries[0].sub == 0:
+            od.add_object(_variable(entries[0], entries[0].name, index, 0))
+            continue
+        record = cod.ODRecord(dbc.SDO_OBJECTS.get(index, entries[0].name), index)
+        for e in entries:
+            record.add_member(_variable(e, e.name, index, e.sub))
+        od.add_object(record)
+    return od
+
+
+def _variable(e, name: str, index: int, sub: int) -> cod.ODVariable:
+    v = cod.ODVariable(name, index, sub)
+    v.data_type = cod.INTEGER32 if e.integer else cod.REAL32
+    v.access_type = e.access
+    v.default = int(e.value) if e.integer else float(e.value)
+    v.unit = e.unit
+    if e.minimum is not None:
+        v.min = int(e.minimum) if e.integer else float(e.minimum)
+    if e.maximum is not None:
+        v.max = int(e.maximum) if e.integer else float(e.maximum)
+    return v
+
+
+def eds_text(kind: DriveKind) -> str:
+    """The EDS of a drive kind, without the export's time stamps (so that it is stable)."""
+    import io
+
+    buf = io.StringIO()
+    cod.export_od(drive_od(kind), buf, doc_type="eds")
+    keep = [ln for ln in buf.getvalue().splitlines()
+            if not ln.startswith(("CreationTime", "CreationDate", "ModificationTime", "ModificationDate"))]
+    return "\n".join(keep) + "\n"
+
+
+def write_eds(out_dir: Path = EDS_DIR) -> list[Path]:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for kind in DriveKind:
+        p = out_dir / f"{kind.value}.eds"
+        p.write_text(eds_text(kind))
+        paths.append(p)
+    return paths
+
+
+def eds_up_to_date(out_dir: Path = EDS_DIR) -> bool:
+    return all((out_dir / f"{k.value}.eds").exists() and (out_dir / f"{k.value}.eds").read_text() == eds_text(k)
+               for k in DriveKind)
