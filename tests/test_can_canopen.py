@@ -1,6 +1,7 @@
 """Interoperability with the canopen library: its EDS reader knows every object the
-emulated drives serve, and its SDO client reads and writes them through our SDO server
-over a python-can virtual bus (real frames; a Notifier thread here, in a test only)."""
+emulated drives serve, its SDO client reads and writes them through our SDO server, and
+its NMT master starts a drive and reads its heartbeat, over a python-can virtual bus
+(real frames; a Notifier thread here, in a test only)."""
 from __future__ import annotations
 
 import itertools
@@ -35,22 +36,28 @@ def test_canopen_reads_every_object_of_the_eds(kind: DriveKind) -> None:
 
 
 class _Server(can.Listener):
-    """Our SDO server (can_bus.sdo.serve) answering on the bus for one drive node."""
+    """One drive node on the bus: our SDO server (can_bus.sdo.serve) answers its SDO
+    requests; NMT commands go to the node, which then sends its heartbeat."""
 
     def __init__(self, bus: can.BusABC, node: DriveNode):
         self.bus, self.node = bus, node
 
+    def _send(self, fid: int, data: bytes) -> None:
+        self.bus.send(can.Message(arbitration_id=fid, data=data, is_extended_id=False))
+
     def on_message_received(self, msg: can.Message) -> None:
         if msg.arbitration_id == sdo.SDO_RX_BASE + self.node.node_id:
-            resp = sdo.serve(self.node.od, bytes(msg.data))
-            self.bus.send(can.Message(arbitration_id=sdo.SDO_TX_BASE + self.node.node_id, data=resp,
-                                      is_extended_id=False))
+            self._send(sdo.SDO_TX_BASE + self.node.node_id, sdo.serve(self.node.od, bytes(msg.data)))
+        elif msg.arbitration_id == 0x000:
+            self.node.receive(0x000, bytes(msg.data))
+            self._send(0x700 + self.node.node_id, self.node.heartbeat())
 
 
 @pytest.fixture()
 def remote() -> tuple[canopen.RemoteNode, DriveNode]:
     drive = next(d for d in drives() if d.kind is DriveKind.CRAWLER)
     node = DriveNode(drive, build_database())
+    node.boot()
     channel = f"canopen-test-{next(_channels)}"
     server_bus = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
     notifier = can.Notifier(server_bus, [_Server(server_bus, node)], timeout=0.01)
@@ -88,3 +95,12 @@ def test_canopen_sdo_client_sees_our_aborts(remote) -> None:
     with pytest.raises(canopen.SdoAbortedError) as info:
         client.sdo.upload(0x2FFF, 0)                                   # no such object
     assert info.value.code == ABORT_NO_OBJECT
+
+
+def test_canopen_nmt_master_starts_the_drive_and_reads_its_heartbeat(remote) -> None:
+    client, node = remote
+    client.nmt.state = "OPERATIONAL"          # canopen sends NMT start to the node
+    assert client.nmt.wait_for_heartbeat(timeout=2.0) == "OPERATIONAL"
+    assert node.nmt_state == 0x05             # the emulated drive is operational
+    client.nmt.state = "PRE-OPERATIONAL"
+    assert client.nmt.wait_for_heartbeat(timeout=2.0) == "PRE-OPERATIONAL"
