@@ -36,25 +36,27 @@ def _load(ns: argparse.Namespace) -> int:
     return 0
 
 
-def _dbc(ns: argparse.Namespace) -> int:
-    if ns.check:
-        same = dbc.dbc_up_to_date()
-        print(f"{dbc.DBC_PATH}: {'up to date' if same else 'differs from can_bus/dbc.py (run python -m can_bus dbc)'}")
+def _generated(check: bool, where: object, up_to_date, write, how: str) -> int:
+    """A generated file set: report whether it is what its source gives, or write it."""
+    if check:
+        same = up_to_date()
+        print(f"{where}: {'up to date' if same else f'differs from {how}'}")
         return 0 if same else 1
-    print(dbc.write_dbc())
+    for p in write():
+        print(p)
     return 0
+
+
+def _dbc(ns: argparse.Namespace) -> int:
+    return _generated(ns.check, dbc.DBC_PATH, dbc.dbc_up_to_date, lambda: [dbc.write_dbc()],
+                      "can_bus/dbc.py (run python -m can_bus dbc)")
 
 
 def _eds(ns: argparse.Namespace) -> int:
     from can_bus import eds
 
-    if ns.check:
-        same = eds.eds_up_to_date()
-        print(f"{eds.EDS_DIR}: {'up to date' if same else 'differs from the drives (run python -m can_bus eds)'}")
-        return 0 if same else 1
-    for p in eds.write_eds():
-        print(p)
-    return 0
+    return _generated(ns.check, eds.EDS_DIR, eds.eds_up_to_date, eds.write_eds,
+                      "the drives (run python -m can_bus eds)")
 
 
 def _replay(ns: argparse.Namespace) -> int:
@@ -85,8 +87,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="command", metavar="COMMAND", required=True)
     p = sub.add_parser("load", allow_abbrev=False, help="bus load per bus and control rate",
                        description="Frames/s, bits per frame (worst-case and typical stuffing), utilization "
-                                   "and the highest safe rate per bus. Exit 2 above 100 %% (or on a bad "
-                                   "configuration), a warning above 70 %%.")
+                                   "and the highest safe rate per bus. Exit 2 above 100 % (or on a bad "
+                                   "configuration), a warning above 70 %.")
     p.add_argument("--config", metavar="FILE.toml", help="bitrate, buses, rate_hz, heartbeat_ms, [nodes], [bus_of]")
     p.add_argument("--nodes", type=int, help="use the first N drives in node-ID order (default: all 15)")
     p.add_argument("--rate", type=float, nargs="+", metavar="HZ", help="control rate(s) in Hz (default 100)")

@@ -218,14 +218,12 @@ def _run_bend(ns: argparse.Namespace) -> int:
 @_guard
 def _run_mu_lim(ns: argparse.Namespace) -> int:
     from .friction import friction_limit
-    from .geometry import straight_posture
-    from .springs import torque_from_stiffness
+    from .vertical import spring_moments
     s = _settings(ns)
     torques = None
     if ns.stiffness is not None:
         k = np.asarray(ns.stiffness) * 180 / math.pi      # N m/deg -> N m/rad
-        q = straight_posture(s.robot, 1).spring_angles
-        torques = torque_from_stiffness(k, q, np.asarray(s.preload))
+        torques = spring_moments(s.robot, k, s.preload)
     fl = friction_limit(s.robot, s.mu, torques=torques, mu_cap=s.mu_cap,
                         inclination=s.inclination)
     if ns.plot:

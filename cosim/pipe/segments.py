@@ -36,8 +36,22 @@ def check_mu(value: object, name: str = "mu") -> float:
     return v
 
 
+class _ConstantDiameter:
+    """A segment of one inner diameter: the same at its inlet and outlet."""
+
+    diameter: float
+
+    @property
+    def diameter_in(self) -> float:
+        return self.diameter
+
+    @property
+    def diameter_out(self) -> float:
+        return self.diameter
+
+
 @dataclass(frozen=True)
-class Straight:
+class Straight(_ConstantDiameter):
     """Straight pipe of constant inner diameter."""
 
     length: float
@@ -50,14 +64,6 @@ class Straight:
         check_positive("length", self.length)
         check_positive("diameter", self.diameter)
         check_mu(self.mu)
-
-    @property
-    def diameter_in(self) -> float:
-        return self.diameter
-
-    @property
-    def diameter_out(self) -> float:
-        return self.diameter
 
     @property
     def turn(self) -> float:
@@ -96,7 +102,7 @@ Reducer = Cone
 
 
 @dataclass(frozen=True)
-class Elbow:
+class Elbow(_ConstantDiameter):
     """Circular bend: signed angle (rad, > 0 turns left / counter-clockwise) and
     centre-line bend radius Rc (m)."""
 
@@ -127,14 +133,6 @@ class Elbow:
     @property
     def length(self) -> float:
         return abs(self.angle) * self.bend_radius
-
-    @property
-    def diameter_in(self) -> float:
-        return self.diameter
-
-    @property
-    def diameter_out(self) -> float:
-        return self.diameter
 
     @property
     def turn(self) -> float:
