@@ -42,8 +42,9 @@ as python-can reads them (.log: as recorded; .asc: relative to its first frame; 
 wall-clock times as recorded, others relative to the first frame's millisecond).
 Frames before the origin are not replayed.
 
-Exit codes of the command: 0 feedback within tolerance, 1 differences beyond tolerance or
-recorded feedback the model did not produce, 2 bad input.
+Exit codes of the command: 0 feedback within tolerance, 1 differences beyond tolerance,
+recorded feedback the model did not produce, or no recorded feedback to compare at all
+(a log of host frames only, or feedback outside the replayed time range), 2 bad input.
 """
 from __future__ import annotations
 
@@ -466,16 +467,34 @@ def replay(log: str | Path, scenario: Any, *, out_dir: str | Path | None = None,
     model = [LogFrame(int(round(m.timestamp * 1e9)), int(m.channel), m.arbitration_id, bytes(m.data), k)
              for k, m in enumerate(net.log, 1)]
     report = compare(rec, model, db, net, stop, default_tol, rules)
+    if not report["frames_feedback"]["compared"]:
+        report["ok"] = False
+        report["nothing_compared"] = _why_nothing_compared(raw, stop, origin)
     report.update({"log": str(log), "scenario": scn.name, "offset_s": origin.offset_s,
                    "time_origin": {"rule": origin.rule, "why": origin.why},
                    "frames_host": {"in_log": len(host_all), "replayed": len(host), "after_end": after}})
     report = {k: report[k] for k in ("log", "scenario", "duration_s", "offset_s", "time_origin", "ok", "identical",
-                                     "first_beyond", "frames_host", "frames_feedback", "signals")}
+                                     "first_beyond", "nothing_compared", "frames_host", "frames_feedback", "signals")
+              if k in report}
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         (out / "replay.json").write_text(json.dumps(report, indent=2))
         net.write_log(out / "can.log")
     return ReplayResult(report, res.data, net, rec)
+
+
+def _why_nothing_compared(frames: Sequence[LogFrame], stop_ns: int, origin: Any) -> str:
+    """Why a replay paired no recorded feedback frame with the model's: a log that agrees
+    with the model on nothing is not a log that agrees with it."""
+    tpdo = [f for f in frames if f.kind == "TPDO1"]
+    if not tpdo:
+        return ("the log holds no drive feedback (TPDO) frames, only the host's: there is nothing to compare "
+                "the model with")
+    before = sum(1 for f in tpdo if f.t_ns < 0)
+    after = sum(1 for f in tpdo if f.t_ns >= stop_ns)
+    return (f"none of the log's {len(tpdo)} feedback (TPDO) frames lies in the replayed time range 0 .. "
+            f"{stop_ns / 1e9:g} s: {before} before the time origin ({origin.describe()}), {after} at or after "
+            "the end (set --offset or --duration)")
 
 
 def compare(recorded: Sequence[LogFrame], model: Sequence[LogFrame], db: Any, net: Any, stop_ns: int,
@@ -563,6 +582,8 @@ def format_report(report: dict[str, Any]) -> str:
     origin = report.get("time_origin")
     if origin:
         lines.insert(1, f"time origin: {origin['rule']}, offset {report['offset_s']:.9g} s ({origin['why']})")
+    if report.get("nothing_compared"):
+        return "\n".join(lines + [f"result: NOTHING COMPARED: {report['nothing_compared']}"])
     sig = report["signals"]
     diff = [(n, s) for n, s in sig.items() if s["max_error"] > 0]
     diff.sort(key=lambda x: (x[1]["first_beyond_s"] is None, x[1]["first_beyond_s"] or 0.0, x[0]))

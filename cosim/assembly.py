@@ -12,9 +12,11 @@ from pathlib import Path
 import numpy as np
 
 from cosim.design import RobotParams, VerticalDesign, straight_posture, vertical_design
+from cosim.invariants import PipeInvariants
 from cosim.master import Component, FMUComponent, HostController, Port
 from cosim.pipe import Network, Straight, network_from_dict
 from cosim.robot import DynamicsParams, RobotComponent
+from cosim.robot.errors import RobotParameterError
 from cosim.robot.params import Springs
 from cosim.robot.pipe_walls import NetworkWalls, place_posture
 from cosim.scenario import Scenario, ScenarioError
@@ -49,11 +51,13 @@ class RobotInPipe(Component):
 
     Walls are exact lines/circles per segment, so they only need refreshing when a contact
     may have moved onto another segment: every `refresh_every` steps (never in a uniform
-    straight pipe)."""
+    straight pipe). After every step the physical invariants are checked
+    (cosim.invariants): a robot outside its pipe ends the run as invalid."""
 
     def __init__(self, robot: RobotComponent, walls: NetworkWalls, refresh_every: int):
         super().__init__(robot.name, [Port(n, u) for n, u in robot.inputs], [Port(n, u) for n, u in robot.outputs])
         self.robot, self.walls, self.refresh_every = robot, walls, refresh_every
+        self.invariants = PipeInvariants(robot, walls.net, robot.name)
         self._k = 0
 
     def setup(self, start_time_ns: int) -> None:
@@ -68,6 +72,7 @@ class RobotInPipe(Component):
             self.robot.refresh_walls(self.walls)
         self._k += 1
         self.robot.step(t_ns, h_ns)
+        self.invariants.check(t_ns + h_ns)
 
     def get_outputs(self) -> np.ndarray:
         return self.robot.get_outputs()
@@ -143,16 +148,70 @@ def wants_mirror(scn: Scenario) -> bool:
     return side == "right"
 
 
+def link_axial(p: RobotParams) -> float:
+    """Length of a link along a straight pipe (it spans the pipe in the zig-zag), m."""
+    return math.sqrt(max(p.link_length ** 2 - (p.pipe_diameter - p.module_diameter) ** 2, 0.0))
+
+
+def straight_length(p: RobotParams) -> float:
+    """Length of the robot along a straight pipe (its zig-zag posture), m."""
+    return 3 * p.module_length + 2 * link_axial(p)
+
+
+def _where(scn: Scenario, section: str, key: str) -> str:
+    return f"{scn.path}: [{section}] {key}" if scn.path else f"[{section}] {key}"
+
+
+def check_travel(scn: Scenario, net: Network, params: RobotParams) -> None:
+    """Refuse a stop_after_m that would carry the robot past an end of the pipe: M1's
+    leading end beyond the far end, or (descending) M3's trailing end before the start."""
+    g, s0 = scn["gait"], scn["robot"]["start_s"]
+    if g["stop_after_m"] is None:
+        return
+    ramp = abs(g["speed_m_s"]) * g["ramp_s"] / 2            # covered while the speed ramps down
+    room = s0 - straight_length(params) if g["descend"] else net.total_length - s0
+    if g["stop_after_m"] + ramp > room:
+        end = "start (s = 0)" if g["descend"] else f"end (s = {net.total_length:g} m)"
+        allowed = f"stop_after_m <= {room - ramp:.4g} m" if room > ramp else "no travel fits"
+        raise ScenarioError(f"{_where(scn, 'gait', 'stop_after_m')} = {g['stop_after_m']:g} m carries the robot past "
+                            f"the pipe's {end}: from [robot] start_s = {s0:g} m there are {room:.4g} m, and the stop "
+                            f"ramp adds {ramp:.4g} m; allowed: {allowed}")
+
+
+def check_actuator_parameters(scn: Scenario) -> None:
+    """Every [actuators.<type>] value names a parameter of that FMU and lies within the
+    min/max its modelDescription declares (from the Modelica parameter's bounds)."""
+    from fmpy import read_model_description
+
+    from cosim.master.fmu import out_of_range
+    from cosim.suggest import did_you_mean
+
+    for typ, params in scn.actuators.items():
+        md = read_model_description(str(_fmu(typ)))
+        settable = {v.name: v for v in md.modelVariables if v.causality == "parameter"}
+        for key, value in params.items():
+            where = _where(scn, f"actuators.{typ}", key)
+            v = settable.get(key)
+            if v is None:
+                raise ScenarioError(f"{where}: {typ} has no such parameter" + did_you_mean(key, settable, "parameter"))
+            why = out_of_range(v, value) if v.type == "Real" else None
+            if why is not None:
+                raise ScenarioError(f"{where} = {why}" + (f" ({v.description})" if v.description else ""))
+
+
 def build(scn: Scenario) -> Assembly:
     """Components, connections and the gait for one scenario."""
     mirror = wants_mirror(scn)
     net = network_from_dict(mirrored_pipe(scn.pipe) if mirror else scn.pipe, source=str(scn.path or "pipe"))
     s0 = scn["robot"]["start_s"]
     if s0 > net.total_length:
-        raise ScenarioError(f"{scn.path}: [robot] start_s = {s0:g} m is beyond the pipe's end ({net.total_length:g} m)")
+        raise ScenarioError(f"{_where(scn, 'robot', 'start_s')} = {s0:g} m is beyond the pipe's end: allowed "
+                            f"[0, {net.total_length:g}] m")
     D0 = float(net.diameter(s0))
     foldable = scn["robot"]["modules"] == "foldable"
     params = dataclasses.replace(RobotParams(), pipe_diameter=D0)
+    check_travel(scn, net, params)
+    check_actuator_parameters(scn)
     sp = scn["springs"]
     design_params = dataclasses.replace(params, pipe_diameter=sp["design_diameter"] or D0)
     design = vertical_design(design_params, mu=sp["design_mu"] or DEFAULT_DESIGN_MU, sharing=sp["sharing"])
@@ -176,7 +235,10 @@ def build(scn: Scenario) -> Assembly:
     # of a stiff spring to a light hinge is unstable.
     dyn = DynamicsParams(hinge_coupling_stiffness=sea["c_spring"], hinge_coupling_damping=sea["d_spring"], **dyn_kw)
     walls = NetworkWalls(net)
-    posture = place_posture(straight_posture(params, params.submodules if foldable else 1), net, s0)
+    try:
+        posture = place_posture(straight_posture(params, params.submodules if foldable else 1), net, s0)
+    except RobotParameterError as exc:
+        raise ScenarioError(f"{_where(scn, 'robot', 'start_s')} = {s0:g} m: the robot does not fit there: {exc}") from None
     robot = RobotComponent(springs, params, dyn, kinds="foldable" if foldable else "rigid",
                            posture=posture, walls=walls)
     uniform = len(net) == 1 and isinstance(net.placed[0].segment, Straight)
@@ -312,16 +374,15 @@ class Gait:
         self.v_at_stop = 0.0
         # Arc-length offset of every hinge behind M1's leading end, and its module's wall
         # side (+1 left: M1, M3; -1 right: M2), in the straight zig-zag.
-        l, L = params.module_length, params.link_length
-        link_axial = math.sqrt(max(L * L - (params.pipe_diameter - params.module_diameter) ** 2, 0.0))
+        l, la = params.module_length, link_axial(params)
         self.l_sub = l / params.submodules
         self.hinges = []
         for h in seas:  # names sea_M<i>H<k>
             i, k = int(h[5]) - 1, int(h[7])
-            self.hinges.append((i * (l + link_axial) + k * self.l_sub, 1 if i != 1 else -1, i))
+            self.hinges.append((i * (l + la) + k * self.l_sub, 1 if i != 1 else -1, i))
         self.half_gap = (params.pipe_diameter - params.module_diameter) / 2
         # Each module's centre behind M1's leading end and its wall, for the bend speeds.
-        self._mod_offsets = np.array([i * (l + link_axial) + l / 2 for i in range(3)])
+        self._mod_offsets = np.array([i * (l + la) + l / 2 for i in range(3)])
         self._mod_sides = np.array([1.0, -1.0, 1.0])
         self._mod_half = l / 2
         self.drive_module = [int(d[7]) - 1 for d in drives]   # names drive_M<i><L/R>
@@ -333,7 +394,7 @@ class Gait:
         """Track speed command at time t with the robot at arc length s."""
         if self.s0 is None:
             self.s0 = s
-        if self.stop_after is not None and self.stopped_at is None and s - self.s0 >= self.stop_after:
+        if self.stop_after is not None and self.stopped_at is None and abs(s - self.s0) >= self.stop_after:
             self.stopped_at, self.v_at_stop = t, self._ramped(t)
         if self.stopped_at is not None:
             frac = 1.0 if self.ramp <= 0 else max(0.0, 1.0 - (t - self.stopped_at) / self.ramp)

@@ -62,9 +62,9 @@ def scenario_rtf(names: Sequence[str], repeats: int, duration_s: float | None = 
     with tempfile.TemporaryDirectory() as tmp:
         for name in names:
             doc = tomllib.loads((S.SCENARIO_DIR / f"{name}.toml").read_text())
-            if duration_s is not None:
-                doc["scenario"]["duration_s"] = min(duration_s, doc["scenario"]["duration_s"])
             faults = bool(doc.get("can", {}).get("fault") or doc.get("can", {}).get("sdo"))
+            if duration_s is not None and not faults:   # a shortened run could end before its faults
+                doc["scenario"]["duration_s"] = min(duration_s, doc["scenario"]["duration_s"])
             rtf: dict[str, list[float]] = {"can": [], "no_can": []}
             for k in range(repeats):
                 for can in ((True,) if faults else (True, False)):

@@ -1,8 +1,9 @@
 """The checks of a run: what a designer asks of the springs, motors and gains.
 
-Each check returns {passed, value, limit, ...} from the recorded time series; limits come
-from the actuators (torque saturation), the paper (hinge limit), the quasi-static design
-(spring torques, required drive torque) and the scenario (tolerances).
+Each check returns {passed, value, unit, limit, limit_source, note, ...} from the
+recorded time series: `value` is the measured quantity the verdict compares with
+`limit`, and `limit_source` says where the limit comes from (the actuators' ratings,
+the paper, the quasi-static design, the scenario's tolerances).
 """
 from __future__ import annotations
 
@@ -12,12 +13,32 @@ from typing import Any
 import numpy as np
 
 # A contact carrying less than this is effectively off the wall (the model's own noise
-# floor, far below the newtons of clamping): its bristle state says nothing about slip.
+# floor, far below the newtons of clamping): its slip says nothing about the track's.
 LOADED_N = 0.05
 
 
 def _cols(data: dict[str, np.ndarray], suffix: str, prefix: str = "") -> list[str]:
     return [k for k in data if k.endswith(suffix) and k.startswith(prefix)]
+
+
+def _dt(t: np.ndarray) -> np.ndarray:
+    """Length of the interval each sample stands for (s): the step that starts there."""
+    return np.diff(t, append=t[-1]) if t.size else t
+
+
+def _spans(hit: np.ndarray, t: np.ndarray) -> dict[str, float]:
+    k = np.flatnonzero(hit)
+    return {"first_s": float(t[k[0]]), "last_s": float(t[k[-1]]), "time_s": float(np.sum(_dt(t)[k]))}
+
+
+def _longest_spell(hit: np.ndarray, t: np.ndarray) -> float:
+    """Longest uninterrupted time (s) for which `hit` holds."""
+    if not np.any(hit):
+        return 0.0
+    edges = np.diff(np.r_[0, hit.astype(np.int8), 0])
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    dt = np.cumsum(np.r_[0.0, _dt(t)])
+    return float(np.max(dt[stops] - dt[starts]))
 
 
 def steady_window(t: np.ndarray, v_cmd: np.ndarray, speed: float, settle_s: float = 0.15) -> np.ndarray:
@@ -36,69 +57,115 @@ def steady_window(t: np.ndarray, v_cmd: np.ndarray, speed: float, settle_s: floa
     return ok
 
 
-def drive_torque(data, tau_max: float, required: float) -> dict[str, Any]:
+def drive_torque(data, t: np.ndarray, window: np.ndarray, tau_max: float, required: np.ndarray | None,
+                 saturation_max_s: float) -> dict[str, Any]:
+    """The crawler drives against their torque limit: peak, RMS, time in saturation, the
+    margin to the limit, and the steady-crawl mean against the quasi-static need.
+
+    Fails when one drive stays saturated longer than saturation_max_s at a stretch (a
+    current limit held that long is no longer a transient: the drive is stalled or
+    undersized), or when its torque exceeds the limit (the limit did not hold).
+    required: (n, 6) quasi-static torque per drive and sample (None where unknown)."""
     cols = _cols(data, ".tau_out", "drive_")
-    peak = float(max(np.max(np.abs(data[c])) for c in cols))
-    sat = float(max(np.max(data[c.replace("tau_out", "saturated")]) for c in cols))
-    return {"passed": bool(peak <= tau_max * 1.01 and sat < 0.5), "value": peak, "limit": tau_max,
-            "unit": "N m", "design_required_Nm": required, "peak_saturation_indicator": sat,
-            "note": "peak |drive torque| over the 6 crawler drives vs the 1 N m saturation; "
-                    "design_required_Nm is the quasi-static torque per motor for climbing"}
+    tau = np.array([data[c] for c in cols])
+    sat = np.array([data[c.replace("tau_out", "saturated")] > 0.5 for c in cols])
+    peak = float(np.max(np.abs(tau)))
+    rms = np.sqrt(np.mean(tau ** 2, axis=1))
+    spells = [_longest_spell(s, t) for s in sat]
+    total = [float(np.sum(_dt(t)[s])) for s in sat]
+    steady = None
+    if np.any(window):
+        mean = tau[:, window].mean(axis=1)
+        need = None if required is None else np.asarray(required)[window].mean(axis=0)
+        steady = {"mean_Nm": mean.tolist(), "quasi_static_Nm": None if need is None else need.tolist(),
+                  "ratio": None if need is None else [float(m / q) if abs(q) > 1e-3 else None
+                                                      for m, q in zip(mean, need)],
+                  "note": "steady crawling in straight pipe. The quasi-static need is the traction at the "
+                          "sprocket; the drive's torque k_t N i also covers its motor friction and gear loss. "
+                          "The ratio is left out where the need is below 1 mN m (no gravity along the pipe)"}
+    worst = int(np.argmax(spells))
+    return {"passed": bool(max(spells) <= saturation_max_s and peak <= tau_max * 1.01),
+            "value": max(spells), "unit": "s", "limit": saturation_max_s,
+            "limit_source": "[checks] saturation_max_s: longest time a drive may hold its current limit",
+            "drive": cols[worst].split(".")[0], "peak_Nm": peak, "tau_max_Nm": tau_max,
+            "margin_Nm": tau_max - peak, "margin_fraction": (tau_max - peak) / tau_max,
+            "rms_Nm": {c.split(".")[0]: float(r) for c, r in zip(cols, rms)},
+            "time_saturated_s": {c.split(".")[0]: v for c, v in zip(cols, total)},
+            "steady": steady,
+            "note": "longest stretch of current-limit saturation over the 6 crawler drives (indicator > 0.5), "
+                    "and the peak |torque| against the drives' tau_max (DriveMotor parameter)"}
 
 
-def _tracks(slides: list[str]) -> dict[str, list[str]]:
-    """Slide columns grouped by track: a module's contacts on one wall ("M1.c2.own" and
+def _tracks(cols: list[str]) -> dict[str, list[str]]:
+    """v_slip columns grouped by track: a module's contacts on one wall ("M1.c2.own" and
     "M1.2.own" belong to track "M1.own"). One drive pair moves the whole track."""
     out: dict[str, list[str]] = {}
-    for c in slides:
-        name = c[len("robot."):-len(".slide")]
-        module, *_, wall = name.split(".")
+    for c in cols:
+        module, *_, wall = c[len("robot."):-len(".v_slip")].split(".")
         out.setdefault(f"{module}.{wall}", []).append(c)
     return out
 
 
-def _spans(hit: np.ndarray, t: np.ndarray) -> dict[str, float]:
-    k = np.flatnonzero(hit)
-    return {"first_s": float(t[k[0]]), "last_s": float(t[k[-1]]), "fraction": float(len(k) / len(t))}
-
-
-def no_slip(data, t: np.ndarray, from_s: float = 0.0) -> dict[str, Any]:
-    """Gross slip of the crawler tracks from from_s on (before it, the model settles from
+def no_slip(data, t: np.ndarray, from_s: float, limit_m: float, limit_source: str) -> dict[str, Any]:
+    """Gross slip of every crawler track from from_s on (before it, the model settles from
     the quasi-static posture onto its compliant contacts: not a property of the robot).
 
-    A track slips when every loaded contact of it slides at once: its traction has
-    reached mu times its normal force, the track's friction cone. A single lightly
-    loaded contact sliding while the others stick (partial slip: the track's load moves
-    to the contacts that hold) does not move the track; it is listed under
-    partial_slip, as information.
+    A track slips while all its loaded contacts slide the same way: its traction is at mu
+    times its normal force (the track's friction cone), and its slip speed is the
+    smallest of theirs. Integrated over time that is the track's gross slip (m). A contact
+    sliding while the rest of its track holds (partial slip: the load moves to the
+    contacts that hold) does not move the track; it is listed apart, with its distance.
     """
-    slides = _cols(data, ".slide", "robot.")
     active = t >= from_s
-    worst, where, partial = 0.0, [], []
-    for track, cols in _tracks(slides).items():
-        loaded = np.array([data[c[:-len("slide")] + "N"] > LOADED_N for c in cols])
-        sliding = np.array([data[c] > 0 for c in cols]) & loaded
-        gross = active & np.any(loaded, axis=0) & np.all(sliding | ~loaded, axis=0)
-        if np.any(gross):
-            where.append({"track": track, **_spans(gross, t)})
-            worst = max(worst, where[-1]["fraction"])
-        for c, s in zip(cols, sliding):
-            if np.any(s & active & ~gross):
-                partial.append({"contact": c[len("robot."):-len(".slide")], **_spans(s & active & ~gross, t)})
-    return {"passed": not where, "value": worst, "limit": 0.0, "unit": "fraction of run", "from_s": from_s,
-            "slipping": where, "partial_slip": partial,
-            "note": "tracks (a module's contacts on one wall) whose loaded contacts all slid at mu N at once; "
-                    "partial_slip: single contacts that slid while the rest of their track held"}
+    dt = _dt(t) * active
+    tracks, partial = {}, []
+    for track, cols in _tracks(_cols(data, ".v_slip", "robot.")).items():
+        v = np.array([data[c] for c in cols])
+        loaded = np.array([data[c[:-len("v_slip")] + "N"] > LOADED_N for c in cols])
+        same = np.any(loaded, axis=0) & (np.all((v > 0) | ~loaded, axis=0) | np.all((v < 0) | ~loaded, axis=0))
+        slowest = np.where(same, np.min(np.where(loaded, np.abs(v), np.inf), axis=0), 0.0)
+        speed = slowest * np.sign(np.sum(v * loaded, axis=0))
+        gross = float(np.sum(np.abs(speed) * dt))
+        tracks[track] = {"gross_slip_m": gross, "net_slip_m": float(np.sum(speed * dt)),
+                         "peak_slip_speed_m_s": float(np.max(np.abs(speed) * active, initial=0.0)),
+                         "bristle_saturated_fraction": _bristle_fraction(data, cols, loaded, active)}
+        for c, vc, lc in zip(cols, v, loaded):
+            own = float(np.sum(np.abs(vc - speed) * lc * dt))
+            if own > 1e-6:
+                partial.append({"contact": c[len("robot."):-len(".v_slip")], "slip_m": own})
+    worst = max(tracks, key=lambda k: tracks[k]["gross_slip_m"]) if tracks else None
+    value = tracks[worst]["gross_slip_m"] if worst else 0.0
+    return {"passed": bool(value <= limit_m), "value": value, "unit": "m", "limit": limit_m,
+            "limit_source": limit_source, "track": worst,
+            "peak_slip_speed_m_s": max((v["peak_slip_speed_m_s"] for v in tracks.values()), default=0.0),
+            "from_s": from_s, "tracks": tracks, "partial_slip": partial,
+            "note": "largest gross slip of a track (a module's contacts on one wall) along the wall, integrated "
+                    "from the slip speed its loaded contacts share; partial_slip: single contacts that slid "
+                    "while the rest of their track held; bristle_saturated_fraction: time with any saturated "
+                    "bristle, a diagnostic"}
 
 
-def hinge_limits(data, limit_rad: float) -> dict[str, Any]:
+def _bristle_fraction(data, cols: list[str], loaded: np.ndarray, active: np.ndarray) -> float:
+    flags = np.array([data[c[:-len("v_slip")] + "slide"] > 0 for c in cols]) & loaded
+    n = int(np.count_nonzero(active))
+    return float(np.count_nonzero(np.any(flags, axis=0) & active) / n) if n else 0.0
+
+
+def hinge_limits(data, t: np.ndarray, limit_rad: float) -> dict[str, Any]:
+    """The fold hinges against their stop: margin of the largest |angle| to the limit and
+    the time any hinge spent at or beyond it."""
     cols = [c for c in data if c.startswith("robot.") and c.endswith(".q") and ".H" in c]
+    base = {"unit": "deg", "limit": math.degrees(limit_rad),
+            "limit_source": "[checks] hinge_limit_deg (paper Sec. II-A: the 35 deg fold stop)"}
     if not cols:
-        return {"passed": True, "value": 0.0, "limit": math.degrees(limit_rad), "unit": "deg",
-                "note": "rigid modules: no hinges"}
-    peak = float(max(np.max(np.abs(data[c])) for c in cols))
-    return {"passed": bool(peak <= limit_rad), "value": math.degrees(peak), "limit": math.degrees(limit_rad),
-            "unit": "deg", "note": "largest |SEA hinge angle|"}
+        return {"passed": True, "value": None, **base, "note": "rigid modules: no hinges"}
+    q = np.abs(np.array([data[c] for c in cols]))
+    peak = float(q.max())
+    on_stop = np.any(q >= limit_rad, axis=0)
+    return {"passed": bool(peak <= limit_rad), "value": math.degrees(peak), **base,
+            "hinge": cols[int(np.argmax(q.max(axis=1)))][len("robot."):-len(".q")],
+            "margin_deg": math.degrees(limit_rad - peak), "time_on_stop_s": float(np.sum(_dt(t)[on_stop])),
+            "note": "largest |SEA hinge angle| against the fold stop"}
 
 
 def straight_window(net, s_lead: np.ndarray, robot_length: float, samples: int = 9) -> np.ndarray:
@@ -112,34 +179,64 @@ def straight_window(net, s_lead: np.ndarray, robot_length: float, samples: int =
     return np.all((kappa < 1e-9) & (slope < 1e-9), axis=1)
 
 
-def spring_torques(data, window: np.ndarray, quasi_static: np.ndarray, tol: float) -> dict[str, Any]:
-    """Mean passive joint torques in the window vs the quasi-static ones.
+def _module_sums(data, suffix: str) -> np.ndarray:
+    """(3, n) per-module sums of the own-wall contact columns ending in suffix."""
+    return np.array([sum(data[c] for c in _cols(data, f".own.{suffix}", f"robot.M{i}.")) for i in (1, 2, 3)])
 
-    quasi_static is (n, 4): the moments the same springs give in the straight-pipe
-    posture of the local diameter (cosim.design), per sample; at the design diameter
-    these are the LP's torques."""
+
+def contact_forces(data, window: np.ndarray, qs: dict[str, np.ndarray] | None, scale_N: float,
+                   tol: float) -> dict[str, Any]:
+    """Each module's normal and traction force in steady straight-pipe crawling against
+    the quasi-static model's for the same springs and traction sharing.
+
+    qs: per sample (n, 3) 'normal' and 'traction' and (n, 4) 'spring_moments' (NaN where
+    the quasi-static model has no determinate answer). Errors are relative to the
+    quasi-static force or to scale_N, whichever is larger (a module's share of the
+    robot's weight: the traction a module carries in a vertical climb; in a horizontal
+    pipe the quasi-static traction is zero)."""
+    base = {"unit": "relative", "limit": tol,
+            "limit_source": "[checks] contact_force_tolerance, against cosim.design.module_forces"}
     if not np.any(window):
-        return {"passed": False, "value": None, "limit": tol, "note": "no steady climbing window in straight pipe"}
-    got = np.array([np.mean(data[f"robot.J{k}.tau"][window]) for k in (1, 2, 3, 4)])
-    want = np.mean(np.asarray(quasi_static, dtype=float)[window], axis=0)
-    rel = np.abs(got - want) / np.maximum(np.abs(want), 1e-6)
-    return {"passed": bool(np.all(rel <= tol)), "value": float(np.max(rel)), "limit": tol, "unit": "relative",
-            "dynamic_Nm": got.tolist(), "quasi_static_Nm": want.tolist(),
-            "note": "mean passive joint torques J1..J4 in steady crawling in straight pipe vs the quasi-static "
-                    "moments of the same springs in that pipe (the LP design at its diameter)"}
+        return {"passed": False, "value": None, **base, "note": "no steady crawling in straight pipe to compare"}
+    if qs is None or not np.all(np.isfinite(qs["normal"][window])):
+        return {"passed": False, "value": None, **base,
+                "note": "the quasi-static model has no unique equilibrium for these springs here"}
+    got = {"normal": _module_sums(data, "N")[:, window].mean(axis=1),
+           "traction": _module_sums(data, "F")[:, window].mean(axis=1)}
+    want = {k: qs[k][window].mean(axis=0) for k in got}
+    err = {k: np.abs(got[k] - want[k]) / np.maximum(np.abs(want[k]), scale_N) for k in got}
+    worst = max(float(e.max()) for e in err.values())
+    springs = np.array([np.mean(data[f"robot.J{k}.tau"][window]) for k in (1, 2, 3, 4)])
+    opp = _module_sums({k.replace(".opp.", ".own."): v for k, v in data.items() if ".opp." in k}, "N")
+    return {"passed": bool(worst <= tol), "value": worst, **base,
+            "dynamic_normal_N": got["normal"].tolist(), "quasi_static_normal_N": want["normal"].tolist(),
+            "dynamic_traction_N": got["traction"].tolist(), "quasi_static_traction_N": want["traction"].tolist(),
+            "relative_error_normal": err["normal"].tolist(), "relative_error_traction": err["traction"].tolist(),
+            "error_scale_N": scale_N, "opposite_wall_normal_N": opp[:, window].mean(axis=1).tolist(),
+            "spring_moments": {"dynamic_Nm": springs.tolist(),
+                               "quasi_static_Nm": qs["spring_moments"][window].mean(axis=0).tolist(),
+                               "note": "diagnostic: with q fixed by the pipe, the moments follow the geometry"},
+            "note": "mean own-wall normal and traction force per module (M1..M3) in steady crawling in straight "
+                    "pipe vs the quasi-static equilibrium of the same springs with equal traction sharing "
+                    "(what identical velocity-controlled drives make)"}
 
 
 def velocity_tracking(data, window: np.ndarray, v_cmd: np.ndarray, tol: float) -> dict[str, Any]:
+    base = {"unit": "m/s", "limit": tol, "limit_source": "[checks] velocity_tolerance_m_s"}
     if not np.any(window):
-        return {"passed": False, "value": None, "limit": tol, "note": "no steady climbing window"}
+        return {"passed": False, "value": None, **base, "note": "no steady crawling in straight pipe"}
     err = np.abs(data["robot.ref.v"][window] - v_cmd[window])
-    return {"passed": bool(np.max(err) <= tol), "value": float(np.max(err)), "limit": tol, "unit": "m/s",
+    return {"passed": bool(np.max(err) <= tol), "value": float(np.max(err)), **base,
             "note": "max |robot speed - commanded track speed| in steady crawling in straight pipe"}
 
 
 def climbs(distance: float, wanted: float) -> dict[str, Any]:
-    return {"passed": bool(distance >= 0.9 * wanted), "value": distance, "limit": 0.9 * wanted, "unit": "m",
-            "note": "distance along the pipe vs 90 % of the commanded distance"}
+    """Travel along the pipe in the commanded direction against 90 % of the command."""
+    sign = -1.0 if wanted < 0 else 1.0
+    return {"passed": bool(sign * distance >= 0.9 * abs(wanted)), "value": distance, "unit": "m",
+            "limit": 0.9 * wanted, "limit_source": "90 % of the commanded distance ([gait] stop_after_m, or the "
+                                                 "integral of the speed command)",
+            "note": "distance along the pipe (negative: towards its start)"}
 
 
 # -- CAN runs with injected faults -----------------------------------------------------
@@ -184,6 +281,10 @@ def watchdog_stopped(net, data, t: np.ndarray) -> dict[str, Any]:
     active, or Fault with 0x6007 = 1). No watchdog fired outside a cut."""
     timeout, period = net.config.rpdo_timeout_ns, net.period_ns
     limit = timeout + period
+    if not timeout:
+        return {"passed": False, "state": "not armed", "value": None, "unit": "s", "limit": None,
+                "limit_source": "[can] rpdo_timeout_ms (0x1400:5 RPDO event timer)",
+                "note": "the RPDO timeout is off: no watchdog guards the drives' setpoints, so none can stop them"}
     expected, late, missing, spurious, worst = {}, [], [], [], 0
     for i, lk in enumerate(net.links):
         wins = _windows(net, i, ("drop", "bus_off"))
@@ -191,7 +292,7 @@ def watchdog_stopped(net, data, t: np.ndarray) -> dict[str, Any]:
         for a, b in wins:
             in_win = [x for x in trips if a < x <= b + limit]
             trips = [x for x in trips if x not in in_win]
-            if not timeout or b - a <= limit or not _enabled_at(data, t, lk.fmu, a):
+            if b - a <= limit or not _enabled_at(data, t, lk.fmu, a):
                 continue  # too short to be sure of a trip (or the drive was not running)
             if not in_win:
                 missing.append(lk.fmu)
@@ -210,14 +311,20 @@ def watchdog_stopped(net, data, t: np.ndarray) -> dict[str, Any]:
             if delay > limit or not (emcy or muted) or not seen:
                 late.append(lk.fmu)
         spurious += [(lk.fmu, x / 1e9) for x in trips]
+    source = "RPDO timeout ([can] rpdo_timeout_ms, 0x1400:5) + one control period of detection"
     if not expected and not missing and not spurious:
-        return {"passed": True, "value": None, "limit": limit / 1e9, "unit": "s",
-                "note": "no fault cut a drive's setpoints for longer than its RPDO timeout"}
-    return {"passed": not (late or missing or spurious), "value": worst / 1e9, "limit": limit / 1e9, "unit": "s",
-            "rpdo_timeout_s": timeout / 1e9, "drives": expected, "not_stopped": missing, "late_or_unseen": late,
+        return {"passed": True, "state": "armed, not exercised", "value": None, "limit": limit / 1e9, "unit": "s",
+                "limit_source": source, "note": "no fault cut a drive's setpoints for longer than its RPDO timeout"}
+    return {"passed": not (late or missing or spurious), "state": "armed", "value": worst / 1e9,
+            "limit": limit / 1e9, "unit": "s", "limit_source": source, "rpdo_timeout_s": timeout / 1e9, "drives": expected, "not_stopped": missing, "late_or_unseen": late,
             "unexpected_trips": spurious,
             "note": "setpoints cut -> RPDO watchdog quick stop: worst delay from the cut to the trip vs "
                     "timeout + one control period; EMCY 0x8250 and the stopped state seen by the host"}
+
+
+_HOLD = "[checks] hold_drift_m"
+_HEARTBEAT = "host's consumer heartbeat time ([can] heartbeat_consumer_ms, 0x1016) + one control period"
+_BAD_FRAMES = "every corrupted frame a receiver can tell from the DBC is bad"
 
 
 def holds_on_springs(net, data, t: np.ndarray, limit_m: float) -> dict[str, Any]:
@@ -225,7 +332,8 @@ def holds_on_springs(net, data, t: np.ndarray, limit_m: float) -> dict[str, Any]
     the robot does not slide back: largest drop of the position below its running maximum."""
     trips = {lk.fmu: lk.node.watchdog_trips[0] for lk in net.links if lk.node.watchdog_trips}
     if not trips:
-        return {"passed": True, "value": None, "limit": limit_m, "unit": "m", "note": "no watchdog stop"}
+        return {"passed": True, "value": None, "limit": limit_m, "unit": "m", "limit_source": _HOLD,
+                "note": "no watchdog stop"}
     t0 = min(trips.values()) / 1e9
     k0 = int(np.searchsorted(t, t0))
     k1 = len(t)
@@ -238,7 +346,7 @@ def holds_on_springs(net, data, t: np.ndarray, limit_m: float) -> dict[str, Any]
     s = data["robot.ref.s"][k0:k1 + 1]
     back = float(np.max(np.maximum.accumulate(s) - s)) if s.size else 0.0
     v = data["robot.ref.v"][k0:k1 + 1]
-    return {"passed": bool(back <= limit_m), "value": back, "limit": limit_m, "unit": "m",
+    return {"passed": bool(back <= limit_m), "value": back, "limit": limit_m, "unit": "m", "limit_source": _HOLD,
             "window_s": [t0, float(t[min(k1, len(t) - 1)])], "travel_while_stopping_m": float(s.max() - s[0]),
             "speed_at_end_m_s": float(v[-1]) if v.size else None,
             "note": "largest slide back along the pipe while the drives are stopped by their watchdog"}
@@ -268,10 +376,10 @@ def missing_heartbeat(net) -> dict[str, Any]:
                                 "delay_s": (hit[0] - a) / 1e9, "resumed_s": back[0] if back else None}
         spurious += [(lk.fmu, x / 1e9) for x in mine]
     if not expected and not missing and not spurious:
-        return {"passed": True, "value": None, "limit": limit / 1e9, "unit": "s",
+        return {"passed": True, "value": None, "limit": limit / 1e9, "unit": "s", "limit_source": _HEARTBEAT,
                 "note": "no fault silenced a drive; no heartbeat reported missing"}
     ok = not (missing or spurious) and worst <= limit
-    return {"passed": ok, "value": worst / 1e9, "limit": limit / 1e9, "unit": "s",
+    return {"passed": ok, "value": worst / 1e9, "limit": limit / 1e9, "unit": "s", "limit_source": _HEARTBEAT,
             "consumer_heartbeat_s": consumer / 1e9, "drives": expected, "not_reported": missing,
             "unexpected_reports": spurious,
             "note": "host's heartbeat consumer (0x1016): worst delay from a node going silent to the report"}
@@ -289,9 +397,11 @@ def bad_frames_rejected(net, data) -> dict[str, Any]:
             outside.append(lk.fmu)
     n, got = rep["corrupt_detectable"], rep["corrupt_detectable_rejected"]
     if not rep["corrupted_frames"]:
-        return {"passed": not outside, "value": 0, "limit": 0, "unit": "frames", "setpoints_out_of_range": outside,
+        return {"passed": not outside, "value": 0, "limit": 0, "unit": "frames", "limit_source": _BAD_FRAMES,
+                "setpoints_out_of_range": outside,
                 "note": "no corrupted frames injected"}
     return {"passed": bool(got == n and not outside), "value": got, "limit": n, "unit": "frames",
+            "limit_source": _BAD_FRAMES,
             "corrupted_frames": rep["corrupted_frames"], "deliveries": rep["corrupt_deliveries"],
             "undetectable_applied": rep["corrupt_undetectable_applied"], "setpoints_out_of_range": outside,
             "note": "corrupted frames refused by their receivers vs those a receiver can tell are bad; "
@@ -312,6 +422,7 @@ def can_bus(stats: dict[str, Any], period_s: float) -> dict[str, Any]:
     worst = max(lat.values(), default=0.0)
     ok = load <= BUS_LOAD_LIMIT and worst <= period_s and stats["lost_frames"] == 0 and stats["bad_frames"] == 0
     return {"passed": bool(ok), "value": load, "limit": BUS_LOAD_LIMIT, "unit": "bus load",
+            "limit_source": "the bus design's 70 % headroom (can_bus.busload)",
             "worst_cyclic_latency_s": worst, "control_period_s": period_s, "lost_frames": stats["lost_frames"],
             "bad_frames": stats["bad_frames"],
             "note": "largest measured bus load vs the 70 % design headroom; also: every SYNC/RPDO/TPDO delivered "

@@ -12,9 +12,9 @@ from typing import Any
 import numpy as np
 
 from cosim import checks
-from cosim.assembly import DEFAULT_DESIGN_MU, Assembly, build
-from cosim.design.vertical import friction_needed, spring_moments
-from cosim.master import Master
+from cosim.assembly import DEFAULT_DESIGN_MU, Assembly, build, straight_length
+from cosim.design.vertical import friction_needed, module_forces, spring_moments
+from cosim.master import InvariantViolation, Master, read_results
 from cosim.scenario import Scenario, load
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
@@ -43,15 +43,21 @@ def run_scenario(scn: Scenario | str, out_dir: Path | None = None, *, tqdm: bool
                     fixed_inputs=asm.fixed_inputs, host=asm.host, **gs)
     stop_ns = int(round(scn.duration_s * 1e9))
     setup_s = time.perf_counter() - t_setup
+    invalid = None
     with master:
-        res = master.run(stop_ns, out_dir=out, csv_every=CSV_EVERY, tqdm=tqdm, progress=snap,
-                         progress_interval_ns=int(SNAPSHOT_INTERVAL_S * 1e9),
-                         config={"scenario": scn.sections, "pipe": scn.pipe, "actuators": scn.actuators,
-                                 "connections": [f"{a} -> {b}" for a, b in asm.connections],
-                                 "springs_stiffness_Nm_per_rad": list(asm.springs.stiffness),
-                                 "springs_preload_rad": list(asm.springs.preload)})
-    snap(stop_ns, stop_ns)
-    summary = summarize(asm, res.data, res.wall_time_s)  # the run itself (initialize + steps)
+        wall0 = time.perf_counter()
+        try:
+            res = master.run(stop_ns, out_dir=out, csv_every=CSV_EVERY, tqdm=tqdm, progress=snap,
+                             progress_interval_ns=int(SNAPSHOT_INTERVAL_S * 1e9),
+                             config={"scenario": scn.sections, "pipe": scn.pipe, "actuators": scn.actuators,
+                                     "connections": [f"{a} -> {b}" for a, b in asm.connections],
+                                     "springs_stiffness_Nm_per_rad": list(asm.springs.stiffness),
+                                     "springs_preload_rad": list(asm.springs.preload)})
+            data, wall = res.data, res.wall_time_s
+        except InvariantViolation as exc:  # a result about the model, not the robot: kept, judged invalid
+            invalid, data, wall = exc, read_results(out), time.perf_counter() - wall0
+    snap(master.time_ns, stop_ns)
+    summary = summarize(asm, data, wall, invalid)  # the run itself (initialize + steps)
     summary["setup_time_s"] = setup_s  # loading the FMUs, compiling/loading the robot
     if asm.can is not None:
         for ext in ["log", *(scn["can"]["logs"] or [])]:
@@ -68,17 +74,43 @@ def robot_span(p) -> float:
     return 3 * p.module_length + 2 * p.link_length
 
 
-def quasi_static_moments(asm: Assembly, s_lead: np.ndarray, window: np.ndarray) -> np.ndarray:
-    """(n, 4) spring moments of the robot's springs in the straight posture of the pipe
-    diameter under the robot's middle, where window is set (zero elsewhere)."""
-    out = np.zeros((len(s_lead), 4))
+def _design_contacts(asm: Assembly) -> int:
+    """Contacts per module of the quasi-static model that matches the dynamic one: a
+    rigid module's wall contacts, else the foldable module's submodules (the paper's one
+    omniball per module leaves the fixed-spring forces over-determined)."""
+    rob = asm.scenario["robot"]
+    contacts = rob["rigid_contacts"] if rob["modules"] == "rigid" else asm.params.submodules
+    return contacts if contacts > 1 else asm.params.submodules
+
+
+@functools.lru_cache(maxsize=256)
+def _module_forces(params, stiffness: tuple, preload: tuple, inclination: float, contacts: int):
+    return module_forces(params, stiffness, preload, inclination=inclination, contacts=contacts, sharing="equal")
+
+
+def quasi_static(asm: Assembly, s_lead: np.ndarray, window: np.ndarray) -> dict[str, np.ndarray]:
+    """What the quasi-static model says of the robot's springs where window is set, per
+    sample: the straight-pipe posture of the pipe diameter and direction under the
+    robot's middle. (n, 4) 'spring_moments', (n, 3) module 'normal' and 'traction' and
+    (n, 6) 'drive_torque' (per drive, in asm.drive_names order) with equal traction
+    sharing; NaN outside the window and where the equilibrium is not unique."""
+    n = len(s_lead)
+    out = {"spring_moments": np.full((n, 4), np.nan), "normal": np.full((n, 3), np.nan),
+           "traction": np.full((n, 3), np.nan), "drive_torque": np.full((n, len(asm.drive_names)), np.nan)}
     if not np.any(window):
         return out
     mid = np.clip(s_lead - robot_span(asm.params) / 2, 0.0, asm.net.total_length)
-    diam = np.round(np.asarray(asm.net.diameter(mid), dtype=float), 9)
-    for D in np.unique(diam[window]):
+    key = np.round(np.c_[asm.net.diameter(mid), asm.net.direction_at(mid)], 9)
+    k, q0 = tuple(asm.springs.stiffness), tuple(asm.springs.preload)
+    module_of_drive = [int(d[7]) - 1 for d in asm.drive_names]        # names drive_M<i><L/R>
+    for D, direction in np.unique(key[window], axis=0):
+        rows = window & np.all(key == (D, direction), axis=1)
         p = dataclasses.replace(asm.params, pipe_diameter=float(D))
-        out[window & (diam == D)] = spring_moments(p, asm.springs.stiffness, asm.springs.preload)
+        out["spring_moments"][rows] = spring_moments(p, k, q0)
+        f = _module_forces(p, k, q0, float(math.pi - direction), _design_contacts(asm))
+        if f is not None and f.unique:
+            out["normal"][rows], out["traction"][rows] = f.normal, f.traction
+            out["drive_torque"][rows] = [f.drive_torque[m] for m in module_of_drive]
     return out
 
 
@@ -99,13 +131,11 @@ def quasi_static_slip(asm: Assembly) -> dict[str, Any] | None:
     span = np.linspace(s0 - robot_span(asm.params), s0, 9).clip(0.0, asm.net.total_length)
     if np.any(np.abs(asm.net.curvature(span)) > 1e-9) or np.any(np.abs(asm.net.diameter_slope(span)) > 1e-9):
         return None
-    rob = asm.scenario["robot"]
-    contacts = rob["rigid_contacts"] if rob["modules"] == "rigid" else asm.params.submodules
     inclination = math.pi - float(asm.net.direction_at(s0))   # design frame: travel along +y
     p = dataclasses.replace(asm.params, pipe_diameter=float(asm.net.diameter(s0)))
     mu = float(asm.net.mu(s0))
     need = {sh: _friction_needed(p, tuple(asm.springs.stiffness), tuple(asm.springs.preload), inclination,
-                                 contacts if contacts > 1 else asm.params.submodules, sh)
+                                 _design_contacts(asm), sh)
             for sh in ("equal", "optimal")}
     finite = {sh: (v if math.isfinite(v) else None) for sh, v in need.items()}  # None: no mu holds
     return {"pipe_mu": mu, "diameter_m": p.pipe_diameter, "inclination_deg": math.degrees(inclination),
@@ -114,44 +144,76 @@ def quasi_static_slip(asm: Assembly) -> dict[str, Any] | None:
             "note": "cosim.design.friction_needed for these springs at the start (straight pipe)"}
 
 
-def summarize(asm: Assembly, data: dict[str, np.ndarray], wall_time_s: float) -> dict[str, Any]:
+def summarize(asm: Assembly, data: dict[str, np.ndarray], wall_time_s: float,
+              invalid: InvariantViolation | None = None) -> dict[str, Any]:
+    """The run's figures and checks. An invalid run (a physical invariant broken) has no
+    checks: its verdict is 'invalid'."""
     scn = asm.scenario
     t = data["time_s"]
-    g = scn["gait"]
-    # The commanded track speed as the drives saw it (w_ref x sprocket radius).
-    v_cmd = data[f"{asm.drive_names[0]}.w_ref"] * asm.params.sprocket_radius
     s = data["robot.ref.s"]
-    distance = float(s[-1] - s[0])
-    window = checks.steady_window(t, v_cmd, g["speed_m_s"]) & checks.straight_window(asm.net, s, robot_span(asm.params))
-    if scn["checks"]["steady_after_s"] is not None:
-        window &= t >= scn["checks"]["steady_after_s"]
-    wanted = g["stop_after_m"] if g["stop_after_m"] is not None else float(np.trapezoid(v_cmd, t))
-    required = float(np.max(np.abs(asm.design.drive_torque))) if np.size(asm.design.drive_torque) else 0.0
-    c = scn["checks"]
-    result = {
-        "drive_torque_within_saturation": checks.drive_torque(data, 1.0 * scn.actuators.get("DriveMotor", {}).get("tau_max", 1.0), required),
-        "no_slip": {**checks.no_slip(data, t, g["start_s"]), "quasi_static": quasi_static_slip(asm)},
-        "hinge_within_limits": checks.hinge_limits(data, math.radians(c["hinge_limit_deg"])),
-        "spring_torques_match_design": checks.spring_torques(
-            data, window, quasi_static_moments(asm, s, window), c["spring_torque_tolerance"]),
-        "velocity_tracking": checks.velocity_tracking(data, window, v_cmd, c["velocity_tolerance_m_s"]),
-        "climbs": checks.climbs(distance, wanted),
-    }
-    stats = asm.can.stats() if asm.can is not None else None
-    if stats is not None:
-        result["can_bus_within_design"] = checks.can_bus(stats, asm.can.period_ns / 1e9)
-    if asm.can is not None and asm.can.faults is not None:
-        result.update(checks.fault_checks(asm.can, data, t, c["hold_drift_m"]))
-    expect = scn["expect"]
-    sim_time = float(t[-1] - t[0])
-    return {
+    sim_time = float(t[-1] - t[0]) if t.size else 0.0
+    summary = {
         "scenario": scn.name, "description": scn["scenario"]["description"],
+        "status": "invalid" if invalid is not None else "completed",
         "sim_time_s": sim_time, "wall_time_s": wall_time_s,
         "real_time_factor": sim_time / wall_time_s if wall_time_s > 0 else math.inf,
-        "distance_m": distance, "checks": result,
-        "as_expected": {k: bool(v["passed"] == expect[k]) for k, v in result.items()},
-        **({"can": stats} if stats is not None else {}),
+        "distance_m": float(s[-1] - s[0]) if s.size else 0.0,
         "springs": {"design_mu": scn["springs"]["design_mu"] or DEFAULT_DESIGN_MU,
                     "stiffness_Nm_per_deg": [k * math.pi / 180 for k in asm.springs.stiffness],
                     "preload_deg": [math.degrees(q) for q in asm.springs.preload]},
     }
+    stats = asm.can.stats() if asm.can is not None else None
+    if stats is not None:
+        summary["can"] = stats
+    if invalid is not None:
+        return {**summary, "verdict": "invalid", "invalid": invalid.as_dict(), "checks": {}, "as_expected": {},
+                "unexpected": []}
+    result = run_checks(asm, data, stats)
+    expect = scn["expect"]
+    as_expected = {k: bool(v["passed"] == expect[k]) for k, v in result.items()}
+    unexpected = [k for k, ok in as_expected.items() if not ok]
+    return {**summary, "verdict": "unexpected" if unexpected else "as expected", "checks": result,
+            "as_expected": as_expected, "unexpected": unexpected}
+
+
+def _parameter(asm: Assembly, fmu: str, name: str) -> float:
+    """A parameter's value in one of the run's FMUs: the scenario's, else the FMU's default."""
+    comp = next(f for f in asm.fmus if f.name == fmu)
+    if name in comp.parameters:
+        return float(comp.parameters[name])
+    return float(next(v.start for v in comp.model_description.modelVariables if v.name == name))
+
+
+def run_checks(asm: Assembly, data: dict[str, np.ndarray], stats: dict[str, Any] | None) -> dict[str, Any]:
+    """Every check of a completed run (cosim.checks), by name."""
+    scn = asm.scenario
+    g, c = scn["gait"], scn["checks"]
+    t, s = data["time_s"], data["robot.ref.s"]
+    # The commanded track speed as the drives saw it (w_ref x sprocket radius).
+    v_cmd = data[f"{asm.drive_names[0]}.w_ref"] * asm.params.sprocket_radius
+    window = checks.steady_window(t, v_cmd, g["speed_m_s"]) & checks.straight_window(asm.net, s, robot_span(asm.params))
+    if c["steady_after_s"] is not None:
+        window &= t >= c["steady_after_s"]
+    wanted = (math.copysign(g["stop_after_m"], g["speed_m_s"] or 1.0) if g["stop_after_m"] is not None
+              else float(np.trapezoid(v_cmd, t)))
+    travel = max(abs(wanted), straight_length(asm.params))
+    qs = quasi_static(asm, s, window)
+    weight_share = asm.params.total_mass * asm.params.gravity / 3
+    result = {
+        "drive_torque_within_saturation": checks.drive_torque(
+            data, t, window, _parameter(asm, asm.drive_names[0], "tau_max"), qs["drive_torque"], c["saturation_max_s"]),
+        "no_slip": {**checks.no_slip(data, t, g["start_s"], c["slip_tolerance"] * travel,
+                                     f"[checks] slip_tolerance = {c['slip_tolerance']:g} m/m x {travel:.4g} m "
+                                     "(the commanded travel, at least the robot's length)"),
+                    "quasi_static": quasi_static_slip(asm)},
+        "hinge_within_limits": checks.hinge_limits(data, t, math.radians(c["hinge_limit_deg"])),
+        "contact_forces_match_design": checks.contact_forces(data, window, qs, weight_share,
+                                                             c["contact_force_tolerance"]),
+        "velocity_tracking": checks.velocity_tracking(data, window, v_cmd, c["velocity_tolerance_m_s"]),
+        "climbs": checks.climbs(float(s[-1] - s[0]), wanted),
+    }
+    if stats is not None:
+        result["can_bus_within_design"] = checks.can_bus(stats, asm.can.period_ns / 1e9)
+    if asm.can is not None and asm.can.faults is not None:
+        result.update(checks.fault_checks(asm.can, data, t, c["hold_drift_m"]))
+    return result

@@ -56,11 +56,13 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "design_diameter": Key(NUM, None, 0.05, 0.2, help="pipe diameter the springs are designed for [m]"),
         "sharing": Key(str, "equal", choices=("equal", "optimal"),
                        help="traction split the design assumes: 'equal' (what identical velocity-controlled drives make) or 'optimal' (the paper's LP)"),
-        "stiffness_Nm_per_deg": Key(list, None, help="explicit k1..k4 instead of the design"),
-        "preload_deg": Key(list, None, help="relaxed angles q0 of J1..J4"),
+        "stiffness_Nm_per_deg": Key(list, None, 0.0, help="explicit k1..k4 instead of the design (a torsion spring has k >= 0)"),
+        "preload_deg": Key(list, None, -180.0, 180.0, help="relaxed angles q0 of J1..J4"),
     },
     "gait": {
-        "speed_m_s": Key(NUM, 0.5, -1.0, 1.0, help="crawl speed command"),
+        "speed_m_s": Key(NUM, 0.5, -1.0, 1.0,
+                         help="crawl speed command along the pipe (negative: towards its start, needs descend = true)"),
+        "descend": Key(bool, False, help="the robot travels towards the pipe's start (speed_m_s < 0)"),
         "ramp_s": Key(NUM, 0.2, 0.0, 10.0, help="speed ramp time"),
         "start_s": Key(NUM, 0.1, 0.0, 60.0, help="time at which crawling starts"),
         "stop_after_m": Key(NUM, None, 0.0, 100.0, help="stop once this distance is covered"),
@@ -70,7 +72,13 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
     "checks": {
         "velocity_tolerance_m_s": Key(NUM, 0.05, 0.0, 1.0, help="allowed steady crawl speed error"),
-        "spring_torque_tolerance": Key(NUM, 0.15, 0.0, 10.0, help="relative, spring torques vs design"),
+        "contact_force_tolerance": Key(NUM, 0.15, 0.0, 10.0,
+                                       help="relative, module normal and traction forces vs the quasi-static model"),
+        "slip_tolerance": Key(NUM, 0.005, 0.0, 1.0,
+                              help="gross slip of a track allowed per metre travelled [m/m] (0.005: 5 mm per metre; "
+                                   "a run shorter than the robot counts as one robot length)"),
+        "saturation_max_s": Key(NUM, 0.1, 0.0, 600.0,
+                                help="longest time a crawler drive may hold its current limit at a stretch"),
         "hinge_limit_deg": Key(NUM, 35.0, 1.0, 90.0, help="SEA hinge angle limit"),
         "steady_after_s": Key(NUM, None, 0.0, 600.0, help="start of the steady window"),
         "hold_drift_m": Key(NUM, 0.005, 0.0, 1.0,
@@ -95,7 +103,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
     "expect": {
         "no_slip": Key(bool, True), "drive_torque_within_saturation": Key(bool, True),
-        "hinge_within_limits": Key(bool, True), "spring_torques_match_design": Key(bool, True),
+        "hinge_within_limits": Key(bool, True), "contact_forces_match_design": Key(bool, True),
         "velocity_tracking": Key(bool, True), "climbs": Key(bool, True), "can_bus_within_design": Key(bool, True),
         # CAN runs with [[can.fault]] tables (cosim.checks.fault_checks)
         "watchdog_stopped_drives": Key(bool, True), "robot_holds_on_springs": Key(bool, True),
@@ -103,6 +111,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
 }
 ACTUATOR_TYPES = ("DriveMotor", "HingeSEA", "RollMotor")
+# Keys of earlier versions of the format, and what took their place.
+RENAMED = {("checks", "spring_torque_tolerance"): "contact_force_tolerance",
+           ("expect", "spring_torques_match_design"): "contact_forces_match_design"}
 
 
 @dataclass
@@ -162,9 +173,20 @@ def _check(path: Path | None, section: str, key: str, value: Any, spec: Key) -> 
     if spec.choices and value not in spec.choices:
         raise ScenarioError(f"{where} = {value!r} is not one of {', '.join(spec.choices)}")
     if spec.kind is list:
-        if not (isinstance(value, list) and len(value) == 4 and all(isinstance(v, NUM) for v in value)):
+        if not (isinstance(value, list) and len(value) == 4
+                and all(isinstance(v, NUM) and not isinstance(v, bool) and math.isfinite(v) for v in value)):
             raise ScenarioError(f"{where} must be a list of 4 numbers (J1..J4), got {value!r}")
+        bad = [v for v in value if (spec.lo is not None and v < spec.lo) or (spec.hi is not None and v > spec.hi)]
+        if bad:
+            raise ScenarioError(f"{where}: {bad[0]!r} is outside the allowed range {_range(spec)}"
+                                + (f" ({spec.help})" if spec.help else ""))
     return value
+
+
+def _range(spec: Key) -> str:
+    lo = "(-inf" if spec.lo is None else f"[{spec.lo:g}"
+    hi = "inf)" if spec.hi is None else f"{spec.hi:g}]"
+    return f"{lo}, {hi}"
 
 
 def parse(data: dict[str, Any], path: Path | None = None, name: str | None = None) -> Scenario:
@@ -182,6 +204,9 @@ def parse(data: dict[str, Any], path: Path | None = None, name: str | None = Non
         if section == "can":
             given = {k: v for k, v in given.items() if k not in ("fault", "sdo")}
         for key in given:
+            if (section, key) in RENAMED:
+                raise ScenarioError(f"{_where(path, section, key)}: this key is now "
+                                    f"'{RENAMED[section, key]}' (see docs/cosim.md, the checks)")
             if key not in keys:
                 raise ScenarioError(f"{_where(path, section, key)}: unknown key{_suggest(key, keys)}")
         out = {}
@@ -197,6 +222,7 @@ def parse(data: dict[str, Any], path: Path | None = None, name: str | None = Non
         raise ScenarioError(f"{_where(path, 'scenario', 'duration_s')} is required (simulated time in s)")
     if "pipe" not in data:
         raise ScenarioError(f"{path or 'scenario'}: the [pipe] table is required")
+    _check_consistency(path, sections)
     actuators: dict[str, dict[str, float]] = {}
     for typ, params in data.get("actuators", {}).items():
         if typ not in ACTUATOR_TYPES:
@@ -208,6 +234,25 @@ def parse(data: dict[str, Any], path: Path | None = None, name: str | None = Non
     nm = sections["scenario"]["name"] or name or (path.stem if path else "scenario")
     return Scenario(name=nm, path=path, sections=sections, pipe=data["pipe"], actuators=actuators,
                     connections=connections)
+
+
+def _check_consistency(path: Path | None, sections: dict[str, dict[str, Any]]) -> None:
+    """Rules across keys: the direction of travel; faults and parameter writes that start
+    inside the run (a fault may last beyond its end)."""
+    g = sections["gait"]
+    if g["speed_m_s"] < 0 and not g["descend"]:
+        raise ScenarioError(f"{_where(path, 'gait', 'speed_m_s')} = {g['speed_m_s']:g} runs the robot towards the "
+                            "pipe's start: allowed are speeds >= 0, or < 0 with [gait] descend = true")
+    if g["descend"] and g["speed_m_s"] > 0:
+        raise ScenarioError(f"{_where(path, 'gait', 'speed_m_s')} = {g['speed_m_s']:g} with [gait] descend = true: "
+                            "a descent needs a speed < 0 (towards the pipe's start)")
+    end = sections["scenario"]["duration_s"]
+    times = [("can", f"fault #{k} start_s", f["start_s"]) for k, f in enumerate(sections["can"]["fault"], 1)]
+    times += [("can", f"sdo #{k} at_s", float(w["at_s"])) for k, w in enumerate(sections["can"]["sdo"], 1)]
+    for section, key, value in times:
+        if value >= end:
+            raise ScenarioError(f"{_where(path, section, key)} = {value:g} s is not inside the run: it would never "
+                                f"act; allowed [0, {end:g}) s ([scenario] duration_s = {end:g})")
 
 
 def _connections(path: Path | None, value: Any) -> tuple[str, ...]:

@@ -6,6 +6,7 @@ modelDescription.xml, so that both are produced from one list.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -15,6 +16,9 @@ import numpy as np
 from .ode import ExplicitModel
 
 DEFAULT_MAX_STEP = 1e-4  # s; RK4 substep of doStep, tunable per instance
+# min of a strictly positive parameter, as the Modelica Standard Library writes it
+# (Modelica.Constants.small): Modelica's and FMI's min is inclusive.
+POSITIVE_MIN = 1e-60
 
 
 @dataclass
@@ -32,6 +36,8 @@ class FmiVar:
     description: str
     index: int  # index into the C array r[]
     derivative_of: int | None = None  # 1-based ModelVariables index of the state
+    min: float | None = None          # the Modelica min/max attributes (Real parameters)
+    max: float | None = None
     deps: list[int] = field(default_factory=list)
 
 
@@ -89,9 +95,10 @@ def make_layout(m: ExplicitModel) -> Layout:
             counters[t] += 1
         start = None if calc else (_num(v.start) if t == "Real" else int(round(_num(v.start))))
         vars_.append(FmiVar(v.name, vr, t, "calculatedParameter" if calc else "parameter",
-                            "tunable", "calculated" if calc else "exact", start, v.unit, v.description, base + i))
+                            "tunable", "calculated" if calc else "exact", start, v.unit, v.description, base + i,
+                            min=v.min if t == "Real" else None, max=v.max if t == "Real" else None))
     vars_.append(FmiVar("solver_max_step", base + np_, "Real", "parameter", "tunable", "exact", DEFAULT_MAX_STEP,
-                        "s", "largest RK4 substep of fmi2DoStep (Co-Simulation)", base + np_))
+                        "s", "largest RK4 substep of fmi2DoStep (Co-Simulation)", base + np_, min=POSITIVE_MIN))
     # A top-level output that is a state has no algebraic copy: expose the state itself.
     for i, v in enumerate(f.states):
         if v.is_output:
@@ -101,9 +108,14 @@ def make_layout(m: ExplicitModel) -> Layout:
     return Layout(vars_, states, derivs, outputs, inputs, nx, nu, nz, np_, np_ind)
 
 
+def _c_double(v) -> str:
+    v = float(v)
+    return repr(v) if math.isfinite(v) else ("INFINITY" if v > 0 else "-INFINITY")
+
+
 def _c_array(ctype: str, name: str, values) -> str:
     vals = list(values) or [0]
-    fmt = (lambda v: repr(float(v))) if ctype == "double" else (lambda v: str(int(v)))
+    fmt = _c_double if ctype == "double" else (lambda v: str(int(v)))
     body = ", ".join(fmt(v) for v in vals)
     return f"const {ctype} {name}[] = {{{body}}};\n"
 
@@ -146,6 +158,10 @@ def generate_c(m: ExplicitModel, layout: Layout, guid: str, identifier: str, pat
         _c_array("int", "MDL_X_CALC", [int(c) for c in m.x0_calculated]),
         _c_array("double", "MDL_U_START", [v.start if isinstance(v.start, float) else 0.0 for v in m.flat.inputs]),
         _c_array("double", "MDL_P_START", [_num(v.start) for v in m.parameters[: m.n_p_independent]]),
+        _c_array("double", "MDL_P_MIN", [-math.inf if v.min is None or v.python_type is not float else v.min
+                                         for v in m.parameters[: m.n_p_independent]]),
+        _c_array("double", "MDL_P_MAX", [math.inf if v.max is None or v.python_type is not float else v.max
+                                         for v in m.parameters[: m.n_p_independent]]),
         _c_array("int", "MDL_P_TYPE", ptypes),
         _c_array("int", "MDL_INT_P", int_p),
         _c_array("int", "MDL_BOOL_P", bool_p),

@@ -138,6 +138,9 @@ def build_xml(m: ExplicitModel, lay: Layout, identifier: str, guid: str, descrip
                 tattrs["unit"] = v.unit
             if v.derivative_of is not None:
                 tattrs["derivative"] = str(v.derivative_of)
+            for key in ("min", "max"):
+                if getattr(v, key) is not None:
+                    tattrs[key] = _fmt(float(getattr(v, key)))
         if v.start is not None:
             tattrs["start"] = ("true" if v.start else "false") if v.fmi_type == "Boolean" else _fmt(v.start)
         ET.SubElement(sv, v.fmi_type, tattrs)

@@ -322,8 +322,8 @@ def test_same_table_serially_in_processes_and_on_dask(tmp_path: Path) -> None:
     st = T.load(write(tmp_path, REAL))
     serial = W.run_sweep(st, tmp_path / "serial", workers=1, progress=False)
     assert serial.errors == [] and len(serial.rows) == 4
-    assert all(r["drive_torque_within_saturation.value"] > 0 and r["sim_time_s"] == pytest.approx(0.5)
-               for r in serial.rows)
+    assert all(r["distance_m"] != 0 and r["drive_torque_within_saturation.limit"] == pytest.approx(0.1)
+               and r["sim_time_s"] == pytest.approx(0.5) for r in serial.rows)
     procs = W.run_sweep(st, tmp_path / "procs", workers=2, progress=False)
     with LocalCluster(processes=True, n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster:
         dask = W.run_sweep(st, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False)

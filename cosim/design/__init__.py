@@ -5,6 +5,7 @@ Python API (SI units, radians; degrees only in *_deg fields of to_dict()):
     RobotParams                      Table I parameters (frozen dataclass)
     vertical_design(params, mu)      -> VerticalDesign: springs for a straight pipe
     check_springs(params, mu, k)     -> SpringCheck: do given springs hold?
+    module_forces(params, k, q0)     -> ModuleForces: per-module N and F they make
     bend_sweep(params, mu, Rc)       -> BendSweep: springs along the circular pipe
     friction_limit(params, mu)       -> FrictionLimit: mu_lim and mu_min_feasible
     PAPER_PRELOAD                    relaxed spring angles implied by the paper
@@ -18,12 +19,12 @@ from .geometry import Posture, bend_posture, straight_link_angles, straight_post
 from .params import RobotParams
 from .springs import PAPER_PRELOAD, stiffness_from_torque, torque_from_stiffness
 from .sweep import BendSweep, bend_sweep
-from .vertical import SpringCheck, VerticalDesign, check_springs, vertical_design
+from .vertical import ModuleForces, SpringCheck, VerticalDesign, check_springs, module_forces, vertical_design
 
 __all__ = [
-    "BendSweep", "ConfigError", "DesignError", "FrictionLimit", "InfeasibleError",
+    "BendSweep", "ConfigError", "DesignError", "FrictionLimit", "InfeasibleError", "ModuleForces",
     "PAPER_PRELOAD", "ParameterError", "Posture", "PostureError", "RobotParams",
     "SpringCheck", "VerticalDesign", "bend_posture", "bend_sweep", "check_springs",
-    "friction_limit", "stiffness_from_torque", "straight_link_angles", "straight_posture",
+    "friction_limit", "module_forces", "stiffness_from_torque", "straight_link_angles", "straight_posture",
     "torque_from_stiffness", "vertical_design",
 ]

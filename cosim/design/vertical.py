@@ -14,6 +14,9 @@ from .params import RobotParams, check_mu
 from .springs import check_preload, stiffness_from_torque, torque_from_stiffness
 
 VERTICAL = math.pi / 2
+# A friction coefficient no wall reaches: the friction cones are open, the equilibrium
+# alone (and the drive limit) decides the forces.
+UNBOUNDED_MU = 10.0
 
 
 def _deg(values: object) -> list[float]:
@@ -239,3 +242,39 @@ def check_springs(params: RobotParams | None, mu: float, stiffness: object, *,
                        friction_forces=tuple(map(float, x[model.eq.F])),
                        hinge_torques=tuple(map(float, x[model.eq.tau_h])),
                        mu_min_feasible=float(mu_min))
+
+
+@dataclass(frozen=True)
+class ModuleForces:
+    """Per-module sums of the contact forces of the fixed-spring equilibrium (N).
+
+    With a free centre of pressure on every module (several contacts per module) and a
+    fixed traction split, the straight-pipe statics are determinate: 7 balances and 2
+    sharing rows for 3 x (N, F, moment). `unique` records that the LP's extreme points
+    agree, i.e. the sums do not depend on which feasible point the solver returned.
+    """
+
+    normal: tuple[float, ...]
+    traction: tuple[float, ...]
+    drive_torque: tuple[float, ...]               # per drive motor of each module, N m
+    unique: bool
+
+
+def module_forces(params: RobotParams, stiffness: object, preload: object | None = None, *,
+                  inclination: float = VERTICAL, contacts: int | None = None,
+                  sharing: str = "equal") -> ModuleForces | None:
+    """Module normal and traction forces with springs k (N m/rad) relaxed at `preload` in a
+    straight pipe: what the statics require, whatever the wall's mu (the friction cones
+    are left open), within the drive limit. None when no equilibrium exists."""
+    model, b, tau = _fixed_spring_problem(params, stiffness, preload, inclination, contacts)
+    lows = [fixed_spring_lp(model.eq, b, tau, model.contacts, UNBOUNDED_MU, obj, sharing=sharing)[0]
+            for obj in ("feasibility", "max_normal")]
+    if not all(r.ok for r in lows):
+        return None
+    N, F = (np.array([model.module_sums(r.x[sl]) for r in lows]) for sl in (model.eq.N, model.eq.F))
+    scale = 1e-6 * (1.0 + np.abs(N).max())
+    unique = bool(np.abs(N[0] - N[1]).max() <= scale and np.abs(F[0] - F[1]).max() <= scale)
+    return ModuleForces(normal=tuple(map(float, N[0])), traction=tuple(map(float, F[0])),
+                        drive_torque=tuple(float(f) * params.sprocket_radius / params.drives_per_module
+                                           for f in F[0]),
+                        unique=unique)

@@ -15,7 +15,7 @@
         .initialize / .advance / .get_state / .set_state / .terminate / .close
     read_results(path) -> dict of arrays, read_units(path), ResultWriter
     seconds_to_ns, ns_to_s, format_ns         integer-nanosecond time
-    CosimError, ConfigurationError, ComponentError, NonFiniteOutputError
+    CosimError, ConfigurationError, ComponentError, NonFiniteOutputError, InvariantViolation
 
 Time is integer nanoseconds everywhere; values are SI.
 
@@ -34,7 +34,7 @@ Example (a drive pushing a Python load, a host setting the speed at 100 Hz):
 """
 from .component import Component, Port, as_component, as_port
 from .connections import Connection, Wiring, parse_connection, split_name
-from .errors import ComponentError, ConfigurationError, CosimError, NonFiniteOutputError
+from .errors import ComponentError, ConfigurationError, CosimError, InvariantViolation, NonFiniteOutputError
 from .fmu import FMUComponent
 from .host import HostController, SignalView
 from .master import Master, MasterState, RunResult
@@ -44,7 +44,7 @@ from .stepcontrol import StepControl
 
 __all__ = [
     "ComponentError", "Component", "as_component", "as_port", "ConfigurationError", "Connection", "CosimError", "FMUComponent",
-    "HostController", "Master", "MasterState", "NonFiniteOutputError", "Port", "ResultWriter",
+    "HostController", "InvariantViolation", "Master", "MasterState", "NonFiniteOutputError", "Port", "ResultWriter",
     "RunResult", "SignalView", "StepControl", "Wiring", "format_ns", "ns_to_s", "parse_connection",
     "read_results", "read_units", "seconds_to_ns", "split_name", "versions",
 ]

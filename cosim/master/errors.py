@@ -12,7 +12,10 @@ from cosim.suggest import did_you_mean  # noqa: F401  (re-exported for the maste
 
 
 class CosimError(Exception):
-    """Base class. `component`, `time_s`, `variable` and `inputs` are set when known."""
+    """Base class. `component`, `time_s`, `variable` and `inputs` are set when known;
+    `status` is what status.json records for a run this error ended."""
+
+    status = "failed"
 
     def __init__(self, message: str, *, component: str | None = None, time_s: float | None = None,
                  variable: str | None = None, inputs: Mapping[str, float] | None = None):
@@ -49,3 +52,26 @@ class ComponentError(CosimError):
 
 class NonFiniteOutputError(ComponentError):
     """A component produced a NaN or infinite output."""
+
+
+class InvariantViolation(CosimError):
+    """A component found its physics broken (a body outside the pipe, a contact force
+    beyond the model's range): the run is invalid, whatever its checks would say.
+
+    `invariant` names the broken rule (e.g. 'left_pipe'), `body` what broke it, and
+    value, limit and unit say by how much; `note` says where the limit comes from."""
+
+    status = "invalid"
+
+    def __init__(self, invariant: str, *, component: str, body: str, time_s: float, value: float,
+                 limit: float, unit: str, note: str):
+        super().__init__(f"INVALID run: {invariant}: {body} at t = {time_s:.9g} s "
+                         f"({value:.6g} {unit} against the limit {limit:.6g} {unit}; {note})",
+                         component=component, time_s=time_s)
+        self.invariant, self.body = invariant, body
+        self.value, self.limit, self.unit, self.note = value, limit, unit, note
+
+    def as_dict(self) -> dict:
+        return {"invariant": self.invariant, "component": self.component, "body": self.body,
+                "time_s": self.time_s, "value": self.value, "limit": self.limit, "unit": self.unit,
+                "note": self.note}

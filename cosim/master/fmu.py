@@ -82,6 +82,28 @@ def _start(v) -> float:
         return 0.0
 
 
+def parameter_range(v) -> tuple[float, float]:
+    """(min, max) of a model variable from its modelDescription, -/+inf where not given."""
+    lo = float(v.min) if getattr(v, "min", None) is not None else -np.inf
+    hi = float(v.max) if getattr(v, "max", None) is not None else np.inf
+    return lo, hi
+
+
+def range_text(lo: float, hi: float, unit: str = "") -> str:
+    """'(0, inf) N.m' for min = 1e-60 (the Modelica way of writing > 0), else '[lo, hi]'."""
+    left = "(0" if 0.0 < lo <= 1e-30 else ("(-inf" if np.isneginf(lo) else f"[{lo:g}")
+    right = "inf)" if np.isposinf(hi) else f"{hi:g}]"
+    return f"{left}, {right}" + (f" {unit}" if unit and unit != "1" else "")
+
+
+def out_of_range(v, value: float) -> str | None:
+    """Why a Real value is outside the variable's min/max, or None if it is inside."""
+    lo, hi = parameter_range(v)
+    if lo <= value <= hi:
+        return None
+    return f"{value:g} is outside the allowed range {range_text(lo, hi, _unit(v))} (the FMU's modelDescription min/max)"
+
+
 def _sha256(path: Path) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as f:
@@ -212,6 +234,9 @@ class FMUComponent(Component):
             x = float(value)
             if not np.isfinite(x):
                 raise ValueError(f"must be finite, got {value!r}")
+            why = out_of_range(v, x)
+            if why is not None:
+                raise ValueError(why)
             return x
         if v.type == "Integer":
             if isinstance(value, bool) or int(value) != value:
@@ -266,11 +291,11 @@ class FMUComponent(Component):
         self.slave.setReal(vrs, [float(self._coerce_real(k, x)) for k, x in values.items()])
 
     def _coerce_real(self, name: str, value: Any) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
-                or not np.isfinite(float(value)):
-            raise ConfigurationError(f"component '{self.name}': parameter '{name}' must be a finite number, "
-                                     f"got {value!r}")
-        return float(value)
+        v = next(x for x in self.model_description.modelVariables if x.name == name)
+        try:
+            return self._coerce(v, value)
+        except (TypeError, ValueError) as e:
+            raise ConfigurationError(f"component '{self.name}': parameter '{name}': {e}") from None
 
     # -- life cycle ---------------------------------------------------------------------
     def setup(self, start_time_ns: int) -> None:

@@ -31,7 +31,8 @@ import numpy as np
 from .batch import BatchMemberError
 from .component import Component
 from .connections import Wiring
-from .errors import ComponentError, ConfigurationError, CosimError, NonFiniteOutputError, did_you_mean
+from .errors import (ComponentError, ConfigurationError, CosimError, InvariantViolation, NonFiniteOutputError,
+                     did_you_mean)
 from .host import HostController, HostFunction, SignalView
 from .results import ResultWriter, versions, write_json
 from .simtime import format_ns
@@ -338,13 +339,13 @@ class Master:
                         y[:] = out
                 if row is not None:
                     self._fill_row(row, outputs=False)
-        except CosimError:
-            raise
         except Exception as e:
             if isinstance(e, BatchMemberError):  # name the FMU that failed, not the batch
                 i, e = e.index, e.error
             if row is not None and not self._jacobi:
                 self._fill_row(row, outputs=False, failed_at=i)
+            if isinstance(e, CosimError):
+                raise
             raise self._component_error(i, t, h, e, "step") from e
         finally:
             self.component_steps += 1
@@ -664,7 +665,7 @@ class Master:
             self._final_row(writer)
             status = "completed"
         except CosimError as e:
-            error = e
+            error, status = e, e.status
             raise
         except KeyboardInterrupt:
             status = "interrupted"
@@ -696,6 +697,7 @@ class Master:
                         "error": str(error) if error is not None else (repr(other) if other is not None else None),
                         "component": getattr(error, "component", None),
                         "error_time_s": getattr(error, "time_s", None),
+                        **({"invariant": error.as_dict()} if isinstance(error, InvariantViolation) else {}),
                         "time_s": format_ns(self._t), "last_row_s": None if last is None else format_ns(last),
                         "steps": self.steps, "rejected_steps": self.rejected_steps,
                         "component_steps": self.component_steps, "rows": writer.rows,

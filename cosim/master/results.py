@@ -9,7 +9,9 @@
                     the run fails (everything recorded up to the failure).
     config.json     what was run (components, connections, steps, scenario config)
     versions.json   python, numpy, fmpy, casadi, platform, and each FMU's GUID and hash
-    status.json     'completed' or 'failed' (with the error), steps, wall time
+    status.json     'completed', 'failed' (with the error), 'invalid' (a component found
+                    its physics broken: the invariant, body and time) or 'interrupted';
+                    steps, wall time
 
 CSV formatting costs about 0.5 us per value (measured): at 1 kHz with 100 recorded
 columns that is 50 ms per simulated second, so long or many runs should record fewer

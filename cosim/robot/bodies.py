@@ -175,7 +175,7 @@ class Layout:
         for c in self.contact_names:
             for w in WALL_SLOTS:
                 out += [(f"{c}.{w}.N", "N"), (f"{c}.{w}.F", "N"), (f"{c}.{w}.slide", "1"),
-                        (f"{c}.{w}.clearance", "m")]
+                        (f"{c}.{w}.clearance", "m"), (f"{c}.{w}.v_slip", "m/s")]
         for j in self.spring_joints:
             out += [(f"{self.joint_names[j]}.q", "rad"), (f"{self.joint_names[j]}.tau", "N.m")]
         return out

@@ -10,7 +10,9 @@ Ports (exact names in `inputs` / `outputs`, see bodies.Layout.inputs/outputs):
           ref.v (along the pipe frame set with the walls), per contact C and wall slot
           own/opp: C.own.N (N), C.own.F (N, along the wall tangent = travel direction),
           C.own.slide (fraction of the step's substeps with a saturated bristle, 0..1),
-          C.own.clearance (ball surface to wall, m; < 0 is penetration), and per spring
+          C.own.clearance (ball surface to wall, m; < 0 is penetration), C.own.v_slip
+          (gross slip velocity of the track surface on the wall along the tangent, m/s:
+          the plastic part of the bristle motion, zero in stick), and per spring
           joint Jk.q (rad), Jk.tau (N.m, k (q0 - q), on the distal body).
 Time is integer nanoseconds; a step of h_ns runs ceil(h / (substeps * substep)) compiled
 blocks of `substeps` equal substeps each.
@@ -24,7 +26,7 @@ import numpy as np
 
 from cosim.design import Posture, RobotParams, straight_posture
 
-from .bodies import Layout, coordinates_from_posture, param_vector
+from .bodies import Layout, coordinates_from_posture, param_layout, param_vector
 from .compiled import CasadiBlock, CompiledBlock
 from .contact import StraightPipe, WallProvider, check_walls, frame_array
 from .errors import RobotInputError, RobotParameterError
@@ -66,6 +68,7 @@ class RobotComponent:
         self._out_index = {n: k for k, n in enumerate(self.output_names)}
         self._nu = len(self.inputs)
         self._blk.p[:] = param_vector(lay, self.robot, self.dyn, self.springs)
+        self._lengths = self._blk.p[param_layout(lay).slices["length"]].copy()
         self._posture = posture
         self._provider = walls
         self._sides = np.array(lay.contact_side)
@@ -116,6 +119,7 @@ class RobotComponent:
         check_geometry(robot)
         springs = self.springs if springs is None else springs
         self._blk.p[:] = param_vector(self.layout, robot, dyn, springs)
+        self._lengths = self._blk.p[param_layout(self.layout).slices["length"]].copy()
         self.robot, self.dyn, self.springs = robot, dyn, springs
         self._h_block_max = dyn.substeps * dyn.substep
 
@@ -188,7 +192,7 @@ class RobotComponent:
     def _merge_outputs(self, mean: np.ndarray) -> None:
         y = self._blk.y
         for k, (name, _) in enumerate(self.outputs):
-            if name.endswith((".tau_load", ".N", ".F", ".slide")):
+            if name.endswith((".tau_load", ".N", ".F", ".slide", ".v_slip")):
                 y[k] = mean[k]
 
     def get_outputs(self) -> np.ndarray:
@@ -240,8 +244,6 @@ class RobotComponent:
         x = self._blk.state
         q = x[lay.state_slices()["q"]]
         p = self._blk.p
-        from .bodies import param_layout
-
         pl = param_layout(lay)
         length = p[pl.slices["length"]]
         offset = p[pl.slices["offset"]]
@@ -254,6 +256,19 @@ class RobotComponent:
         return {"names": lay.body_names, "start": starts, "end": ends, "angle": th.copy(),
                 "contact_names": lay.contact_names, "contacts": contacts,
                 "radius": self.robot.module_diameter / 2}
+
+    def chain_ends(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        """The two ends of the body chain at the current state (m): M1's leading end (the
+        reference point) and the last module's trailing end."""
+        x = self._blk.state
+        th = x[2:self.layout.nq]
+        lead = (float(x[0]), float(x[1]))
+        return lead, (lead[0] + float(self._lengths @ np.cos(th)), lead[1] + float(self._lengths @ np.sin(th)))
+
+    @property
+    def last_outputs(self) -> np.ndarray:
+        """The outputs of the last step, without a copy (read them, do not write)."""
+        return self._blk.y
 
     def joint_angles(self) -> np.ndarray:
         th = self._blk.state[2:self.layout.nq]

@@ -26,6 +26,8 @@ Contact law per contact and wall (contact.py for the geometry):
         z* = z + dt v_s;  z_max = mu N / k_b;  z' = clip(z*, -z_max, z_max)
         F = -clip(k_b z' + c_b v_s, -mu N, mu N)        (force on the robot along t_c)
         sliding  <=>  |z*| > z_max and N > 0
+        gross slip of the substep: z* - z' while N > 0 (the part of the motion the
+        bristle cannot take up elastically; zero in stick and off the wall)
     In stick the bristle is a spring anchored to the wall: a load below mu N moves the
     contact only by its elastic deflection (true static friction, no creep).
 Drive load: the friction force does work on the track surface; per module
@@ -43,7 +45,8 @@ Roll load per module (RollMotor convention, positive opposes positive rotation):
     tau_roll = I_roll (w - w_prev)/h + c_roll w + e_rr (sum of the module's N) tanh(w/w_eps)
     (the module's own roll inertia, a viscous term and a smooth rolling resistance).
 Outputs of a block are the mean over its substeps of loads and contact forces, the
-fraction of substeps in which each bristle was saturated ('slide'), and end-of-step
+fraction of substeps in which each bristle was saturated ('slide'), the gross slip
+velocity (the block's summed gross slip over its duration, 'v_slip'), and end-of-step
 kinematics (hinge angles and rates, clearances, spring angles and torques, reference
 point).
 """
@@ -233,7 +236,7 @@ def _contacts(layout: Layout, s: _Syms, kin: dict, z: ca.SX, dt: ca.SX) -> dict:
     k_b, c_b, r_sp = s.scalar("k_b"), s.scalar("c_b"), s.scalar("sprocket")
     fb = [[ca.SX(0), ca.SX(0)] for _ in range(nb)]      # force per body
     mb = [ca.SX(0) for _ in range(nb)]                  # moment about the body's P_b
-    z_new, N_all, F_all, slide_all = [], [], [], []
+    z_new, N_all, F_all, slide_all, slip_all = [], [], [], [], []
     drive = [ca.SX(0)] * 3
     for c in range(layout.nc):
         b, m = layout.contact_body[c], layout.contact_module[c]
@@ -267,19 +270,20 @@ def _contacts(layout: Layout, s: _Syms, kin: dict, z: ca.SX, dt: ca.SX) -> dict:
             N_all.append(N)
             F_all.append(F)
             slide_all.append(slide)
+            slip_all.append((zp - zn) * (N > 0))
     return {"fb": fb, "mb": mb, "z": z_new, "N": N_all, "F": F_all, "slide": slide_all,
-            "drive": drive}
+            "slip": slip_all, "drive": drive}
 
 
 def substep_function(layout: Layout) -> ca.Function:
     """f(xa, par) -> xa_next: one symplectic-Euler substep with output accumulators.
 
-    xa = [x (nx); acc (drive 3, N 2nc, F 2nc, slide 2nc)],
+    xa = [x (nx); acc (drive 3, N 2nc, F 2nc, slide 2nc, gross slip 2nc)],
     par = [u; walls; p; dt; q_h and dq_h of the hinges at the block start].
     """
     nq, nb, nc = layout.nq, layout.nb, layout.nc
     pl = param_layout(layout)
-    nacc = 3 + 6 * nc
+    nacc = 3 + 8 * nc
     nh = layout.nh
     xa = ca.SX.sym("xa", layout.nx + nacc)
     par = ca.SX.sym("par", layout.nu + layout.nw + pl.size + 1 + 2 * nh)
@@ -322,7 +326,7 @@ def substep_function(layout: Layout) -> ca.Function:
     q_new = [q[i] + dt * v_new[i] for i in range(nq)]
     a0 = layout.nx
     old = xa[a0:]
-    accum = (con["drive"] + con["N"] + con["F"] + con["slide"])
+    accum = (con["drive"] + con["N"] + con["F"] + con["slide"] + con["slip"])
     xa_next = ca.vertcat(*q_new, *v_new, *con["z"], xa[sl["wprev"]],
                          *[old[k] + accum[k] for k in range(nacc)])
     return ca.Function("robot_substep", [xa, par], [xa_next], ["xa", "par"], ["xa_next"])
@@ -332,7 +336,7 @@ def output_function(layout: Layout) -> ca.Function:
     """f(x0, x1, acc, u, walls, p, h) -> (y, centres): component outputs of a block."""
     nq, nc = layout.nq, layout.nc
     pl = param_layout(layout)
-    nacc = 3 + 6 * nc
+    nacc = 3 + 8 * nc
     x0 = ca.SX.sym("x0", layout.nx)
     x1 = ca.SX.sym("x1", layout.nx)
     acc = ca.SX.sym("acc", nacc)
@@ -349,6 +353,7 @@ def output_function(layout: Layout) -> ca.Function:
     Nm = [acc[3 + k] / n for k in range(2 * nc)]
     Fm = [acc[3 + 2 * nc + k] / n for k in range(2 * nc)]
     Sm = [acc[3 + 4 * nc + k] / n for k in range(2 * nc)]
+    Vs = [ca.if_else(hblk > 0, acc[3 + 6 * nc + k] / ca.fmax(hblk, 1e-300), 0) for k in range(2 * nc)]
     wprev = x0[sl["wprev"]]
     i_roll = s.P["roll_inertia"]
     c_roll, e_rr, w_eps = s.scalar("c_roll"), s.scalar("e_rr"), s.scalar("w_eps")
@@ -377,7 +382,7 @@ def output_function(layout: Layout) -> ca.Function:
         for slot in (0, 1):
             g, _, _ = clearance(C, s.wall(c, slot))
             k = 2 * c + slot
-            y += [Nm[k], Fm[k], Sm[k], g - R]
+            y += [Nm[k], Fm[k], Sm[k], g - R, Vs[k]]
     for qj, tj in spring_tau:
         y += [qj, tj]
     assert len(y) == layout.ny
@@ -411,7 +416,7 @@ def block_function(layout: Layout, name: str = "robot_block") -> ca.Function:
     substep length is h / substeps; h = 0 evaluates the outputs at x without moving.
     """
     pl = param_layout(layout)
-    nacc = 3 + 6 * layout.nc
+    nacc = 3 + 8 * layout.nc
     sub = substep_function(layout)
     out = output_function(layout)
     loop = sub.mapaccum("robot_loop", layout.substeps)

@@ -74,8 +74,10 @@ def main(ns: argparse.Namespace) -> int:
         return 1
     ok = [r for r in res.rows if r["status"] == "ok"]
     passed = sum(bool(r.get("all_passed")) for r in ok)
+    invalid = sum(bool(r.get("invalid")) for r in ok)
     print(f"{st.name}: {len(res.rows)} runs ({res.ran} run now, {res.skipped} already in the journal) "
-          f"in {res.elapsed_s:.1f} s; {passed} pass every check, {len(res.errors)} failed to run")
+          f"in {res.elapsed_s:.1f} s; {passed} pass every check, {invalid} invalid (broke a physical invariant: "
+          f"failed designs), {len(res.errors)} failed to run")
     for r in res.errors[:5]:
         print(f"  ERROR point {r['point']} {r['scenario']}: {r['error'][:200]}")
     if len(res.errors) > 5:

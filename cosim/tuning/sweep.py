@@ -40,7 +40,7 @@ PARQUET = "results.parquet"
 # Columns that measure the machine, not the robot: left out when tables are compared.
 TIMING_COLUMNS = ("wall_time_s", "setup_time_s", "real_time_factor", "task_wall_s")
 FIRST_COLUMNS = ("point", "scenario", "key", "status", "error")
-FIGURES = ("all_passed", "as_expected", "sim_time_s", "distance_m", "design_mu",
+FIGURES = ("verdict", "invalid", "all_passed", "as_expected", "sim_time_s", "distance_m", "design_mu",
            "wall_time_s", "setup_time_s", "real_time_factor", "task_wall_s")
 DEFAULT_OUT = Path(__file__).resolve().parents[2] / "results" / "sweeps"
 
@@ -109,10 +109,19 @@ def cosimulate(scn: Any, out_dir: Path) -> dict[str, Any]:
 
 
 def flatten(summary: dict[str, Any]) -> dict[str, Any]:
-    """A run's summary as table columns: figures, then <check>.passed/.value/.limit."""
+    """A run's summary as table columns: figures, then <check>.passed/.value/.limit and
+    the check's other scalar figures (<check>.<name>).
+
+    An invalid run (it broke a physical invariant: cosim.invariants) is a failed design
+    point, not an error of the tool: it has no checks, all_passed and as_expected are
+    false and `invalid` names the invariant."""
     checks = summary.get("checks", {})
-    row = {"all_passed": all(bool(c.get("passed")) for c in checks.values()),
-           "as_expected": all(summary.get("as_expected", {}).values()),
+    invalid = summary.get("invalid")
+    verdict = summary.get("verdict") or ("as expected" if all(summary.get("as_expected", {}).values())
+                                         else "unexpected")
+    row = {"verdict": verdict, "invalid": invalid["invariant"] if invalid else "",
+           "all_passed": bool(checks) and all(bool(c.get("passed")) for c in checks.values()),
+           "as_expected": verdict == "as expected",
            "sim_time_s": summary.get("sim_time_s"), "distance_m": summary.get("distance_m"),
            "design_mu": summary.get("springs", {}).get("design_mu"),
            "wall_time_s": summary.get("wall_time_s"), "setup_time_s": summary.get("setup_time_s"),
@@ -121,6 +130,9 @@ def flatten(summary: dict[str, Any]) -> dict[str, Any]:
         row[f"{name}.passed"] = bool(c.get("passed"))
         row[f"{name}.value"] = c.get("value")
         row[f"{name}.limit"] = c.get("limit")
+        for key, v in c.items():   # the check's other figures (peak torque, margins, ...)
+            if key not in ("passed", "value", "limit") and isinstance(v, (int, float)) and not isinstance(v, bool):
+                row[f"{name}.{key}"] = v
     return row
 
 

@@ -21,7 +21,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 from cosim.tuning.study import Study  # noqa: E402
 
 TRACKING = "velocity_tracking.value"
-TORQUE = "drive_torque_within_saturation.value"
+TORQUE = "drive_torque_within_saturation.peak_Nm"
 SLIP = "no_slip.value"
 MU_PATH = re.compile(r"^pipe\.(segment\[\d+\]\.)?mu$")
 COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
@@ -214,21 +214,30 @@ def slip_vs_mu(rows: list[dict[str, Any]], study: Study, out: Path) -> Path | st
     ok = [r for r in _ok(rows) if _num(r.get(mu.path)) is not None and _num(r.get(SLIP)) is not None]
     if not ok:
         return "no run finished with a no_slip value"
+    # Invalid runs (the robot left the pipe, ...) have no slip figure, but they did not hold:
+    # marked on top and counted as slipping below.
+    invalid = [r for r in _ok(rows) if r.get("invalid") and _num(r.get(mu.path)) is not None]
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(7.5, 6.4), sharex=True, height_ratios=(3, 2))
     for i, ref in enumerate(study.scenarios):
         rs = [r for r in ok if r["scenario"] == ref.label]
-        if not rs:
+        bad = [r for r in invalid if r["scenario"] == ref.label]
+        if not rs and not bad:
             continue
         c = COLORS[i % len(COLORS)]
         x = [float(r[mu.path]) for r in rs]
         top.scatter(x, [float(r[SLIP]) for r in rs], color=c, s=14, alpha=0.5)
+        if bad:
+            top.scatter([float(r[mu.path]) for r in bad], [0.96] * len(bad), color=c, marker="x", s=30,
+                        transform=top.get_xaxis_transform(),
+                        label=f"{ref.label}: invalid run ({', '.join(sorted({r['invalid'] for r in bad}))})")
         groups: dict[float, list[dict]] = defaultdict(list)
-        centre = _bins(x)
-        for xv, r in zip(x, rs):
-            groups[centre[xv]].append(r)
+        centre = _bins(x + [float(r[mu.path]) for r in bad])
+        for r in rs + bad:
+            groups[centre[float(r[mu.path])]].append(r)
         g = sorted(groups)
-        top.plot(g, [statistics.median(float(r[SLIP]) for r in groups[m]) for m in g], color=c, lw=1.5,
-                 label=f"{ref.label} (median)")
+        med = [m for m in g if any(r in rs for r in groups[m])]
+        top.plot(med, [statistics.median(float(r[SLIP]) for r in groups[m] if r in rs) for m in med], color=c,
+                 lw=1.5, label=f"{ref.label} (median)")
         bottom.plot(g, [sum(bool(r.get("no_slip.passed")) for r in groups[m]) / len(groups[m]) for m in g],
                     "o-", color=c, ms=4, label=ref.label)
         slipping = [m for m in g if any(not r.get("no_slip.passed") for r in groups[m])]
@@ -244,7 +253,7 @@ def slip_vs_mu(rows: list[dict[str, Any]], study: Study, out: Path) -> Path | st
             ax.axvline(dmu, color="k", ls="--", lw=1)
         top.annotate(f" springs designed for mu = {dmu:g}\n (quasi-static limit)", (dmu, top.get_ylim()[1]),
                      va="top", fontsize=7)
-    top.set_ylabel("fraction of the run with\na track in gross slip")
+    top.set_ylabel("largest gross slip\nof a track [m]")
     top.set_title(f"{study.name}: where slip begins as {mu.label} falls", fontsize=10)
     top.legend(fontsize=7)
     top.grid(alpha=0.3)

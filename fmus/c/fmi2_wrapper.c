@@ -350,6 +350,9 @@ static fmi2Status set_one(Instance *c, const char *fn, int idx, double v) {
             return ERR(c, "%s: parameter '%s' can only be set before initialization, in step mode (CS) or event mode (ME)", fn, MDL_NAMES[idx]);
         if (k == K_SOLVER && !(v > 0.0 && isfinite(v)))
             return ERR(c, "%s: solver_max_step must be a positive number of seconds (got %g)", fn, v);
+        if (k == K_PARAM && !(v >= MDL_P_MIN[idx - OFF_P] && v <= MDL_P_MAX[idx - OFF_P]))
+            return ERR(c, "%s: parameter '%s' = %g is outside its range [%g, %g] (the min and max of the "
+                       "modelDescription)", fn, MDL_NAMES[idx], v, MDL_P_MIN[idx - OFF_P], MDL_P_MAX[idx - OFF_P]);
         c->dirty_p = 1;
         if (before_init) c->dirty_x0 = 1;
         break;

@@ -28,6 +28,8 @@ extern const double MDL_X_START[];   /* numeric starts (calculated ones: placeho
 extern const int MDL_X_CALC[];       /* 1: start computed from parameters (mdl_x0) */
 extern const double MDL_U_START[];
 extern const double MDL_P_START[];   /* independent parameters */
+extern const double MDL_P_MIN[];     /* their modelDescription min/max (-/+INFINITY: none) */
+extern const double MDL_P_MAX[];
 extern const int MDL_P_TYPE[];       /* MDL_T_* for each of the NP parameters */
 extern const int MDL_INT_P[];        /* Integer vr k -> parameter index */
 extern const int MDL_BOOL_P[];       /* Boolean vr k -> parameter index */

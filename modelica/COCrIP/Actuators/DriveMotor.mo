@@ -1,11 +1,11 @@
 within COCrIP.Actuators;
 model DriveMotor "Crawler track drive of one side: gearmotor with PI current and PI velocity loops (CiA 402 cyclic synchronous velocity), torque limit 1 N.m at the sprocket"
   extends Drives.PartialCurrentControlledGearmotor(ratio = 35, tau_max = 1.0, J_load = 2.5e-5);
-  parameter Real r_sprocket(unit="m") = 0.025 "Sprocket pitch radius (module diameter 50 mm)";
-  parameter Real w_vel(unit="rad/s") = 188.49555921538757 "Velocity-loop crossover (30 Hz)";
-  parameter Real K_p_vel(unit="A.s/rad") = J_out*w_vel/(k_t*ratio) "Velocity-loop proportional gain (crossover w_vel on the inertia J_out)";
-  parameter Real K_i_vel(unit="A/rad") = K_p_vel*w_vel/4 "Velocity-loop integral gain (PI zero a factor 4 below crossover)";
-  parameter Real i_sat_band(unit="A") = 0.02*i_max "Current excess over the limit at which the saturation indicator reaches tanh(1)";
+  parameter Real r_sprocket(unit="m", min = 1e-60) = 0.025 "Sprocket pitch radius (module diameter 50 mm)";
+  parameter Real w_vel(unit="rad/s", min = 1e-60) = 188.49555921538757 "Velocity-loop crossover (30 Hz)";
+  parameter Real K_p_vel(unit="A.s/rad", min = 1e-60) = J_out*w_vel/(k_t*ratio) "Velocity-loop proportional gain (crossover w_vel on the inertia J_out)";
+  parameter Real K_i_vel(unit="A/rad", min = 0) = K_p_vel*w_vel/4 "Velocity-loop integral gain (PI zero a factor 4 below crossover)";
+  parameter Real i_sat_band(unit="A", min = 1e-60) = 0.02*i_max "Current excess over the limit at which the saturation indicator reaches tanh(1)";
   input Real w_ref(unit="rad/s") "Sprocket speed setpoint (cyclic synchronous velocity)";
   input Real tau_load(unit="N.m") "Load torque at the sprocket = traction force * r_sprocket (positive opposes positive rotation)";
   output Real tau_out(unit="N.m") "Drive torque at the sprocket k_t*ratio*i (the torque a locked sprocket receives)";

@@ -2,12 +2,12 @@ within COCrIP.Actuators;
 model RollMotor "External roll actuator of a module: gearmotor with PI current, PI velocity and P position loop (or velocity mode), torque limit"
   extends Drives.PartialCurrentControlledGearmotor(ratio = 100, tau_max = 1.0, J_load = 2.0e-5);
   parameter Boolean positionControl = true "true: cyclic synchronous position on phi_ref with w_ref as feedforward; false: cyclic synchronous velocity on w_ref";
-  parameter Real w_vel(unit="rad/s") = 125.66370614359172 "Velocity-loop crossover (20 Hz)";
-  parameter Real K_p_vel(unit="A.s/rad") = J_out*w_vel/(k_t*ratio) "Velocity-loop proportional gain";
-  parameter Real K_i_vel(unit="A/rad") = K_p_vel*w_vel/4 "Velocity-loop integral gain";
-  parameter Real K_p_pos(unit="1/s") = 12.566370614359172 "Position-loop gain (2 Hz)";
-  parameter Real w_max(unit="rad/s") = 5.0 "Speed-setpoint limit";
-  parameter Real i_sat_band(unit="A") = 0.02*i_max "Current excess over the limit at which the saturation indicator reaches tanh(1)";
+  parameter Real w_vel(unit="rad/s", min = 1e-60) = 125.66370614359172 "Velocity-loop crossover (20 Hz)";
+  parameter Real K_p_vel(unit="A.s/rad", min = 1e-60) = J_out*w_vel/(k_t*ratio) "Velocity-loop proportional gain";
+  parameter Real K_i_vel(unit="A/rad", min = 0) = K_p_vel*w_vel/4 "Velocity-loop integral gain";
+  parameter Real K_p_pos(unit="1/s", min = 1e-60) = 12.566370614359172 "Position-loop gain (2 Hz)";
+  parameter Real w_max(unit="rad/s", min = 1e-60) = 5.0 "Speed-setpoint limit";
+  parameter Real i_sat_band(unit="A", min = 1e-60) = 0.02*i_max "Current excess over the limit at which the saturation indicator reaches tanh(1)";
   input Real phi_ref(unit="rad") "Roll angle setpoint (position mode)";
   input Real w_ref(unit="rad/s") "Roll speed setpoint (velocity mode) or speed feedforward (position mode)";
   input Real tau_load(unit="N.m") "Load torque at the output (positive opposes positive rotation)";

@@ -1,14 +1,14 @@
 within COCrIP.Components;
 model DCMotor "Brushed DC motor: armature R-L, back-EMF, rotor inertia, viscous and smooth Coulomb friction"
   extends Interfaces.PartialTwoPin(i(start = 0, fixed = true));
-  parameter Real R(unit="Ohm") = 2.0 "Armature resistance (terminal, incl. brushes)";
-  parameter Real L(unit="H") = 1.0e-3 "Armature inductance";
-  parameter Real kt(unit="N.m/A") = 0.010 "Torque constant";
-  parameter Real ke(unit="V.s/rad") = 0.010 "Back-EMF constant (equal to kt in SI for an ideal machine)";
-  parameter Real J(unit="kg.m2") = 5.0e-7 "Rotor inertia (incl. everything rigidly attached on the motor side)";
-  parameter Real b(unit="N.m.s/rad") = 8.0e-7 "Viscous friction coefficient (bearings, brushes)";
-  parameter Real tau_c(unit="N.m") = 1.2e-3 "Coulomb friction torque";
-  parameter Real w_c(unit="rad/s") = 10.0 "Speed scale of the tanh regularisation of Coulomb friction (tanh(1) = 76 % of tau_c at w_c)";
+  parameter Real R(unit="Ohm", min = 1e-60) = 2.0 "Armature resistance (terminal, incl. brushes)";
+  parameter Real L(unit="H", min = 1e-60) = 1.0e-3 "Armature inductance";
+  parameter Real kt(unit="N.m/A", min = 1e-60) = 0.010 "Torque constant";
+  parameter Real ke(unit="V.s/rad", min = 1e-60) = 0.010 "Back-EMF constant (equal to kt in SI for an ideal machine)";
+  parameter Real J(unit="kg.m2", min = 1e-60) = 5.0e-7 "Rotor inertia (incl. everything rigidly attached on the motor side)";
+  parameter Real b(unit="N.m.s/rad", min = 0) = 8.0e-7 "Viscous friction coefficient (bearings, brushes)";
+  parameter Real tau_c(unit="N.m", min = 0) = 1.2e-3 "Coulomb friction torque";
+  parameter Real w_c(unit="rad/s", min = 1e-60) = 10.0 "Speed scale of the tanh regularisation of Coulomb friction (tanh(1) = 76 % of tau_c at w_c)";
   Interfaces.Flange flange "Rotor shaft";
   Real w(unit="rad/s", start = 0, fixed = true) "Rotor speed";
   Real tau_el(unit="N.m") "Electromagnetic torque kt*i";

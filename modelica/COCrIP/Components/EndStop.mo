@@ -2,8 +2,8 @@ within COCrIP.Components;
 block EndStop "Smooth end stop: stiff penalty spring with contact damping beyond the angle limits, continuous"
   parameter Real phi_max(unit="rad") = 0.6108652381980153 "Upper limit angle (35 deg)";
   parameter Real phi_min(unit="rad") = -0.6108652381980153 "Lower limit angle (-35 deg)";
-  parameter Real c(unit="N.m/rad") = 200 "Penalty stiffness beyond a limit";
-  parameter Real lambda(unit="N.m.s/rad2") = 150 "Contact damping per unit penetration (Hunt-Crossley); zero at first contact, so the torque is continuous";
+  parameter Real c(unit="N.m/rad", min = 0) = 200 "Penalty stiffness beyond a limit";
+  parameter Real lambda(unit="N.m.s/rad2", min = 0) = 150 "Contact damping per unit penetration (Hunt-Crossley); zero at first contact, so the torque is continuous";
   input Real phi(unit="rad") "Joint angle";
   input Real w(unit="rad/s") "Joint speed";
   output Real tau(unit="N.m") "Torque of the stop acting on the joint";

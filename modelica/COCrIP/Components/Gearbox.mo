@@ -1,9 +1,9 @@
 within COCrIP.Components;
 model Gearbox "Massless gearbox with continuous load-dependent loss (efficiency while driving, regularised through zero speed)"
   extends Interfaces.PartialTwoFlanges;
-  parameter Real N(unit="1") = 35 "Reduction ratio w_a/w_b";
-  parameter Real eff(unit="1") = 0.75 "Efficiency when flange_a drives flange_b (must be > 0.5, see info)";
-  parameter Real w_eps(unit="rad/s") = 10.0 "Flange_a speed scale of the tanh regularisation of the loss";
+  parameter Real N(unit="1", min = 1e-60) = 35 "Reduction ratio w_a/w_b";
+  parameter Real eff(unit="1", min = 0.5, max = 1) = 0.75 "Efficiency when flange_a drives flange_b (0.5 .. 1, see info)";
+  parameter Real w_eps(unit="rad/s", min = 1e-60) = 10.0 "Flange_a speed scale of the tanh regularisation of the loss";
   Real tau_loss(unit="N.m") "Loss torque referred to flange_a (opposes the motion of flange_a)";
   Real P_loss(unit="W") "Dissipated power (>= 0)";
 equation

@@ -1,7 +1,7 @@
 within COCrIP.Components;
 model SeriesSpring "Series elastic element: spring-damper from an inner shaft (flange) to an outer shaft whose angle and speed are given signals"
-  parameter Real c(unit="N.m/rad") = 6.0 "Torsional stiffness of the series springs referred to the hinge";
-  parameter Real d(unit="N.m.s/rad") = 0.02 "Damping of the series springs referred to the hinge";
+  parameter Real c(unit="N.m/rad", min = 1e-60) = 6.0 "Torsional stiffness of the series springs referred to the hinge";
+  parameter Real d(unit="N.m.s/rad", min = 0) = 0.02 "Damping of the series springs referred to the hinge";
   Interfaces.Flange flange_a "Inner shaft (driven by the gearbox)";
   input Real phi_b(unit="rad") "Outer shaft (hinge) angle";
   input Real w_b(unit="rad/s") "Outer shaft (hinge) speed";

@@ -1,10 +1,10 @@
 within COCrIP.Drives;
 block PositionTorqueLoop "PI position loop with speed damping whose output is a torque setpoint, limited, anti-windup"
-  parameter Real K_p(unit="N.m/rad") = 2.0 "Stiffness of the position loop";
-  parameter Real K_i(unit="N.m/(rad.s)") = 0 "Integral gain (0: P loop)";
-  parameter Real K_d(unit="N.m.s/rad") = 0.05 "Damping on the measured speed";
-  parameter Real tau_lim(unit="N.m") = 1.0 "Torque setpoint limit";
-  parameter Real T_t(unit="s") = 0.05 "Back-calculation time constant of the anti-windup";
+  parameter Real K_p(unit="N.m/rad", min = 1e-60) = 2.0 "Stiffness of the position loop";
+  parameter Real K_i(unit="N.m/(rad.s)", min = 0) = 0 "Integral gain (0: P loop)";
+  parameter Real K_d(unit="N.m.s/rad", min = 0) = 0.05 "Damping on the measured speed";
+  parameter Real tau_lim(unit="N.m", min = 1e-60) = 1.0 "Torque setpoint limit";
+  parameter Real T_t(unit="s", min = 1e-60) = 0.05 "Back-calculation time constant of the anti-windup";
   input Real q_ref(unit="rad") "Angle setpoint";
   input Real q_meas(unit="rad") "Measured angle";
   input Real w_meas(unit="rad/s") "Measured speed";

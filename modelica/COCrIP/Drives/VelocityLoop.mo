@@ -1,9 +1,9 @@
 within COCrIP.Drives;
 block VelocityLoop "PI velocity loop; its current reference is limited to +-i_lim (torque limit), back-calculation anti-windup"
-  parameter Real K_p(unit="A.s/rad") = 0.38 "Proportional gain";
-  parameter Real K_i(unit="A/rad") = 18 "Integral gain";
-  parameter Real i_lim(unit="A") = 2.857 "Current limit (= torque limit / (k_t*ratio))";
-  parameter Real T_t(unit="s") = K_p/K_i "Back-calculation time constant of the anti-windup";
+  parameter Real K_p(unit="A.s/rad", min = 1e-60) = 0.38 "Proportional gain";
+  parameter Real K_i(unit="A/rad", min = 0) = 18 "Integral gain";
+  parameter Real i_lim(unit="A", min = 1e-60) = 2.857 "Current limit (= torque limit / (k_t*ratio))";
+  parameter Real T_t(unit="s", min = 1e-60) = K_p/K_i "Back-calculation time constant of the anti-windup";
   input Real w_ref(unit="rad/s") "Speed setpoint";
   input Real w_meas(unit="rad/s") "Measured speed";
   output Real i_ref(unit="A") "Current reference for the current loop, limited to +-i_lim";
