@@ -158,10 +158,6 @@ def straight_length(p: RobotParams) -> float:
     return 3 * p.module_length + 2 * link_axial(p)
 
 
-def _where(scn: Scenario, section: str, key: str) -> str:
-    return f"{scn.path}: [{section}] {key}" if scn.path else f"[{section}] {key}"
-
-
 def check_travel(scn: Scenario, net: Network, params: RobotParams) -> None:
     """Refuse a stop_after_m that would carry the robot past an end of the pipe: M1's
     leading end beyond the far end, or (descending) M3's trailing end before the start."""
@@ -173,7 +169,7 @@ def check_travel(scn: Scenario, net: Network, params: RobotParams) -> None:
     if g["stop_after_m"] + ramp > room:
         end = "start (s = 0)" if g["descend"] else f"end (s = {net.total_length:g} m)"
         allowed = f"stop_after_m <= {room - ramp:.4g} m" if room > ramp else "no travel fits"
-        raise ScenarioError(f"{_where(scn, 'gait', 'stop_after_m')} = {g['stop_after_m']:g} m carries the robot past "
+        raise ScenarioError(f"{scn.where('gait', 'stop_after_m')} = {g['stop_after_m']:g} m carries the robot past "
                             f"the pipe's {end}: from [robot] start_s = {s0:g} m there are {room:.4g} m, and the stop "
                             f"ramp adds {ramp:.4g} m; allowed: {allowed}")
 
@@ -190,7 +186,7 @@ def check_actuator_parameters(scn: Scenario) -> None:
         md = read_model_description(str(_fmu(typ)))
         settable = {v.name: v for v in md.modelVariables if v.causality == "parameter"}
         for key, value in params.items():
-            where = _where(scn, f"actuators.{typ}", key)
+            where = scn.where(f"actuators.{typ}", key)
             v = settable.get(key)
             if v is None:
                 raise ScenarioError(f"{where}: {typ} has no such parameter" + did_you_mean(key, settable, "parameter"))
@@ -205,7 +201,7 @@ def build(scn: Scenario) -> Assembly:
     net = network_from_dict(mirrored_pipe(scn.pipe) if mirror else scn.pipe, source=str(scn.path or "pipe"))
     s0 = scn["robot"]["start_s"]
     if s0 > net.total_length:
-        raise ScenarioError(f"{_where(scn, 'robot', 'start_s')} = {s0:g} m is beyond the pipe's end: allowed "
+        raise ScenarioError(f"{scn.where('robot', 'start_s')} = {s0:g} m is beyond the pipe's end: allowed "
                             f"[0, {net.total_length:g}] m")
     D0 = float(net.diameter(s0))
     foldable = scn["robot"]["modules"] == "foldable"
@@ -238,7 +234,7 @@ def build(scn: Scenario) -> Assembly:
     try:
         posture = place_posture(straight_posture(params, params.submodules if foldable else 1), net, s0)
     except RobotParameterError as exc:
-        raise ScenarioError(f"{_where(scn, 'robot', 'start_s')} = {s0:g} m: the robot does not fit there: {exc}") from None
+        raise ScenarioError(f"{scn.where('robot', 'start_s')} = {s0:g} m: the robot does not fit there: {exc}") from None
     robot = RobotComponent(springs, params, dyn, kinds="foldable" if foldable else "rigid",
                            posture=posture, walls=walls)
     uniform = len(net) == 1 and isinstance(net.placed[0].segment, Straight)

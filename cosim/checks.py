@@ -179,9 +179,9 @@ def straight_window(net, s_lead: np.ndarray, robot_length: float, samples: int =
     return np.all((kappa < 1e-9) & (slope < 1e-9), axis=1)
 
 
-def _module_sums(data, suffix: str) -> np.ndarray:
-    """(3, n) per-module sums of the own-wall contact columns ending in suffix."""
-    return np.array([sum(data[c] for c in _cols(data, f".own.{suffix}", f"robot.M{i}.")) for i in (1, 2, 3)])
+def _module_sums(data, suffix: str, wall: str = "own") -> np.ndarray:
+    """(3, n) per-module sums of the contact columns of one wall ending in suffix."""
+    return np.array([sum(data[c] for c in _cols(data, f".{wall}.{suffix}", f"robot.M{i}.")) for i in (1, 2, 3)])
 
 
 def contact_forces(data, window: np.ndarray, qs: dict[str, np.ndarray] | None, scale_N: float,
@@ -207,7 +207,7 @@ def contact_forces(data, window: np.ndarray, qs: dict[str, np.ndarray] | None, s
     err = {k: np.abs(got[k] - want[k]) / np.maximum(np.abs(want[k]), scale_N) for k in got}
     worst = max(float(e.max()) for e in err.values())
     springs = np.array([np.mean(data[f"robot.J{k}.tau"][window]) for k in (1, 2, 3, 4)])
-    opp = _module_sums({k.replace(".opp.", ".own."): v for k, v in data.items() if ".opp." in k}, "N")
+    opp = _module_sums(data, "N", "opp")
     return {"passed": bool(worst <= tol), "value": worst, **base,
             "dynamic_normal_N": got["normal"].tolist(), "quasi_static_normal_N": want["normal"].tolist(),
             "dynamic_traction_N": got["traction"].tolist(), "quasi_static_traction_N": want["traction"].tolist(),

@@ -54,7 +54,7 @@ def run_scenario(scn: Scenario | str, out_dir: Path | None = None, *, tqdm: bool
                                      "springs_stiffness_Nm_per_rad": list(asm.springs.stiffness),
                                      "springs_preload_rad": list(asm.springs.preload)})
             data, wall = res.data, res.wall_time_s
-        except InvariantViolation as exc:  # a result about the model, not the robot: kept, judged invalid
+        except InvariantViolation as exc:  # the physics broke: the results are kept, the run is invalid
             invalid, data, wall = exc, read_results(out), time.perf_counter() - wall0
     snap(master.time_ns, stop_ns)
     summary = summarize(asm, data, wall, invalid)  # the run itself (initialize + steps)
@@ -65,7 +65,7 @@ def run_scenario(scn: Scenario | str, out_dir: Path | None = None, *, tqdm: bool
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     if plots:
         from cosim import run_plots
-        run_plots.plot_run(asm, res.data, snapshots, out)
+        run_plots.plot_run(asm, data, snapshots, out)
     return summary
 
 

@@ -128,6 +128,10 @@ class Scenario:
     def __getitem__(self, section: str) -> dict[str, Any]:
         return self.sections[section]
 
+    def where(self, section: str, key: str | None = None) -> str:
+        """'file: [section] key', the place an error message names."""
+        return _where(self.path, section, key)
+
     @property
     def duration_s(self) -> float:
         return float(self.sections["scenario"]["duration_s"])

@@ -29,7 +29,7 @@ def stub(scn, out_dir: Path) -> dict:
         raise RuntimeError("stub co-simulation failed\nsecond line")
     mu = scn.pipe["mu"]
     checks = {"velocity_tracking": {"passed": 1 / w < 0.02, "value": 1 / w, "limit": 0.02},
-              "drive_torque_within_saturation": {"passed": w < 900, "value": w / 1000, "limit": 0.9},
+              "drive_torque_within_saturation": {"passed": w < 900, "value": 0.0, "limit": 0.1, "peak_Nm": w / 1000},
               "no_slip": {"passed": mu >= 0.5, "value": max(0.0, 0.5 - mu), "limit": 0.0}}
     return {"scenario": scn.name, "sim_time_s": scn.duration_s, "wall_time_s": 0.01, "setup_time_s": 0.0,
             "real_time_factor": scn.duration_s / 0.01, "distance_m": mu * w / 100, "checks": checks,

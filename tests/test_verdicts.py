@@ -73,13 +73,13 @@ def test_a_robot_sliding_out_of_the_bottom_is_invalid(tmp_path: Path) -> None:
 def test_a_robot_climbing_past_the_top_is_invalid(tmp_path: Path) -> None:
     from cosim.run import run_scenario
 
-    s = run_scenario(S.load(vertical(tmp_path, "past_top", length=1.0, duration=2.0)), tmp_path / "o", tqdm=False,
-                     plots=False)
+    s = run_scenario(S.load(vertical(tmp_path, "past_top", length=1.0, duration=2.0)), tmp_path / "o", tqdm=False)
     v = s["invalid"]
     assert s["verdict"] == "invalid" and v["invariant"] == "left_pipe" and v["body"] == "M1 (leading end)"
     assert "open end" in v["note"] and v["unit"] == "m" and v["limit"] == 0.0
-    # M1's leading end is at the top of the 1 m pipe at that time
+    # M1's leading end is at the top of the 1 m pipe at that time; the plots show the run
     assert read_results(tmp_path / "o")["robot.ref.s"][-1] == pytest.approx(1.0, abs=2e-3)
+    assert (tmp_path / "o" / "robot_in_pipe.png").stat().st_size > 0
 
 
 def _pushed(dx: float, vx: float = 0.0):
