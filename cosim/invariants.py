@@ -40,14 +40,25 @@ def normal_force_limit(dyn: DynamicsParams) -> float:
     return dyn.contact_stiffness * MAX_PENETRATION_M + dyn.contact_damping * MAX_APPROACH_SPEED
 
 
+def _view(y: np.ndarray, idx: list[int]) -> np.ndarray:
+    """y[idx] as a view when the indices are evenly spaced (they are: one block per
+    contact and wall), else as a copy; the views follow y, which the robot fills in place."""
+    step = idx[1] - idx[0] if len(idx) > 1 else 1
+    if len(idx) and step > 0 and idx == list(range(idx[0], idx[-1] + 1, step)):
+        return y[idx[0]:idx[-1] + 1:step]
+    raise ValueError("the robot's contact outputs are not evenly spaced")
+
+
 class PipeInvariants:
     """Checks a RobotComponent against its pipe network after each step (`check`)."""
 
     def __init__(self, robot: RobotComponent, net: Network, component: str = "robot"):
         self.robot, self.component = robot, component
         self._names = names = robot.output_names
-        self._clear = np.array([k for k, n in enumerate(names) if n.endswith(".clearance")], dtype=np.intp)
-        self._normal = np.array([k for k, n in enumerate(names) if n.endswith(".N")], dtype=np.intp)
+        y = robot.last_outputs
+        self._clear_idx = [k for k, n in enumerate(names) if n.endswith(".clearance")]
+        self._normal_idx = [k for k, n in enumerate(names) if n.endswith(".N")]
+        self._clear, self._normal = _view(y, self._clear_idx), _view(y, self._normal_idx)
         self.force_limit = normal_force_limit(robot.dyn)
         # The open ends: a point, the outward axis direction and the radius of the opening.
         self._ends = []
@@ -55,32 +66,38 @@ class PipeInvariants:
                                              ("end", net.end, net.direction_end, net.total_length, 1.0)):
             out = (sign * math.cos(direction), sign * math.sin(direction))
             self._ends.append((which, p, out, float(net.diameter(s)) / 2))
+        # No point of the chain is farther than its length from M1's leading end.
+        self._reach = robot.robot.module_length * 3 + robot.robot.link_length * 2
         first, last = robot.layout.body_names[0], robot.layout.body_names[-1]
         self._chain = (f"{first.split('.')[0]} (leading end)", f"{last.split('.')[0]} (trailing end)")
 
     def check(self, t_ns: int) -> None:
         """Raise InvariantViolation if the robot's present state breaks an invariant."""
-        y = self.robot.last_outputs
-        # argmin/argmax return the first NaN if there is one, and NaN fails every comparison.
-        k = self._clear[int(np.argmin(y[self._clear]))]
-        if not y[k] >= -MAX_PENETRATION_M:
-            self._raise("wall_penetration", self._contact(k), t_ns, -float(y[k]), MAX_PENETRATION_M, "m",
-                        "depth of a contact ball in the wall; beyond the limit the penalty contact "
-                        "was overrun (cosim.invariants.MAX_PENETRATION_M)")
-        k = self._normal[int(np.argmax(y[self._normal]))]
-        if not y[k] <= self.force_limit:
-            self._raise("contact_force", self._contact(k), t_ns, float(y[k]), self.force_limit, "N",
-                        f"normal force; the limit is the contact law at {MAX_PENETRATION_M * 1e3:g} mm "
-                        f"depth approaching at {MAX_APPROACH_SPEED:g} m/s")
-        for body, (x, yy) in zip(self._chain, self.robot.chain_ends()):
-            for which, (px, py), (ox, oy), radius in self._ends:
-                rx, ry = x - px, yy - py
-                past = rx * ox + ry * oy
-                # Within the opening's radius of the axis: a point of another part of the
-                # network is at least D/2 away (the network never runs into itself).
-                if past > 0.0 and abs(rx * oy - ry * ox) < radius:
-                    self._raise("left_pipe", body, t_ns, past, 0.0, "m",
-                                f"distance past the open {which} of the pipe network")
+        # A NaN fails every comparison, so it fails these too.
+        if not self._clear.min() >= -MAX_PENETRATION_M:
+            k = self._clear_idx[int(np.argmin(self._clear))]
+            self._raise("wall_penetration", self._contact(k), t_ns, -float(self.robot.last_outputs[k]),
+                        MAX_PENETRATION_M, "m", "depth of a contact ball in the wall; beyond the limit the penalty "
+                        "contact was overrun (cosim.invariants.MAX_PENETRATION_M)")
+        if not self._normal.max() <= self.force_limit:
+            k = self._normal_idx[int(np.argmax(self._normal))]
+            self._raise("contact_force", self._contact(k), t_ns, float(self.robot.last_outputs[k]),
+                        self.force_limit, "N", f"normal force; the limit is the contact law at "
+                        f"{MAX_PENETRATION_M * 1e3:g} mm depth approaching at {MAX_APPROACH_SPEED:g} m/s")
+        x0, y0 = self.robot.reference_xy()
+        for which, (px, py), (ox, oy), radius in self._ends:
+            if (x0 - px) * ox + (y0 - py) * oy > -self._reach:   # else no part of the robot can be past it
+                self._past_end(t_ns, which, (px, py), (ox, oy), radius)
+
+    def _past_end(self, t_ns: int, which: str, p: tuple, out: tuple, radius: float) -> None:
+        for body, (x, y) in zip(self._chain, self.robot.chain_ends()):
+            rx, ry = x - p[0], y - p[1]
+            past = rx * out[0] + ry * out[1]
+            # Within the opening's radius of the axis: a point of another part of the
+            # network is at least D/2 away (the network never runs into itself).
+            if past > 0.0 and abs(rx * out[1] - ry * out[0]) < radius:
+                self._raise("left_pipe", body, t_ns, past, 0.0, "m", f"distance past the open {which} of the pipe "
+                            "network")
 
     def _contact(self, k: int) -> str:
         contact, wall = self._names[k].rsplit(".", 2)[:2]       # 'M2.c1', 'own'

@@ -265,9 +265,15 @@ class RobotComponent:
         lead = (float(x[0]), float(x[1]))
         return lead, (lead[0] + float(self._lengths @ np.cos(th)), lead[1] + float(self._lengths @ np.sin(th)))
 
+    def reference_xy(self) -> tuple[float, float]:
+        """M1's leading end (the reference point) at the current state, m."""
+        x = self._blk.state
+        return float(x[0]), float(x[1])
+
     @property
     def last_outputs(self) -> np.ndarray:
-        """The outputs of the last step, without a copy (read them, do not write)."""
+        """The outputs of the last step, without a copy (read them, do not write): one array
+        the robot fills in place at every step."""
         return self._blk.y
 
     def joint_angles(self) -> np.ndarray:
