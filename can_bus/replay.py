@@ -467,7 +467,7 @@ def replay(log: str | Path, scenario: Any, *, out_dir: str | Path | None = None,
     model = [LogFrame(int(round(m.timestamp * 1e9)), int(m.channel), m.arbitration_id, bytes(m.data), k)
              for k, m in enumerate(net.log, 1)]
     report = compare(rec, model, db, net, stop, default_tol, rules)
-    if not report["frames_feedback"]["compared"]:
+    if not report["frames_feedback"]["recorded"]:  # in the replayed range
         report["ok"] = False
         report["nothing_compared"] = _why_nothing_compared(raw, stop, origin)
     report.update({"log": str(log), "scenario": scn.name, "offset_s": origin.offset_s,
