@@ -26,11 +26,6 @@ def _dt(t: np.ndarray) -> np.ndarray:
     return np.diff(t, append=t[-1]) if t.size else t
 
 
-def _spans(hit: np.ndarray, t: np.ndarray) -> dict[str, float]:
-    k = np.flatnonzero(hit)
-    return {"first_s": float(t[k[0]]), "last_s": float(t[k[-1]]), "time_s": float(np.sum(_dt(t)[k]))}
-
-
 def _longest_spell(hit: np.ndarray, t: np.ndarray) -> float:
     """Longest uninterrupted time (s) for which `hit` holds."""
     if not np.any(hit):
@@ -184,13 +179,12 @@ def _module_sums(data, suffix: str, wall: str = "own") -> np.ndarray:
     return np.array([sum(data[c] for c in _cols(data, f".{wall}.{suffix}", f"robot.M{i}.")) for i in (1, 2, 3)])
 
 
-def contact_forces(data, window: np.ndarray, qs: dict[str, np.ndarray] | None, scale_N: float,
-                   tol: float) -> dict[str, Any]:
+def contact_forces(data, window: np.ndarray, qs: dict[str, Any], scale_N: float, tol: float) -> dict[str, Any]:
     """Each module's normal and traction force in steady straight-pipe crawling against
     the quasi-static model's for the same springs and traction sharing.
 
     qs: per sample (n, 3) 'normal' and 'traction' and (n, 4) 'spring_moments' (NaN where
-    the quasi-static model has no determinate answer). Errors are relative to the
+    the quasi-static model has no answer, and 'why_not' says why). Errors are relative to the
     quasi-static force or to scale_N, whichever is larger (a module's share of the
     robot's weight: the traction a module carries in a vertical climb; in a horizontal
     pipe the quasi-static traction is zero)."""
@@ -198,9 +192,8 @@ def contact_forces(data, window: np.ndarray, qs: dict[str, np.ndarray] | None, s
             "limit_source": "[checks] contact_force_tolerance, against cosim.design.module_forces"}
     if not np.any(window):
         return {"passed": False, "value": None, **base, "note": "no steady crawling in straight pipe to compare"}
-    if qs is None or not np.all(np.isfinite(qs["normal"][window])):
-        return {"passed": False, "value": None, **base,
-                "note": "the quasi-static model has no unique equilibrium for these springs here"}
+    if not np.all(np.isfinite(qs["normal"][window])):
+        return {"passed": False, "value": None, **base, "note": qs["why_not"]}
     got = {"normal": _module_sums(data, "N")[:, window].mean(axis=1),
            "traction": _module_sums(data, "F")[:, window].mean(axis=1)}
     want = {k: qs[k][window].mean(axis=0) for k in got}

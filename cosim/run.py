@@ -93,10 +93,12 @@ def quasi_static(asm: Assembly, s_lead: np.ndarray, window: np.ndarray) -> dict[
     sample: the straight-pipe posture of the pipe diameter and direction under the
     robot's middle. (n, 4) 'spring_moments', (n, 3) module 'normal' and 'traction' and
     (n, 6) 'drive_torque' (per drive, in asm.drive_names order) with equal traction
-    sharing; NaN outside the window and where the equilibrium is not unique."""
+    sharing; NaN outside the window and where there is no unique equilibrium ('why_not'
+    says so)."""
     n = len(s_lead)
-    out = {"spring_moments": np.full((n, 4), np.nan), "normal": np.full((n, 3), np.nan),
-           "traction": np.full((n, 3), np.nan), "drive_torque": np.full((n, len(asm.drive_names)), np.nan)}
+    out: dict[str, Any] = {"why_not": None, "spring_moments": np.full((n, 4), np.nan),
+                           "normal": np.full((n, 3), np.nan), "traction": np.full((n, 3), np.nan),
+                           "drive_torque": np.full((n, len(asm.drive_names)), np.nan)}
     if not np.any(window):
         return out
     mid = np.clip(s_lead - robot_span(asm.params) / 2, 0.0, asm.net.total_length)
@@ -111,6 +113,11 @@ def quasi_static(asm: Assembly, s_lead: np.ndarray, window: np.ndarray) -> dict[
         if f is not None and f.unique:
             out["normal"][rows], out["traction"][rows] = f.normal, f.traction
             out["drive_torque"][rows] = [f.drive_torque[m] for m in module_of_drive]
+        else:
+            out["why_not"] = (f"in the {D * 1e3:g} mm pipe heading {math.degrees(direction):g} deg the straight "
+                              "posture has " + ("no equilibrium with these springs and equal traction sharing (a "
+                              "module's centre of pressure would lie beyond its contacts, or a drive beyond its "
+                              "limit)" if f is None else "no unique equilibrium"))
     return out
 
 
