@@ -68,8 +68,16 @@ def table(summaries: list[dict], dirs: list[Path]) -> str:
               "'!': not what the scenario expects (its [expect] table). UNARMED: a watchdog check whose watchdog "
               "was switched off. INVALID: the run broke a physical invariant (cosim/invariants.py) and has no "
               "checks.",
-              "Details: " + ", ".join(f"{d}/summary.json" for d in dirs)]
+              "Details: " + _details(dirs)]
     return "\n".join(line for line in lines if line is not None)
+
+
+def _details(dirs: list[Path]) -> str:
+    """Where each run's summary.json is: one pattern when the runs share a parent."""
+    parents = {d.parent for d in dirs}
+    if len(dirs) > 1 and len(parents) == 1:
+        return f"{parents.pop()}/<scenario>/summary.json ({', '.join(d.name for d in dirs)})"
+    return ", ".join(f"{d}/summary.json" for d in dirs)
 
 
 def out_dir(ns: argparse.Namespace, name: str, several: bool) -> Path:

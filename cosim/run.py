@@ -65,7 +65,7 @@ def run_scenario(scn: Scenario | str, out_dir: Path | None = None, *, tqdm: bool
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     if plots:
         from cosim import run_plots
-        run_plots.plot_run(asm, data, snapshots, out)
+        run_plots.plot_run(asm, data, snapshots, out, summary.get("invalid"))
     return summary
 
 

@@ -30,9 +30,13 @@ def _robot(ax, pose: dict, color: str, alpha: float) -> None:
     ax.plot(c[:, 0], c[:, 1], ".", color=color, ms=3, alpha=alpha, zorder=4)
 
 
-def plot_run(asm, data: dict[str, np.ndarray], snapshots: list[tuple[float, dict]], out: Path) -> list[Path]:
+def plot_run(asm, data: dict[str, np.ndarray], snapshots: list[tuple[float, dict]], out: Path,
+             invalid: dict | None = None) -> list[Path]:
+    """The run's plots into out; `invalid` (an InvariantViolation's as_dict) marks every title."""
     t = data["time_s"]
     written = []
+    name = asm.scenario.name + ("" if invalid is None else
+                                f" (INVALID: {invalid['invariant']}, {invalid['body']} at {invalid['time_s']:.3g} s)")
     # 1. robot in the pipe
     fig, ax = plt.subplots(figsize=(7, 7))
     draw_pipe(ax, asm.net)
@@ -43,7 +47,7 @@ def plot_run(asm, data: dict[str, np.ndarray], snapshots: list[tuple[float, dict
     for k, (ts, pose) in enumerate(picks):
         _robot(ax, pose, cmap(k / max(1, len(picks) - 1)), 0.9)
         ax.annotate(f"{ts:.2f} s", pose["start"][0], fontsize=7, color=cmap(k / max(1, len(picks) - 1)))
-    ax.set_title(f"{asm.scenario.name}: robot at {len(picks)} instants")
+    ax.set_title(f"{name}: robot at {len(picks)} instants")
     if asm.mirrored:  # simulated mirrored (M1/M3 on the right wall): show the pipe as specified
         ax.invert_xaxis()
         ax.set_xlabel("x [m] of the mirrored simulation, shown flipped (M1, M3 on the right wall)")
@@ -74,7 +78,7 @@ def plot_run(asm, data: dict[str, np.ndarray], snapshots: list[tuple[float, dict
         ax.xaxis.set_major_locator(plt.MaxNLocator(2))
         ax.set_xlabel("x [m]", fontsize=8)
     axes[0][0].set_ylabel("y [m]")
-    fig.suptitle(f"{asm.scenario.name}: the robot at {n} instants (zoomed)")
+    fig.suptitle(f"{name}: the robot at {n} instants (zoomed)")
     written.append(_save(fig, out / "robot_snapshots.png"))
 
     # 2. position and speed
@@ -89,7 +93,7 @@ def plot_run(asm, data: dict[str, np.ndarray], snapshots: list[tuple[float, dict
     for a in (a1, a2):
         a.grid(alpha=0.3)
         a.legend(fontsize=8)
-    fig.suptitle(f"{asm.scenario.name}: position and speed")
+    fig.suptitle(f"{name}: position and speed")
     written.append(_save(fig, out / "position_speed.png"))
 
     # 3. contact forces with the friction cone
@@ -117,7 +121,7 @@ def plot_run(asm, data: dict[str, np.ndarray], snapshots: list[tuple[float, dict
         ax.set_xlabel("time [s]")
     for ax in axes[:, 0]:
         ax.set_ylabel("force [N]")
-    fig.suptitle(f"{asm.scenario.name}: normal and friction force per contact")
+    fig.suptitle(f"{name}: normal and friction force per contact")
     written.append(_save(fig, out / "contact_forces.png"))
 
     # 4. drive torques and hinges
@@ -151,7 +155,7 @@ def plot_run(asm, data: dict[str, np.ndarray], snapshots: list[tuple[float, dict
     a2.set_xlabel("time [s]")
     for a in (a1, a2):
         a.grid(alpha=0.3)
-    fig.suptitle(f"{asm.scenario.name}: actuators")
+    fig.suptitle(f"{name}: actuators")
     written.append(_save(fig, out / "actuators.png"))
     return written
 
