@@ -14,14 +14,19 @@ import numpy as np
 from cosim import checks
 from cosim.assembly import DEFAULT_DESIGN_MU, Assembly, build, straight_length
 from cosim.design.vertical import friction_needed, module_forces, spring_moments
-from cosim.master import InvariantViolation, Master, read_results
+from cosim.master import InvariantViolation, Master, iter_results, read_results, results_info
 from cosim.scenario import Scenario, load
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 SNAPSHOT_INTERVAL_S = 0.25
 # The CSV is for people and other tools (every 50th step: 20 rows per simulated second);
-# the npz keeps every step. Formatting the CSV is the costly part of recording.
+# results.h5 keeps every step. Formatting the CSV is the costly part of recording.
 CSV_EVERY = 50
+# Rows per block when the checks read a run (memory about 1 MB per column read).
+CHECK_BLOCK_ROWS = 65536
+# At most this many rows go into the plots (thinned evenly): enough for a plot, bounded
+# however long the run.
+PLOT_ROWS = 6000
 
 
 def run_scenario(scn: Scenario | str, out_dir: Path | None = None, *, tqdm: bool = True,
@@ -53,11 +58,11 @@ def run_scenario(scn: Scenario | str, out_dir: Path | None = None, *, tqdm: bool
                                      "connections": [f"{a} -> {b}" for a, b in asm.connections],
                                      "springs_stiffness_Nm_per_rad": list(asm.springs.stiffness),
                                      "springs_preload_rad": list(asm.springs.preload)})
-            data, wall = res.data, res.wall_time_s
+            wall = res.wall_time_s
         except InvariantViolation as exc:  # the physics broke: the results are kept, the run is invalid
-            invalid, data, wall = exc, read_results(out), time.perf_counter() - wall0
+            invalid, wall = exc, time.perf_counter() - wall0
     snap(master.time_ns, stop_ns)
-    summary = summarize(asm, data, wall, invalid)  # the run itself (initialize + steps)
+    summary = summarize(asm, out, wall, invalid)  # the run itself (initialize + steps)
     summary["setup_time_s"] = setup_s  # loading the FMUs, compiling/loading the robot
     if asm.can is not None:
         for ext in ["log", *(scn["can"]["logs"] or [])]:
@@ -65,6 +70,8 @@ def run_scenario(scn: Scenario | str, out_dir: Path | None = None, *, tqdm: bool
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     if plots:
         from cosim import run_plots
+        rows = results_info(out)[0]
+        data = read_results(out, every=max(1, math.ceil(rows / PLOT_ROWS)))
         run_plots.plot_run(asm, data, snapshots, out, summary.get("invalid"))
     return summary
 
@@ -151,31 +158,31 @@ def quasi_static_slip(asm: Assembly) -> dict[str, Any] | None:
             "note": "cosim.design.friction_needed for these springs at the start (straight pipe)"}
 
 
-def summarize(asm: Assembly, data: dict[str, np.ndarray], wall_time_s: float,
-              invalid: InvariantViolation | None = None) -> dict[str, Any]:
-    """The run's figures and checks. An invalid run (a physical invariant broken) has no
-    checks: its verdict is 'invalid'."""
+def summarize(asm: Assembly, out: Path, wall_time_s: float, invalid: InvariantViolation | None = None
+              ) -> dict[str, Any]:
+    """The run's figures and checks, read from its results in out (in blocks: the memory
+    does not grow with the run's length). An invalid run (a physical invariant broken)
+    has no checks: its verdict is 'invalid'."""
     scn = asm.scenario
-    t = data["time_s"]
-    s = data["robot.ref.s"]
-    sim_time = float(t[-1] - t[0]) if t.size else 0.0
+    names = list(results_info(out)[1])
+    stats = asm.can.stats() if asm.can is not None else None
+    result, (first, last) = run_checks(asm, out, names, stats, checks_too=invalid is None)
+    sim_time = last[0] - first[0]
     summary = {
         "scenario": scn.name, "description": scn["scenario"]["description"],
         "status": "invalid" if invalid is not None else "completed",
         "sim_time_s": sim_time, "wall_time_s": wall_time_s,
         "real_time_factor": sim_time / wall_time_s if wall_time_s > 0 else math.inf,
-        "distance_m": float(s[-1] - s[0]) if s.size else 0.0,
+        "distance_m": last[1] - first[1],
         "springs": {"design_mu": scn["springs"]["design_mu"] or DEFAULT_DESIGN_MU,
                     "stiffness_Nm_per_deg": [k * math.pi / 180 for k in asm.springs.stiffness],
                     "preload_deg": [math.degrees(q) for q in asm.springs.preload]},
     }
-    stats = asm.can.stats() if asm.can is not None else None
     if stats is not None:
         summary["can"] = stats
     if invalid is not None:
         return {**summary, "verdict": "invalid", "invalid": invalid.as_dict(), "checks": {}, "as_expected": {},
                 "unexpected": []}
-    result = run_checks(asm, data, stats)
     expect = scn["expect"]
     as_expected = {k: bool(v["passed"] == expect[k]) for k, v in result.items()}
     unexpected = [k for k, ok in as_expected.items() if not ok]
@@ -191,36 +198,64 @@ def _parameter(asm: Assembly, fmu: str, name: str) -> float:
     return float(next(v.start for v in comp.model_description.modelVariables if v.name == name))
 
 
-def run_checks(asm: Assembly, data: dict[str, np.ndarray], stats: dict[str, Any] | None) -> dict[str, Any]:
-    """Every check of a completed run (cosim.checks), by name."""
+def run_checks(asm: Assembly, out: Path, names: list[str], stats: dict[str, Any] | None, *,
+               checks_too: bool = True) -> tuple[dict[str, Any], tuple[tuple[float, float], tuple[float, float]]]:
+    """Every check of a completed run (cosim.checks), by name, in one pass over its
+    results in blocks; and the (time, arc length) of its first and last rows."""
     scn = asm.scenario
     g, c = scn["gait"], scn["checks"]
-    t, s = data["time_s"], data["robot.ref.s"]
-    # The commanded track speed as the drives saw it (w_ref x sprocket radius).
-    v_cmd = data[f"{asm.drive_names[0]}.w_ref"] * asm.params.sprocket_radius
-    window = checks.steady_window(t, v_cmd, g["speed_m_s"]) & checks.straight_window(asm.net, s, robot_span(asm.params))
-    if c["steady_after_s"] is not None:
-        window &= t >= c["steady_after_s"]
-    wanted = (math.copysign(g["stop_after_m"], g["speed_m_s"] or 1.0) if g["stop_after_m"] is not None
-              else float(np.trapezoid(v_cmd, t)))
-    travel = max(abs(wanted), straight_length(asm.params))
-    qs = quasi_static(asm, s, window)
+    w_ref = f"{asm.drive_names[0]}.w_ref"
+    torque = checks.DriveTorque(names, _parameter(asm, asm.drive_names[0], "tau_max"), c["saturation_max_s"])
+    slip = checks.NoSlip(names, g["start_s"])
+    hinge = checks.HingeLimits(names, math.radians(c["hinge_limit_deg"]))
     weight_share = asm.params.total_mass * asm.params.gravity / 3
+    forces = checks.ContactForces(names, weight_share, c["contact_force_tolerance"])
+    speed = checks.VelocityTracking(c["velocity_tolerance_m_s"])
+    streams: list[Any] = [torque, slip, hinge, forces, speed] if checks_too else []
+    faults = None
+    if checks_too and asm.can is not None and asm.can.faults is not None:
+        faults = checks.FaultChecks(asm.can, names, c["hold_drift_m"])
+        streams.append(faults)
+    columns = sorted({"robot.ref.s", "robot.ref.v", w_ref, *(k for x in streams for k in x.columns)})
+    steady = checks.SteadyWindow(g["speed_m_s"])
+    commanded, prev, first, last = 0.0, None, None, (0.0, 0.0)
+    for blk in iter_results(out, columns, rows=CHECK_BLOCK_ROWS):
+        t, s = blk["time_s"], blk["robot.ref.s"]
+        if not t.size:
+            continue
+        # The commanded track speed as the drives saw it (w_ref x sprocket radius).
+        v_cmd = blk["v_cmd"] = blk[w_ref] * asm.params.sprocket_radius
+        first = first or (float(t[0]), float(s[0]))
+        last = (float(t[-1]), float(s[-1]))
+        tt, vv = (np.r_[prev[0], t], np.r_[prev[1], v_cmd]) if prev else (t, v_cmd)
+        commanded += float(np.trapezoid(vv, tt))
+        prev = (t[-1], v_cmd[-1])
+        if not streams:
+            continue
+        window = steady(t, v_cmd) & checks.straight_window(asm.net, s, robot_span(asm.params))
+        if c["steady_after_s"] is not None:
+            window &= t >= c["steady_after_s"]
+        b = checks.Block(blk, t, (blk["next_time_ns"] - blk["time_ns"]) / 1e9, window, quasi_static(asm, s, window))
+        for x in streams:
+            x.update(b)
+    first = first or (0.0, 0.0)
+    if not checks_too:
+        return {}, (first, last)
+    wanted = math.copysign(g["stop_after_m"], g["speed_m_s"] or 1.0) if g["stop_after_m"] is not None else commanded
+    travel = max(abs(wanted), straight_length(asm.params))
     result = {
-        "drive_torque_within_saturation": checks.drive_torque(
-            data, t, window, _parameter(asm, asm.drive_names[0], "tau_max"), qs["drive_torque"], c["saturation_max_s"]),
-        "no_slip": {**checks.no_slip(data, t, g["start_s"], c["slip_tolerance"] * travel,
-                                     f"[checks] slip_tolerance = {c['slip_tolerance']:g} m/m x {travel:.4g} m "
-                                     "(the commanded travel, at least the robot's length)"),
+        "drive_torque_within_saturation": torque.result(),
+        "no_slip": {**slip.result(c["slip_tolerance"] * travel,
+                                  f"[checks] slip_tolerance = {c['slip_tolerance']:g} m/m x {travel:.4g} m "
+                                  "(the commanded travel, at least the robot's length)"),
                     "quasi_static": quasi_static_slip(asm)},
-        "hinge_within_limits": checks.hinge_limits(data, t, math.radians(c["hinge_limit_deg"])),
-        "contact_forces_match_design": checks.contact_forces(data, window, qs, weight_share,
-                                                             c["contact_force_tolerance"]),
-        "velocity_tracking": checks.velocity_tracking(data, window, v_cmd, c["velocity_tolerance_m_s"]),
-        "climbs": checks.climbs(float(s[-1] - s[0]), wanted),
+        "hinge_within_limits": hinge.result(),
+        "contact_forces_match_design": forces.result(),
+        "velocity_tracking": speed.result(),
+        "climbs": checks.climbs(last[1] - first[1], wanted),
     }
     if stats is not None:
         result["can_bus_within_design"] = checks.can_bus(stats, asm.can.period_ns / 1e9)
-    if asm.can is not None and asm.can.faults is not None:
-        result.update(checks.fault_checks(asm.can, data, t, c["hold_drift_m"]))
-    return result
+    if faults is not None:
+        result.update(faults.results())
+    return result, (first, last)

@@ -16,6 +16,7 @@ from can_bus.drives import Drive, DriveKind
 from can_bus.fuzz import fuzz
 from can_bus.protocol import NMTCommand
 from cosim import scenario as S
+from cosim.master import read_results
 from cosim.run import run_scenario
 
 MS = 1_000_000
@@ -188,7 +189,7 @@ def test_lost_setpoints_scenario_checks(tmp_path: Path) -> None:
     assert h["passed"] and h["value"] < 0.002 and abs(h["speed_at_end_m_s"]) < 0.01
     assert c["drive_torque_within_saturation"]["passed"] and c["climbs"]["passed"]
     # recovery: every crawler drive is enabled again shortly after the cut ends
-    d = np.load(tmp_path / "results.npz")
+    d = read_results(tmp_path)
     t = d["time_s"]
     for f in w["drives"]:
         on = d[f"can.enabled.{f}"]

@@ -15,6 +15,7 @@ import pytest
 
 from can_bus import dbc, replay
 from cosim import scenario as S
+from cosim.master import read_results
 from cosim.run import run_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -78,11 +79,12 @@ def test_self_recorded_run_replays_bit_for_bit(recorded, tmp_path: Path) -> None
     assert ff["compared"] == ff["recorded"] == len(rec) and ff["missing_in_model"] == ff["extra_in_model"] == 0
     assert all(s["max_error"] == 0.0 for s in rep["signals"].values())
     # every FMU result array as in the original run
-    original = np.load(out / "results.npz")
-    keys = [k for k in original.files if k in r.data]
+    original = read_results(out)
+    data = r.data
+    keys = [k for k in original if k in data]
     assert len(keys) > 100
     for k in keys:
-        assert original[k].tobytes() == r.data[k].tobytes(), k
+        assert original[k].tobytes() == data[k].tobytes(), k
     assert (tmp_path / "replay" / "replay.json").is_file()
     assert (tmp_path / "replay" / "can.log").read_bytes() == (out / "can.log").read_bytes()
 

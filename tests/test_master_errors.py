@@ -1,5 +1,5 @@
 """Failures mid-run: clear errors naming component, time, variable and inputs, and the
-results up to the failure kept on disk (CSV and npz)."""
+results up to the failure kept on disk (CSV and HDF5)."""
 from __future__ import annotations
 
 import json
@@ -24,7 +24,7 @@ def test_python_component_raising_mid_run(tmp_path, order) -> None:
     m = Master([FMUComponent("drive", DRIVE), SpringLoad(fail_at_ns=HALF)], LOOP, order=order,
                fixed_inputs={"drive.w_ref": 10.0})
     with m, pytest.raises(ComponentError) as e:
-        m.run(1_000_000_000, out_dir=tmp_path, flush_every=1000)
+        m.run(1_000_000_000, out_dir=tmp_path)
     err = e.value
     msg = str(err)
     assert err.component == "load" and err.time_s == 0.5

@@ -124,15 +124,22 @@ def test_progress_callback_covers_the_run() -> None:
 
 def test_result_files(tmp_path) -> None:
     out = tmp_path / "run"
-    r = run(stop_ns=50_000_000, out_dir=out, flush_every=7, config={"scenario": "unit-test", "mu": 0.7})
-    header = (out / "results.csv").read_text().splitlines()[0].split(",")
-    assert header[0] == "time_s" and header[1:] == r.columns
+    r = run(stop_ns=50_000_000, out_dir=out, config={"scenario": "unit-test", "mu": 0.7})
+    note, head = (out / "results.csv").read_text().splitlines()[:2]
+    header = head.split(",")
+    assert note == "# every recorded row of results.h5 (and the last); recorded every 0.001 s of simulated time"
+    assert header[0] == "time_s [s]" and [h.split(" [")[0] for h in header[1:]] == r.columns
+    assert header[1] == "drive.tau_out [N.m]"
     assert r.columns[:2] == ["drive.tau_out", "drive.w_out"] and "load.w_drive" in r.columns
-    npz, csv = read_results(out), read_results(out / "results.csv")
-    assert set(npz) == set(csv) == {"time_ns", "time_s", *r.columns}
-    for k in npz:  # the CSV round-trips to the same bits
-        assert npz[k].tobytes() == csv[k].tobytes(), k
-    assert read_units(out)["drive.tau_load"] == "N.m"
+    h5, csv = read_results(out), read_results(out / "results.csv")
+    assert set(h5) == set(csv) == {"time_ns", "time_s", *r.columns}
+    for k in h5:  # the CSV round-trips to the same bits
+        assert h5[k].tobytes() == csv[k].tobytes(), k
+    assert read_units(out)["drive.tau_load"] == "N.m" == read_units(out / "results.csv")["drive.tau_load"]
+    import h5py
+    with h5py.File(out / "results.h5", "r") as f:   # what another tool sees
+        assert f["values"].shape == (51, len(r.columns)) and f["time_s"].attrs["unit"] == "s"
+        assert list(f["values"].attrs["units"].astype(str))[:2] == ["N.m", "rad/s"]
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["scenario"] == {"scenario": "unit-test", "mu": 0.7}
     assert cfg["master"]["connections"] == LOOP and cfg["master"]["step_ns"] == 1_000_000
@@ -150,7 +157,7 @@ def test_recording_a_selection_and_decimating(tmp_path) -> None:
             out_dir=tmp_path, csv=False)
     assert r.columns == ["load.tau", "drive.w_out", "drive.tau_load"]  # outputs first, then inputs
     assert r.data["time_ns"].tolist() == [0, 5_000_000, 10_000_000, 15_000_000, 20_000_000]
-    assert not (tmp_path / "results.csv").exists() and (tmp_path / "results.npz").exists()
+    assert not (tmp_path / "results.csv").exists() and (tmp_path / "results.h5").exists()
     assert np.array_equal(r.data["drive.tau_load"][:-1], r.data["load.tau"][:-1])
     with pytest.raises(ConfigurationError, match="did you mean 'load.tau'"):
         run(stop_ns=1_000_000, record=["load.tao"])
@@ -164,12 +171,13 @@ def test_tqdm_bar_only_when_asked(capsys) -> None:
     assert "100%" in err and "0.020/0.020 s" in err
 
 
-def test_csv_can_be_thinner_than_the_npz(tmp_path) -> None:
-    r = run(stop_ns=45_000_000, out_dir=tmp_path, csv_every=10, flush_every=3)
-    csv, npz = read_results(tmp_path / "results.csv"), read_results(tmp_path / "results.npz")
-    assert len(npz["time_ns"]) == 46 and np.array_equal(npz["drive.w_out"], r.data["drive.w_out"])
+def test_csv_can_be_thinner_than_the_h5(tmp_path) -> None:
+    r = run(stop_ns=45_000_000, out_dir=tmp_path, csv_every=10)
+    csv, h5 = read_results(tmp_path / "results.csv"), read_results(tmp_path / "results.h5")
+    assert len(h5["time_ns"]) == 46 and np.array_equal(h5["drive.w_out"], r.data["drive.w_out"])
     assert csv["time_ns"].tolist() == [0, 10_000_000, 20_000_000, 30_000_000, 40_000_000, 45_000_000]
-    assert csv["drive.w_out"].tobytes() == npz["drive.w_out"][[0, 10, 20, 30, 40, 45]].tobytes()
+    assert csv["drive.w_out"].tobytes() == h5["drive.w_out"][[0, 10, 20, 30, 40, 45]].tobytes()
+    assert (tmp_path / "results.csv").read_text().startswith("# every 10th recorded row of results.h5")
 
 
 def test_a_duck_typed_component_plugs_in() -> None:

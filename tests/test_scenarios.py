@@ -11,7 +11,7 @@ import pytest
 
 from cosim import scenario as S
 from cosim.assembly import build
-from cosim.master import Master
+from cosim.master import Master, read_results
 
 BASE = tomllib.loads((S.SCENARIO_DIR / "vertical_acrylic.toml").read_text())
 
@@ -73,9 +73,9 @@ def test_short_run_is_bit_identical(tmp_path: Path) -> None:
     runs = []
     for k in range(2):
         s = run_scenario(S.parse(doc, Path("short.toml")), tmp_path / str(k), tqdm=False, plots=False)
-        runs.append(np.load(tmp_path / str(k) / "results.npz"))
+        runs.append(read_results(tmp_path / str(k)))
         assert s["sim_time_s"] == pytest.approx(0.3)
-    for key in runs[0].files:
+    for key in runs[0]:
         assert runs[0][key].tobytes() == runs[1][key].tobytes(), key
 
 
@@ -106,7 +106,7 @@ def test_fmu_substep_of_the_cosimulation_is_accurate(tmp_path: Path) -> None:
         doc["scenario"]["duration_s"] = 0.8
         doc["actuators"] = {k: {"solver_max_step": h} for k in ("DriveMotor", "RollMotor")}
         run_scenario(S.parse(doc, Path("h.toml")), tmp_path / str(h), tqdm=False, plots=False)
-        runs[h] = np.load(tmp_path / str(h) / "results.npz")
+        runs[h] = read_results(tmp_path / str(h))
     a, b = runs[FMU_SUBSTEP_S], runs[1e-4]
     for key in ("drive_M1L.tau_out", "drive_M2L.i", "robot.M2.c2.own.N", "robot.ref.s"):
         span = np.ptp(b[key])
@@ -180,7 +180,7 @@ def test_identical_drives_share_the_weight_about_equally(tmp_path: Path) -> None
     from cosim.run import run_scenario
 
     run_scenario(_glossy("equal", 0.1), tmp_path, tqdm=False, plots=False)
-    d = np.load(tmp_path / "results.npz")
+    d = read_results(tmp_path)
     last = slice(-20, None)    # the last 20 ms before crawling starts
     F = np.array([sum(np.mean(d[f"robot.M{i}.c{k}.own.F"][last]) for k in (1, 2, 3)) for i in (1, 2, 3)])
     share = F / F.sum()
@@ -218,7 +218,7 @@ def test_interpolating_drives_remove_the_setpoint_staircase_ringing(tmp_path: Pa
         doc["scenario"]["duration_s"] = 0.5
         doc["can"] = {"interpolate": interp}
         s = run_scenario(S.parse(doc, Path("i.toml")), tmp_path / str(interp), tqdm=False, plots=False)
-        d = np.load(tmp_path / str(interp) / "results.npz")
+        d = read_results(tmp_path / str(interp))
         ramp = (d["time_s"] > 0.2) & (d["time_s"] < 0.45)
         ptp[interp] = float(np.ptp(d["robot.M1.c1.own.N"][ramp]))
         dist[interp] = s["distance_m"]

@@ -132,7 +132,7 @@ def test_a_negative_torque_limit_is_refused_in_one_line(tmp_path: Path) -> None:
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     line, = proc.stderr.strip().splitlines()
     assert f"{p}: [actuators.DriveMotor] tau_max = -1 is outside the allowed range (0, inf) N.m" in line
-    assert not (tmp_path / "o" / "results.npz").exists()
+    assert not (tmp_path / "o" / "results.h5").exists()
 
 
 def test_the_fmus_declare_and_enforce_their_bounds() -> None:

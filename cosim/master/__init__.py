@@ -13,9 +13,11 @@
     Master(components, connections, step_ns=, order=, ...)
         .run(stop_ns, out_dir=, ...) -> RunResult
         .initialize / .advance / .get_state / .set_state / .terminate / .close
-    read_results(path) -> dict of arrays, read_units(path), ResultWriter
+    read_results(path) -> dict of arrays, iter_results(path, columns) -> blocks of rows,
+    read_units(path), ResultWriter, write_json (atomic)
     seconds_to_ns, ns_to_s, format_ns         integer-nanosecond time
-    CosimError, ConfigurationError, ComponentError, NonFiniteOutputError, InvariantViolation
+    CosimError, ConfigurationError, ComponentError, NonFiniteOutputError, InvariantViolation,
+    DiskFullError; Terminated (SIGTERM during a run)
 
 Time is integer nanoseconds everywhere; values are SI.
 
@@ -34,16 +36,18 @@ Example (a drive pushing a Python load, a host setting the speed at 100 Hz):
 """
 from .component import Component, Port, as_component, as_port
 from .connections import Connection, Wiring, parse_connection, split_name
-from .errors import ComponentError, ConfigurationError, CosimError, InvariantViolation, NonFiniteOutputError
+from .errors import (ComponentError, ConfigurationError, CosimError, DiskFullError, InvariantViolation,
+                     NonFiniteOutputError)
 from .fmu import FMUComponent
 from .host import HostController, SignalView
 from .master import Master, MasterState, RunResult
-from .results import ResultWriter, read_results, read_units, versions
+from .results import ResultWriter, iter_results, read_results, read_units, results_info, versions, write_json
+from .signals import Terminated
 from .simtime import format_ns, ns_to_s, seconds_to_ns
 from .stepcontrol import StepControl
 
 __all__ = [
-    "ComponentError", "Component", "as_component", "as_port", "ConfigurationError", "Connection", "CosimError", "FMUComponent",
+    "ComponentError", "Component", "DiskFullError", "Terminated", "iter_results", "results_info", "write_json", "as_component", "as_port", "ConfigurationError", "Connection", "CosimError", "FMUComponent",
     "HostController", "InvariantViolation", "Master", "MasterState", "NonFiniteOutputError", "Port", "ResultWriter",
     "RunResult", "SignalView", "StepControl", "Wiring", "format_ns", "ns_to_s", "parse_connection",
     "read_results", "read_units", "seconds_to_ns", "split_name", "versions",

@@ -75,3 +75,10 @@ class InvariantViolation(CosimError):
         return {"invariant": self.invariant, "component": self.component, "body": self.body,
                 "time_s": self.time_s, "value": self.value, "limit": self.limit, "unit": self.unit,
                 "note": self.note}
+
+
+class DiskFullError(CosimError):
+    """The results could not be written: no space left (or the file size limit). The
+    rows written before are kept."""
+
+    status = "disk_full"

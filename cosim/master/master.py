@@ -31,10 +31,11 @@ import numpy as np
 from .batch import BatchMemberError
 from .component import Component
 from .connections import Wiring
-from .errors import (ComponentError, ConfigurationError, CosimError, InvariantViolation, NonFiniteOutputError,
-                     did_you_mean)
+from .errors import (ComponentError, ConfigurationError, CosimError, DiskFullError, InvariantViolation,
+                     NonFiniteOutputError, did_you_mean)
 from .host import HostController, HostFunction, SignalView
-from .results import ResultWriter, versions, write_json
+from .results import FLUSH_S, STATUS_RESERVE, ResultWriter, disk_full, read_results, versions, write_json
+from .signals import Terminated, deferred, terminate_raises
 from .simtime import format_ns
 from .stepcontrol import StepControl
 
@@ -62,7 +63,13 @@ class RunResult:
     out_dir: Path | None
     columns: list[str]
     unconnected_inputs: list[str]
-    data: dict[str, np.ndarray] = field(repr=False, default_factory=dict)
+    _memory: dict[str, np.ndarray] | None = field(repr=False, default=None)
+
+    @property
+    def data(self) -> dict[str, np.ndarray]:
+        """The recorded arrays (as read_results returns them): from the run's results.h5
+        when it had an output directory (read on each access), else kept in memory."""
+        return self._memory if self._memory is not None else read_results(self.out_dir)
 
     @property
     def real_time_factor(self) -> float:
@@ -623,21 +630,23 @@ class Master:
         return outs + ins, units
 
     def run(self, stop_time_ns: int, *, start_time_ns: int = 0, out_dir: str | Path | None = None,
-            record: Sequence[str] | None = None, record_every: int = 1, flush_every: int = 100,
+            record: Sequence[str] | None = None, record_every: int = 1, flush_s: float = FLUSH_S,
             csv: bool = True, csv_every: int = 1, progress: ProgressCallback | None = None,
             progress_interval_ns: int | None = None, tqdm: bool = False,
             config: Mapping[str, Any] | None = None) -> RunResult:
         """Initialize, step from start to stop, record, terminate.
 
-        out_dir: where results.csv/npz, config.json, versions.json and status.json go
+        out_dir: where results.h5/csv, config.json, versions.json and status.json go
         (None: keep the results in memory only). record: 'comp.port' names to record
-        (None: every output and input), every record_every-th step; the CSV takes every
-        csv_every-th recorded row (its formatting is the costly part), the npz all of
-        them; flush_every: CSV rows per flush. progress(t_ns, stop_ns) is called every
+        (None: every output and input), every record_every-th step; rows reach the files
+        within flush_s of wall time; the CSV takes every csv_every-th recorded row (its
+        formatting is the costly part). progress(t_ns, stop_ns) is called every
         progress_interval_ns of simulated time (default 1/200 of the run); tqdm=True
         shows a tqdm bar over simulated seconds. config: the scenario's own settings,
         saved in config.json beside the master's.
-        On a CosimError the results up to the failure are written before it propagates.
+        Whatever ends the run (a CosimError, Ctrl-C, SIGTERM, a full disk), the rows up
+        to then are on disk and status.json says how it ended (results.STATUSES) before
+        the error propagates; a full disk raises DiskFullError.
         """
         if not isinstance(stop_time_ns, int) or stop_time_ns < start_time_ns:
             raise ConfigurationError(f"stop time must be an integer number of ns >= the start time, got {stop_time_ns!r}")
@@ -654,58 +663,81 @@ class Master:
                 "columns": [{"name": n, "unit": u} for n, u in zip(columns, units)],
                 "scenario": dict(config) if config is not None else None})
             write_json(out / "versions.json", versions(self.components))
-            write_json(out / "status.json", {"status": "running"})
-        writer = ResultWriter(columns, units, out, flush_every=flush_every, csv=csv, csv_every=csv_every)
+            write_json(out / "status.json", {"status": "running"}, reserve=STATUS_RESERVE)
+        step_s = self.step_ns * record_every / 1e9
+        writer = ResultWriter(columns, units, out, csv=csv, csv_every=csv_every, flush_s=flush_s,
+                              csv_note=f"recorded every {step_s:g} s of simulated time")
         notify, bar, shown = self._progress(start_time_ns, stop_time_ns, progress, progress_interval_ns, tqdm)
         wall0 = time.perf_counter()
-        status, error, other = "failed", None, None
+        status, error = "failed", None
         try:
-            self.initialize(start_time_ns)
-            self._loop(stop_time_ns, writer, record_every, notify)
-            self._final_row(writer)
+            with terminate_raises():
+                self.initialize(start_time_ns)
+                self._loop(stop_time_ns, writer, record_every, notify)
+                self._final_row(writer)
             status = "completed"
         except CosimError as e:
-            error, status = e, e.status
+            status, error = e.status, e
             raise
-        except KeyboardInterrupt:
-            status = "interrupted"
+        except KeyboardInterrupt as e:
+            status, error = "interrupted", e
             raise
+        except Terminated as e:
+            status, error = "terminated", e
+            raise
+        except OSError as e:
+            if not disk_full(e):
+                error = e
+                raise
+            status, error = "disk_full", DiskFullError(f"the disk is full (writing the results): {e}")
+            raise error from e
         except Exception as e:
-            other = e
+            error = e
             raise
         finally:
-            wall = time.perf_counter() - wall0
-            try:
-                writer.close()
-            finally:
-                try:
-                    if self._initialized:
-                        self.terminate()
-                except Exception:
-                    if status == "completed":
-                        raise
-                if bar is not None:
-                    bar.n = (self._t - start_time_ns) / 1e9
-                    bar.close()
-                last = writer.last_time_ns
-                if error is not None and out is not None:
-                    error.results_dir = str(out)
-                    error.results_until_s = None if last is None else last / 1e9
-                if out is not None:
-                    write_json(out / "status.json", {
-                        "status": status,
-                        "error": str(error) if error is not None else (repr(other) if other is not None else None),
-                        "component": getattr(error, "component", None),
-                        "error_time_s": getattr(error, "time_s", None),
-                        **({"invariant": error.as_dict()} if isinstance(error, InvariantViolation) else {}),
-                        "time_s": format_ns(self._t), "last_row_s": None if last is None else format_ns(last),
-                        "steps": self.steps, "rejected_steps": self.rejected_steps,
-                        "component_steps": self.component_steps, "rows": writer.rows,
-                        "wall_time_s": wall})
+            with deferred():   # a second Ctrl-C waits until the files are complete
+                wall = time.perf_counter() - wall0
+                self._finish(out, writer, status, error, bar, start_time_ns, wall)
         if progress is not None and shown.get("last") != self._t:
             progress(self._t, stop_time_ns)
         return RunResult("completed", start_time_ns, stop_time_ns, self._t, self.steps, self.rejected_steps,
-                         self.component_steps, wall, out, columns, self.unconnected_inputs, writer.data())
+                         self.component_steps, wall, out, columns, self.unconnected_inputs,
+                         _memory=None if out is not None else writer.data())
+
+    def _finish(self, out: Path | None, writer: ResultWriter, status: str, error: BaseException | None, bar,
+                start_ns: int, wall: float) -> None:
+        """End a run whatever ended it: the last rows, the components, the status."""
+        try:
+            writer.close()
+        except OSError as e:
+            if not disk_full(e):
+                raise
+            status = "disk_full"
+        finally:
+            try:
+                if self._initialized:
+                    self.terminate()
+            except Exception:
+                if status == "completed":
+                    raise
+            if bar is not None:
+                bar.n = (self._t - start_ns) / 1e9
+                bar.close()
+            last = writer.last_time_ns
+            if isinstance(error, CosimError) and out is not None:
+                error.results_dir = str(out)
+                error.results_until_s = None if last is None else last / 1e9
+            if out is not None:
+                write_json(out / "status.json", {
+                    "status": status,
+                    "error": (str(error) or type(error).__name__) if error is not None else None,
+                    "component": getattr(error, "component", None),
+                    "error_time_s": getattr(error, "time_s", None),
+                    **({"invariant": error.as_dict()} if isinstance(error, InvariantViolation) else {}),
+                    "time_s": format_ns(self._t), "last_row_s": None if last is None else format_ns(last),
+                    "steps": self.steps, "rejected_steps": self.rejected_steps,
+                    "component_steps": self.component_steps, "rows": writer.rows,
+                    "wall_time_s": wall})
 
     def _final_row(self, writer: ResultWriter) -> None:
         if writer.last_time_ns == self._t:

@@ -1,31 +1,38 @@
-"""Result files of a run, written as the run goes so that a failure loses nothing.
+"""Result files of a run, streamed to disk as the run goes: a crash, a signal or a full
+disk loses at most the last FLUSH_S of wall time.
 
-    results.csv     time_s, then one column 'component.port' per recorded signal; rows
-                    appended and flushed every `flush_every` rows (optionally only every
-                    `csv_every`-th row). Values are written with repr (shortest
+    results.h5      HDF5 (h5py, single-writer/multiple-reader mode): /time_ns (int64),
+                    /time_s and /values (rows x columns, float64), chunked and appended
+                    as the run goes; the column names and units are attributes of
+                    /values ('columns', 'units'), the units of the times attributes of
+                    theirs. Recorded rows reach the file within FLUSH_S of wall time. A
+                    file cut off by a killed process stays readable: read_results opens
+                    it in SWMR mode (`h5clear -s results.h5` clears its flag for tools
+                    that insist).
+    results.csv     the quick look for people and spreadsheets: a '#' line saying which
+                    rows it holds, a header 'time_s [s],comp.port [unit],...', then every
+                    csv_every-th row (and the last), values with repr (shortest
                     round-trip), time as exact decimal seconds.
-    results.npz     time_ns (int64), time_s, one array per column, plus 'columns' and
-                    'units'; assembled at the end from in-memory chunks, and also when
-                    the run fails (everything recorded up to the failure).
     config.json     what was run (components, connections, steps, scenario config)
     versions.json   python, numpy, fmpy, casadi, platform, and each FMU's GUID and hash
-    status.json     'completed', 'failed' (with the error), 'invalid' (a component found
-                    its physics broken: the invariant, body and time) or 'interrupted';
+    status.json     'running', then its final state (results.STATUSES) with the error,
                     steps, wall time
 
-CSV formatting costs about 0.5 us per value (measured): at 1 kHz with 100 recorded
-columns that is 50 ms per simulated second, so long or many runs should record fewer
-columns, thin the CSV (`csv_every`), decimate (`record_every`) or switch the CSV off;
-the npz costs a copy per row.
+Without an output directory the rows stay in memory (ResultWriter.data()).
+CSV formatting costs about 0.5 us per value (measured): long or many runs should thin the
+CSV (`csv_every`) or record fewer columns.
 """
 from __future__ import annotations
 
 import csv as _csv
+import errno
 import json
+import math
 import os
 import platform
 import sys
-from collections.abc import Iterable, Mapping, Sequence
+import time
+from collections.abc import Iterator, Mapping, Sequence
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -34,66 +41,92 @@ import numpy as np
 
 from .simtime import format_ns, parse_seconds_ns
 
-CSV_NAME, NPZ_NAME = "results.csv", "results.npz"
-META_KEYS = ("time_ns", "time_s", "columns", "units")
+H5_NAME, CSV_NAME = "results.h5", "results.csv"
+FLUSH_S = 1.0             # the longest wall time a recorded row waits in memory
+# status.json is written padded to this size at the start, so that its final state fits
+# in place even when the disk is full by then (write_json's reserve).
+STATUS_RESERVE = 16384
+# The final states of status.json; 'running' while the run goes.
+STATUSES = ("completed", "failed", "invalid", "interrupted", "terminated", "disk_full")
+_DISK_FULL = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)
+
+
+def disk_full(exc: BaseException) -> bool:
+    """Whether an OSError (also as HDF5 reports it) says the disk or the file size limit
+    is full."""
+    if isinstance(exc, OSError) and exc.errno in _DISK_FULL:
+        return True
+    text = str(exc)
+    return any(os.strerror(e) in text or f"errno = {e}," in text for e in _DISK_FULL)
 
 
 class ResultWriter:
-    """Rows of (time_ns, values) kept in chunks; CSV appended as it goes, npz at close.
+    """Rows of (time_ns, values): the master fills `next_row()` in place and calls
+    `commit(t_ns)`; an uncommitted row is scratch space and the next `next_row()`
+    returns it again.
 
-    The master fills `next_row()` in place and calls `commit(t_ns)`; an uncommitted row is
-    scratch space and the next `next_row()` returns it again."""
+    With out_dir the rows go to results.h5 (and every csv_every-th to results.csv) at
+    least every flush_s of wall time and whenever buffer_rows are waiting; memory stays
+    at one buffer however long the run. Without out_dir they are kept in memory."""
 
     def __init__(self, columns: Sequence[str], units: Sequence[str] | None = None,
-                 out_dir: str | Path | None = None, *, flush_every: int = 100,
-                 csv: bool = True, csv_every: int = 1, npz: bool = True, chunk_rows: int = 4096):
-        if flush_every < 1 or chunk_rows < 1 or csv_every < 1:
-            raise ValueError("flush_every, csv_every and chunk_rows must be >= 1")
-        self.csv_every = csv_every
+                 out_dir: str | Path | None = None, *, csv: bool = True, csv_every: int = 1,
+                 buffer_rows: int = 1024, flush_s: float = FLUSH_S, csv_note: str = ""):
+        if buffer_rows < 1 or csv_every < 1 or not flush_s > 0:
+            raise ValueError("buffer_rows and csv_every must be >= 1, flush_s > 0")
         self.columns = list(columns)
         self.units = list(units) if units is not None else [""] * len(self.columns)
         self.out_dir = Path(out_dir) if out_dir is not None else None
-        self.flush_every = flush_every
-        self._chunk_rows = chunk_rows
-        self._times: list[np.ndarray] = []
-        self._values: list[np.ndarray] = []
-        self._pos = chunk_rows            # forces a first chunk
-        self.rows = 0
-        self._csv_rows = 0                # rows already in the CSV file
-        self._closed = False
-        self._csv = None
-        self._npz = npz and self.out_dir is not None
-        if self.out_dir is not None:
-            self.out_dir.mkdir(parents=True, exist_ok=True)
-            if csv:
-                self._csv = open(self.out_dir / CSV_NAME, "w", newline="", encoding="ascii")
-                self._csv.write(",".join(["time_s", *self.columns]) + "\n")
-                self._csv.flush()
-            elif (self.out_dir / CSV_NAME).exists():
-                (self.out_dir / CSV_NAME).unlink()  # never leave a stale file of another run
-            if not self._npz and (self.out_dir / NPZ_NAME).exists():
-                (self.out_dir / NPZ_NAME).unlink()
-        self._new_chunk()
-
-    def _new_chunk(self) -> None:
-        if self._pos < self._chunk_rows:
-            return
-        self._times.append(np.empty(self._chunk_rows, dtype=np.int64))
-        self._values.append(np.empty((self._chunk_rows, len(self.columns))))
+        self.csv_every, self.flush_s = csv_every, flush_s
+        self._t = np.empty(buffer_rows, dtype=np.int64)
+        self._v = np.empty((buffer_rows, len(self.columns)))
         self._pos = 0
+        self.rows = 0                      # committed rows
+        self._written = 0                  # rows in the file (or in memory)
+        self._memory: list[tuple[np.ndarray, np.ndarray]] = []
+        self._last: tuple[int, np.ndarray] | None = None   # the last row flushed, for the CSV's end
+        self._csv_last = -1                # index of the last row in the CSV
+        self._h5 = self._csv = None
+        self._closed = self._broken = False
+        self._deadline = time.monotonic() + flush_s
+        if self.out_dir is not None:
+            self._open(csv, csv_note)
+
+    def _open(self, csv: bool, note: str) -> None:
+        import h5py
+
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        n = len(self.columns)
+        f = h5py.File(self.out_dir / H5_NAME, "w", libver="latest")
+        chunk = max(1, min(len(self._t), (1 << 18) // max(8 * n, 1)))    # chunks of about 256 KiB
+        self._ds_t = f.create_dataset("time_ns", (0,), maxshape=(None,), dtype="i8", chunks=(4096,))
+        self._ds_s = f.create_dataset("time_s", (0,), maxshape=(None,), dtype="f8", chunks=(4096,))
+        self._ds_v = f.create_dataset("values", (0, n), maxshape=(None, n), dtype="f8", chunks=(chunk, max(n, 1)))
+        self._ds_t.attrs["unit"], self._ds_s.attrs["unit"] = "ns", "s"
+        self._ds_v.attrs["columns"] = np.array(self.columns, dtype=h5py.string_dtype())
+        self._ds_v.attrs["units"] = np.array(self.units, dtype=h5py.string_dtype())
+        f.swmr_mode = True                 # from here on the file stays readable, even cut off
+        self._h5 = f
+        if csv:
+            self._csv = open(self.out_dir / CSV_NAME, "w", newline="", encoding="ascii")
+            every = "every recorded row" if self.csv_every == 1 else f"every {self.csv_every}th recorded row"
+            self._csv.write(f"# {every} of {H5_NAME} (and the last){'; ' + note if note else ''}\n")
+            self._csv.write(",".join(["time_s [s]", *(f"{c} [{u or '1'}]" for c, u in
+                                                      zip(self.columns, self.units))]) + "\n")
+            self._csv.flush()
+        elif (self.out_dir / CSV_NAME).exists():
+            (self.out_dir / CSV_NAME).unlink()  # never leave a stale file of another run
 
     # -- writing ------------------------------------------------------------------------
     def next_row(self) -> np.ndarray:
-        """The row to fill (a contiguous view into the current chunk)."""
-        return self._values[-1][self._pos]
+        """The row to fill (a contiguous view into the buffer)."""
+        return self._v[self._pos]
 
     def commit(self, t_ns: int) -> None:
-        self._times[-1][self._pos] = t_ns
+        self._t[self._pos] = t_ns
         self._pos += 1
         self.rows += 1
-        if self._pos == self._chunk_rows:
-            self._new_chunk()
-        if self._csv is not None and self.rows - self._csv_rows >= self.flush_every:
+        if self._pos == len(self._t) or time.monotonic() >= self._deadline:
             self.flush()
 
     def append(self, t_ns: int, row: np.ndarray) -> None:
@@ -102,100 +135,206 @@ class ResultWriter:
 
     @property
     def last_time_ns(self) -> int | None:
-        if self.rows == 0:
-            return None
-        i = self.rows - 1
-        return int(self._times[i // self._chunk_rows][i % self._chunk_rows])
+        if self._pos:
+            return int(self._t[self._pos - 1])
+        return None if self._last is None else self._last[0]
 
-    def _segments(self, start: int) -> Iterable[tuple[np.ndarray, np.ndarray]]:
-        """(times, values) blocks of the committed rows from row `start` on."""
-        n = self.rows
-        while start < n:
-            k, i = divmod(start, self._chunk_rows)
-            j = min(self._chunk_rows, i + (n - start))
-            yield self._times[k][i:j], self._values[k][i:j]
-            start += j - i
-
-    def flush(self, last: bool = False) -> None:
-        """Append the rows committed since the last flush to the CSV (every csv_every-th
-        row; `last` adds the final row too) and flush the file."""
-        if self._csv is None:
+    def flush(self) -> None:
+        """Write the waiting rows (HDF5, CSV) and flush both files to the OS."""
+        k = self._pos
+        self._deadline = time.monotonic() + self.flush_s
+        if not k or self._broken:
             return
-        lines = []
-        i = self._csv_rows
-        every = self.csv_every
-        for times, values in self._segments(self._csv_rows):
-            for t, row in zip(times.tolist(), values.tolist()):
-                if i % every == 0 or (last and i == self.rows - 1):
-                    lines.append(format_ns(t) + "," + ",".join(map(repr, row)) if row else format_ns(t))
-                i += 1
-        if lines:
-            self._csv.write("\n".join(lines) + "\n")
+        t, v = self._t[:k], self._v[:k]
+        self._last = (int(t[-1]), v[-1].copy())
+        self._pos = 0
+        if self._h5 is None:
+            self._memory.append((t.copy(), v.copy()))
+            self._written += k
+            return
+        try:
+            n0, n1 = self._written, self._written + k
+            for ds in (self._ds_t, self._ds_s):
+                ds.resize((n1,))
+            self._ds_v.resize((n1, len(self.columns)))
+            self._ds_t[n0:n1], self._ds_s[n0:n1], self._ds_v[n0:n1] = t, t / 1e9, v
+            self._h5.flush()
+            self._written = n1
+            if self._csv is not None:
+                self._write_csv(t, v, n0)
+        except BaseException:
+            self._broken = True            # a full disk: nothing more goes in
+            raise
+
+    def _write_csv(self, t: np.ndarray, v: np.ndarray, first: int) -> None:
+        idx = np.flatnonzero((np.arange(first, first + len(t)) % self.csv_every) == 0)
+        if idx.size:
+            self._csv.write("".join(_csv_line(int(t[i]), v[i]) for i in idx))
+            self._csv_last = first + int(idx[-1])
         self._csv.flush()
-        self._csv_rows = self.rows
 
     def data(self) -> dict[str, np.ndarray]:
         """Everything committed so far: time_ns, time_s and one array per column."""
-        segs = list(self._segments(0))
-        t = np.concatenate([s[0] for s in segs]) if segs else np.empty(0, dtype=np.int64)
-        v = np.concatenate([s[1] for s in segs]) if segs else np.empty((0, len(self.columns)))
-        out = {"time_ns": t, "time_s": t / 1e9}
-        for j, name in enumerate(self.columns):
-            out[name] = np.ascontiguousarray(v[:, j])
-        return out
+        if self._h5 is not None or self.out_dir is not None:
+            self.flush()
+            return read_results(self.out_dir / H5_NAME)
+        parts = self._memory + ([(self._t[:self._pos], self._v[:self._pos])] if self._pos else [])
+        t = np.concatenate([p[0] for p in parts]) if parts else np.empty(0, dtype=np.int64)
+        v = np.concatenate([p[1] for p in parts]) if parts else np.empty((0, len(self.columns)))
+        return _as_columns(t, v, self.columns)
 
     def close(self) -> None:
-        """Flush the CSV and write the npz. Safe to call twice (and after a failure)."""
+        """Write what waits, end the CSV with the last row, close. Safe to call twice and
+        after a failed write (a full disk); then it writes what it still can."""
         if self._closed:
             return
         self._closed = True
         try:
-            self.flush(last=True)
+            if self.out_dir is not None:
+                self.flush()
+            if self._csv is not None and self._last is not None and self._csv_last != self._written - 1 \
+                    and not self._broken:
+                self._csv.write(_csv_line(*self._last))
+                self._csv.flush()
         finally:
-            if self._csv is not None:
-                self._csv.close()
-            if self._npz:
-                d = self.data()
-                d["columns"] = np.array(self.columns, dtype=str)
-                d["units"] = np.array(self.units, dtype=str)
-                tmp = self.out_dir / (NPZ_NAME + ".part")
-                with open(tmp, "wb") as f:
-                    np.savez(f, **d)
-                os.replace(tmp, self.out_dir / NPZ_NAME)  # never a half-written npz
+            for f in (self._csv, self._h5):
+                if f is not None:
+                    try:
+                        f.close()
+                    except Exception:
+                        if not self._broken:
+                            raise
 
 
-def read_results(path: str | Path) -> dict[str, np.ndarray]:
-    """time_ns, time_s and 'component.port' arrays of a run.
+def _csv_line(t_ns: int, row: np.ndarray) -> str:
+    return format_ns(t_ns) + "".join("," + repr(x) for x in row.tolist()) + "\n"
 
-    path: a run directory (its results.npz, else its results.csv), an .npz or a .csv."""
+
+def _as_columns(t: np.ndarray, v: np.ndarray, columns: Sequence[str]) -> dict[str, np.ndarray]:
+    out = {"time_ns": t, "time_s": t / 1e9}
+    for j, name in enumerate(columns):
+        out[name] = np.ascontiguousarray(v[:, j])
+    return out
+
+
+# -- reading --------------------------------------------------------------------------
+
+def _results_file(path: str | Path) -> Path:
     p = Path(path)
     if p.is_dir():
-        p = p / NPZ_NAME if (p / NPZ_NAME).exists() else p / CSV_NAME
-    if p.suffix == ".npz":
-        with np.load(p) as z:
-            return {k: z[k] for k in z.files if k not in ("columns", "units")}
+        p = p / H5_NAME if (p / H5_NAME).exists() else p / CSV_NAME
+    if p.suffix not in (".h5", ".csv"):
+        raise ValueError(f"{path}: expected a run directory, a results .h5 or a .csv file")
+    if not p.exists():
+        raise FileNotFoundError(f"{p}: no such results file")
+    return p
+
+
+def _open_h5(p: Path):
+    import h5py
+
+    try:
+        return h5py.File(p, "r", libver="latest", swmr=True)
+    except OSError as exc:
+        raise ValueError(f"{p}: not a readable results file ({exc})") from None
+
+
+def _h5_layout(f) -> tuple[int, list[str], list[str]]:
+    """Rows complete in every dataset (a file cut off between them has fewer in some),
+    the column names and units."""
+    v = f["values"]
+    n = min(f["time_ns"].shape[0], f["time_s"].shape[0], v.shape[0])
+    return n, [str(c) for c in v.attrs["columns"].astype(str)], [str(u) for u in v.attrs["units"].astype(str)]
+
+
+def read_results(path: str | Path, columns: Sequence[str] | None = None, every: int = 1
+                 ) -> dict[str, np.ndarray]:
+    """time_ns, time_s and 'component.port' arrays of a run, complete or cut off.
+
+    path: a run directory (its results.h5, else its results.csv), an .h5 or a .csv.
+    columns: only these (default all); every: every n-th row (a plot's thinning)."""
+    p = _results_file(path)
     if p.suffix == ".csv":
-        with open(p, newline="", encoding="ascii") as f:
-            rows = list(_csv.reader(f))
-        if not rows or rows[0][0] != "time_s":
-            raise ValueError(f"{p} is not a results CSV (no 'time_s' header)")
-        header, body = rows[0], [r for r in rows[1:] if r]
-        t_ns = np.array([parse_seconds_ns(r[0]) for r in body], dtype=np.int64)
-        values = np.array([[float(x) for x in r[1:]] for r in body]).reshape(len(body), len(header) - 1)
-        out = {"time_ns": t_ns, "time_s": t_ns / 1e9}
-        for j, name in enumerate(header[1:]):
-            out[name] = values[:, j].copy()
-        return out
-    raise ValueError(f"{path}: expected a run directory, an .npz or a .csv file")
+        data = _read_csv(p)
+        keep = data if columns is None else {k: data[k] for k in ("time_ns", "time_s", *columns)}
+        return {k: v[::every] for k, v in keep.items()}
+    with _open_h5(p) as f:
+        n, names, _ = _h5_layout(f)
+        idx = list(range(len(names))) if columns is None else _column_index(names, columns, p)
+        t = f["time_ns"][:n:every]
+        v = f["values"][:n:every, idx] if idx else np.empty((len(t), 0))
+    return _as_columns(t, v, [names[j] for j in idx])
+
+
+def iter_results(path: str | Path, columns: Sequence[str], rows: int = 65536
+                 ) -> Iterator[dict[str, np.ndarray]]:
+    """The run's rows in consecutive blocks of at most `rows`, as read_results returns
+    them (only `columns`), each with one row of look-ahead under 'next_time_ns' (the end
+    of the last row's step; the last block repeats its last time): bounded memory over
+    any length of run."""
+    p = _results_file(path)
+    if p.suffix == ".csv":
+        data = read_results(p, columns)
+        data["next_time_ns"] = np.append(data["time_ns"][1:], data["time_ns"][-1:]) if len(data["time_ns"]) else \
+            data["time_ns"]
+        yield data
+        return
+    with _open_h5(p) as f:
+        n, names, _ = _h5_layout(f)
+        idx = _column_index(names, columns, p)
+        for a in range(0, n, rows):
+            b = min(n, a + rows)
+            t = f["time_ns"][a:min(n, b + 1)]
+            block = _as_columns(t[:b - a], f["values"][a:b, idx] if idx else np.empty((b - a, 0)),
+                                [names[j] for j in idx])
+            block["next_time_ns"] = np.append(t[1:], t[-1]) if b == n else t[1:]
+            yield block
+
+
+def _column_index(names: list[str], columns: Sequence[str], p: Path) -> list[int]:
+    pos = {c: j for j, c in enumerate(names)}
+    missing = [c for c in columns if c not in pos]
+    if missing:
+        raise KeyError(f"{p}: no column {missing[0]!r}")
+    return sorted({pos[c] for c in columns})
+
+
+def results_info(path: str | Path) -> tuple[int, dict[str, str]]:
+    """(rows, {'component.port': unit}) of a run's results, complete or cut off."""
+    p = _results_file(path)
+    if p.suffix == ".csv":
+        return len(_read_csv(p)["time_ns"]), read_units(p)
+    with _open_h5(p) as f:
+        n, names, units = _h5_layout(f)
+    return n, dict(zip(names, units))
 
 
 def read_units(path: str | Path) -> dict[str, str]:
-    """'component.port' -> unit, from a run directory or its results.npz."""
-    p = Path(path)
-    if p.is_dir():
-        p = p / NPZ_NAME
-    with np.load(p) as z:
-        return dict(zip(z["columns"].tolist(), z["units"].tolist()))
+    """'component.port' -> unit, from a run directory or its results.h5."""
+    p = _results_file(path)
+    if p.suffix == ".csv":
+        with open(p, encoding="ascii") as f:
+            header = next(line for line in f if not line.startswith("#")).rstrip("\n").split(",")
+        return dict(_split_unit(h) for h in header[1:])
+    with _open_h5(p) as f:
+        _, names, units = _h5_layout(f)
+    return dict(zip(names, units))
+
+
+def _split_unit(header: str) -> tuple[str, str]:
+    name, _, unit = header.partition(" [")
+    return name, unit[:-1] if unit.endswith("]") else ""
+
+
+def _read_csv(p: Path) -> dict[str, np.ndarray]:
+    with open(p, newline="", encoding="ascii") as f:
+        rows = [r for r in _csv.reader(line for line in f if not line.startswith("#"))]
+    if not rows or _split_unit(rows[0][0])[0] != "time_s":
+        raise ValueError(f"{p} is not a results CSV (no 'time_s' header)")
+    header, body = [_split_unit(h)[0] for h in rows[0]], [r for r in rows[1:] if r]
+    t_ns = np.array([parse_seconds_ns(r[0]) for r in body], dtype=np.int64)
+    values = np.array([[float(x) for x in r[1:]] for r in body]).reshape(len(body), len(header) - 1)
+    return _as_columns(t_ns, values, header[1:])
 
 
 def _version(dist: str) -> str | None:
@@ -219,14 +358,27 @@ def versions(components: Sequence = ()) -> dict[str, Any]:
     }
 
 
-def write_json(path: str | Path, obj: Mapping[str, Any]) -> None:
-    """JSON written atomically (temporary file + rename); non-JSON values via str()."""
+def write_json(path: str | Path, obj: Mapping[str, Any], *, reserve: int = 0) -> None:
+    """JSON written atomically (temporary file + rename); non-JSON values via str().
+
+    reserve: pad the file with trailing blanks to this many bytes, so that a later
+    write of the same path still fits in place when the disk is full (it then overwrites
+    the file where it stands, the only write that needs no new space)."""
     path = Path(path)
-    tmp = path.with_name(path.name + ".part")
-    with open(tmp, "w", encoding="utf-8") as f:
-        json.dump(obj, f, indent=2, default=_jsonable, allow_nan=True)
-        f.write("\n")
-    os.replace(tmp, path)
+    data = (json.dumps(obj, indent=2, default=_jsonable, allow_nan=True) + "\n").encode()
+    data += b" " * max(0, reserve - len(data))
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.part")
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        size = path.stat().st_size if path.exists() else -1
+        if not disk_full(exc) or size < len(data.rstrip(b" ")):
+            raise
+        with open(path, "r+b") as f:      # in place, within the space the file already has
+            f.write(data.rstrip(b" ").ljust(size))
 
 
 def _jsonable(x: Any) -> Any:
