@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import time
 import warnings
 from collections import Counter
 from collections.abc import Mapping, Sequence
@@ -56,6 +57,7 @@ __all__ = ["CanConfig", "CanNetwork", "BusLoadWarning", "BusOverload", "Drop", "
 from can_bus.wire import Drop, DropPolicy, Wire  # noqa: E402  (re-exported)
 
 LOG_FORMATS = (".log", ".asc", ".blf")
+LOG_FLUSH_S = 1.0   # a streamed log reaches the disk within this wall time (stream_log)
 _BAD = ("bad_length", "out_of_range", "not_for_node")  # DriveNode counters of frames it refused
 
 
@@ -269,7 +271,11 @@ class CanNetwork(Component):
         self.drop_policy = DropPolicy(cfg.drops, cfg.seed) if cfg.drops else None
         self.faults = (FaultPolicy(cfg.faults, self.db, {lk.drive.name: i for i, lk in enumerate(self.links)},
                                    cfg.buses, cfg.seed) if cfg.faults else None)
-        self.log: list[can.Message] = []
+        self.log: list[can.Message] = []  # the frames in memory (all of them unless streamed)
+        self._kinds: Counter[str] = Counter()
+        self._sinks: list[Any] = []       # stream_log's writers
+        self._pinned = False              # a state was taken: frames stay in memory for a rollback
+        self._sink_flush = 0.0
         self.lost: list[tuple[int, int, int]] = []  # (t ns, bus, identifier)
         self._t0 = self._now = 0
         self._ready = False
@@ -313,6 +319,7 @@ class CanNetwork(Component):
         if self.faults is not None:
             self.faults.reset()
         self.log.clear()
+        self._kinds.clear()
         self.lost.clear()
         self.suppressed = 0  # frames a silent node or a bus-off kept off the wire
         self._corrupt_seq: set[int] = set()
@@ -458,7 +465,7 @@ class CanNetwork(Component):
         got = rx[w.index].recv(timeout=0)  # the virtual bus hands the frame over synchronously
         if got is None or got.arbitration_id != fid:
             raise RuntimeError(f"bus {w.index + 1}: frame 0x{fid:03X} did not arrive on the virtual bus")
-        self.log.append(msg)
+        self._record(msg)
         corrupt = seq in self._corrupt_seq
         if corrupt:
             self._corrupt_seq.discard(seq)
@@ -579,7 +586,8 @@ class CanNetwork(Component):
             "faults": self.faults.snapshot() if self.faults is not None else None,
             "suppressed": self.suppressed, "corrupt_seq": set(self._corrupt_seq),
             "corrupt_deliveries": len(self.corrupt_deliveries),
-            "log": len(self.log), "lost": len(self.lost), "latency": dict(self._worst_latency),
+            "log": self._pin(), "kinds": Counter(self._kinds), "lost": len(self.lost),
+            "latency": dict(self._worst_latency),
             "unknown": self._unknown, "u": self._u.copy(), "y": self._y.copy(), "hold": self._hold.copy(),
             "checked": self._checked_step, "params_read": self._params_read,
             "interp": (self._from.copy(), self._to.copy(), self._t_from.copy()),
@@ -602,6 +610,7 @@ class CanNetwork(Component):
         self.suppressed, self._corrupt_seq = s["suppressed"], set(s["corrupt_seq"])
         del self.corrupt_deliveries[s["corrupt_deliveries"]:]
         del self.log[s["log"]:]
+        self._kinds = Counter(s["kinds"])
         del self.lost[s["lost"]:]
         self._worst_latency = dict(s["latency"])
         self._unknown = s["unknown"]
@@ -616,13 +625,59 @@ class CanNetwork(Component):
         del self.params.writes[s["param_writes"]:]
 
     # -- traffic ------------------------------------------------------------------------
-    def write_log(self, path: str | Path) -> Path:
-        """Every frame on the bus(es), by python-can's writer for the extension: .log
-        (candump -l, what `cantools decode` reads; bus 1 is can0), .asc, .blf."""
+    def _record(self, msg: can.Message) -> None:
+        self._kinds[frame_kind(msg.arbitration_id)] += 1
+        if not self._sinks or self._pinned:
+            self.log.append(msg)
+            return
+        for sink in self._sinks:
+            sink.on_message_received(msg)
+        now = time.monotonic()
+        if now >= self._sink_flush:        # on disk within a second, as the results
+            self._sink_flush = now + LOG_FLUSH_S
+            for sink in self._sinks:
+                if getattr(sink, "file", None) is not None:
+                    sink.file.flush()
+
+    def _pin(self) -> int:
+        """A state is taken: from now on the frames stay in memory (a rollback may drop
+        them) until close_log writes them."""
+        self._pinned = True
+        return len(self.log)
+
+    def stream_log(self, *paths: str | Path) -> list[Path]:
+        """Write every frame from now on to each path (by python-can's writer for the
+        extension, see write_log) as it crosses the bus instead of keeping it: memory
+        stays flat however long the run. close_log ends the files."""
+        out = [self._log_path(p) for p in paths]
+        self._sinks = [can.Logger(str(p)) for p in out]
+        return out
+
+    def close_log(self) -> None:
+        """End the streamed logs (the frames kept for a rollback go in first)."""
+        sinks, self._sinks = self._sinks, []
+        try:
+            for sink in sinks:
+                for msg in self.log:
+                    sink.on_message_received(msg)
+            if sinks:
+                self.log.clear()
+        finally:
+            for sink in sinks:
+                sink.stop()
+
+    @staticmethod
+    def _log_path(path: str | Path) -> Path:
         path = Path(path)
         if path.suffix.lower() not in LOG_FORMATS:
             raise ValueError(f"{path}: log format by extension, one of {', '.join(LOG_FORMATS)}")
         path.parent.mkdir(parents=True, exist_ok=True)
+        return path
+
+    def write_log(self, path: str | Path) -> Path:
+        """Every frame on the bus(es), by python-can's writer for the extension: .log
+        (candump -l, what `cantools decode` reads; bus 1 is can0), .asc, .blf."""
+        path = self._log_path(path)
         writer = can.Logger(str(path))
         try:
             for msg in self.log:
@@ -637,7 +692,7 @@ class CanNetwork(Component):
         dur = (self._now - self._t0) / 1e9
         per_s = (lambda x: x / dur) if dur > 0 else (lambda x: math.nan)
         buses = []
-        kinds = Counter(frame_kind(m.arbitration_id) for m in self.log)
+        kinds = self._kinds
         for w, pred in zip(self.wires, self.predicted):
             buses.append({"bus": w.index + 1, "drives": list(pred.drives), "frames": w.frames,
                           "frames_per_s": per_s(w.frames), "bits": w.bits,

@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import json
 import math
+import os
 import time
 from pathlib import Path
 from typing import Any
@@ -14,7 +14,8 @@ import numpy as np
 from cosim import checks
 from cosim.assembly import DEFAULT_DESIGN_MU, Assembly, build, straight_length
 from cosim.design.vertical import friction_needed, module_forces, spring_moments
-from cosim.master import InvariantViolation, Master, iter_results, read_results, results_info
+from cosim.master import InvariantViolation, Master, iter_results, read_results, results_info, write_json
+from cosim.master.signals import deferred
 from cosim.scenario import Scenario, load
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
@@ -22,52 +23,107 @@ SNAPSHOT_INTERVAL_S = 0.25
 # The CSV is for people and other tools (every 50th step: 20 rows per simulated second);
 # results.h5 keeps every step. Formatting the CSV is the costly part of recording.
 CSV_EVERY = 50
-# Rows per block when the checks read a run (memory about 1 MB per column read).
-CHECK_BLOCK_ROWS = 65536
+# Rows per block when the checks read a run (64 kB per column read).
+CHECK_BLOCK_ROWS = 8192
 # At most this many rows go into the plots (thinned evenly): enough for a plot, bounded
 # however long the run.
 PLOT_ROWS = 6000
 
 
+# What a run writes into its directory: a new run clears these first, so that a
+# directory never mixes two runs (other files in it are left alone).
+RUN_FILES = ("results.h5", "results.csv", "results.npz", "config.json", "versions.json", "status.json",
+             "summary.json", "can.log", "can.asc", "can.blf", "*.png", ".*.part")
+# Body poses kept for the plots: thinned to every other one when there are more.
+MAX_SNAPSHOTS = 64
+
+
+class OutputError(ValueError):
+    """The output directory cannot be used; the message says why."""
+
+
+def prepare_run_dir(out: Path) -> Path:
+    """Make out a clean directory for a run: created if needed, writable, and without the
+    files of an earlier run (RUN_FILES). Raises OutputError."""
+    where = f"output directory {out}"
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"{where} is a file, not a directory: choose another --out")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / f".write-test-{os.getpid()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+        for pattern in RUN_FILES:
+            for f in out.glob(pattern):
+                if f.is_file():
+                    f.unlink()
+    except OSError as exc:
+        raise OutputError(f"{where} cannot be used: {exc.strerror or exc}") from None
+    return out
+
+
+class _Snapshots(list):
+    """(t, body poses) for the plots, at most MAX_SNAPSHOTS (thinned evenly as they come)."""
+
+    def __init__(self, robot):
+        super().__init__()
+        self.robot, self.every, self.k = robot, 1, 0
+
+    def __call__(self, t_ns: int, _stop: int = 0) -> None:
+        if self.k % self.every == 0:
+            self.append((t_ns * 1e-9, self.robot.body_poses()))
+            if len(self) > MAX_SNAPSHOTS:
+                del self[1::2]
+                self.every *= 2
+        self.k += 1
+
+    def last(self, t_ns: int) -> None:
+        if not self or self[-1][0] != t_ns * 1e-9:
+            self.append((t_ns * 1e-9, self.robot.body_poses()))
+
+
 def run_scenario(scn: Scenario | str, out_dir: Path | None = None, *, tqdm: bool = True,
                  plots: bool = True) -> dict[str, Any]:
-    """Co-simulate a scenario into out_dir (default results/<name>) and return its summary."""
+    """Co-simulate a scenario into out_dir (default results/<name>) and return its summary.
+
+    Whatever ends the run (its end, an error, Ctrl-C, SIGTERM, a full disk), the results
+    up to then, status.json and the CAN logs are in out_dir; summary.json and the plots
+    follow a run that ended (completed, or invalid)."""
     scn = load(scn) if isinstance(scn, (str, Path)) else scn
-    out = Path(out_dir) if out_dir is not None else RESULTS / scn.name
-    out.mkdir(parents=True, exist_ok=True)
+    out = prepare_run_dir(Path(out_dir) if out_dir is not None else RESULTS / scn.name)
     t_setup = time.perf_counter()
     asm = build(scn)
-    snapshots: list[tuple[float, dict]] = []
-
-    def snap(t_ns: int, _stop: int) -> None:
-        snapshots.append((t_ns * 1e-9, asm.robot.robot.body_poses()))
-
-    snap(0, 0)
+    snapshots = _Snapshots(asm.robot.robot)
+    snapshots(0)
     gs = {"gauss_seidel_order": asm.order} if scn["scenario"]["order"] == "gauss-seidel" else {}
     master = Master(asm.components, asm.connections, step_ns=scn.step_ns, order=scn["scenario"]["order"],
                     fixed_inputs=asm.fixed_inputs, host=asm.host, **gs)
     stop_ns = int(round(scn.duration_s * 1e9))
     setup_s = time.perf_counter() - t_setup
     invalid = None
-    with master:
-        wall0 = time.perf_counter()
-        try:
-            res = master.run(stop_ns, out_dir=out, csv_every=CSV_EVERY, tqdm=tqdm, progress=snap,
-                             progress_interval_ns=int(SNAPSHOT_INTERVAL_S * 1e9),
-                             config={"scenario": scn.sections, "pipe": scn.pipe, "actuators": scn.actuators,
-                                     "connections": [f"{a} -> {b}" for a, b in asm.connections],
-                                     "springs_stiffness_Nm_per_rad": list(asm.springs.stiffness),
-                                     "springs_preload_rad": list(asm.springs.preload)})
-            wall = res.wall_time_s
-        except InvariantViolation as exc:  # the physics broke: the results are kept, the run is invalid
-            invalid, wall = exc, time.perf_counter() - wall0
-    snap(master.time_ns, stop_ns)
+    if asm.can is not None:
+        asm.can.stream_log(*(out / f"can.{ext}" for ext in ["log", *(scn["can"]["logs"] or [])]))
+    try:
+        with master:
+            wall0 = time.perf_counter()
+            try:
+                res = master.run(stop_ns, out_dir=out, csv_every=CSV_EVERY, tqdm=tqdm, progress=snapshots,
+                                 progress_interval_ns=int(SNAPSHOT_INTERVAL_S * 1e9),
+                                 config={"scenario": scn.sections, "pipe": scn.pipe, "actuators": scn.actuators,
+                                         "connections": [f"{a} -> {b}" for a, b in asm.connections],
+                                         "springs_stiffness_Nm_per_rad": list(asm.springs.stiffness),
+                                         "springs_preload_rad": list(asm.springs.preload)})
+                wall = res.wall_time_s
+            except InvariantViolation as exc:  # the physics broke: the results are kept, the run is invalid
+                invalid, wall = exc, time.perf_counter() - wall0
+    finally:
+        if asm.can is not None:
+            with deferred():
+                asm.can.close_log()
+    snapshots.last(master.time_ns)
     summary = summarize(asm, out, wall, invalid)  # the run itself (initialize + steps)
     summary["setup_time_s"] = setup_s  # loading the FMUs, compiling/loading the robot
-    if asm.can is not None:
-        for ext in ["log", *(scn["can"]["logs"] or [])]:
-            asm.can.write_log(out / f"can.{ext}")
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    write_json(out / "summary.json", summary)
     if plots:
         from cosim import run_plots
         rows = results_info(out)[0]
