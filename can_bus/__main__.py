@@ -6,6 +6,7 @@ import argparse
 import sys
 
 from can_bus import busload, dbc
+from cosim.command import add_debug, run_handler
 
 
 def _load(ns: argparse.Namespace) -> int:
@@ -135,15 +136,29 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Feed seeded random frames (NMT, SYNC, RPDOs, SDO, random IDs, DLC and "
                                    "bytes) into the 15 drive nodes; exit 1 if any raised or left a valid "
                                    "CiA 402 state.")
-    p.add_argument("--frames", type=int, default=100_000, help="number of frames (default 100000)")
-    p.add_argument("--seed", type=int, default=0, help="generator seed (default 0)")
+    p.add_argument("--frames", type=_whole(1, 10**8), default=100_000, help="number of frames, 1 .. 1e8 (default "
+                                                                         "100000)")
+    p.add_argument("--seed", type=_whole(0, 2**32 - 1), default=0, help="generator seed, 0 .. 2^32-1 (default 0)")
     p.set_defaults(handler=_fuzz)
+    add_debug(ap)
     return ap
 
 
+def _whole(lo: int, hi: int):
+    """argparse type: a whole number in [lo, hi]."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f"{value} is outside the allowed range {lo} .. {hi}")
+        return value
+    return parse
+
+
 def main(argv: list[str] | None = None) -> int:
-    ns = build_parser().parse_args(argv)
-    return int(ns.handler(ns))
+    return run_handler(build_parser().parse_args(argv))
 
 
 if __name__ == "__main__":

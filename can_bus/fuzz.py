@@ -102,7 +102,10 @@ def _check(node: DriveNode) -> str | None:
 
 
 def fuzz(frames: int = 5000, seed: int = 0, max_failures: int = 10) -> FuzzResult:
-    """Feed `frames` random frames into the 15 default drive nodes."""
+    """Feed `frames` (>= 1) random frames into the 15 default drive nodes; seed >= 0."""
+    for name, v, lo in (("frames", frames, 1), ("seed", seed, 0)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
+            raise ValueError(f"fuzz: {name} must be a whole number >= {lo}, got {v!r}")
     rng = np.random.default_rng(seed)
     db = dbc.build_database()
     by_id = {n.node_id: n for n in drive_nodes(db).values()}

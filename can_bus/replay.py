@@ -429,15 +429,17 @@ def replay(log: str | Path, scenario: Any, *, out_dir: str | Path | None = None,
 
     step = scn.step_ns
     scn_stop = int(round(scn.duration_s * 1e9))
+    # the run must pass the end of the last frame: the period after it (a longer one
+    # would compare nothing more)
+    longest = min((rec[-1].t_ns // net.period_ns + 1) * net.period_ns, scn_stop)
+    longest -= longest % step
     if duration_s is not None:
-        stop = int(round(duration_s * 1e9))
-        if stop <= 0 or stop % step:
-            raise ReplayError(f"duration {duration_s!r} s: must be a positive multiple of the step "
-                              f"({step / 1e9:g} s)")
+        stop = int(round(duration_s * 1e9)) if math.isfinite(duration_s) else -1
+        if stop <= 0 or stop % step or stop > longest:
+            raise ReplayError(f"duration {duration_s!r} s: allowed is a multiple of the step ({step / 1e9:g} s) "
+                              f"up to {longest / 1e9:g} s (the log's end, at most the scenario's duration)")
     else:
-        # the run must pass the end of the last frame: the period after it
-        stop = min((rec[-1].t_ns // net.period_ns + 1) * net.period_ns, scn_stop)
-        stop -= stop % step
+        stop = longest
     host = []
     after = 0
     for f in host_all:

@@ -2,13 +2,16 @@
 
 Each command group lives in its own module, which exposes `register(subparsers)` and
 sets a `handler(namespace) -> exit code` default on its parsers. A new command (run,
-sweep, ...) is added by listing its module in COMMAND_MODULES.
+sweep, ...) is added by listing its module in COMMAND_MODULES. Exit codes and --debug:
+cosim.command.
 """
 from __future__ import annotations
 
 import argparse
 import importlib
 import sys
+
+from cosim.command import add_debug, run_handler
 
 COMMAND_MODULES = ("cosim.design.cli", "cosim.cli_run", "cosim.tuning.cli_sweep", "cosim.tuning.cli_tune")
 
@@ -20,12 +23,12 @@ def build_parser() -> argparse.ArgumentParser:
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in COMMAND_MODULES:
         importlib.import_module(name).register(subparsers)
+    add_debug(parser)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    ns = build_parser().parse_args(argv)
-    return int(ns.handler(ns))
+    return run_handler(build_parser().parse_args(argv))
 
 
 if __name__ == "__main__":

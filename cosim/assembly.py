@@ -177,13 +177,11 @@ def check_travel(scn: Scenario, net: Network, params: RobotParams) -> None:
 def check_actuator_parameters(scn: Scenario) -> None:
     """Every [actuators.<type>] value names a parameter of that FMU and lies within the
     min/max its modelDescription declares (from the Modelica parameter's bounds)."""
-    from fmpy import read_model_description
-
-    from cosim.master.fmu import out_of_range
+    from cosim.master.fmu import load_model_description, out_of_range
     from cosim.suggest import did_you_mean
 
     for typ, params in scn.actuators.items():
-        md = read_model_description(str(_fmu(typ)))
+        md = load_model_description(_fmu(typ), typ)
         settable = {v.name: v for v in md.modelVariables if v.causality == "parameter"}
         for key, value in params.items():
             where = scn.where(f"actuators.{typ}", key)

@@ -10,7 +10,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from cosim.master import CosimError
+from cosim.master import CosimError, Terminated
 from cosim.scenario import ScenarioError, all_scenarios
 
 # Table columns: short name -> check name (printed as a legend under the table).
@@ -96,6 +96,10 @@ def main(ns: argparse.Namespace) -> int:
     if not names:
         print("error: name a scenario or use --all; scenarios: " + ", ".join(all_scenarios()), file=sys.stderr)
         return 2
+    if ns.out is not None and not ns.out.parent.is_dir():
+        print(f"error: --out {ns.out}: its parent directory {ns.out.parent} does not exist (create it first)",
+              file=sys.stderr)
+        return 2
     summaries, dirs, failed, bad = [], [], [], []
     for k, name in enumerate(names, 1):
         print(f"[{k}/{len(names)}] {name}", flush=True)
@@ -109,6 +113,9 @@ def main(ns: argparse.Namespace) -> int:
         except CosimError as exc:  # it ran and failed on the way; results up to then are kept
             print(f"error: {name}: {exc}", file=sys.stderr)
             failed.append(f"ERROR {name}: did not run to its end: {str(exc).splitlines()[0]}")
+        except (KeyboardInterrupt, Terminated):
+            print(f"\n{name} stopped: its results so far are in {out} (see status.json)", file=sys.stderr)
+            raise
         else:
             summaries.append(summary)
             dirs.append(out)

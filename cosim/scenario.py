@@ -8,6 +8,7 @@ range, with a did-you-mean for misspelt keys. The [pipe] table is validated by c
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -141,6 +142,19 @@ class Scenario:
         return int(round(self.sections["scenario"]["step_ms"] * 1e6))
 
 
+_PATH_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,127}")
+
+
+def path_name(value: Any, where: str) -> str:
+    """A name that becomes one component of a path (a run's or a study's directory):
+    letters, digits, '.', '_' and '-', starting with a letter or digit, at most 128."""
+    if not isinstance(value, str) or not _PATH_NAME.fullmatch(value):
+        raise ScenarioError(f"{where} = {value!r}: a name used in a path must be one directory name: letters, "
+                            "digits, '.', '_' or '-', starting with a letter or digit (no '/', no '..'), "
+                            "at most 128 characters")
+    return value
+
+
 def _where(path: Path | None, section: str, key: str | None = None) -> str:
     loc = f"[{section}]" + (f" {key}" if key else "")
     return f"{path}: {loc}" if path else loc
@@ -236,6 +250,8 @@ def parse(data: dict[str, Any], path: Path | None = None, name: str | None = Non
                 raise ScenarioError(f"{_where(path, 'actuators.' + typ, k)} must be a number, got {v!r}")
         actuators[typ] = {k: float(v) for k, v in params.items()}
     nm = sections["scenario"]["name"] or name or (path.stem if path else "scenario")
+    if sections["scenario"]["name"] is not None:
+        path_name(nm, _where(path, "scenario", "name"))
     return Scenario(name=nm, path=path, sections=sections, pipe=data["pipe"], actuators=actuators,
                     connections=connections)
 
@@ -339,7 +355,9 @@ def load(name_or_path: str | Path) -> Scenario:
         raise ScenarioError(f"scenario '{name_or_path}' not found"
                             + (did_you_mean(str(name_or_path), known, "scenario", n=1) if known else ""))
     try:
-        data = tomllib.loads(p.read_text())
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{p}: not a text file (byte {exc.start} is not UTF-8): a scenario is a TOML file") from None
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{p}: not valid TOML: {exc}") from None
     return parse(data, p)

@@ -19,6 +19,7 @@ import pymoca.parser
 from pymoca import ast
 from pymoca.backends.casadi import generator as pmgen
 from pymoca.backends.casadi._options import _merge_default_options
+from pymoca.tree import ModelicaSemanticError
 from pymoca.tree import flatten as pm_flatten
 
 from . import units
@@ -258,7 +259,15 @@ def flatten_class(tree: ast.Tree, class_name: str, sources: list[Source] | None 
     """Flatten `class_name` to a scalar SX residual form with metadata."""
     cls = lookup_class(tree, class_name)
     options = _merge_default_options({})
-    flat = pm_flatten(tree, ast.ComponentRef.from_string(class_name))
+    try:
+        flat = pm_flatten(tree, ast.ComponentRef.from_string(class_name))
+    except ModelicaSemanticError as exc:  # an unknown type, a missing component, ...
+        m = re.match(r"Type (\S+) of symbol (\S+) not found", str(exc))
+        where = _locate(sources, rf"^\s*(\w+\s+)*{re.escape(m.group(1))}\s+{re.escape(m.group(2).split('.')[-1])}\b") \
+            if m else ""
+        raise UnknownClass(f"{where}class '{class_name}': {exc}"
+                           + (f" (a type must be declared in the loaded sources, e.g. type {m.group(1)} = "
+                              "Real(unit=...))" if m else "")) from None
     flat_cls = flat.classes[class_name]
     _scan_unsupported([flat_cls.equations, flat_cls.initial_equations,
                        [s.value for s in flat_cls.symbols.values()]], class_name)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import itertools
+import re
 import shutil
 import tempfile
 import weakref
@@ -82,6 +83,48 @@ def _start(v) -> float:
         return 0.0
 
 
+def _platform() -> str:
+    from fmpy import platform
+    return platform
+
+
+def load_model_description(path: Path, who: str = "FMU"):
+    """The modelDescription of an FMI 2.0 Co-Simulation FMU with a binary for this
+    platform; anything else is a ConfigurationError that says what the file is."""
+    import zipfile
+
+    where = f"{who}: {path}"
+    if not path.is_file():
+        raise ConfigurationError(f"{where} does not exist")
+    try:
+        with zipfile.ZipFile(path) as z:
+            names = z.namelist()
+            head = z.read("modelDescription.xml")[:400] if "modelDescription.xml" in names else None
+    except (zipfile.BadZipFile, OSError) as exc:
+        raise ConfigurationError(f"{where} is not an FMU: not a readable zip archive ({exc}; an empty or cut-off "
+                                 "file?)") from None
+    if head is None:
+        raise ConfigurationError(f"{where} is not an FMU: it has no modelDescription.xml")
+    version = re.search(rb'fmiVersion\s*=\s*"([^"]*)"', head)
+    if version and not version.group(1).startswith(b"2."):
+        raise ConfigurationError(f"{where} is an FMI {version.group(1).decode()} FMU; this master runs "
+                                 "FMI 2.0 Co-Simulation FMUs")
+    try:
+        md = read_model_description(str(path))
+    except Exception as exc:  # lxml's XMLSyntaxError, FMPy's schema validation
+        raise ConfigurationError(f"{where}: its modelDescription.xml is not valid: {str(exc).strip()}") from None
+    if md.coSimulation is None:
+        raise ConfigurationError(f"{where} has no CoSimulation element (a Model Exchange-only FMU); this master "
+                                 "runs FMI 2.0 Co-Simulation FMUs")
+    ext = {"linux64": ".so", "win64": ".dll", "darwin64": ".dylib"}.get(_platform(), ".so")
+    binary = f"binaries/{_platform()}/{md.coSimulation.modelIdentifier}{ext}"
+    if binary not in names:
+        have = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
+        raise ConfigurationError(f"{where} has no binary for this platform ({binary}); it has "
+                                 + (f"binaries for {', '.join(have)}" if have else "no binaries"))
+    return md
+
+
 def parameter_range(v) -> tuple[float, float]:
     """(min, max) of a model variable from its modelDescription, -/+inf where not given."""
     lo = float(v.min) if getattr(v, "min", None) is not None else -np.inf
@@ -122,12 +165,7 @@ class FMUComponent(Component):
     def __init__(self, name: str, fmu: str | Path, parameters: Mapping[str, float | int | bool] | None = None,
                  *, instance_name: str | None = None, debug_logging: bool = False):
         self.fmu_path = Path(fmu).resolve()
-        if not self.fmu_path.is_file():
-            raise ConfigurationError(f"component '{name}': FMU file {self.fmu_path} does not exist")
-        md = read_model_description(str(self.fmu_path))
-        if md.fmiVersion != "2.0" or md.coSimulation is None:
-            raise ConfigurationError(f"component '{name}': {self.fmu_path.name} is not an FMI 2.0 "
-                                     f"Co-Simulation FMU (fmiVersion {md.fmiVersion})")
+        md = load_model_description(self.fmu_path, f"component '{name}'")
         self.model_description = md
         self.guid: str = md.guid
         ins, outs, problems = [], [], []

@@ -33,13 +33,20 @@ _SOURCES = ("bodies.py", "contact.py", "dynamics.py", "compiled.py")
 _FUNC = "robot_block"
 
 
-def cache_key(layout: Layout) -> str:
+def source_hash() -> str:
+    """Hash of what the generated code depends on besides the layout: the modules that
+    build it, casadi's version and the compiler flags (the robot model's identity)."""
     h = hashlib.sha256()
     here = Path(__file__).resolve().parent
     for name in _SOURCES:
         h.update((here / name).read_bytes())
     h.update(ca.__version__.encode())
     h.update(" ".join(CFLAGS).encode())
+    return h.hexdigest()
+
+
+def cache_key(layout: Layout) -> str:
+    h = hashlib.sha256(source_hash().encode())
     h.update(json.dumps(layout.key, sort_keys=True).encode())
     return h.hexdigest()[:16]
 

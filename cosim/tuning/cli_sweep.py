@@ -78,6 +78,9 @@ def main(ns: argparse.Namespace) -> int:
     print(f"{st.name}: {len(res.rows)} runs ({res.ran} run now, {res.skipped} already in the journal) "
           f"in {res.elapsed_s:.1f} s; {passed} pass every check, {invalid} invalid (broke a physical invariant: "
           f"failed designs), {len(res.errors)} failed to run")
+    if res.rerun_models_changed:
+        print(f"  {res.rerun_models_changed} of them rerun: the journal had them computed with other models "
+              "(the FMUs or the robot model changed since)")
     for r in res.errors[:5]:
         print(f"  ERROR point {r['point']} {r['scenario']}: {r['error'][:200]}")
     if len(res.errors) > 5:

@@ -180,12 +180,12 @@ def _kind(spec: S.Key) -> str:
 @functools.lru_cache(maxsize=None)
 def actuator_parameters(typ: str) -> tuple[dict[str, str], dict[str, str]]:
     """(settable Real parameters, calculated parameters) of an actuator FMU: name -> description."""
-    from fmpy import read_model_description
+    from cosim.master.fmu import load_model_description
 
     fmu = Path(S.__file__).resolve().parents[1] / "fmus" / "build" / f"{typ}.fmu"
     if not fmu.exists():
         raise ValueError(f"{fmu} is missing: build the actuator FMUs first (make fmus)")
-    md = read_model_description(str(fmu))
+    md = load_model_description(fmu, typ)
     settable = {v.name: v.description or "" for v in md.modelVariables
                 if v.causality == "parameter" and v.type == "Real"}
     calculated = {v.name: v.description or "" for v in md.modelVariables if v.causality == "calculatedParameter"}
@@ -378,6 +378,7 @@ def _scenario_ref(name: Any, study_path: Path | None) -> ScenarioRef:
                                   + ", ".join(str(c.parent.resolve()) for c in [*here, p]) + ")")
         p = found
     scn = S.load(p if p.suffix else name)  # validates the scenario (did-you-mean for names)
+    S.path_name(scn.name, f"scenario {name!r}: its name (a run directory's)")
     text = Path(scn.path).read_text()
     return ScenarioRef(scn.name, Path(scn.path), tomllib.loads(text), hashlib.sha256(text.encode()).hexdigest()[:16])
 
@@ -509,6 +510,10 @@ def parse(data: dict[str, Any], path: Path | None = None) -> Study:
         except ValueError as exc:
             raise StudyError(f"{where}: [overrides] on scenario {ref.label}: {exc}") from None
     name = st.get("name") or (path.stem if path else "study")
+    try:
+        S.path_name(name, f"{where}: [study] name")
+    except S.ScenarioError as exc:
+        raise StudyError(str(exc)) from None
     return Study(path, str(name), str(st.get("description", "")), refs, overrides, params, sampler, samples, seed)
 
 
@@ -522,7 +527,9 @@ def load(name_or_path: str | Path) -> Study:
         raise StudyError(f"study file '{name_or_path}' not found"
                          + did_you_mean(str(name_or_path), known, "shipped study", n=1))
     try:
-        data = tomllib.loads(p.read_text())
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as exc:
+        raise StudyError(f"{p}: not a text file (byte {exc.start} is not UTF-8): a study is a TOML file") from None
     except tomllib.TOMLDecodeError as exc:
         raise StudyError(f"{p}: not valid TOML: {exc}") from None
     return parse(data, p)

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from cosim.master.results import write_json
 from cosim.tuning.study import ScenarioRef, Study, StudyError, Target, scenario_with
 
 JOURNAL = "journal.jsonl"
@@ -39,7 +40,7 @@ TABLE = "results.csv"
 PARQUET = "results.parquet"
 # Columns that measure the machine, not the robot: left out when tables are compared.
 TIMING_COLUMNS = ("wall_time_s", "setup_time_s", "real_time_factor", "task_wall_s")
-FIRST_COLUMNS = ("point", "scenario", "key", "status", "error")
+FIRST_COLUMNS = ("point", "scenario", "key", "status", "error", "models")
 FIGURES = ("verdict", "invalid", "all_passed", "as_expected", "sim_time_s", "distance_m", "design_mu",
            "wall_time_s", "setup_time_s", "real_time_factor", "task_wall_s")
 DEFAULT_OUT = Path(__file__).resolve().parents[2] / "results" / "sweeps"
@@ -56,6 +57,7 @@ class Task:
     params: dict[str, Any]
     key: str
     run_dir: str | None  # keep the run's files here; None: a temporary directory
+    models: str = ""     # models_fingerprint() the run is computed with
 
     @property
     def label(self) -> str:
@@ -70,32 +72,52 @@ class SweepResult:
     skipped: int
     tables: list[Path] = field(default_factory=list)
     elapsed_s: float = 0.0
+    rerun_models_changed: int = 0   # runs of the journal rerun because the models changed
 
     @property
     def errors(self) -> list[dict[str, Any]]:
         return [r for r in self.rows if r["status"] != "ok"]
 
 
-def run_key(ref: ScenarioRef, overrides: dict[str, Any], params: dict[str, Any]) -> str:
-    body = {"scenario": ref.label, "scenario_sha": ref.sha, "overrides": overrides, "params": params}
+def models_fingerprint() -> str:
+    """What the runs are computed with: the actuator FMUs (their GUIDs, which hash their
+    content) and the robot model (the code its compiled library is generated from)."""
+    from cosim.assembly import FMU_DIR
+    from cosim.master.fmu import load_model_description
+    from cosim.robot.compiled import source_hash
+
+    guids = {}
+    for kind in ("DriveMotor", "HingeSEA", "RollMotor"):
+        p = FMU_DIR / f"{kind}.fmu"
+        guids[kind] = load_model_description(p, kind).guid if p.exists() else None
+    body = {"fmus": guids, "robot": source_hash()}
+    return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def run_key(ref: ScenarioRef, overrides: dict[str, Any], params: dict[str, Any], models: str = "") -> str:
+    body = {"scenario": ref.label, "scenario_sha": ref.sha, "overrides": overrides, "params": params,
+            "models": models}
     return hashlib.sha256(json.dumps(body, sort_keys=True, default=repr).encode()).hexdigest()[:16]
 
 
-def tasks(study: Study, out_dir: Path | None = None, *, keep_runs: bool = False) -> list[Task]:
-    """Every run of the study, in table order."""
+def tasks(study: Study, out_dir: Path | None = None, *, keep_runs: bool = False,
+          models: str | None = None) -> list[Task]:
+    """Every run of the study, in table order; models: models_fingerprint() (computed
+    here when not given), part of every run's key."""
     overrides = {t.path: v for t, v in study.overrides}
     targets = {p.path: p.target for p in study.params}
+    models = models_fingerprint() if models is None else models
     out, seen = [], {}
     for k, point in enumerate(study.points()):
         assign = tuple(study.overrides) + tuple((targets[p], v) for p, v in point.items())
         for ref in study.scenarios:
-            key = run_key(ref, overrides, point)
+            key = run_key(ref, overrides, point, models)
             if key in seen:
                 raise StudyError(f"{study.where}: points {seen[key]} and {k} have the same values {point}: "
                                  "they would run twice")
             seen[key] = k
             run_dir = str(Path(out_dir) / "runs" / f"p{k:04d}-{ref.label}") if keep_runs and out_dir else None
-            out.append(Task(k, ref, assign, dict(point), key, run_dir))
+            out.append(Task(k, ref, assign, dict(point), key, run_dir, models))
     return out
 
 
@@ -146,7 +168,7 @@ def run_task(task: Task, runner: Runner | None = None) -> dict[str, Any]:
     co-simulation) becomes a row with status "error", never an exception here."""
     t0 = time.perf_counter()
     row: dict[str, Any] = {"point": task.point, "scenario": task.scenario.label, "key": task.key,
-                           "status": "ok", "error": "", **task.params}
+                           "status": "ok", "error": "", "models": task.models, **task.params}
     summary = None
     tmp = None
     try:
@@ -373,6 +395,10 @@ def run_sweep(study: Study, out_dir: Path | str | None = None, *, workers: int |
     wanted = {t.key for t in todo_all}
     pending = [t for t in todo_all if t.key not in done
                or (retry_errors and done[t.key].get("status") != "ok")]
+    # pending runs whose point and scenario the journal holds, computed with other models
+    models = todo_all[0].models if todo_all else ""
+    older = {(r["point"], r["scenario"]) for r in done.values() if r.get("models") != models}
+    stale = sum((t.point, t.scenario.label) in older for t in pending)
     (out / "runs").mkdir(exist_ok=True)
     fn = functools.partial(run_task, runner=runner)
     n_workers = workers if workers is not None else (os.cpu_count() or 1)
@@ -388,7 +414,7 @@ def run_sweep(study: Study, out_dir: Path | str | None = None, *, workers: int |
             done[row["key"]] = row
             if res["summary"] is not None:
                 label = f"p{row['point']:04d}-{row['scenario']}"
-                (out / "runs" / f"{label}.json").write_text(json.dumps(res["summary"], indent=1, default=repr))
+                write_json(out / "runs" / f"{label}.json", res["summary"])
             errors += row["status"] != "ok"
             bar.update(1)
             if errors:
@@ -399,7 +425,7 @@ def run_sweep(study: Study, out_dir: Path | str | None = None, *, workers: int |
     rows = sorted((r for k, r in done.items() if k in wanted), key=lambda r: (r["point"], order[r["scenario"]]))
     tables = write_tables(rows, out, [p.path for p in study.params])
     return SweepResult(out, rows, ran=len(pending), skipped=len(todo_all) - len(pending), tables=tables,
-                       elapsed_s=time.perf_counter() - t0)
+                       elapsed_s=time.perf_counter() - t0, rerun_models_changed=stale)
 
 
 def points_per_minute(study: Study, workers: Iterable[int] = (1, 2), *, runner: Runner | None = None,
