@@ -52,7 +52,6 @@ import bisect
 import copy
 import dataclasses
 import fnmatch
-import json
 import math
 from collections import deque
 from collections.abc import Sequence
@@ -65,6 +64,7 @@ import numpy as np
 
 from can_bus import dbc
 from can_bus.host_node import HostNode, OutFrame
+from cosim.master.results import write_json
 
 __all__ = ["ReplayError", "LogFrame", "TimeOrigin", "ReplayHost", "ReplayResult", "read_log", "time_origin",
            "replay", "parse_tolerances", "format_report", "HOST_KINDS", "LOG_FORMATS"]
@@ -480,7 +480,7 @@ def replay(log: str | Path, scenario: Any, *, out_dir: str | Path | None = None,
               if k in report}
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
-        (out / "replay.json").write_text(json.dumps(report, indent=2))
+        write_json(out / "replay.json", report)
         net.write_log(out / "can.log")
     return ReplayResult(report, res.data, net, rec)
 

@@ -35,6 +35,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from cosim.master.results import write_json
+
 ROOT = Path(__file__).resolve().parents[1]
 OUT_JSON = ROOT / "results" / "bench.json"
 OUT_MD = ROOT / "docs" / "benchmarks.md"
@@ -171,6 +173,49 @@ def build_time(repeats: int) -> dict[str, Any]:
                                capture_output=True, cwd=ROOT)
                 runs[label].append(time.perf_counter() - t)
     return {k: spread(v) for k, v in runs.items()}
+
+
+MEMORY_SCENARIO = """# a long vertical climb over the bus: how memory grows with the simulated time
+[scenario]
+description = "memory benchmark: vertical climb of {duration:g} s"
+duration_s = {duration}
+[pipe]
+direction_deg = 90.0
+diameter = 0.075
+mu = 0.7
+[[pipe.segment]]
+type = "straight"
+length = {length}
+[robot]
+start_s = 0.6
+modules = "rigid"
+rigid_contacts = 3
+[gait]
+speed_m_s = 0.5
+ramp_s = 0.5
+"""
+MEMORY_TARGET = 1.25   # peak RSS of the 240 s run over that of the 30 s run
+
+
+def memory(durations: Sequence[float] = (30.0, 240.0)) -> dict[str, Any]:
+    """Peak resident memory of a whole `cosim run` process (CAN, checks and plots
+    included) for a short and a long simulated climb; their ratio says whether memory
+    grows with the simulated time."""
+    out: dict[str, Any] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for d in durations:
+            scn = Path(tmp) / f"climb_{d:g}s.toml"
+            scn.write_text(MEMORY_SCENARIO.format(duration=d, length=0.5 * d + 5.0))
+            proc = subprocess.Popen([sys.executable, "-m", "cosim", "run", str(scn), "--out", str(Path(tmp) / scn.stem)],
+                                    cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            t = time.perf_counter()
+            _pid, status, usage = os.wait4(proc.pid, 0)
+            out[f"{d:g}"] = {"peak_rss_mb": usage.ru_maxrss / 1024, "wall_s": time.perf_counter() - t,
+                             "exit": os.waitstatus_to_exitcode(status)}
+            proc.returncode = out[f"{d:g}"]["exit"]   # reaped by wait4: Popen must not wait again
+            _progress(f"  {d:g} s simulated: peak RSS {out[f'{d:g}']['peak_rss_mb']:.0f} MB")
+    lo, hi = (out[f"{d:g}"]["peak_rss_mb"] for d in (durations[0], durations[-1]))
+    return {"runs": out, "ratio": hi / lo, "target": MEMORY_TARGET}
 
 
 def can_fuzz(frames: int = 100_000) -> dict[str, Any]:
@@ -337,6 +382,16 @@ def markdown(r: dict[str, Any]) -> str:
                   f"{fz['frames']} random frames into the drive nodes (seed {fz['seed']}): "
                   f"{'no exception, every state valid' if fz['ok'] else 'FAILURES: see results/bench.json'}; "
                   f"{fz['frames_per_s']:.0f} frames/s."]
+    mem = r.get("memory")
+    if mem:
+        runs = mem["runs"]
+        lines += ["", "## Memory", "",
+                  "Peak resident memory of a whole `cosim run` process (the full pipeline: CAN bus, results "
+                  "streamed to results.h5, the checks read back in blocks, plots), a vertical climb of:", "",
+                  "| simulated | peak RSS | wall |", "| --- | --- | --- |"]
+        lines += [f"| {d} s | {v['peak_rss_mb']:.0f} MB | {v['wall_s']:.0f} s |" for d, v in runs.items()]
+        lines += ["", f"Ratio of the longest to the shortest: **{mem['ratio']:.2f}** (target {mem['target']:g} or "
+                      f"less; {'met' if mem['ratio'] <= mem['target'] else 'not met'})."]
     sw = r.get("sweep")
     lines += ["", "## Sweep throughput", ""]
     if sw:
@@ -372,6 +427,7 @@ def main(argv: list[str] | None = None) -> int:
         ("build", lambda: build_time(repeats)),
         ("scenarios", lambda: scenario_rtf(names, repeats, 1.0 if ns.quick else None)),
         ("can_fuzz", lambda: can_fuzz(10_000 if ns.quick else 100_000)),
+        ("memory", lambda: memory((5.0, 40.0) if ns.quick else (30.0, 240.0))),
         ("scaling", lambda: {"fmus": fmu_scaling((1, 3, 15, 60), repeats),
                              "step": step_scaling("vertical_acrylic", (0.5, 1.0, 2.0, 5.0), repeats)}),
     ]
@@ -382,7 +438,7 @@ def main(argv: list[str] | None = None) -> int:
         r[key] = fn()
     ns.out_json.parent.mkdir(parents=True, exist_ok=True)
     r["full_robot_budget"] = budget(r)
-    ns.out_json.write_text(json.dumps(r, indent=2))
+    write_json(ns.out_json, r)
     ns.out_md.parent.mkdir(parents=True, exist_ok=True)
     ns.out_md.write_text(markdown(r))
     print(markdown(r))

@@ -10,7 +10,7 @@ import argparse
 import signal
 import sys
 
-from cosim.master.signals import Terminated, terminate_raises
+from cosim.master.signals import Terminated, ignore_more_interrupts, terminate_raises
 
 
 def add_debug(parser: argparse.ArgumentParser) -> None:
@@ -30,10 +30,12 @@ def run_handler(ns: argparse.Namespace) -> int:
         with terminate_raises():
             return int(ns.handler(ns))
     except KeyboardInterrupt:
+        ignore_more_interrupts()
         print("\ninterrupted (Ctrl-C): what was written so far is kept; a run's status.json says "
               "'interrupted'", file=sys.stderr)
         return 128 + signal.SIGINT
     except Terminated:
+        ignore_more_interrupts()
         print("terminated (SIGTERM): what was written so far is kept; a run's status.json says 'terminated'",
               file=sys.stderr)
         return 128 + signal.SIGTERM

@@ -14,7 +14,9 @@ import numpy as np
 from cosim import checks
 from cosim.assembly import DEFAULT_DESIGN_MU, Assembly, build, straight_length
 from cosim.design.vertical import friction_needed, module_forces, spring_moments
-from cosim.master import InvariantViolation, Master, iter_results, read_results, results_info, write_json
+from cosim.master import (DiskFullError, InvariantViolation, Master, iter_results, read_results, results_info,
+                          write_json)
+from cosim.master.results import disk_full
 from cosim.master.signals import deferred
 from cosim.scenario import Scenario, load
 
@@ -46,9 +48,9 @@ def prepare_run_dir(out: Path) -> Path:
     """Make out a clean directory for a run: created if needed, writable, and without the
     files of an earlier run (RUN_FILES). Raises OutputError."""
     where = f"output directory {out}"
-    if out.exists() and not out.is_dir():
-        raise OutputError(f"{where} is a file, not a directory: choose another --out")
     try:
+        if out.exists() and not out.is_dir():
+            raise OutputError(f"{where} is a file, not a directory: choose another --out")
         out.mkdir(parents=True, exist_ok=True)
         probe = out / f".write-test-{os.getpid()}"
         probe.write_bytes(b"")
@@ -80,6 +82,22 @@ class _Snapshots(list):
     def last(self, t_ns: int) -> None:
         if not self or self[-1][0] != t_ns * 1e-9:
             self.append((t_ns * 1e-9, self.robot.body_poses()))
+
+
+def _close_logs(asm: Assembly, failing: bool) -> None:
+    """End the streamed CAN logs; when the run is already failing, a full disk here does
+    not hide why it failed."""
+    if asm.can is None:
+        return
+    with deferred():
+        try:
+            asm.can.close_log()
+        except OSError as exc:
+            if failing and disk_full(exc):
+                return
+            if disk_full(exc):
+                raise DiskFullError(f"the disk is full (writing the CAN logs): {exc}") from exc
+            raise
 
 
 def run_scenario(scn: Scenario | str, out_dir: Path | None = None, *, tqdm: bool = True,
@@ -116,10 +134,10 @@ def run_scenario(scn: Scenario | str, out_dir: Path | None = None, *, tqdm: bool
                 wall = res.wall_time_s
             except InvariantViolation as exc:  # the physics broke: the results are kept, the run is invalid
                 invalid, wall = exc, time.perf_counter() - wall0
-    finally:
-        if asm.can is not None:
-            with deferred():
-                asm.can.close_log()
+    except BaseException:
+        _close_logs(asm, failing=True)
+        raise
+    _close_logs(asm, failing=False)
     snapshots.last(master.time_ns)
     summary = summarize(asm, out, wall, invalid)  # the run itself (initialize + steps)
     summary["setup_time_s"] = setup_s  # loading the FMUs, compiling/loading the robot

@@ -353,6 +353,10 @@ class Master:
                 self._fill_row(row, outputs=False, failed_at=i)
             if isinstance(e, CosimError):
                 raise
+            if disk_full(e):   # a component writing its own files (a CAN log) found the disk full
+                name = self.components[i].name if i >= 0 else "the master"
+                raise DiskFullError(f"the disk is full ({name} writing at t = {t / 1e9:.9g} s): {e}",
+                                    component=name, time_s=t / 1e9) from e
             raise self._component_error(i, t, h, e, "step") from e
         finally:
             self.component_steps += 1
@@ -695,7 +699,8 @@ class Master:
             error = e
             raise
         finally:
-            with deferred():   # a second Ctrl-C waits until the files are complete
+            # a second Ctrl-C waits until the files are complete (and is dropped: the run stops anyway)
+            with deferred(discard=status in ("interrupted", "terminated")):
                 wall = time.perf_counter() - wall0
                 self._finish(out, writer, status, error, bar, start_time_ns, wall)
         if progress is not None and shown.get("last") != self._t:
@@ -723,7 +728,7 @@ class Master:
             if bar is not None:
                 bar.n = (self._t - start_ns) / 1e9
                 bar.close()
-            last = writer.last_time_ns
+            last = writer.written_until_ns if out is not None else writer.last_time_ns
             if isinstance(error, CosimError) and out is not None:
                 error.results_dir = str(out)
                 error.results_until_s = None if last is None else last / 1e9
@@ -736,7 +741,7 @@ class Master:
                     **({"invariant": error.as_dict()} if isinstance(error, InvariantViolation) else {}),
                     "time_s": format_ns(self._t), "last_row_s": None if last is None else format_ns(last),
                     "steps": self.steps, "rejected_steps": self.rejected_steps,
-                    "component_steps": self.component_steps, "rows": writer.rows,
+                    "component_steps": self.component_steps, "rows": writer.rows_written,
                     "wall_time_s": wall})
 
     def _final_row(self, writer: ResultWriter) -> None:

@@ -39,6 +39,11 @@ from typing import Any
 
 import numpy as np
 
+try:
+    import resource
+except ImportError:  # not on Windows
+    resource = None  # type: ignore[assignment]
+
 from .simtime import format_ns, parse_seconds_ns
 
 H5_NAME, CSV_NAME = "results.h5", "results.csv"
@@ -48,6 +53,8 @@ FLUSH_S = 1.0             # the longest wall time a recorded row waits in memory
 STATUS_RESERVE = 16384
 # The final states of status.json; 'running' while the run goes.
 STATUSES = ("completed", "failed", "invalid", "interrupted", "terminated", "disk_full")
+# Free space kept for the HDF5 file's own bookkeeping when it closes (ResultWriter._check_space).
+SPACE_MARGIN = 1 << 20
 _DISK_FULL = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)
 
 
@@ -134,6 +141,16 @@ class ResultWriter:
         self.commit(t_ns)
 
     @property
+    def rows_written(self) -> int:
+        """Rows on disk (or in memory without a directory)."""
+        return self._written
+
+    @property
+    def written_until_ns(self) -> int | None:
+        """Time of the last row on disk (or in memory without a directory)."""
+        return None if self._last is None else self._last[0]
+
+    @property
     def last_time_ns(self) -> int | None:
         if self._pos:
             return int(self._t[self._pos - 1])
@@ -146,13 +163,14 @@ class ResultWriter:
         if not k or self._broken:
             return
         t, v = self._t[:k], self._v[:k]
-        self._last = (int(t[-1]), v[-1].copy())
         self._pos = 0
         if self._h5 is None:
             self._memory.append((t.copy(), v.copy()))
             self._written += k
+            self._last = (int(t[-1]), v[-1].copy())
             return
         try:
+            self._check_space(k)
             n0, n1 = self._written, self._written + k
             for ds in (self._ds_t, self._ds_s):
                 ds.resize((n1,))
@@ -160,11 +178,26 @@ class ResultWriter:
             self._ds_t[n0:n1], self._ds_s[n0:n1], self._ds_v[n0:n1] = t, t / 1e9, v
             self._h5.flush()
             self._written = n1
+            self._last = (int(t[-1]), v[-1].copy())
             if self._csv is not None:
                 self._write_csv(t, v, n0)
         except BaseException:
             self._broken = True            # a full disk: nothing more goes in
             raise
+
+    def _check_space(self, rows: int) -> None:
+        """Refuse a write the disk (or the file size limit) has no room for, with a margin
+        for the file's own bookkeeping: HDF5 must never see a write fail, because a file it
+        could not write is left unclosable (and the library crashes at exit)."""
+        need = rows * 8 * (len(self.columns) + 2) + SPACE_MARGIN
+        st = os.statvfs(self.out_dir)
+        room = st.f_bavail * st.f_frsize
+        limit = resource.getrlimit(resource.RLIMIT_FSIZE)[0] if resource is not None else -1
+        if limit not in (-1, getattr(resource, "RLIM_INFINITY", -1)):
+            room = min(room, limit - self._h5.id.get_filesize())
+        if room < need:
+            raise OSError(errno.ENOSPC, f"no space left for the results in {self.out_dir}: {room} bytes free, "
+                                        f"{need} needed for the next {rows} rows")
 
     def _write_csv(self, t: np.ndarray, v: np.ndarray, first: int) -> None:
         idx = np.flatnonzero((np.arange(first, first + len(t)) % self.csv_every) == 0)

@@ -43,8 +43,9 @@ def terminate_raises() -> Iterator[None]:
 
 
 @contextmanager
-def deferred() -> Iterator[None]:
-    """SIGINT and SIGTERM wait until the block has finished."""
+def deferred(discard: bool = False) -> Iterator[None]:
+    """SIGINT and SIGTERM wait until the block has finished; with discard (the run is
+    already stopping on one) those that came meanwhile are dropped, not delivered."""
     if not _main_thread():
         yield
         return
@@ -52,4 +53,14 @@ def deferred() -> Iterator[None]:
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        handlers = {s: signal.signal(s, signal.SIG_IGN) for s in _HELD} if discard else {}
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)   # an ignored pending signal is dropped here
+        for s, h in handlers.items():
+            signal.signal(s, h)
+
+
+def ignore_more_interrupts() -> None:
+    """The program is stopping on a Ctrl-C or SIGTERM: the next ones change nothing."""
+    if _main_thread():
+        for s in _HELD:
+            signal.signal(s, signal.SIG_IGN)

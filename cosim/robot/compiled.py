@@ -84,7 +84,8 @@ def build_library(layout: Layout, build_dir: Path | None = None, *, force: bool 
             raise CompileError(f"gcc failed ({' '.join(cmd)}):\n{res.stderr[-2000:]}")
         os.replace(src, lib.with_suffix(".c"))
         os.replace(out, lib)
-        (lib.parent / "layout.json").write_text(json.dumps(layout.key, indent=1))
+        (Path(tmp) / "layout.json").write_text(json.dumps(layout.key, indent=1))
+        os.replace(Path(tmp) / "layout.json", lib.parent / "layout.json")
     return lib
 
 

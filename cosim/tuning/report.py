@@ -2,7 +2,6 @@
 DIR/loops.json and the PNGs."""
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -10,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from cosim.design.params import DEFAULT_BEND_RADIUS
+from cosim.master.results import write_json
 
 from .crosscheck import StepCheck, step_check, steppable
 from .design_point import DesignPoint, design_point
@@ -36,7 +36,7 @@ def tune_loops(out: Path, *, names: Sequence[str] | None = None,
             images[r.key] = [P.bode(r, out / f"{stem}_bode.png").name,
                              P.step(r, out / f"{stem}_step.png", checks.get(r.key)).name]
     doc = to_json(dp, results, checks, reqs, images)
-    (out / "loops.json").write_text(json.dumps(doc, indent=2) + "\n")
+    write_json(out / "loops.json", doc)
     (out / "loops.md").write_text(markdown(dp, results, checks, reqs, images))
     return doc
 

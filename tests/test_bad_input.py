@@ -1,0 +1,155 @@
+"""Bad input gets one clear line and exit code 2, never a traceback; names from files stay
+inside the output tree; a resumed sweep does not reuse runs of other models."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from cosim.master import ConfigurationError, FMUComponent
+
+ROOT = Path(__file__).resolve().parents[1]
+DRIVE = ROOT / "fmus" / "build" / "DriveMotor.fmu"
+
+
+def command(*args: str, module: str = "cosim") -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", module, *args], capture_output=True, text=True, cwd=ROOT)
+
+
+def one_line_exit_2(proc: subprocess.CompletedProcess, *needles: str) -> str:
+    assert proc.returncode == 2, (proc.returncode, proc.stderr)
+    assert "Traceback" not in proc.stderr
+    line = [ln for ln in proc.stderr.strip().splitlines() if ln.startswith(("error", "usage", "python -m"))][-1]
+    for n in needles:
+        assert n in proc.stderr, proc.stderr
+    return line
+
+
+def _rewritten(tmp: Path, name: str, change) -> Path:
+    """DriveMotor.fmu with each member passed through change(name, bytes) -> (name, bytes) | None."""
+    out = tmp / name
+    with zipfile.ZipFile(DRIVE) as zi, zipfile.ZipFile(out, "w") as zo:
+        for item in zi.infolist():
+            got = change(item.filename, zi.read(item.filename))
+            if got is not None:
+                zo.writestr(*got)
+    return out
+
+
+def _fmus(tmp: Path) -> dict[str, tuple[Path, str]]:
+    empty = tmp / "empty.fmu"
+    empty.write_bytes(b"")
+    cut = tmp / "cut.fmu"
+    cut.write_bytes(DRIVE.read_bytes()[:2000])
+    md = "modelDescription.xml"
+    return {
+        "empty": (empty, "is not an FMU: not a readable zip archive"),
+        "cut off": (cut, "is not an FMU: not a readable zip archive"),
+        "malformed": (_rewritten(tmp, "bad.fmu", lambda n, d: (n, d[:len(d) // 2] if n == md else d)),
+                      "bad.fmu: its modelDescription.xml is not valid"),
+        "FMI 3.0": (_rewritten(tmp, "v3.fmu", lambda n, d: (n, d.replace(b'fmiVersion="2.0"', b'fmiVersion="3.0"')
+                                                            if n == md else d)),
+                    "is an FMI 3.0 FMU; this master runs FMI 2.0 Co-Simulation FMUs"),
+        "ME only": (_rewritten(tmp, "me.fmu", lambda n, d: (n, _drop_cs(d) if n == md else d)),
+                    "has no CoSimulation element (a Model Exchange-only FMU)"),
+        "no binary": (_rewritten(tmp, "nobin.fmu", lambda n, d: None if n.startswith("binaries/") else (n, d)),
+                      "has no binary for this platform (binaries/linux64/DriveMotor.so); it has no binaries"),
+        "other platform": (_rewritten(tmp, "win.fmu", lambda n, d: (n.replace("linux64", "win64"), d)),
+                           "it has binaries for win64"),
+    }
+
+
+def _drop_cs(xml: bytes) -> bytes:
+    start = xml.index(b"<CoSimulation")
+    end = xml.index(b"</CoSimulation>", start) + len(b"</CoSimulation>")
+    return xml[:start] + xml[end:]
+
+
+@pytest.mark.parametrize("case", ["empty", "cut off", "malformed", "FMI 3.0", "ME only", "no binary",
+                                  "other platform"])
+def test_a_file_that_is_not_a_usable_fmu_gets_a_message(tmp_path: Path, case: str) -> None:
+    path, text = _fmus(tmp_path)[case]
+    with pytest.raises(ConfigurationError) as info:
+        FMUComponent("drive", path)
+    msg = str(info.value)
+    assert msg.startswith(f"component 'drive': {path}") and text in msg and "\n" not in msg
+
+
+def test_an_unknown_modelica_type_names_the_file_and_line(tmp_path: Path) -> None:
+    mo = tmp_path / "Bad.mo"
+    mo.write_text("model Bad\n  Voltage v;\n  Real x(start = 0);\nequation\n  der(x) = -x;\n  v = x;\nend Bad;\n")
+    proc = command("build", "--sources", str(mo), "-o", str(tmp_path / "out"), "Bad", module="fmus")
+    one_line_exit_2(proc, f"{mo}:2: class 'Bad': Type Voltage of symbol v not found")
+
+
+@pytest.mark.parametrize("case", ["a file", "missing parent", "name too long", "not writable"])
+def test_an_unusable_output_directory_is_refused(tmp_path: Path, case: str) -> None:
+    if case == "a file":
+        out = tmp_path / "f"
+        out.write_text("x")
+        needle = "is a file, not a directory"
+    elif case == "missing parent":
+        out = tmp_path / "no" / "such" / "dir"
+        needle = "its parent directory"
+    elif case == "name too long":
+        out = tmp_path / ("x" * 300)
+        needle = "File name too long"
+    else:
+        if os.geteuid() == 0:   # root writes anywhere: a read-only file system instead
+            out = Path("/proc/cosim-out")
+            needle = "cannot be used"
+        else:
+            ro = tmp_path / "ro"
+            ro.mkdir(mode=0o500)
+            out = ro / "out"
+            needle = "Permission denied"
+    one_line_exit_2(command("run", "vertical_acrylic", "--out", str(out)), needle)
+
+
+def test_a_binary_study_or_scenario_file_gets_a_message(tmp_path: Path) -> None:
+    blob = tmp_path / "blob.toml"
+    blob.write_bytes(bytes(range(256)) * 4)
+    one_line_exit_2(command("sweep", str(blob)), f"{blob}: not a text file", "a study is a TOML file")
+    one_line_exit_2(command("run", str(blob)), f"{blob}: not a text file", "a scenario is a TOML file")
+
+
+@pytest.mark.parametrize("args, needle", [
+    (("fuzz", "--seed", "-1"), "argument --seed: -1 is outside the allowed range 0 .. 4294967295"),
+    (("fuzz", "--frames", "-5"), "argument --frames: -5 is outside the allowed range 1 .. 100000000"),
+    (("replay", "can_bus/examples/horizontal_0p5s.log", "--scenario", "horizontal", "--duration", "1e9"),
+     "allowed is a multiple of the step (0.001 s) up to 0.5 s (the log's end"),
+])
+def test_can_bus_commands_refuse_unbounded_input(args, needle) -> None:
+    one_line_exit_2(command(*args, module="can_bus"), needle)
+
+
+def test_names_from_files_stay_inside_the_output_tree(tmp_path: Path) -> None:
+    scn = tmp_path / "s.toml"
+    scn.write_text((ROOT / "cosim" / "scenarios" / "horizontal.toml").read_text()
+                   .replace("[scenario]", '[scenario]\nname = "../../escaped"'))
+    one_line_exit_2(command("run", str(scn)), "[scenario] name = '../../escaped': a name used in a path")
+    study = tmp_path / "st.toml"
+    study.write_text('[study]\nname = "../outside"\nscenarios = ["horizontal"]\n[[param]]\npath = "pipe.mu"\n'
+                     'values = [0.5]\n')
+    one_line_exit_2(command("sweep", str(study)), "[study] name = '../outside': a name used in a path")
+    assert not (ROOT / "results" / "escaped").exists() and not (ROOT / "outside").exists()
+
+
+def test_a_resumed_sweep_reruns_what_other_models_computed(tmp_path: Path, monkeypatch) -> None:
+    from cosim.tuning import study as T
+    from cosim.tuning import sweep as W
+
+    from test_tuning_sweep import GRID, stub, write
+
+    st = T.load(write(tmp_path, GRID.format(log="")))
+    first = W.run_sweep(st, tmp_path / "out", workers=1, runner=stub, progress=False)
+    again = W.run_sweep(st, tmp_path / "out", workers=1, runner=stub, progress=False)
+    assert first.ran == 6 and again.ran == 0 and again.rerun_models_changed == 0
+    monkeypatch.setattr(W, "models_fingerprint", lambda: "another-fmu-build")
+    changed = W.run_sweep(st, tmp_path / "out", workers=1, runner=stub, progress=False)
+    assert changed.ran == 6 and changed.rerun_models_changed == 6
+    assert {r["models"] for r in changed.rows} == {"another-fmu-build"}

@@ -1,0 +1,218 @@
+"""Nothing lost: results streamed to disk, a final status on every ending (signals, a full
+disk), no stale files of an earlier run, cut-off files readable, memory that does not
+hold the rows."""
+from __future__ import annotations
+
+import errno
+import json
+import os
+import resource
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim.master import read_results
+from cosim.master.results import ResultWriter, read_units, write_json
+
+ROOT = Path(__file__).resolve().parents[1]
+LONG = """
+[scenario]
+duration_s = {duration}
+[pipe]
+direction_deg = 90.0
+diameter = 0.075
+mu = 0.7
+[[pipe.segment]]
+type = "straight"
+length = 40.0
+[robot]
+start_s = 0.6
+modules = "rigid"
+rigid_contacts = 3
+[gait]
+speed_m_s = 0.5
+ramp_s = 0.2
+"""
+
+
+def _scenario(tmp_path: Path, duration: float = 60.0) -> Path:
+    p = tmp_path / "long.toml"
+    p.write_text(LONG.format(duration=duration))
+    return p
+
+
+def _start(tmp_path: Path, out: Path, **kw) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "cosim", "run", str(_scenario(tmp_path)), "--out", str(out),
+                             "--no-plots"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+
+
+def _rows(out: Path) -> int:
+    try:
+        return len(read_results(out, columns=["robot.ref.s"])["time_ns"])
+    except (OSError, ValueError, KeyError):
+        return 0
+
+
+def _wait_for_rows(proc: subprocess.Popen, out: Path, rows: int, timeout: float = 60.0) -> None:
+    """Until the running child has streamed `rows` rows to its results.h5 (read while it
+    writes: the file is always readable)."""
+    end = time.monotonic() + timeout
+    while not _running(out) or _rows(out) < rows:
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < end, "the run wrote no rows"
+        time.sleep(0.1)
+
+
+def _running(out: Path) -> bool:
+    try:
+        return _status(out)["status"] == "running"
+    except (OSError, ValueError):
+        return False
+
+
+def _status(out: Path) -> dict:
+    return json.loads((out / "status.json").read_text())
+
+
+def _no_leftovers(out: Path) -> None:
+    assert not list(out.glob("*.part")) and not list(out.glob(".*.part"))
+
+
+@pytest.mark.parametrize("how", ["SIGTERM", "SIGINT twice"])
+def test_a_signal_ends_the_run_with_its_status_and_everything_on_disk(tmp_path: Path, how: str) -> None:
+    out = tmp_path / "out"
+    proc = _start(tmp_path, out)
+    _wait_for_rows(proc, out, 1500)
+    if how == "SIGTERM":
+        proc.send_signal(signal.SIGTERM)
+    else:  # the second Ctrl-C lands while the first one's clean-up runs
+        proc.send_signal(signal.SIGINT)
+        time.sleep(0.1)
+        proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    status = _status(out)
+    want = {"SIGTERM": ("terminated", 143), "SIGINT twice": ("interrupted", 130)}[how]
+    assert (status["status"], proc.returncode) == want, err
+    assert "Traceback" not in err and f"its results so far are in {out}" in err
+    data = read_results(out)
+    assert len(data["time_ns"]) >= 1500 and status["rows"] == len(data["time_ns"])
+    assert data["time_ns"][-1] / 1e9 == pytest.approx(float(status["last_row_s"]))
+    assert (out / "can.log").stat().st_size > 0 and (out / "results.csv").stat().st_size > 0
+    _no_leftovers(out)
+
+
+def test_a_full_disk_ends_the_run_as_disk_full_with_the_rows_before_it(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    limit = 8 << 20          # 8 MiB per file: the results reach it after a few seconds
+
+    def small_files() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)     # a write beyond the limit fails with EFBIG
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    proc = _start(tmp_path, out, preexec_fn=small_files)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 1 and "the disk is full" in err and "Traceback" not in err
+    status = _status(out)
+    assert status["status"] == "disk_full"
+    data = read_results(out)
+    assert 1000 < len(data["time_ns"]) and np.all(np.diff(data["time_ns"]) == 1_000_000)
+    _no_leftovers(out)
+
+
+def test_a_rerun_into_the_same_directory_keeps_nothing_of_the_old_run(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    subprocess.run([sys.executable, "-m", "cosim", "run", str(_scenario(tmp_path, 0.5)), "--out", str(out)],
+                   cwd=ROOT, capture_output=True, text=True)
+    assert (out / "summary.json").exists() and list(out.glob("*.png"))
+    proc = _start(tmp_path, out)
+    _wait_for_rows(proc, out, 200)
+    proc.send_signal(signal.SIGTERM)
+    proc.communicate(timeout=60)
+    assert _status(out)["status"] == "terminated"
+    assert not (out / "summary.json").exists() and not list(out.glob("*.png"))   # those were the old run's
+
+
+def _kill_writer(path: Path, after_rows: int) -> None:
+    code = f"""
+import time, numpy as np
+from cosim.master.results import ResultWriter
+w = ResultWriter(["a.x", "b.y"], ["m", "s"], {str(path)!r}, flush_s=0.05, buffer_rows=64)
+k = 0
+while True:
+    w.append(k * 1_000_000, np.array([k, 2.0 * k]))
+    k += 1
+    if k == {after_rows}:
+        print("ready", flush=True)
+    time.sleep(0.0005)
+"""
+    proc = subprocess.Popen([sys.executable, "-c", code], cwd=ROOT, stdout=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "ready"
+    time.sleep(0.3)
+    proc.kill()            # SIGKILL: no clean-up at all
+    proc.wait()
+
+
+def test_a_file_cut_off_by_a_killed_process_reads_up_to_its_last_flush(tmp_path: Path) -> None:
+    _kill_writer(tmp_path, 500)
+    data = read_results(tmp_path)
+    n = len(data["time_ns"])
+    assert n >= 500
+    assert np.array_equal(data["a.x"], np.arange(n)) and np.array_equal(data["b.y"], 2.0 * np.arange(n))
+    assert read_units(tmp_path) == {"a.x": "m", "b.y": "s"}
+
+
+def test_rows_reach_the_file_within_the_flush_time_and_are_not_kept_in_memory(tmp_path: Path) -> None:
+    w = ResultWriter(["x"], ["1"], tmp_path, flush_s=0.2)
+    for k in range(5000):
+        w.append(k, np.array([float(k)]))
+    assert _rows_in(tmp_path) >= 4096 and w._memory == []      # full buffers go out at once
+    time.sleep(0.25)
+    w.append(5000, np.array([5000.0]))                          # the next row after flush_s flushes
+    assert _rows_in(tmp_path) == 5001
+    w.close()
+    assert read_results(tmp_path)["x"].tolist() == list(map(float, range(5001)))
+
+
+def _rows_in(path: Path) -> int:
+    return len(read_results(path)["time_ns"])
+
+
+def test_json_files_are_replaced_whole_and_a_reserved_one_fits_a_full_disk(tmp_path: Path, monkeypatch) -> None:
+    from cosim.master import results as R
+
+    p = tmp_path / "status.json"
+    write_json(p, {"status": "running"}, reserve=4096)
+    assert p.stat().st_size == 4096 and json.loads(p.read_text()) == {"status": "running"}
+    with pytest.raises(TypeError):  # a failed write leaves the old file as it was
+        write_json(p, {object(): 1})
+    assert json.loads(p.read_text()) == {"status": "running"}
+    real_open = open
+
+    def full_disk(path, mode="r", *args, **kw):   # no new file can be written any more
+        if "w" in mode:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+        return real_open(path, mode, *args, **kw)
+
+    monkeypatch.setattr(R, "open", full_disk, raising=False)
+    write_json(p, {"status": "disk_full", "note": "x" * 500})
+    assert json.loads(p.read_text()) == {"status": "disk_full", "note": "x" * 500}   # in place
+    assert not list(tmp_path.glob(".*.part"))
+    with pytest.raises(OSError, match="No space left"):   # a file without the room reserved
+        write_json(tmp_path / "other.json", {"status": "x" * 500})
+
+
+def test_status_json_is_running_while_the_run_goes(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    proc = _start(tmp_path, out)
+    try:
+        _wait_for_rows(proc, out, 100)
+        assert _status(out)["status"] == "running"
+    finally:
+        proc.kill()
+        proc.wait()
+    assert _rows(out) >= 100      # killed outright, the streamed rows still read
