@@ -4,7 +4,8 @@ Execution is serial (workers = 1), in worker processes (default: one per CPU) or
 Dask cluster (scheduler address). Each finished run's row is appended to
 <out>/journal.jsonl at once (flushed, fsynced), so an interrupted sweep resumes where it
 stopped: a rerun into the same directory skips every run whose key (a hash of the
-scenario, the overrides and the point's values) is in the journal. <out>/sweep.json
+scenario, the overrides, the point's values and the models: models_fingerprint) is in
+the journal. <out>/sweep.json
 records the study the directory belongs to; another study (or a changed scenario file)
 is refused unless restart=True.
 
