@@ -108,9 +108,9 @@ def run_scenario(scn: Scenario | str, out_dir: Path | None = None, *, tqdm: bool
     up to then, status.json and the CAN logs are in out_dir; summary.json and the plots
     follow a run that ended (completed, or invalid)."""
     scn = load(scn) if isinstance(scn, (str, Path)) else scn
-    out = prepare_run_dir(Path(out_dir) if out_dir is not None else RESULTS / scn.name)
     t_setup = time.perf_counter()
-    asm = build(scn)
+    asm = build(scn)   # bad input is refused before an earlier run's files are touched
+    out = prepare_run_dir(Path(out_dir) if out_dir is not None else RESULTS / scn.name)
     snapshots = _Snapshots(asm.robot.robot)
     snapshots(0)
     gs = {"gauss_seidel_order": asm.order} if scn["scenario"]["order"] == "gauss-seidel" else {}

@@ -153,3 +153,19 @@ def test_a_resumed_sweep_reruns_what_other_models_computed(tmp_path: Path, monke
     changed = W.run_sweep(st, tmp_path / "out", workers=1, runner=stub, progress=False)
     assert changed.ran == 6 and changed.rerun_models_changed == 6
     assert {r["models"] for r in changed.rows} == {"another-fmu-build"}
+
+
+def test_bad_input_leaves_an_earlier_run_alone(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    good = tmp_path / "good.toml"
+    good.write_text((ROOT / "cosim" / "scenarios" / "horizontal.toml").read_text()
+                    .replace("duration_s = 3.0", "duration_s = 0.2"))
+    command("run", str(good), "--out", str(out), "--no-plots")
+    before = sorted(p.name for p in out.iterdir())
+    assert "summary.json" in before
+    bad = tmp_path / "bad.toml"
+    bad.write_text(good.read_text().replace("[gait]", "[gait]\ndescend = true"))
+    one_line_exit_2(command("run", str(bad), "--out", str(out)), "a descent needs a speed < 0")
+    bad.write_text(good.read_text() + "[actuators.DriveMotor]\ntau_max = 0.0\n")
+    one_line_exit_2(command("run", str(bad), "--out", str(out)), "tau_max = 0 is outside the allowed range")
+    assert sorted(p.name for p in out.iterdir()) == before

@@ -711,13 +711,16 @@ class Master:
 
     def _finish(self, out: Path | None, writer: ResultWriter, status: str, error: BaseException | None, bar,
                 start_ns: int, wall: float) -> None:
-        """End a run whatever ended it: the last rows, the components, the status."""
+        """End a run whatever ended it: the last rows, the components, the status. A run
+        that had completed but whose last rows found the disk full raises DiskFullError."""
+        full = None
         try:
             writer.close()
         except OSError as e:
             if not disk_full(e):
                 raise
-            status = "disk_full"
+            full = DiskFullError(f"the disk is full (writing the last results): {e}")
+            status, error = "disk_full", error if error is not None else full
         finally:
             try:
                 if self._initialized:
@@ -743,6 +746,8 @@ class Master:
                     "steps": self.steps, "rejected_steps": self.rejected_steps,
                     "component_steps": self.component_steps, "rows": writer.rows_written,
                     "wall_time_s": wall})
+        if full is not None and error is full:
+            raise full
 
     def _final_row(self, writer: ResultWriter) -> None:
         if writer.last_time_ns == self._t:
