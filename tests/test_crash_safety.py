@@ -124,6 +124,24 @@ def test_a_full_disk_ends_the_run_as_disk_full_with_the_rows_before_it(tmp_path:
     _no_leftovers(out)
 
 
+def test_a_real_full_disk_ends_the_run_as_disk_full(tmp_path: Path) -> None:
+    """The same on a small tmpfs (ENOSPC, not the file size limit), where the machine
+    allows mounting one."""
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=6m", "tmpfs", str(disk)], capture_output=True).returncode:
+        pytest.skip("cannot mount a tmpfs here (needs root)")
+    try:
+        out = disk / "out"
+        proc = _start(tmp_path, out)
+        _, err = proc.communicate(timeout=300)
+        assert proc.returncode == 1 and "the disk is full" in err and "Traceback" not in err
+        assert _status(out)["status"] == "disk_full" and len(read_results(out)["time_ns"]) > 1000
+        _no_leftovers(out)
+    finally:
+        subprocess.run(["umount", str(disk)], capture_output=True)
+
+
 def test_a_rerun_into_the_same_directory_keeps_nothing_of_the_old_run(tmp_path: Path) -> None:
     out = tmp_path / "out"
     subprocess.run([sys.executable, "-m", "cosim", "run", str(_scenario(tmp_path, 0.5)), "--out", str(out)],
