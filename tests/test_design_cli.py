@@ -50,11 +50,15 @@ def test_bend_json_and_plot(capsys, tmp_path):
 
 
 def test_mu_lim_json(capsys):
-    d = run_json(capsys, "mu-lim", "--pipe-diameter", "0.075")
-    assert len(d["ratios"]) == 3
-    fl = friction_limit(RobotParams(), 0.7)
-    assert d["mu_lim"] == pytest.approx(fl.mu_lim)
-    assert d["mu_min_feasible"] == pytest.approx(fl.mu_min_feasible)
+    d = run_json(capsys, "mu-lim", "--pipe-diameter", "0.075", "--mu", "0.5")
+    fl = friction_limit(RobotParams(), 0.5)
+    assert d["mu_lim"] == pytest.approx(fl.mu_lim) == pytest.approx(0.5)
+    assert len(d["paper_model"]["ratios"]) == 3 and d["paper_model"]["contacts_per_module"] == 1
+    assert d["submodule_contacts"]["mu_lim"] == pytest.approx(fl.submodules.mu)
+    assert d["max_normal_reading"]["mu"] == pytest.approx(1.0)     # the cap, under its own name
+    printed = d["paper_printed_springs"]
+    assert printed["mu_lim"] is None and printed["paper_model"]["equilibrium_residual"] > 1e-3
+    assert 0.3 < printed["submodule_contacts"]["mu_lim"] < 0.7
 
 
 def test_tables_without_json(capsys):
@@ -63,7 +67,7 @@ def test_tables_without_json(capsys):
     code, out, _ = run(capsys, "bend", "--steps", "36")
     assert code == 0 and "worst phi" in out
     code, out, _ = run(capsys, "mu-lim")
-    assert code == 0 and "mu_min_feasible" in out
+    assert code == 0 and "mu_lim (the paper's quantity" in out and "no equilibrium of the one-contact model" in out
 
 
 def test_toml_config_and_command_line_precedence(capsys, tmp_path):

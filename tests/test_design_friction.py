@@ -6,6 +6,7 @@ import pytest
 from cosim.design import (InfeasibleError, PAPER_PRELOAD, ParameterError, RobotParams,
                           check_springs, friction_limit, vertical_design)
 from cosim.design import paper
+from cosim.design.friction import paper_springs_limit
 from cosim.design.geometry import straight_posture
 
 P = RobotParams()
@@ -22,7 +23,10 @@ def limit(design):
 
 
 def test_minimum_torque_springs_have_no_friction_margin(limit, design):
-    assert limit.mu_min_feasible == pytest.approx(design.mu, rel=1e-6)
+    # the paper's quantity in its own model, and with the foldable module's contacts
+    assert limit.mu_lim == pytest.approx(design.mu, rel=1e-6)
+    assert limit.paper_model.contacts == 1 and limit.submodules.contacts == 3
+    assert limit.submodules.mu == pytest.approx(design.mu, rel=1e-6)
 
 
 @pytest.mark.parametrize("mu", [0.45, 1.0])
@@ -30,39 +34,50 @@ def test_minimum_torque_springs_have_no_friction_margin(limit, design):
 def test_feasible_minimum_follows_the_design_mu_in_the_same_model(mu, D):
     p = RobotParams(pipe_diameter=D)
     d = vertical_design(p, mu, contacts=3)
-    assert friction_limit(p, mu, design=d, contacts=3).mu_min_feasible == pytest.approx(
-        mu, rel=1e-6)
+    assert friction_limit(p, mu, design=d).submodules.mu == pytest.approx(mu, rel=1e-6)
 
 
 def test_more_contacts_than_designed_for_can_leave_a_margin():
     # designed with one contact, checked with the foldable module's three (D = 0.1 m)
     p = RobotParams(pipe_diameter=0.1)
-    assert friction_limit(p, 0.7).mu_min_feasible < 0.7 - 1e-3
+    fl = friction_limit(p, 0.7)
+    assert fl.submodules.mu < 0.7 - 1e-3 and fl.mu_lim == pytest.approx(0.7, rel=1e-6)
 
 
-def test_paper_mu_lim_sits_on_the_cap_with_three_contacts(limit):
-    assert limit.contacts == 3
-    assert limit.mu_lim == pytest.approx(limit.mu_cap, rel=1e-6)
-    assert all(r <= limit.mu_cap + 1e-9 for r in limit.ratios)
-    # the paper's solution is an equilibrium with more normal force than the design's
-    assert sum(limit.normal_forces) > sum(limit.normal_forces_at_min) - 1e-9
+def test_the_literal_fric_opti_reading_sits_on_its_cap(limit):
+    assert limit.max_normal_mu == pytest.approx(limit.mu_cap, rel=1e-6)
+    assert all(r <= limit.mu_cap + 1e-9 for r in limit.max_normal_ratios)
+    # it maximizes the normal forces: more than the equilibrium at the friction limit
+    assert sum(limit.max_normal_forces) > sum(limit.submodules.normal_forces) - 1e-9
 
 
-def test_single_contact_forces_are_fixed_by_the_springs(design):
-    fl = friction_limit(P, 0.7, design=design, contacts=1)
-    assert fl.normal_forces == pytest.approx(design.normal_forces, abs=1e-7)
-    assert fl.ratios == pytest.approx([0.7, 0.7, 0.7], abs=1e-7)
-    assert fl.mu_lim == pytest.approx(fl.mu_min_feasible, rel=1e-6)
+def test_single_contact_forces_are_fixed_by_the_springs(limit, design):
+    at = limit.paper_model
+    assert at.normal_forces == pytest.approx(design.normal_forces, abs=1e-7)
+    assert at.ratios == pytest.approx([0.7, 0.7, 0.7], abs=1e-7)
+    # the module tractions carry the weight, each far below its drives' limit
+    weight = P.total_mass * P.gravity
+    assert sum(at.traction) == pytest.approx(weight, rel=1e-6)
+    assert at.drive_use == pytest.approx([abs(f) / P.traction_max for f in at.traction])
 
 
-def test_stiffer_springs_give_a_margin():
-    fl = friction_limit(P, torques=-np.array(paper.TORQUES_NM))
-    assert 0.3 < fl.mu_min_feasible < 0.7
+def test_the_drive_limit_is_a_constraint_of_mu_lim(design):
+    # drives that cannot carry a module's share of the weight: no mu holds the robot
+    weak = RobotParams(drive_torque_max=0.015)          # 1.2 N per module < weight / 3
+    assert weak.traction_max < P.total_mass * P.gravity / 3
+    fl = friction_limit(weak, torques=design.joint_torques)
+    assert fl.mu_lim is None and fl.submodules.mu is None
+
+
+def test_the_paper_printed_moments_are_no_equilibrium_of_its_model_but_hold_with_three_contacts():
+    fl = paper_springs_limit(P)
+    assert fl.mu_lim is None and fl.paper_model.residual > 1e-3      # far above the rounding
+    assert 0.3 < fl.submodules.mu < 0.7
     # bisection brackets the limit: a little above holds, a little below does not
     k = check_springs_from_torques(-np.array(paper.TORQUES_NM))
-    check_springs(P, fl.mu_min_feasible * 1.001, k)
+    check_springs(P, fl.submodules.mu * 1.001, k)
     with pytest.raises(InfeasibleError):
-        check_springs(P, fl.mu_min_feasible * 0.99, k)
+        check_springs(P, fl.submodules.mu * 0.99, k)
 
 
 def check_springs_from_torques(tau):

@@ -7,14 +7,15 @@ Python API (SI units, radians; degrees only in *_deg fields of to_dict()):
     check_springs(params, mu, k)     -> SpringCheck: do given springs hold?
     module_forces(params, k, q0)     -> ModuleForces: per-module N and F they make
     bend_sweep(params, mu, Rc)       -> BendSweep: springs along the circular pipe
-    friction_limit(params, mu)       -> FrictionLimit: mu_lim and mu_min_feasible
+    friction_limit(params, mu)       -> FrictionLimit: the paper's mu_lim (one contact per module)
+                                        and with the submodules' contacts
     PAPER_PRELOAD                    relaxed spring angles implied by the paper
 
 Spring law: tau_j = k_j (q0_j - q_j), see springs.py; the derivation of the
 equilibrium is in docs/quasistatic.md.
 """
 from .errors import ConfigError, DesignError, InfeasibleError, ParameterError, PostureError
-from .friction import FrictionLimit, friction_limit
+from .friction import FrictionLimit, friction_limit, paper_springs_limit
 from .geometry import Posture, bend_posture, straight_link_angles, straight_posture
 from .params import RobotParams
 from .springs import PAPER_PRELOAD, stiffness_from_torque, torque_from_stiffness
@@ -25,6 +26,6 @@ __all__ = [
     "BendSweep", "ConfigError", "DesignError", "FrictionLimit", "InfeasibleError", "ModuleForces",
     "PAPER_PRELOAD", "ParameterError", "Posture", "PostureError", "RobotParams",
     "SpringCheck", "VerticalDesign", "bend_posture", "bend_sweep", "check_springs",
-    "friction_limit", "module_forces", "stiffness_from_torque", "straight_link_angles", "straight_posture",
+    "friction_limit", "module_forces", "paper_springs_limit", "stiffness_from_torque", "straight_link_angles", "straight_posture",
     "torque_from_stiffness", "vertical_design",
 ]

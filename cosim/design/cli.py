@@ -217,33 +217,37 @@ def _run_bend(ns: argparse.Namespace) -> int:
 
 @_guard
 def _run_mu_lim(ns: argparse.Namespace) -> int:
-    from .friction import friction_limit
+    from .friction import friction_limit, paper_springs_limit
     from .vertical import spring_moments
     s = _settings(ns)
     torques = None
     if ns.stiffness is not None:
         k = np.asarray(ns.stiffness) * 180 / math.pi      # N m/deg -> N m/rad
         torques = spring_moments(s.robot, k, s.preload)
-    fl = friction_limit(s.robot, s.mu, torques=torques, mu_cap=s.mu_cap,
-                        inclination=s.inclination)
+    fl = friction_limit(s.robot, s.mu, torques=torques, mu_cap=s.mu_cap, inclination=s.inclination)
+    printed = paper_springs_limit(s.robot, s.mu_cap)
     if ns.plot:
         from .plots import plot_mu_lim
         plot_mu_lim(s, fl, ns.plot)
     if ns.json:
-        _print_json(fl.to_dict())
+        _print_json({**fl.to_dict(), "paper_printed_springs": printed.to_dict()})
         return 0
-    src = (f"springs designed for mu = {fl.design_mu:g}" if math.isfinite(fl.design_mu)
-           else "given springs")
-    print(f"Friction limit in the straight pipe: D = {s.robot.pipe_diameter:g} m, {src}, "
-          f"{fl.contacts} contacts per module")
-    print("spring moments tau = " + ", ".join(f"{t:.4f}" for t in fl.joint_torques) + " N m\n")
-    print(_table(["module", "F/N paper", "F/N at mu_min"],
-                 [[f"M{i + 1}", a, b] for i, (a, b) in enumerate(zip(fl.ratios,
-                                                                      fl.ratios_at_min))]))
-    print(f"\nmu_lim (paper: max normal forces, F <= {fl.mu_cap:g} x N; max F_ij/N_ij) "
-          f"= {fl.mu_lim:.4f}")
-    print(f"mu_min_feasible (smallest mu with any equilibrium)       = "
-          f"{fl.mu_min_feasible:.4f}")
+    src = (f"springs designed for mu = {fl.design_mu:g}" if math.isfinite(fl.design_mu) else "given springs")
+    print(f"Friction limit in the straight pipe: D = {s.robot.pipe_diameter:g} m, inclination "
+          f"{math.degrees(s.inclination):g} deg, drive limit {s.robot.traction_max:g} N per module")
+    rows = []
+    for label, f in ((src, fl), ("the paper's printed moments", printed)):
+        for point in (f.paper_model, f.submodules):
+            rows.append([label, point.contacts, "none" if point.mu is None else point.mu,
+                         *(point.ratios or ("-",) * 3), max(point.drive_use, default=math.nan)])
+    print(_table(["springs", "contacts/module", "mu_lim", "F/N M1", "F/N M2", "F/N M3", "drive use"], rows))
+    print(f"\nmu_lim (the paper's quantity: the smallest mu at which the springs hold, drive limit on, one "
+          f"contact per module) = {'none' if fl.mu_lim is None else f'{fl.mu_lim:.4f}'}")
+    if printed.mu_lim is None:
+        print(f"the paper's printed moments are no equilibrium of the one-contact model (residual "
+              f"{printed.paper_model.residual:.2g}, far above their rounding)")
+    print(f"eq. (fric_opti) read literally (max normal forces, F <= {fl.mu_cap:g} x N): max F/N = "
+          f"{fl.max_normal_mu:.4f}, the cap of that problem, not a property of the springs")
     if ns.plot:
         print(f"\nplot written to {ns.plot}")
     return 0

@@ -92,7 +92,7 @@ def plot_mu_lim(settings: "Settings", fl: "FrictionLimit", path: str | Path,
 
     s = settings
     mu_a = fl.design_mu if math.isfinite(fl.design_mu) else s.mu
-    sweeps = [(mu_a, "-", "mu"), (fl.mu_lim, "--", "mu_lim")]
+    sweeps = [(mu_a, "-", "mu")] + ([(fl.mu_lim, "--", "mu_lim")] if fl.mu_lim is not None else [])
     if mu_grid is None:
         mu_grid = np.round(np.linspace(0.3, 1.0, 15), 3)
     lims = [friction_limit(s.robot, m, mu_cap=s.mu_cap, inclination=s.inclination)
@@ -114,10 +114,12 @@ def plot_mu_lim(settings: "Settings", fl: "FrictionLimit", path: str | Path,
     ax_k.legend(fontsize=7, ncol=2, loc="upper right")
     ax_k.grid(alpha=0.3)
     ax_m.plot(mu_grid, mu_grid, color="0.6", lw=0.8, ls=":", label="mu_lim = mu")
-    ax_m.plot(mu_grid, [f.mu_lim for f in lims], "s-", color="tab:purple", ms=4,
-              label=f"paper mu_lim (max normal forces, F <= {s.mu_cap:g} x N)")
-    ax_m.plot(mu_grid, [f.mu_min_feasible for f in lims], "o-", color="tab:green", ms=4,
-              label="smallest feasible mu")
+    ax_m.plot(mu_grid, [np.nan if f.mu_lim is None else f.mu_lim for f in lims], "o-", color="tab:green", ms=4,
+              label="mu_lim: smallest mu that holds (one contact per module)")
+    ax_m.plot(mu_grid, [np.nan if f.submodules.mu is None else f.submodules.mu for f in lims], "^--",
+              color="tab:blue", ms=4, label=f"the same, {s.robot.submodules} contacts per module")
+    ax_m.plot(mu_grid, [f.max_normal_mu for f in lims], "s:", color="tab:purple", ms=4,
+              label=f"eq. fric_opti read literally (F <= {s.mu_cap:g} x N)")
     ax_m.set_xlabel("design friction coefficient mu (springs from the vertical LP)")
     ax_m.set_ylabel("friction limit of those springs [-]")
     ax_m.set_title(f"Friction limit, vertical pipe D = {s.robot.pipe_diameter:g} m",

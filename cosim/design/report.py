@@ -14,7 +14,7 @@ import numpy as np
 from . import paper
 from .config import Settings
 from .errors import PostureError
-from .friction import friction_limit
+from .friction import friction_limit, paper_springs_limit
 from .geometry import bend_geometry, min_bend_radius
 from .model import Model, straight_gravity
 from .params import RobotParams
@@ -47,20 +47,25 @@ def _table(headers: list[str], rows: list[list[str]]) -> list[str]:
     return out + [""]
 
 
-def _paper_torque_residual(s: Settings) -> float:
-    """Largest equilibrium residual of the paper's torques in our single-contact model.
+DESIGN_MUS = (0.4, 0.5, 0.55, 0.6, 0.7, 0.8, 0.9, 1.0)
 
-    With the springs fixed the 6 contact forces must satisfy 7 equations; the least-
-    squares residual says whether the paper's torques are an equilibrium at all.
-    """
-    m = Model.straight(s.robot, 1)
-    eq = m.eq
-    b = eq.rhs(straight_gravity(s.robot.gravity, math.pi / 2))
-    tau = -np.array(paper.TORQUES_NM)     # the paper's positive torques are our negative
-    A = eq.A[:, :eq.tau.start]
-    rhs = b - eq.A[:, eq.tau] @ tau
-    y, *_ = np.linalg.lstsq(A, rhs, rcond=None)
-    return float(np.abs(A @ y - rhs).max())
+
+def _design_mu_dependence(P: RobotParams, mu: float) -> list[str]:
+    """Our vertical torques against the paper's over the design mu, which the paper never
+    states: how far they are from its printed values depends on it."""
+    rows = []
+    for m in DESIGN_MUS:
+        tau = np.abs(vertical_design(P, m).joint_torques)
+        rows.append([f"{m:g}" + (" (this report)" if m == mu else ""), ", ".join(f"{t:.4f}" for t in tau),
+                     ", ".join(_dev(t, p) for t, p in zip(tau, paper.TORQUES_NM))])
+    closest = min(DESIGN_MUS, key=lambda m: float(np.abs(np.abs(vertical_design(P, m).joint_torques)
+                                                         - np.array(paper.TORQUES_NM)).sum()))
+    return (["The paper does not state the mu its springs were designed for. Our torques over the design mu "
+             "(the paper's experiments: acrylic 0.7, glossy paper 0.55):", ""]
+            + _table(["design mu", "ours \\|tau\\| J1..J4 [N m]", "deviation from the paper"], rows)
+            + [f"The sum of the deviations is smallest at mu = {closest:g}; no design mu reproduces the paper's "
+               "values (their ratios to ours are not constant in mu), so the comparison below is made at the "
+               f"report's mu = {mu:g} and is only one point of this table.", ""])
 
 
 def _rc_straight_end_joint(P: RobotParams) -> float | None:
@@ -137,6 +142,7 @@ def build_report(s: Settings) -> str:
         f"objective sum |tau| = {d.objective:.4f} N m. The drives need "
         f"{max(d.drive_torque):.4f} N m of their {P.drive_torque_max:g} N m.")
     add("")
+    L += _design_mu_dependence(P, mu)
     add("**Why the torques differ.**")
     add("")
     order_ours = " > ".join(f"tau{j + 1}" for j in np.argsort(-tau_ours))
@@ -160,7 +166,7 @@ def build_report(s: Settings) -> str:
         "quasistatic.md for the two corrections.")
     add(f"- With the published torques fixed, our single-contact equilibrium has no "
         f"solution: the least-squares residual of its 7 equations in the 6 contact forces is "
-        f"{_paper_torque_residual(s):.2e} (N or N m), far above rounding. The published "
+        f"{paper_springs_limit(s.robot, s.mu_cap).paper_model.residual:.2e} (N or N m), far above rounding. The published "
         "torques are not an equilibrium of the Table I robot in the paper's single-contact "
         "model.")
     add(f"- When every module sits on F = mu N the LP is linear in the loads, so scaling all "
@@ -289,45 +295,44 @@ def build_report(s: Settings) -> str:
     # -- friction limit ------------------------------------------------------------
     add("## 3. Friction limit of the vertical springs (withheld in the paper)")
     add("")
-    fl3 = friction_limit(P, mu, design=d, mu_cap=s.mu_cap, inclination=s.inclination)
-    fl1 = friction_limit(P, mu, design=d, mu_cap=s.mu_cap, inclination=s.inclination,
-                         contacts=1)
-    flp = friction_limit(P, mu, torques=-np.array(paper.TORQUES_NM), mu_cap=s.mu_cap)
-    L += _table(["springs", "contacts per module", "F/N M1, M2, M3 (paper's problem)",
-                 f"mu_lim (paper, F <= {s.mu_cap:g} x N)", "mu_min_feasible"], [
-        [f"ours, designed at mu = {mu:g}", str(fl3.contacts),
-         ", ".join(_f(v, 3) for v in fl3.ratios), _f(fl3.mu_lim), _f(fl3.mu_min_feasible)],
-        [f"ours, designed at mu = {mu:g}", str(fl1.contacts),
-         ", ".join(_f(v, 3) for v in fl1.ratios), _f(fl1.mu_lim), _f(fl1.mu_min_feasible)],
-        ["paper's published torques", str(flp.contacts),
-         ", ".join(_f(v, 3) for v in flp.ratios), _f(flp.mu_lim), _f(flp.mu_min_feasible)],
-    ])
-    add(f"- The paper's mu_lim maximizes the normal forces with F <= {s.mu_cap:g} x N and "
-        "reads max F/N. With "
-        "one contact per module the fixed springs leave 7 equations for 6 contact forces, so "
-        "there is nothing to maximize: the forces are the design's and mu_lim = mu. With the "
-        "foldable module's three contacts the maximization pushes contacts onto the cap "
-        f"F = {s.mu_cap:g} x N, so mu_lim = {fl3.mu_lim:.3f} reports the cap of the problem, not the robot.")
+    fl = friction_limit(P, mu, design=d, mu_cap=s.mu_cap, inclination=s.inclination)
+    flp = paper_springs_limit(P, s.mu_cap)
+    rows = []
+    for label, f in ((f"ours, designed at mu = {mu:g}", fl), ("the paper's printed moments", flp)):
+        for point in (f.paper_model, f.submodules):
+            rows.append([label, str(point.contacts), "no equilibrium" if point.mu is None else _f(point.mu),
+                         ", ".join(_f(v, 3) for v in point.ratios) or "-",
+                         _f(max(point.drive_use), 3) if point.drive_use else "-"])
+    L += _table(["springs", "contacts per module", "mu_lim (smallest mu that holds)", "F/N M1, M2, M3 there",
+                 f"largest drive use (of {P.traction_max:g} N)"], rows)
+    add("- mu_lim as the paper defines it in words (Section IV-B): the smallest mu on which the robot "
+        "climbs with the springs of the LP without slipping, the drive saturation a constraint. In the "
+        "paper's own design model (one contact per module) the springs fixed leave 7 balances for 6 "
+        f"contact forces, so springs from the same LP hold down to their design mu exactly: mu_lim = "
+        f"{fl.mu_lim:.3f} for the design mu = {mu:g}, every module at F/N = mu. Minimum-torque springs "
+        "have no friction margin: if they held at some mu' < mu, the LP at mu' would reach their sum "
+        "|tau|, yet its optimum grows strictly as mu falls (tests/test_design_lp.py). The drives are far "
+        f"from their limit ({100 * max(fl.paper_model.drive_use):.1f} % at most): friction, not the motors, "
+        "is the limit, so the paper's claim that its springs climb for mu_lim < mu < 1 \"by exploiting "
+        "the driving motor torques\" does not follow from its model.")
+    add(f"- The paper's printed moments are no equilibrium of that model at any mu: the least-squares "
+        f"residual of the balances is {flp.paper_model.residual:.2g} (N or N m), far above their rounding to "
+        "0.1 mN m. With the foldable module's "
+        f"{P.submodules} contacts (a free centre of pressure per module) they hold down to mu = "
+        f"{flp.submodules.mu:.3f}: a margin comes only from springs stiffer than the minimum. The paper's "
+        f"glossy-paper climb (mu = {paper.MU_GLOSSY:g}) could be explained that way, not by its mu_lim "
+        "argument.")
     margins = []
     for D in (0.065, 0.075, 0.1):
         pd = replace(P, pipe_diameter=D)
-        margins.append((D, friction_limit(pd, mu, mu_cap=s.mu_cap,
-                                          inclination=s.inclination).mu_min_feasible))
-    add(f"- mu_min_feasible (the smallest mu with any equilibrium) is {fl3.mu_min_feasible:.3f}"
-        f" for the design mu = {mu:g}. Springs designed and checked with the same contacts "
-        "always give mu_min_feasible = mu: if they held at some mu' < mu, the LP at mu' "
-        "would reach their sum |tau|, yet its optimum grows strictly as mu falls "
-        "(tests/test_design_lp.py). Minimum-torque springs have no friction margin. "
-        "Designed with one contact and checked with three, a small margin can appear: "
-        + ", ".join(f"D = {D:g} m: {m:.3f}" for D, m in margins) + ". The paper's claim "
-        "that its springs climb for mu_lim < mu < 1 does not follow from its model; the "
-        "motors' spare torque does not help, friction is the limit "
-        f"(drive limit {P.traction_max:g} N per module vs "
-        f"{P.total_mass * P.gravity:.2f} N weight).")
-    add(f"- The paper's published torques, stiffer than ours, would hold down to mu = "
-        f"{flp.mu_min_feasible:.3f} with three contacts per module: a margin comes only from "
-        f"springs stiffer than the minimum. The paper's glossy-paper climb (mu = "
-        f"{paper.MU_GLOSSY:g}) could be explained that way, not by its mu_lim argument.")
+        margins.append((D, friction_limit(pd, mu, mu_cap=s.mu_cap, inclination=s.inclination).submodules.mu))
+    add(f"- Designed with one contact and checked with {P.submodules}, a small margin can appear: "
+        + ", ".join(f"D = {D:g} m: {m:.3f}" for D, m in margins) + ".")
+    add(f"- Eq. (fric_opti) read literally (maximize the normal forces with F <= {s.mu_cap:g} x N, then "
+        f"max F/N) gives {fl.max_normal_mu:.3f} with {P.submodules} contacts per module: the maximization "
+        "pushes contacts onto the cap, so it reports the cap of the problem, not the robot; with one "
+        "contact per module there is nothing to maximize. It is reported as `max_normal_reading`, not as "
+        "mu_lim.")
     add("")
     add("## 4. Summary")
     add("")
@@ -346,9 +351,9 @@ def build_report(s: Settings) -> str:
         f"selection yields {verdict}; "
         + ("a joint selection over the range (robust LP) exists."
            if sw.robust_torques is not None else "no single spring set holds over the range."))
-    add(f"- Friction limit: mu_min_feasible = {fl3.mu_min_feasible:.3f}, the design mu; the "
-        f"paper's mu_lim definition returns the design mu (one contact) or its own cap "
-        f"({fl3.mu_lim:.3f}, three contacts).")
+    add(f"- Friction limit: mu_lim = {fl.mu_lim:.3f}, the design mu (the paper withholds its value); the "
+        "paper's printed moments are no equilibrium of its one-contact model and hold down to mu = "
+        f"{flp.submodules.mu:.3f} with {P.submodules} contacts per module.")
     add("")
     return "\n".join(L)
 
