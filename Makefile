@@ -32,7 +32,8 @@ cosim: $(STAMP) fmus
 	$(PY) -m cosim design vertical --pipe-diameter 0.075 --mu 0.5 --sharing equal
 	$(PY) -m cosim design mu-lim --pipe-diameter 0.075 --mu 0.5
 	mkdir -p results/design
-	$(PY) -m cosim design bend --pipe-diameter 0.075 --bend-radius 0.06 --steps 360 --plot results/design/bend_stiffness.png
+	$(PY) -m cosim design bend --pipe-diameter 0.075 --bend-radius 0.06 --steps 360 --plot results/design/bend_stiffness.png \
+		--rc-sweep --rc-plot results/design/bend_rc_sensitivity.png
 	$(PY) -m cosim run --all --keep-going
 
 # Paper reproduction report (quasi-static design, paper Sections IV-V).

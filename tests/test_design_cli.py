@@ -142,3 +142,15 @@ def test_subprocess_exit_codes_and_no_traceback():
                          cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert bad.returncode == 1 and "Traceback" not in bad.stderr
     assert "drive limit" in bad.stderr
+
+
+def test_bend_reports_its_sensitivity_to_the_bend_radius(capsys, tmp_path):
+    png = tmp_path / "rc.png"
+    d = run_json(capsys, "bend", "--steps", "36", "--rc-sweep", "--rc-plot", str(png))
+    rc = d["rc_sensitivity"]
+    assert len(rc) == 11 and rc[0]["bend_radius_m"] == pytest.approx(0.0375)
+    assert rc[0]["selected_stiffness_Nm_per_deg"] is None and rc[-1]["wrap_deg"] > 90
+    assert [q["elbow"] for q in d["quadrants"]][-1] == "horizontal -> vertical up"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    code, out, err = run(capsys, "bend", "--steps", "36", "--bend-radius", "0.093")
+    assert code == 0 and "warning: J1: deflection q0 - q" in err and "ill-conditioned" in err

@@ -99,3 +99,43 @@ def test_bad_sweep_inputs():
         bend_sweep(P, 0.7, 0.06, steps=8, select_range=(2.0, 1.0))
     with pytest.raises(ParameterError, match="mu must be > 0"):
         bend_sweep(P, 0.0, 0.06, steps=8)
+
+
+def test_quadrants_are_the_elbows_of_the_travel_direction():
+    """Independently of the table: travelling counter-clockwise, the direction of travel
+    at M2's polar angle phi is (-sin phi, cos phi); a quadrant is the elbow from its
+    start direction to its end direction."""
+    from cosim.design.sweep import QUADRANTS, elbow_of
+
+    def way(phi_deg: float) -> str:
+        t = np.array([-math.sin(math.radians(phi_deg)), math.cos(math.radians(phi_deg))])
+        return {(0, 1): "vertical up", (0, -1): "vertical down"}.get(tuple(np.round(t).astype(int)), "horizontal")
+
+    for lo, hi, name in QUADRANTS:
+        assert name == f"{way(lo)} -> {way(hi)}"
+        assert elbow_of(math.radians((lo + hi) / 2)) == name
+    # the paper's selection range 0..150 deg leaves out the elbow it says its springs fail
+    assert all(elbow_of(math.radians(p)) != "horizontal -> vertical up" for p in range(0, 151))
+
+
+def test_the_selection_warns_where_its_divisor_vanishes():
+    from cosim.design.sweep import ILL_DEFLECTION
+
+    near = bend_sweep(P, 0.7, 0.093, steps=36, check=False)    # q of J1, J4 near their relaxed 0 (0.0905 m)
+    assert near.ill_conditioned() == ["J1", "J4"]
+    assert all(abs(near.deflection[j]) < ILL_DEFLECTION for j in (0, 3))
+    assert "ill-conditioned" in near.warnings()[0]
+    assert bend_sweep(P, 0.7, 0.06, steps=36, check=False).ill_conditioned() == []
+
+
+def test_rc_sensitivity_covers_half_to_three_diameters():
+    from cosim.design.sweep import rc_radii, rc_sensitivity
+
+    pts = rc_sensitivity(P, 0.7, steps=36)
+    assert [p.bend_radius for p in pts] == pytest.approx(list(rc_radii(P)))
+    assert pts[0].bend_radius == pytest.approx(0.5 * P.pipe_diameter)
+    assert pts[-1].bend_radius == pytest.approx(3 * P.pipe_diameter)
+    assert pts[0].selected_stiffness is None and "hinge limit" in pts[0].note   # 0.0375 m: too tight
+    spans = [p.wrap for p in pts if p.wrap is not None]
+    assert all(a > b for a, b in zip(spans, spans[1:])) and spans[-1] > math.pi / 2   # never one elbow
+    assert any(p.ill_conditioned for p in pts)

@@ -178,11 +178,20 @@ def _run_bend(ns: argparse.Namespace) -> int:
     s = _settings(ns)
     sw = bend_sweep(s.robot, s.mu, s.bend_radius, steps=s.steps, select_range=s.select_phi,
                     preload=s.preload, check=not ns.no_check)
+    rc = None
+    if ns.rc_sweep or ns.rc_plot:
+        from .sweep import rc_sensitivity
+        rc = rc_sensitivity(s.robot, s.mu, steps=s.steps, select_range=s.select_phi, preload=s.preload)
     if ns.plot:
         from .plots import plot_bend
         plot_bend(sw, ns.plot)
+    if ns.rc_plot:
+        from .plots import plot_rc_sensitivity
+        plot_rc_sensitivity(rc, s.mu, ns.rc_plot)
+    for w in sw.warnings():
+        print(f"warning: {w}", file=sys.stderr)
     if ns.json:
-        _print_json(sw.to_dict())
+        _print_json({**sw.to_dict(), **({"rc_sensitivity": [p.to_dict() for p in rc]} if rc else {})})
         return 0
     lo, hi = (math.degrees(v) for v in sw.select_range)
     print(f"Circular-pipe sweep: D = {s.robot.pipe_diameter:g} m, Rc = {sw.bend_radius:g} m "
@@ -201,6 +210,10 @@ def _run_bend(ns: argparse.Namespace) -> int:
                  [[f"J{j + 1}", sw.selected_stiffness[j] * math.pi / 180,
                    f"{math.degrees(sw.worst_phi[j]):.0f}", _ranges(r)]
                   for j, r in enumerate(sw.exceed_ranges())]))
+    from .sweep import QUADRANTS, elbow_of
+    print("\nquadrants of the circle as 90 deg elbows: "
+          + "; ".join(f"{lo:g}-{hi:g} deg {name}" for lo, hi, name in QUADRANTS))
+    print("worst phi lies in: " + ", ".join(f"J{j + 1} {elbow_of(p)}" for j, p in enumerate(sw.worst_phi)))
     if sw.holds is not None:
         print(f"\nselected springs fixed: no equilibrium at phi = {_ranges(sw.failing_ranges())}")
         if sw.robust_torques is not None:
@@ -208,8 +221,16 @@ def _run_bend(ns: argparse.Namespace) -> int:
                   + ", ".join(f"{t:.4f}" for t in sw.robust_torques) + " N m, k = "
                   + ", ".join(f"{k * math.pi / 180:.6f}" for k in sw.robust_stiffness)
                   + " N m/deg")
-    if ns.plot:
-        print(f"\nplot written to {ns.plot}")
+    if rc:
+        print(f"\nthe selection against the inner-wall radius Rc (0.5 D .. 3 D), mu = {s.mu:g}:")
+        print(_table(["Rc [m]", "robot spans [deg]", "k1", "k2", "k3", "k4", "note"],
+                     [[p.bend_radius, "-" if p.wrap is None else f"{math.degrees(p.wrap):.0f}",
+                       *((p.selected_stiffness * math.pi / 180) if p.selected_stiffness is not None else ["-"] * 4),
+                       ("ill-conditioned: " + ", ".join(p.ill_conditioned)) if p.ill_conditioned else
+                       (p.note.split(";")[0][:60] if p.note else "")] for p in rc]))
+    for f in (ns.plot, ns.rc_plot):
+        if f:
+            print(f"\nplot written to {f}")
     return 0
 
 
@@ -303,6 +324,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     b.add_argument("--plot", metavar="FILE.png", default=None, help="draw k_j(phi)")
     b.add_argument("--no-check", action="store_true",
                    help="skip checking the selected springs at every phi")
+    b.add_argument("--rc-sweep", action="store_true",
+                   help="also the selection over the inner-wall radius Rc from 0.5 D to 3 D (the paper gives no Rc)")
+    b.add_argument("--rc-plot", metavar="FILE.png", default=None, help="draw the selection against Rc")
     b.set_defaults(handler=_run_bend)
 
     m = sub.add_parser("mu-lim", parents=[common], allow_abbrev=False,

@@ -68,18 +68,61 @@ def plot_bend(sw: "BendSweep", path: str | Path) -> Path:
         f"Minimum-torque springs along the circular pipe: D = {sw.params.pipe_diameter:g} m, "
         f"Rc = {sw.bend_radius:g} m, mu = {sw.mu:g}\n"
         "dashed: selected k_j (max over the range), dots: worst phi; "
-        "k < 0: relaxed angle on the wrong side", fontsize=10)
+        "k < 0: relaxed angle on the wrong side", fontsize=10, pad=18)
     ax_k.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     ax_k.grid(alpha=0.3)
     ax_t.axhline(0, color="k", lw=0.6)
     ax_t.plot(phi, sw.objective, color="0.3", ls=":", label="sum |tau_j|")
     ax_t.set_ylabel("spring moment tau_j [N m]")
-    ax_t.set_xlabel("robot position phi along the circular pipe [deg] "
-                    "(0: climbing on the right, 90: top, 270: bottom)")
+    ax_t.set_xlabel("robot position phi [deg]: M2's polar angle, travelling counter-clockwise "
+                    "(0 climbing, 90 top, 180 descending, 270 bottom)")
+    _quadrant_labels(ax_k)
     ax_t.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     ax_t.grid(alpha=0.3)
     ax_t.set_xlim(0, 360)
     ax_t.set_xticks(np.arange(0, 361, 30))
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _quadrant_labels(ax) -> None:
+    """The 90 deg elbow each quadrant of the circular pipe stands for (sweep.QUADRANTS)."""
+    from .sweep import QUADRANTS
+
+    for lo, hi, name in QUADRANTS:
+        ax.axvline(lo, color="0.5", lw=0.6, ls=":")
+        ax.text((lo + hi) / 2, 1.01, name, transform=ax.get_xaxis_transform(), ha="center", va="bottom",
+                fontsize=7, color="0.3")
+
+
+def plot_rc_sensitivity(points: list, mu: float, path: str | Path) -> Path:
+    """The paper's selected k_j over the inner-wall radius Rc, with how much of the circle
+    the robot wraps and where the rule k = tau / (q0 - q) is ill-conditioned."""
+    ok = [p for p in points if p.selected_stiffness is not None]
+    rc = np.array([p.bend_radius for p in ok])
+    fig, (ax_k, ax_w) = plt.subplots(2, 1, figsize=(9, 7), sharex=True, gridspec_kw={"height_ratios": [3, 1.3]})
+    for j in range(4):
+        k = np.array([p.selected_stiffness[j] for p in ok]) * _PER_DEG
+        ax_k.plot(rc, np.abs(k), "o-", color=_COLORS[j], ms=4, label=f"|k{j + 1}| selected")
+        bad = [i for i, p in enumerate(ok) if f"J{j + 1}" in p.ill_conditioned]
+        ax_k.plot(rc[bad], np.abs(k[bad]), "x", color="k", ms=9)
+    none = [p.bend_radius for p in points if p.selected_stiffness is None]
+    if none:
+        ax_k.axvspan(min(none) - 0.002, max(none) + 0.002, color="tab:red", alpha=0.12,
+                     label="no bend posture (hinge limit)")
+    ax_k.set_yscale("log")
+    ax_k.set_ylabel("selected spring stiffness |k_j| [N m/deg]")
+    ax_k.set_title(f"The paper's bend selection (max k over phi 0..150 deg) against the inner-wall radius Rc, "
+                   f"mu = {mu:g}\nx: deflection q0 - q below 2 deg, k = tau / (q0 - q) ill-conditioned",
+                   fontsize=9)
+    ax_k.legend(fontsize=8)
+    ax_k.grid(alpha=0.3, which="both")
+    ax_w.plot(rc, [np.degrees(p.wrap) for p in ok], "s-", color="0.3", ms=4)
+    ax_w.axhline(90, color="tab:orange", ls="--", lw=0.8, label="a 90 deg elbow")
+    ax_w.set_ylabel("robot spans [deg]\nof the circle")
+    ax_w.set_xlabel("inner-wall radius Rc [m]")
+    ax_w.legend(fontsize=8)
+    ax_w.grid(alpha=0.3)
     fig.tight_layout()
     return _save(fig, path)
 

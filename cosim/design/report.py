@@ -18,7 +18,7 @@ from .friction import friction_limit, paper_springs_limit
 from .geometry import bend_geometry, min_bend_radius
 from .model import Model, straight_gravity
 from .params import RobotParams
-from .sweep import bend_sweep
+from .sweep import ILL_DEFLECTION, QUADRANTS, bend_sweep, elbow_of, rc_radii
 from .vertical import vertical_design
 
 _PER_DEG = math.pi / 180
@@ -254,16 +254,35 @@ def build_report(s: Settings) -> str:
             "relaxed angles above (negative k: those joints need a relaxed angle on the "
             "other side of q, e.g. --preload-deg -90 -90 -90 -90).")
     add("")
+    add("### Which elbow a position phi stands for")
+    add("")
+    add("The paper: each quadrant of the circle \"represents one of the possible configurations of a 90 deg "
+        "elbow\". With the robot travelling counter-clockwise (M1 leading, on the inner wall of a left turn) "
+        "and phi the polar angle of M2's centre, the quadrants are: "
+        + "; ".join(f"{lo:g}-{hi:g} deg {name}" for lo, hi, name in QUADRANTS) + ". The paper selects its "
+        "springs over phi = 0-150 deg and finds they cannot address the horizontal-to-vertically-upward "
+        "elbow: in this mapping that is the quadrant 270-360 deg, outside the selection range, which is "
+        "consistent with the paper's account. The worst phi of our selection lies in: "
+        + ", ".join(f"J{j + 1} {elbow_of(p)}" for j, p in enumerate(sw.worst_phi)) + ". The robot spans "
+        f"{math.degrees(bend_geometry(P, rc)['span']):.0f} deg of the circle at Rc = {rc:g} m, so no position "
+        "of this model is one 90 deg elbow: the circle stands for a pipe bent through a full turn "
+        "(the real elbow passage is a different question: a straight-arc-straight pipe).")
+    add("")
     add("### Sensitivity to the bend radius")
     add("")
+    add(f"The selection over Rc from 0.5 D to 3 D (D = {P.pipe_diameter:g} m). Ill-conditioned: a joint whose "
+        f"deflection q0 - q is below {math.degrees(ILL_DEFLECTION):g} deg, where k = tau / (q0 - q) reflects "
+        "the relaxed angle more than the robot (`design bend` warns).")
+    add("")
     rows, steepest = [], []
-    for r in (0.05, 0.06, 0.075, 0.10, 0.15, 0.25):
+    for r in rc_radii(P):
+        r = round(float(r), 6)
         try:
             g = bend_geometry(P, r)
             w = bend_sweep(P, mu, r, steps=s.steps, select_range=s.select_phi,
                            preload=s.preload)
         except PostureError as exc:
-            rows.append([f"{r:g}", "-", "-", "-", "-", "-", str(exc).split(";")[0]])
+            rows.append([f"{r:g}", "-", "-", "-", "-", "-", "-", str(exc).split(";")[0]])
             continue
         st = w.steepest()
         j_st = int(np.argmax([abs(v) for _, v in st]))
@@ -273,10 +292,11 @@ def build_report(s: Settings) -> str:
         rows.append([f"{r:g}", f"{math.degrees(g['span']):.0f}",
                      ", ".join(_f(math.degrees(v), 1) for v in w.joint_angles),
                      ", ".join(_f(v * _PER_DEG, 4) for v in w.selected_stiffness),
+                     ", ".join(w.ill_conditioned()) or "-",
                      rise, _ranges_deg(w.failing_ranges()),
                      ", ".join(_f(v, 3) for v in w.robust_torques)
                      if w.robust_torques is not None else "none"])
-    L += _table(["Rc [m]", "span [deg]", "q J1..J4 [deg]", "selected k [N m/deg]",
+    L += _table(["Rc [m]", "span [deg]", "q J1..J4 [deg]", "selected k [N m/deg]", "ill-conditioned",
                  "k above selection at phi [deg]", "selected fail at phi [deg]",
                  "robust tau [N m]"], rows)
     rc0 = _rc_straight_end_joint(P)

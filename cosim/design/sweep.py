@@ -21,6 +21,24 @@ from .params import DEFAULT_BEND_RADIUS, DEFAULT_SELECT_PHI, DEFAULT_STEPS, Robo
 from .springs import check_preload, stiffness_from_torque, torque_from_stiffness
 
 
+# The quadrants of the circular pipe as 90 deg elbows (the robot travels counter-
+# clockwise, M1 leading, on the inner wall of a left turn): at phi = 0 it climbs, at 90
+# deg it runs horizontally at the top, at 180 it descends, at 270 it runs at the bottom.
+# The paper selects its springs over phi = 0..150 deg and finds that they fail the
+# horizontal-to-vertically-upward elbow: the quadrant 270..360 deg, outside that range.
+QUADRANTS = ((0.0, 90.0, "vertical up -> horizontal"), (90.0, 180.0, "horizontal -> vertical down"),
+             (180.0, 270.0, "vertical down -> horizontal"), (270.0, 360.0, "horizontal -> vertical up"))
+# k = tau / (q0 - q): below this deflection a 0.1 deg error in the posture changes k by
+# more than 5 %, and the selected stiffness says more about q0 than about the robot.
+ILL_DEFLECTION = math.radians(2.0)
+
+
+def elbow_of(phi: float) -> str:
+    """The 90 deg elbow a position phi (rad) of the circular pipe stands for (QUADRANTS)."""
+    deg = math.degrees(phi) % 360.0
+    return next(name for lo, hi, name in QUADRANTS if lo <= deg < hi)
+
+
 @dataclass(frozen=True, eq=False)
 class BendSweep:
     """Minimum-torque springs at every phi of the circular pipe. SI, radians.
@@ -77,6 +95,21 @@ class BendSweep:
             out.append((float(self.phi[i] + dphi / 2), float(slope[i])))
         return out
 
+    @property
+    def deflection(self) -> np.ndarray:
+        """(4,) q0 - q of J1..J4 in the bend posture, rad (the divisor of k = tau / (q0 - q))."""
+        return self.preload - self.joint_angles
+
+    def ill_conditioned(self) -> list[str]:
+        """Joints whose deflection is below ILL_DEFLECTION: their selected k is unreliable."""
+        return [f"J{j + 1}" for j in range(4) if abs(self.deflection[j]) < ILL_DEFLECTION]
+
+    def warnings(self) -> list[str]:
+        return [f"{j}: deflection q0 - q = {math.degrees(self.deflection[int(j[1]) - 1]):.2f} deg at Rc = "
+                f"{self.bend_radius:g} m, below {math.degrees(ILL_DEFLECTION):g} deg: k = tau / (q0 - q) is "
+                f"ill-conditioned there (selected k = {self.selected_stiffness[int(j[1]) - 1] * math.pi / 180:.4g} "
+                "N m/deg); the relaxed angle, not the robot, sets it" for j in self.ill_conditioned()]
+
     def failing_ranges(self) -> list[tuple[float, float]]:
         """phi intervals (rad) where the selected springs cannot hold the robot."""
         return [] if self.holds is None else _intervals(self.phi, ~self.holds)
@@ -110,6 +143,10 @@ class BendSweep:
             else self.robust_torques.tolist(),
             "robust_stiffness_Nm_per_deg": None if self.robust_stiffness is None
             else (self.robust_stiffness * per_deg).tolist(),
+            "deflection_deg": deg(self.deflection).tolist(),
+            "ill_conditioned_joints": self.ill_conditioned(), "warnings": self.warnings(),
+            "quadrants": [{"phi_deg": [lo, hi], "elbow": name} for lo, hi, name in QUADRANTS],
+            "worst_phi_elbow": [elbow_of(p) for p in self.worst_phi],
         }
 
 
@@ -193,3 +230,52 @@ def bend_sweep(params: RobotParams | None = None, mu: float = 0.7,
         objective=np.abs(tau).sum(axis=1), stiffness=k, select_range=(lo, hi),
         selected_stiffness=selected, worst_phi=phi[worst], holds=holds,
         robust_torques=robust, robust_stiffness=robust_k)
+
+
+@dataclass(frozen=True)
+class RcPoint:
+    """The paper's selection at one inner-wall radius Rc (None where no posture exists)."""
+
+    bend_radius: float
+    wrap: float | None                        # angle of the circle the robot spans, rad
+    selected_stiffness: np.ndarray | None     # (4,) N m/rad
+    deflection: np.ndarray | None             # (4,) q0 - q, rad
+    ill_conditioned: tuple[str, ...] = ()
+    note: str = ""
+
+    def to_dict(self) -> dict:
+        per_deg = math.pi / 180
+        return {"bend_radius_m": self.bend_radius,
+                "wrap_deg": None if self.wrap is None else math.degrees(self.wrap),
+                "selected_stiffness_Nm_per_deg": None if self.selected_stiffness is None
+                else (self.selected_stiffness * per_deg).tolist(),
+                "deflection_deg": None if self.deflection is None else np.degrees(self.deflection).tolist(),
+                "ill_conditioned_joints": list(self.ill_conditioned), "note": self.note}
+
+
+def rc_radii(params: RobotParams, count: int = 11) -> np.ndarray:
+    """Inner-wall radii from 0.5 D to 3 D: the range over which to show what Rc does."""
+    return np.linspace(0.5, 3.0, count) * params.pipe_diameter
+
+
+def rc_sensitivity(params: RobotParams | None = None, mu: float = 0.7, radii: object | None = None, *,
+                   steps: int = DEFAULT_STEPS, select_range: tuple[float, float] = DEFAULT_SELECT_PHI,
+                   preload: object | None = None) -> list[RcPoint]:
+    """The paper's selected springs over the inner-wall radius, which the paper does not
+    state: one bend sweep per radius (rc_radii by default)."""
+    from .errors import PostureError
+    from .geometry import bend_geometry
+
+    params = RobotParams() if params is None else params
+    out = []
+    for rc in (rc_radii(params) if radii is None else np.asarray(radii, float)):
+        try:
+            wrap = bend_geometry(params, float(rc))["span"]
+            sw = bend_sweep(params, mu, float(rc), steps=steps, select_range=select_range, preload=preload,
+                            check=False)
+        except (PostureError, InfeasibleError) as exc:
+            out.append(RcPoint(float(rc), None, None, None, note=str(exc)))
+            continue
+        out.append(RcPoint(float(rc), wrap, sw.selected_stiffness, sw.deflection, tuple(sw.ill_conditioned()),
+                           "; ".join(sw.warnings())))
+    return out
