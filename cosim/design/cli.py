@@ -1,4 +1,4 @@
-"""`python -m cosim design ...`: vertical, bend, mu-lim, report.
+"""`python -m cosim design ...`: vertical, bend, elbow, mu-lim, report.
 
 Every option defaults to the paper's value; a TOML file (--config, see config.py) sets
 any of them, and the command line overrides the file. Bad input (argparse, parameters,
@@ -234,6 +234,47 @@ def _run_bend(ns: argparse.Namespace) -> int:
     return 0
 
 
+# -- elbow ---------------------------------------------------------------------------
+
+@_guard
+def _run_elbow(ns: argparse.Namespace) -> int:
+    from .elbow import DIRECTIONS, elbow_passage
+    from .vertical import vertical_design
+    s = _settings(ns)
+    if ns.stiffness is not None:
+        springs, label = (np.asarray(ns.stiffness) * 180 / math.pi, s.preload), "given springs"
+    else:
+        vd = vertical_design(s.robot, s.mu, preload=s.preload, sharing=ns.sharing)
+        springs, label = (vd.stiffness, vd.preload), f"vertical design at mu = {s.mu:g} ({ns.sharing} sharing)"
+    directions = list(DIRECTIONS) if ns.direction == "all" else [ns.direction]
+    passages = [elbow_passage(s.robot, s.mu, s.bend_radius, direction=d, side=ns.side, step=ns.step,
+                              springs=springs, design=not ns.no_design) for d in directions]
+    if ns.plot:
+        from .plots import plot_elbow
+        plot_elbow(passages, ns.plot)
+    if ns.json:
+        _print_json({"case": "elbow passage", "springs": label, "passages": [p.to_dict() for p in passages]})
+        return 0
+    print(f"Quasi-static passage of a 90 deg elbow: D = {s.robot.pipe_diameter:g} m, Rc = {s.bend_radius:g} m "
+          f"(inner wall), mu = {s.mu:g}, M1/M3 on the {ns.side} wall, a position every {ns.step * 1000:g} mm")
+    print(f"springs evaluated: {label}: k = " + ", ".join(f"{k * math.pi / 180:.5f}" for k in springs[0])
+          + " N m/deg, q0 = " + ", ".join(f"{math.degrees(q):.1f}" for q in springs[1]) + " deg\n")
+    rows = []
+    for p in passages:
+        need = p.mu_needed_springs
+        i = int(np.argmax(need))
+        k = ("-",) * 4 if p.passage is None else tuple(p.passage[0] * math.pi / 180)
+        rows.append([p.direction, "none" if not math.isfinite(need[i]) else float(need[i]),
+                     f"{p.s[i] - p.s[0]:.2f}", "pass" if p.passes() else "stall", *k])
+    print(_table(["elbow", "mu needed", "at travel [m]", "at the wall's mu",
+                  "k1*", "k2*", "k3*", "k4*"], rows))
+    print("(mu needed: the largest over the passage with the evaluated springs; travel of M1 from the first leg;\n"
+          " k*: one spring set holding at every position at mu [N m/deg], its relaxed angles in --json)")
+    if ns.plot:
+        print(f"\nplot written to {ns.plot}")
+    return 0
+
+
 # -- mu-lim ---------------------------------------------------------------------------
 
 @_guard
@@ -328,6 +369,26 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="also the selection over the inner-wall radius Rc from 0.5 D to 3 D (the paper gives no Rc)")
     b.add_argument("--rc-plot", metavar="FILE.png", default=None, help="draw the selection against Rc")
     b.set_defaults(handler=_run_bend)
+
+    e = sub.add_parser("elbow", parents=[common], allow_abbrev=False,
+                       help="quasi-static passage of a real 90 deg elbow (straight-arc-straight)")
+    _design_option(e, "--bend-radius", "bend_radius", type=float,
+                   help="inner-wall radius Rc of the elbow [m] (0.060)")
+    _design_option(e, "--preload-deg", "preload_deg", type=float, nargs=4,
+                   metavar=("Q1", "Q2", "Q3", "Q4"),
+                   help="relaxed spring angles of J1..J4 [deg] (0 -90 -90 0)")
+    e.add_argument("--direction", choices=("all", "v2h-up", "h2v-up", "v2h-down", "h2v-down"),
+                   default="all", help="which elbow: vertical-to-horizontal or back, climbing or descending (all)")
+    e.add_argument("--side", choices=("inner", "outer"), default="inner",
+                   help="the wall M1 and M3 ride on (inner: the minimum-energy posture)")
+    e.add_argument("--step", type=float, default=0.01, metavar="M", help="distance between positions [m] (0.01)")
+    e.add_argument("--stiffness", **stiff,
+                   help="evaluate these springs [N m/deg] (default: the vertical design at --mu)")
+    e.add_argument("--sharing", choices=("optimal", "equal"), default="optimal",
+                   help="traction split of that default vertical design")
+    e.add_argument("--no-design", action="store_true", help="skip the spring set for the whole passage")
+    e.add_argument("--plot", metavar="FILE.png", default=None, help="draw the friction need and moments")
+    e.set_defaults(handler=_run_elbow)
 
     m = sub.add_parser("mu-lim", parents=[common], allow_abbrev=False,
                        help="friction limit of the vertical springs (paper mu_lim)")

@@ -31,13 +31,12 @@ import numpy as np
 
 from . import paper
 from .errors import InfeasibleError, ParameterError
-from .lp import fixed_spring_lp, min_feasible_mu
+from .lp import MU_HI, fixed_spring_lp, min_feasible_mu
 from .model import Model, straight_gravity
 from .params import DEFAULT_MU_CAP, RobotParams, check_mu
 from .vertical import VERTICAL, VerticalDesign, _check_contacts, _floats, vertical_design
 
 PAPER_CONTACTS = 1     # the paper's design model: one contact per module
-MU_HI = 10.0           # no wall grips this well: beyond it the springs do not hold at all
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,10 @@ from .statics import Equilibrium
 # friction limit at the 1e-6 level (forces are a few newtons).
 TIGHT = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
 
+# Upper end of every search on mu: no wall grips this well, so a friction need above it
+# means that no friction is enough (the drive limit or the geometry rules it out).
+MU_HI = 10.0
+
 _STATUS = {0: "optimal", 1: "iteration limit", 2: "infeasible", 3: "unbounded",
            4: "numerical difficulties"}
 
@@ -244,7 +248,7 @@ def fixed_spring_lp(eq: Equilibrium, b: np.ndarray, tau: np.ndarray, contacts: C
 
 
 def min_feasible_mu(eq: Equilibrium, b: np.ndarray, tau: np.ndarray, contacts: Contacts,
-                    mu_hi: float = 10.0, rtol: float = 1e-9,
+                    mu_hi: float = MU_HI, rtol: float = 1e-9,
                     sharing: str = "optimal") -> tuple[float, LPResult]:
     """Smallest mu for which the fixed-spring equilibrium is feasible, by bisection.
 
@@ -304,3 +308,51 @@ def robust_spring_lp(eq: Equilibrium, B: np.ndarray, contacts: Contacts, mu: flo
     FN = r.x[2 * ns:].reshape(k, 2 * nc)
     X = np.array([red.full_x(np.r_[FN[i], tau], B[i]) for i in range(k)])
     return LPResult("optimal", X[0], float(r.fun), r.message), X
+
+
+def passage_spring_lp(eqs: list[Equilibrium], B: np.ndarray, Q: np.ndarray,
+                      contacts: list[Contacts], mu: float, method: str = "highs"
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """One spring set (k, c = k q0) that holds the robot at every posture i.
+
+    Posture i has its own equilibrium eqs[i], right-hand side B[i] and spring angles
+    Q[i]; its spring moments tau_i = k (q0 - Q[i]) = c - k Q[i] are linear in (k, c).
+    min mean_i sum_j |tau_ij| s.t. k >= 0, |q0| <= pi (as |c| <= pi k) and, per
+    posture, contact forces with equilibrium, no slip and the drive limit. Returns
+    (k in N m/rad, c in N m); raises InfeasibleError if no spring set holds everywhere.
+    """
+    reds = [_Reduced(e) for e in eqs]
+    m = len(reds)
+    nc, ns = eqs[0].n_contacts, eqs[0].n_springs
+    nz = 2 * nc + ns                                     # per posture: F, N, |tau| bound
+    eq_k, eq_c, eq_z, b_eq, ub_k, ub_c, ub_z, b_ub = [], [], [], [], [], [], [], []
+    for red, b, q, con in zip(reds, np.atleast_2d(B), np.atleast_2d(Q), contacts):
+        A_fn, A_t = red.A[:, :2 * nc], red.A[:, 2 * nc:]
+        eq_k.append(-A_t * q[None, :])
+        eq_c.append(A_t)
+        eq_z.append(np.hstack([A_fn, np.zeros((len(A_fn), ns))]))
+        b_eq.append(b[red.rows])
+        fr, fr_rhs = _friction_rows(nc, mu, con, 2 * nc)
+        eye = np.eye(ns)
+        # c - q k - t <= 0 and -(c - q k) - t <= 0: t bounds |tau|.
+        ub_k.append(np.vstack([np.zeros((len(fr), ns)), -np.diag(q), np.diag(q)]))
+        ub_c.append(np.vstack([np.zeros((len(fr), ns)), eye, -eye]))
+        ub_z.append(np.vstack([np.hstack([fr, np.zeros((len(fr), ns))]),
+                               np.hstack([np.zeros((2 * ns, 2 * nc)), np.vstack([-eye, -eye])])]))
+        b_ub.append(np.r_[fr_rhs, np.zeros(2 * ns)])
+    eye = np.eye(ns)
+    A_eq = sp.hstack([sp.csr_matrix(np.vstack(eq_k)), sp.csr_matrix(np.vstack(eq_c)),
+                      sp.block_diag(eq_z, format="csr")], format="csr")
+    preload = sp.hstack([sp.csr_matrix(np.vstack([-np.pi * eye, -np.pi * eye])),
+                         sp.csr_matrix(np.vstack([eye, -eye])), sp.csr_matrix((2 * ns, m * nz))])
+    A_ub = sp.vstack([sp.hstack([sp.csr_matrix(np.vstack(ub_k)), sp.csr_matrix(np.vstack(ub_c)),
+                                 sp.block_diag(ub_z, format="csr")]), preload], format="csr")
+    cost = np.r_[np.zeros(2 * ns), np.tile(np.r_[np.zeros(2 * nc), np.ones(ns)], m) / m]
+    bounds = ([(0, None)] * ns + [(None, None)] * ns
+              + ([(None, None)] * nc + [(0, None)] * (nc + ns)) * m)
+    r = linprog(cost, A_ub=A_ub, b_ub=np.r_[np.concatenate(b_ub), np.zeros(2 * ns)], A_eq=A_eq,
+                b_eq=np.concatenate(b_eq), bounds=bounds, method=method)
+    if r.status != 0:
+        raise InfeasibleError(f"no single spring set holds the robot at every position at mu = {mu:g} "
+                              f"({_STATUS.get(r.status, r.status)})")
+    return r.x[:ns], r.x[ns:2 * ns]

@@ -171,3 +171,37 @@ def plot_mu_lim(settings: "Settings", fl: "FrictionLimit", path: str | Path,
     ax_m.grid(alpha=0.3)
     fig.tight_layout()
     return _save(fig, path)
+
+
+def plot_elbow(passages: list, path: str | Path) -> Path:
+    """Friction the given springs need along each elbow, and the moments of the spring
+    set designed for the whole passage; grey: some submodule in the arc."""
+    fig, axes = plt.subplots(2, len(passages), figsize=(4.2 * len(passages), 6.5), sharex="col",
+                             squeeze=False)
+    for col, ep in enumerate(passages):
+        ax_mu, ax_t = axes[:, col]
+        x = ep.s - ep.s[0]
+        for ax in (ax_mu, ax_t):
+            inside = x[ep.in_elbow]
+            if len(inside):
+                ax.axvspan(inside.min(), inside.max(), color="0.85", lw=0)
+            ax.grid(alpha=0.3)
+        if ep.mu_needed_springs is not None:
+            need = np.where(np.isfinite(ep.mu_needed_springs), ep.mu_needed_springs, np.nan)
+            ax_mu.plot(x, need, color="k", label="given springs need")
+            ax_mu.plot(x[~np.isfinite(ep.mu_needed_springs)], np.full((~np.isfinite(ep.mu_needed_springs)).sum(),
+                       ep.mu), "rx", label="no equilibrium")
+        ax_mu.axhline(ep.mu, color="tab:red", ls="--", lw=0.9, label=f"wall mu = {ep.mu:g}")
+        ax_mu.set_title(f"{ep.direction}, M1/M3 on the {ep.side} wall, Rc = {ep.bend_radius:g} m", fontsize=9)
+        tau = ep.passage_torques if ep.passage_torques is not None else ep.torques
+        for j in range(4):
+            ax_t.plot(x, tau[:, j], color=_COLORS[j], label=f"tau{j + 1}")
+        ax_t.set_xlabel("M1's travel from the first leg [m]")
+        if col == 0:
+            ax_mu.set_ylabel("friction coefficient needed")
+            ax_t.set_ylabel("spring moment [N m]\n(one set for the passage)"
+                            if ep.passage_torques is not None else "smallest spring moments [N m]")
+            ax_mu.legend(fontsize=7)
+            ax_t.legend(fontsize=7)
+    fig.tight_layout()
+    return _save(fig, path)

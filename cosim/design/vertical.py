@@ -8,15 +8,12 @@ import numpy as np
 
 from .errors import InfeasibleError, ParameterError
 from .geometry import straight_link_angles
-from .lp import fixed_spring_lp, min_feasible_mu, spring_lp
+from .lp import MU_HI, fixed_spring_lp, min_feasible_mu, spring_lp
 from .model import Model, straight_gravity
 from .params import RobotParams, check_mu
 from .springs import check_preload, stiffness_from_torque, torque_from_stiffness
 
 VERTICAL = math.pi / 2
-# A friction coefficient no wall reaches: the friction cones are open, the equilibrium
-# alone (and the drive limit) decides the forces.
-UNBOUNDED_MU = 10.0
 
 
 def _deg(values: object) -> list[float]:
@@ -267,7 +264,7 @@ def module_forces(params: RobotParams, stiffness: object, preload: object | None
     straight pipe: what the statics require, whatever the wall's mu (the friction cones
     are left open), within the drive limit. None when no equilibrium exists."""
     model, b, tau = _fixed_spring_problem(params, stiffness, preload, inclination, contacts)
-    lows = [fixed_spring_lp(model.eq, b, tau, model.contacts, UNBOUNDED_MU, obj, sharing=sharing)[0]
+    lows = [fixed_spring_lp(model.eq, b, tau, model.contacts, MU_HI, obj, sharing=sharing)[0]
             for obj in ("feasibility", "max_normal")]
     if not all(r.ok for r in lows):
         return None
