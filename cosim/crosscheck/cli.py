@@ -1,0 +1,116 @@
+"""`python -m cosim crosscheck mujoco [--json]`: the quasi-static design and the planar
+dynamics against a planar MuJoCo model of the robot (cosim.crosscheck.mujoco_check).
+
+Exit codes: 0 the experiments ran (their answers are in the output, not in the code),
+1 MuJoCo is missing or a model failed, 2 bad input.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+
+def _elbow_case(text: str) -> tuple[float, float]:
+    rc, colon, mu = text.partition(":")
+    try:
+        case = (float(rc), float(mu))
+    except ValueError:
+        case = None
+    if not colon or case is None or not all(math.isfinite(v) and v > 0 for v in case):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected RC:MU with both > 0, e.g. 0.06:0.7")
+    return case
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a friction coefficient > 0")
+    return value
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    group = subparsers.add_parser("crosscheck", help="cross-checks of the models with another engine (mujoco)",
+                                  description="Cross-checks of the project's models with another multibody engine.")
+    p = group.add_subparsers(dest="engine", metavar="ENGINE", required=True).add_parser(
+        "mujoco", help="vertical hold and 90 deg elbow runs in MuJoCo against the quasi-static design",
+        description="Build a planar MuJoCo model of the robot from the design parameters and the springs "
+                    "of the co-simulation (equal sharing at mu 0.5), hold it in a vertical pipe and drive it "
+                    "through vertical-to-horizontal elbows; compare with the quasi-static model.")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of the tables")
+    p.add_argument("--hold-mu", type=_positive, action="append", metavar="MU", dest="hold_mus",
+                   help="wall mu of a vertical hold (repeatable; default 0.5 and 0.3)")
+    p.add_argument("--elbow", type=_elbow_case, action="append", metavar="RC:MU", dest="elbows",
+                   help="inner-wall radius [m] and mu of an elbow run (repeatable; default 0.06:0.7 0.06:0.9 "
+                        "0.09:0.7 0.09:0.9)")
+    p.add_argument("--no-threshold", action="store_true", help="skip the bisection for the mu at which the hold fails")
+    p.add_argument("--no-fold-servo", action="store_true",
+                   help="skip the hold with the fold hinges on the co-simulation's SEA servos")
+    p.set_defaults(handler=main)
+
+
+def main(ns: argparse.Namespace) -> int:
+    from .mujoco_check import ELBOW_CASES, HOLD_MUS, CrosscheckError, run_all
+
+    try:
+        doc = run_all(hold_mus=tuple(ns.hold_mus or HOLD_MUS), elbow_cases=tuple(ns.elbows or ELBOW_CASES),
+                      threshold=not ns.no_threshold, fold_servo_hold=not ns.no_fold_servo)
+    except CrosscheckError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    print(json.dumps(doc, indent=2) if ns.json else report(doc))
+    return 0
+
+
+def _triple(values, scale: float = 1.0, fmt: str = "{:.3f}") -> str:
+    return " / ".join("-" if v is None else fmt.format(v * scale) for v in values)
+
+
+def _hold_rows(h: dict) -> list[str]:
+    """The lines of one vertical hold."""
+    m, qs = h["mujoco"], h["quasi_static"] or {}
+    at = h["quasi_static_at_mujoco_split"] or {}
+    none = [None] * 3
+    use = _triple(m["friction_use"], 1, "{:.2f}")
+    rows = [f"  mu {h['mu']:.2f}, fold hinges {h['fold_hinges']}: {'holds' if h['holds'] else 'SLIDES'}, "
+            f"slide {h['slide_m'] * 1e3:.2f} mm in {h['time_s']:.2f} s, "
+            f"deepest contact {h['max_penetration_m'] * 1e6:.1f} um",
+            f"    normal N    MuJoCo {_triple(m['normal_N'])}   quasi-static (equal) "
+            f"{_triple(qs.get('normal_N', none))}   at MuJoCo's split {_triple(at.get('normal_N', none))}",
+            f"    traction N  MuJoCo {_triple(m['traction_N'])} (total {m['traction_total_N']:.3f}, split "
+            f"{_triple(m['traction_share'], 100, '{:.1f}')} %)   quasi-static {_triple(qs.get('traction_N', none))}"]
+    if not h["at_rest"]:
+        rows.append(f"    not at rest ({h['final_speed_m_s']:+.3f} m/s): no static equilibrium to compare with; "
+                    f"friction use F/(mu N) {use}")
+    elif h["normal_rel_error"] is not None:
+        rows.append(f"    normal error vs equal sharing {_triple(h['normal_rel_error'], 100, '{:+.2f}')} %, "
+                    f"vs the quasi-static model at MuJoCo's split "
+                    f"{_triple(h['normal_rel_error_at_split'], 100, '{:+.3f}')} %; friction use F/(mu N) {use}")
+    return rows
+
+
+def report(doc: dict) -> str:
+    """The tables of a run_all record."""
+    holds = doc["vertical_hold"] + ([doc["vertical_hold_fold_servo"]] if "vertical_hold_fold_servo" in doc else [])
+    qs = next((h["quasi_static"] for h in holds if h["quasi_static"]), None)
+    lines = [f"MuJoCo {doc['mujoco_version']} cross-check; springs: equal traction sharing at mu {doc['design_mu']:g}"]
+    if qs:
+        lines.append(f"quasi-static need of these springs: mu >= {qs['mu_needed_equal']:.3f} (equal sharing), "
+                     f">= {qs['mu_needed_optimal']:.3f} (optimal sharing)")
+    lines += ["", "vertical hold (modules M1 / M2 / M3)"] + [row for h in holds for row in _hold_rows(h)]
+    thr = doc.get("hold_mu_threshold")
+    if thr and thr["holds_at"] is not None:
+        lines.append(f"  MuJoCo holds down to mu {thr['holds_at']:.3f} and slides at {thr['slides_at']:.3f}")
+    head = ("Rc m", "mu", "outcome", "distance m", "needed m", "time s", "fold deg", "slip m")
+    lines += ["", "elbow, vertical up to horizontal, M1/M3 on the inner wall",
+              "  " + " ".join(f"{h:>10}" for h in head)]
+    for e in doc["elbow_v2h"]:
+        cells = (f"{e['bend_radius_m']:.3f}", f"{e['mu']:.2f}", e["outcome"], f"{e['distance_m']:.3f}",
+                 f"{e['required_m']:.3f}", f"{e['time_s']:.2f}", f"{e['max_fold_deg']:.1f}",
+                 f"{e['max_wheel_slip_m']:.3f}")
+        lines.append("  " + " ".join(f"{c:>10}" for c in cells))
+    return "\n".join(lines)
