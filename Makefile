@@ -6,7 +6,7 @@ PY       := $(VENV)/bin/python
 STAMP    := $(VENV)/.installed
 COMPILER ?= pymoca
 
-.PHONY: setup fmus test cosim reproduce bench tune replay clean
+.PHONY: setup fmus test cosim reproduce bench tune elbow-map replay clean
 
 setup: $(STAMP)
 
@@ -52,6 +52,12 @@ bench: $(STAMP) fmus
 tune: $(STAMP) fmus
 	$(PY) -m cosim tune loops --out results/tuning
 	$(PY) -m cosim sweep small --out results/sweep_small
+
+# Elbow map: the dynamic co-simulation against the quasi-static elbow passage, 16 points
+# (Rc x spring ratio x mu, both directions) in parallel workers into results/elbow_map/;
+# drop --quick for the 240-point map.
+elbow-map: $(STAMP) fmus
+	$(PY) -m cosim elbow-map --quick
 
 # Replays the shipped CAN log of the horizontal scenario against the model and reports
 # where the drives' recorded feedback and the model's differ (bit for bit here).

@@ -14,7 +14,7 @@ import sys
 from cosim.command import add_debug, run_handler
 
 COMMAND_MODULES = ("cosim.design.cli", "cosim.cli_run", "cosim.tuning.cli_sweep", "cosim.tuning.cli_tune",
-                   "cosim.crosscheck.cli")
+                   "cosim.tuning.cli_elbow_map", "cosim.crosscheck.cli")
 
 
 def build_parser() -> argparse.ArgumentParser:

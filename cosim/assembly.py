@@ -215,7 +215,11 @@ def build(scn: Scenario) -> Assembly:
         springs = Springs(k, q0)
     else:
         springs = Springs.from_design(design)
-    dyn_kw = {"rigid_contacts": scn["robot"]["rigid_contacts"]}
+    if sp["moment_ratio"] != 1.0:
+        r = sp["moment_ratio"]
+        k1, k2, k3, k4 = springs.stiffness
+        springs = Springs((k1, k2 * r, k3 * r, k4), springs.preload)
+    dyn_kw = {"rigid_contacts": scn["robot"]["rigid_contacts"], "submodule_contacts": scn["robot"]["submodule_contacts"]}
     if scn["robot"]["joint_damping"] is not None:
         dyn_kw["joint_damping"] = scn["robot"]["joint_damping"]
     # The hinge end stop is the chassis' stopper: the robot model carries it (inside its

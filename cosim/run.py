@@ -157,10 +157,12 @@ def robot_span(p) -> float:
 
 def _design_contacts(asm: Assembly) -> int:
     """Contacts per module of the quasi-static model that matches the dynamic one: a
-    rigid module's wall contacts, else the foldable module's submodules (the paper's one
-    omniball per module leaves the fixed-spring forces over-determined)."""
+    rigid module's wall contacts, else the foldable module's submodules times their
+    contacts (n submodules with c contacts each touch where n c equal submodules would; the
+    paper's one omniball per module leaves the fixed-spring forces over-determined)."""
     rob = asm.scenario["robot"]
-    contacts = rob["rigid_contacts"] if rob["modules"] == "rigid" else asm.params.submodules
+    contacts = (rob["rigid_contacts"] if rob["modules"] == "rigid"
+                else asm.params.submodules * rob["submodule_contacts"])
     return contacts if contacts > 1 else asm.params.submodules
 
 

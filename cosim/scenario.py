@@ -49,6 +49,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "zigzag_side": Key(str, "left", choices=("left", "right", "inner"),
                            help="wall of M1 and M3 seen in the travel direction; 'inner': the inner wall of the first elbow (the paper's minimum-energy posture, reached by rolling the robot about the pipe axis)"),
         "rigid_contacts": Key(int, 1, 1, 5, help="wall contacts along a rigid module (1: the paper's omniball at its middle)"),
+        "submodule_contacts": Key(int, 1, 1, 3, help="wall contacts along each submodule of a foldable module (1: one omniball at its middle; 2-3: a contact line)"),
         "roll_start_deg": Key(NUM, 0.0, -180.0, 180.0,
                               help="initial roll of every module (0: hinges fold in the bend plane)"),
     },
@@ -59,6 +60,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
                        help="traction split the design assumes: 'equal' (what identical velocity-controlled drives make) or 'optimal' (the paper's LP)"),
         "stiffness_Nm_per_deg": Key(list, None, 0.0, help="explicit k1..k4 instead of the design (a torsion spring has k >= 0)"),
         "preload_deg": Key(list, None, -180.0, 180.0, help="relaxed angles q0 of J1..J4"),
+        "moment_ratio": Key(NUM, 1.0, 0.01, 100.0,
+                            help="J2 and J3 stiffness times this, J1 and J4 as they are: the spring moment "
+                                 "ratio (J2,3 : J1,4) of the springs, scaled"),
     },
     "gait": {
         "speed_m_s": Key(NUM, 0.5, -1.0, 1.0,

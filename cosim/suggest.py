@@ -20,4 +20,5 @@ def did_you_mean(name: str, candidates: Iterable[str], what: str = "name", *, n:
         return f" (there is no {what})"
     shown = ", ".join(f"'{c}'" for c in options[:12])
     more = f", ... ({len(options)} in all)" if len(options) > 12 else ""
-    return f" (valid {what}s: {shown}{more})"
+    plural = what[:-1] + "ies" if what.endswith("y") and what[-2:-1] not in "aeiou" else what + "s"
+    return f" (valid {plural}: {shown}{more})"

@@ -61,6 +61,12 @@ def _design_option(p: argparse.ArgumentParser | argparse._ArgumentGroup, flag: s
     p.add_argument(flag, dest="design:" + key, default=argparse.SUPPRESS, help=help, **kw)
 
 
+def _preload_option(p: argparse.ArgumentParser, help: str = "relaxed spring angles of J1..J4 [deg] (0 -90 -90 0)"
+                    ) -> None:
+    _design_option(p, "--preload-deg", "preload_deg", type=float, nargs=4, metavar=("Q1", "Q2", "Q3", "Q4"),
+                   help=help)
+
+
 def _settings(ns: argparse.Namespace) -> Settings:
     cli: dict[str, dict[str, object]] = {"robot": {}, "design": {}}
     for name, value in vars(ns).items():
@@ -342,9 +348,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="pipe inclination [deg]: 90 vertical climb (default), 0 horizontal")
     _design_option(v, "--contacts", "contacts", type=int,
                    help="contacts per module (1: the paper's model, default)")
-    _design_option(v, "--preload-deg", "preload_deg", type=float, nargs=4,
-                   metavar=("Q1", "Q2", "Q3", "Q4"),
-                   help="relaxed spring angles of J1..J4 [deg] (0 -90 -90 0)")
+    _preload_option(v)
     v.add_argument("--stiffness", **stiff,
                    help="check these springs [N m/deg] at --mu instead of designing")
     v.add_argument("--sharing", choices=("optimal", "equal"), default="optimal",
@@ -359,9 +363,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     _design_option(b, "--steps", "steps", type=int, help="positions phi (360)")
     _design_option(b, "--select-phi-deg", "select_phi_deg", type=float, nargs=2,
                    metavar=("LO", "HI"), help="phi range of the selection [deg] (0 150)")
-    _design_option(b, "--preload-deg", "preload_deg", type=float, nargs=4,
-                   metavar=("Q1", "Q2", "Q3", "Q4"),
-                   help="relaxed spring angles of J1..J4 [deg] (0 -90 -90 0)")
+    _preload_option(b)
     b.add_argument("--plot", metavar="FILE.png", default=None, help="draw k_j(phi)")
     b.add_argument("--no-check", action="store_true",
                    help="skip checking the selected springs at every phi")
@@ -374,9 +376,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                        help="quasi-static passage of a real 90 deg elbow (straight-arc-straight)")
     _design_option(e, "--bend-radius", "bend_radius", type=float,
                    help="inner-wall radius Rc of the elbow [m] (0.060)")
-    _design_option(e, "--preload-deg", "preload_deg", type=float, nargs=4,
-                   metavar=("Q1", "Q2", "Q3", "Q4"),
-                   help="relaxed spring angles of J1..J4 [deg] (0 -90 -90 0)")
+    _preload_option(e)
     e.add_argument("--direction", choices=("all", "v2h-up", "h2v-up", "v2h-down", "h2v-down"),
                    default="all", help="which elbow: vertical-to-horizontal or back, climbing or descending (all)")
     e.add_argument("--side", choices=("inner", "outer"), default="inner",
@@ -398,8 +398,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="pipe inclination [deg] (90)")
     _design_option(m, "--bend-radius", "bend_radius", type=float,
                    help="inner-wall radius for the plot's bend sweeps [m] (0.060)")
-    _design_option(m, "--preload-deg", "preload_deg", type=float, nargs=4,
-                   metavar=("Q1", "Q2", "Q3", "Q4"), help="relaxed angles for --stiffness")
+    _preload_option(m, help="relaxed angles for --stiffness")
     m.add_argument("--stiffness", **stiff,
                    help="evaluate these springs [N m/deg] instead of the design at --mu")
     m.add_argument("--plot", metavar="FILE.png", default=None,

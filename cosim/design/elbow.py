@@ -186,6 +186,7 @@ class ElbowPassage:
     s: np.ndarray                            # (n,) M1's leading end along its wall curve, m
     in_elbow: np.ndarray                     # (n,) bool: some submodule centre on the arc
     joint_angles: np.ndarray                 # (n, 4) q of J1..J4, rad
+    hinge_angles: np.ndarray                 # (n, 3 (submodules - 1)) fold hinges, module by module, rad
     torques: np.ndarray                      # (n, 4) smallest spring moments at mu (nan: none)
     springs: tuple[np.ndarray, np.ndarray] | None          # given (k, q0), N m/rad, rad
     mu_needed_springs: np.ndarray | None     # (n,) with the given springs, to MU_TOL above (inf: none)
@@ -223,6 +224,15 @@ class ElbowPassage:
 def _worst(a: np.ndarray) -> float | None:
     v = float(np.max(a))
     return v if math.isfinite(v) else None
+
+
+def centre_line_station(params: RobotParams, bend_radius: float, s: float, side: str = "inner",
+                        leg: float = LEG) -> float:
+    """Arc length along the pipe's centre line at the cross-section of M1's leading end at s
+    (what a pipe network measures), for an elbow whose first leg is `leg` long."""
+    a, _ = _tracks(params, bend_radius, 0.0, leg, side)
+    centre = _Track(np.zeros(2), 0.0, leg, bend_radius + params.pipe_diameter / 2, math.pi / 2)
+    return centre.across(s, a)
 
 
 def positions(params: RobotParams, bend_radius: float, leg: float, step: float) -> np.ndarray:
@@ -270,6 +280,7 @@ def elbow_passage(params: RobotParams | None = None, mu: float = 0.7, bend_radiu
         models.append(Model.of(params, post))
         inside.append(any(_on_arc(params, bend_radius, DIRECTIONS[direction], LEG, c) for c in post.body_com))
     q_plane = np.array([m.posture.spring_angles for m in models])
+    folds = sign * np.array([m.posture.hinge_angles for m in models])
     g = params.gravity * GRAVITY_DIRECTION
     bs = [m.eq.rhs(g) for m in models]
     torques = np.full((len(s_all), 4), np.nan)
@@ -299,7 +310,7 @@ def elbow_passage(params: RobotParams | None = None, mu: float = 0.7, bend_radiu
             passage = (kp, sign * q0p)
             passage_tau = sign * torque_from_stiffness(kp[None, :], q_plane, q0p[None, :])
     return ElbowPassage(params, direction, side, float(bend_radius), mu, s_all, np.array(inside),
-                        sign * q_plane, torques, given, need, holds, passage, passage_tau)
+                        sign * q_plane, folds, torques, given, need, holds, passage, passage_tau)
 
 
 def _on_arc(params: RobotParams, bend_radius: float, heading: float, leg: float,

@@ -87,6 +87,40 @@ def _rc_straight_end_joint(P: RobotParams) -> float | None:
     return 0.5 * (lo + hi)
 
 
+def _elbow_section(P: RobotParams, mu: float, rc: float, d) -> list[str]:
+    """The quasi-static passage of real 90 deg elbows with the vertical springs."""
+    from .elbow import DIRECTIONS, elbow_passage
+
+    L = ["### A real 90 deg elbow (beyond the paper's circle)", "",
+         f"The circle is not an elbow. `cosim design elbow` puts the robot into a straight leg, a quarter "
+         f"circle of inner-wall radius Rc = {rc:g} m and a straight leg, every submodule on its wall and the fold "
+         "hinges following it (quasistatic.md, section 2), and solves the LP at every 10 mm of travel: the "
+         f"friction the vertical springs designed above (mu = {mu:g}) need there, and one spring set that holds "
+         f"at every position at mu = {mu:g} (one LP in k and k q0, not the tau / deflection rule).", ""]
+    rows, worst = [], {}
+    for name in DIRECTIONS:
+        ep = elbow_passage(P, mu, rc, direction=name, springs=(d.stiffness, d.preload))
+        need = ep.mu_needed_springs
+        i = int(np.argmax(need))
+        worst[name] = need[i]
+        k = "no single set" if ep.passage is None else ", ".join(_f(v * math.pi / 180, 4) for v in ep.passage[0])
+        q0 = "-" if ep.passage is None else ", ".join(f"{math.degrees(v):.0f}" for v in ep.passage[1])
+        rows.append([name, "yes" if ep.holds[0] else "no", "yes" if ep.holds[-1] else "no",
+                     "none" if not math.isfinite(need[i]) else _f(float(need[i]), 3),
+                     f"{ep.s[i] - ep.s[0]:.2f}" + ("" if ep.in_elbow[i] else " (not in the arc)"), k, q0])
+    L += _table(["elbow (M1 leading)", "hold in the first leg", "in the last leg", "largest mu needed",
+                 "at travel [m]", "passage springs k [N m/deg]", "their q0 [deg]"], rows)
+    hardest = max(worst, key=lambda n: worst[n])
+    L += ["", f"With M1 leading, the climbing springs do not hold a descent (the legs heading down). The hardest "
+          f"elbow is {hardest}" + (" (no mu is enough)" if not math.isfinite(worst[hardest]) else "")
+          + ("; it is the case the paper's springs could not address." if hardest == "h2v-up" else ".")
+          + " A spring set for the whole passage exists wherever the last two columns are filled; its relaxed "
+          "angles reach the 180 deg bound (a spring preloaded by half a turn). The dynamic co-simulation and "
+          "MuJoCo pass elbows this model says the springs cannot hold: the robot lifts M2 off the outer wall "
+          "in the arc, a posture this fixed wall-following model does not have (docs/cosim.md, the elbow map).", ""]
+    return L
+
+
 def build_report(s: Settings) -> str:
     """The reproduction report for settings `s` (paper defaults unless overridden)."""
     P = s.robot
@@ -311,6 +345,8 @@ def build_report(s: Settings) -> str:
             f"{math.degrees(ph):.0f} deg), where the LP's optimal vertex changes within a few "
             "degrees: the closest our model comes to a sudden rise.")
     add("")
+
+    L += _elbow_section(P, mu, rc, d)
 
     # -- friction limit ------------------------------------------------------------
     add("## 3. Friction limit of the vertical springs (withheld in the paper)")

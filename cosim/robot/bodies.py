@@ -45,6 +45,7 @@ class Layout:
     kinds: tuple[str, str, str]
     submodules: int                     # bodies of a foldable module
     rigid_contacts: int                 # omniball contacts of a rigid module
+    submodule_contacts: int             # contacts of each submodule of a foldable module
     substeps: int                       # substeps per compiled block
     body_names: tuple[str, ...]
     body_module: tuple[int, ...]        # module index, -1 for links
@@ -57,7 +58,7 @@ class Layout:
 
     @classmethod
     def build(cls, kinds: object = "foldable", submodules: int = 3, rigid_contacts: int = 1,
-              substeps: int = 10) -> "Layout":
+              substeps: int = 10, submodule_contacts: int = 1) -> "Layout":
         ks = check_kinds(kinds)
         names, bmod, jnames, jmod, cnames, cbody, cfrac, cmod = ([] for _ in range(8))
         for i, kind in enumerate(ks):
@@ -66,10 +67,10 @@ class Layout:
                 b = len(names)
                 names.append(f"M{i + 1}.{s + 1}" if kind == "foldable" else f"M{i + 1}")
                 bmod.append(i)
-                if kind == "foldable":
-                    cnames.append(names[-1])
+                for k in range(submodule_contacts if kind == "foldable" else 0):
+                    cnames.append(names[-1] if submodule_contacts == 1 else f"{names[-1]}.c{k + 1}")
                     cbody.append(b)
-                    cfrac.append(0.5)
+                    cfrac.append((k + 0.5) / submodule_contacts)
                     cmod.append(i)
                 if s < nb - 1:
                     jnames.append(f"M{i + 1}.H{s + 1}")
@@ -88,7 +89,7 @@ class Layout:
                 jnames.append(f"J{2 * i + 2}")
                 jmod.append(-1)
         return cls(kinds=ks, submodules=int(submodules), rigid_contacts=int(rigid_contacts),
-                   substeps=int(substeps), body_names=tuple(names), body_module=tuple(bmod),
+                   submodule_contacts=int(submodule_contacts), substeps=int(substeps), body_names=tuple(names), body_module=tuple(bmod),
                    joint_names=tuple(jnames), joint_module=tuple(jmod),
                    contact_names=tuple(cnames), contact_body=tuple(cbody),
                    contact_frac=tuple(cfrac), contact_module=tuple(cmod))
@@ -131,7 +132,8 @@ class Layout:
     @property
     def key(self) -> dict:
         return {"kinds": list(self.kinds), "submodules": self.submodules,
-                "rigid_contacts": self.rigid_contacts, "substeps": self.substeps}
+                "rigid_contacts": self.rigid_contacts, "submodule_contacts": self.submodule_contacts,
+                "substeps": self.substeps}
 
     # ports -----------------------------------------------------------------------------
     def hinge_names(self) -> list[str]:

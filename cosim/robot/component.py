@@ -53,7 +53,7 @@ class RobotComponent:
         self.springs = springs if isinstance(springs, Springs) else Springs.from_design(springs)
         self.name = name
         self.layout = Layout.build(kinds, self.robot.submodules, self.dyn.rigid_contacts,
-                                   self.dyn.substeps)
+                                   self.dyn.substeps, self.dyn.submodule_contacts)
         lay = self.layout
         if backend == "c":
             self._blk: CompiledBlock | CasadiBlock = CompiledBlock(lay, build_dir)
@@ -112,9 +112,10 @@ class RobotComponent:
         """Change numeric parameters without recompiling (structure must stay the same)."""
         robot = self.robot if robot is None else robot
         dyn = self.dyn if dynamics is None else dynamics
-        if (dyn.substeps, dyn.rigid_contacts) != (self.dyn.substeps, self.dyn.rigid_contacts) \
+        structure = ("substeps", "rigid_contacts", "submodule_contacts")
+        if any(getattr(dyn, k) != getattr(self.dyn, k) for k in structure) \
                 or robot.submodules != self.robot.submodules:
-            raise RobotParameterError("substeps, rigid_contacts and submodules are structural: "
+            raise RobotParameterError("substeps, rigid_contacts, submodule_contacts and submodules are structural: "
                                       "create a new RobotComponent to change them")
         check_geometry(robot)
         springs = self.springs if springs is None else springs

@@ -71,6 +71,8 @@ class DynamicsParams:
       substeps            5: substeps per compiled block (one 1 ms communication step).
       rigid_contacts      1: omniball contacts of a rigid module (1 = the paper's model,
                           one contact at the module middle; n = n equally spaced).
+      submodule_contacts  1: contacts of each submodule of a foldable module (1 = one
+                          omniball at its middle; n = n equally spaced along it).
       gravity_direction   (0, -1): unit vector; magnitude is RobotParams.gravity.
     """
 
@@ -96,6 +98,7 @@ class DynamicsParams:
     substep: float = 2.0e-4
     substeps: int = 5
     rigid_contacts: int = 1
+    submodule_contacts: int = 1
     gravity_direction: tuple[float, float] = (0.0, -1.0)
 
     def __post_init__(self) -> None:
@@ -117,7 +120,7 @@ class DynamicsParams:
         if self.roll_inertia is not None and not (self.roll_inertia > 0):
             raise RobotParameterError(
                 f"roll_inertia must be > 0 (or None for a solid cylinder), got {self.roll_inertia!r}")
-        for name in ("substeps", "rigid_contacts"):
+        for name in ("substeps", "rigid_contacts", "submodule_contacts"):
             v = getattr(self, name)
             if not (isinstance(v, int) and v >= 1):
                 raise RobotParameterError(f"{name} must be an integer >= 1, got {v!r}")

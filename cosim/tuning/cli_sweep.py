@@ -30,6 +30,12 @@ def register(subparsers) -> None:
     p.set_defaults(handler=main)
 
 
+def interrupted() -> int:
+    """Ctrl-C during a sweep: what is kept and how to go on; exit code 130."""
+    print("\ninterrupted: the finished runs are in the journal; rerun the same command to resume", file=sys.stderr)
+    return 130
+
+
 def _bench(study) -> int:
     from cosim.tuning.sweep import points_per_minute, tasks
 
@@ -65,9 +71,7 @@ def main(ns: argparse.Namespace) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("\ninterrupted: the finished runs are in the journal; rerun the same command to resume",
-              file=sys.stderr)
-        return 130
+        return interrupted()
     except (OSError, RuntimeError) as exc:  # a dead worker process, an unreachable scheduler
         print(f"error: the sweep stopped: {type(exc).__name__}: {exc}\nThe finished runs are in the journal; "
               "rerun the same command to resume.", file=sys.stderr)

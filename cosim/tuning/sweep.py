@@ -132,8 +132,9 @@ def cosimulate(scn: Any, out_dir: Path) -> dict[str, Any]:
 
 
 def flatten(summary: dict[str, Any]) -> dict[str, Any]:
-    """A run's summary as table columns: figures, then <check>.passed/.value/.limit and
-    the check's other scalar figures (<check>.<name>).
+    """A run's summary as table columns: figures (with any a runner adds in
+    summary["figures"]), then <check>.passed/.value/.limit and the check's other scalar
+    figures (<check>.<name>).
 
     An invalid run (it broke a physical invariant: cosim.invariants) is a failed design
     point, not an error of the tool: it has no checks, all_passed and as_expected are
@@ -149,6 +150,7 @@ def flatten(summary: dict[str, Any]) -> dict[str, Any]:
            "design_mu": summary.get("springs", {}).get("design_mu"),
            "wall_time_s": summary.get("wall_time_s"), "setup_time_s": summary.get("setup_time_s"),
            "real_time_factor": summary.get("real_time_factor")}
+    row.update(summary.get("figures", {}))   # a runner's own figures (cosim.tuning.elbow_map)
     for name, c in checks.items():
         row[f"{name}.passed"] = bool(c.get("passed"))
         row[f"{name}.value"] = c.get("value")

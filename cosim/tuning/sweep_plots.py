@@ -273,3 +273,51 @@ def plot_sweep(rows: list[dict[str, Any]], study: Study, out: Path) -> dict[str,
     out = Path(out)
     return {name: fn(rows, study, out) for name, fn in
             (("pass_region", pass_region), ("pareto", pareto), ("slip_vs_mu", slip_vs_mu))}
+
+
+_OUTCOME_COLOR = {"pass": "tab:green", "stall": "tab:red", "invalid": "0.6"}
+
+
+def plot_elbow_map(doc: dict[str, Any], path: Path) -> Path:
+    """The elbow map (cosim.tuning.elbow_map): one panel per direction and spring ratio,
+    Rc across, mu up; the large disc is the dynamic run, the small square inside it the
+    quasi-static passage, a black ring where the two disagree."""
+    pts = [p for p in doc["points"] if "error" not in p]
+    directions = sorted({p["direction"] for p in pts})
+    ratios = sorted({p["spring_ratio"] for p in pts})
+    if not pts:
+        fig, ax = plt.subplots(figsize=(5, 2))
+        ax.text(0.5, 0.5, "no run finished", ha="center", va="center")
+        ax.axis("off")
+    else:
+        fig, axes = plt.subplots(len(directions), len(ratios), figsize=(3.2 * len(ratios) + 1, 3.0 * len(directions) + 1),
+                                 squeeze=False, sharex=True, sharey=True)
+        for i, d in enumerate(directions):
+            for j, r in enumerate(ratios):
+                ax = axes[i][j]
+                sel = [p for p in pts if p["direction"] == d and p["spring_ratio"] == r]
+                for p in sel:
+                    ax.scatter(p["Rc_m"], p["mu"], s=260, color=_OUTCOME_COLOR[p["dynamic"]],
+                               edgecolors="k" if p["dynamic"] != p["quasi_static"] else "none", linewidths=2)
+                    ax.scatter(p["Rc_m"], p["mu"], s=45, marker="s", color=_OUTCOME_COLOR[p["quasi_static"]],
+                               edgecolors="w", linewidths=0.8)
+                ax.set_title(f"{d}, J2,3 : J1,4 x {r:g}", fontsize=9)
+                ax.grid(alpha=0.3)
+                if i == len(directions) - 1:
+                    ax.set_xlabel("inner-wall radius Rc [m]")
+                if j == 0:
+                    ax.set_ylabel("wall mu")
+        handles = [plt.Line2D([], [], ls="", marker="o", ms=12, color=c, label=f"dynamic {o}")
+                   for o, c in _OUTCOME_COLOR.items()]
+        handles += [plt.Line2D([], [], ls="", marker="s", ms=6, color=_OUTCOME_COLOR[o], label=f"quasi-static {o}")
+                    for o in ("pass", "stall")]
+        handles.append(plt.Line2D([], [], ls="", marker="o", ms=12, mfc="none", mec="k", mew=2, label="disagree"))
+        fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
+        agree = doc.get("agreement")
+        fig.suptitle("Through a 90 deg elbow: dynamic co-simulation vs quasi-static passage"
+                     + ("" if agree is None else f" (agree on {agree:.0%} of {doc['valid_points']} points)"), fontsize=10)
+        fig.tight_layout(rect=(0, 0.06, 1, 0.95))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

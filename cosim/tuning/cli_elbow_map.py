@@ -1,0 +1,78 @@
+"""`python -m cosim elbow-map [--quick] [--json]`: the dynamic co-simulation and the
+quasi-static elbow passage over Rc x spring moment ratio x mu, both elbow directions
+(cosim.tuning.elbow_map), run by the sweep machinery into a resumable directory."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+DEFAULT_OUT = Path(__file__).resolve().parents[2] / "results" / "elbow_map"
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "elbow-map", help="pass or stall through 90 deg elbows: dynamic co-simulation vs quasi-static passage",
+        description="Co-simulate the robot through 90 deg elbows (vertical to horizontal and back up) over "
+                    "inner-wall radius x spring moment ratio (J2,3 : J1,4) x wall mu, with the quasi-static "
+                    "elbow passage of the same springs beside each point. Rerunning into the same --out resumes.")
+    p.add_argument("--quick", action="store_true", help="the 16-point map (cosim/tuning/studies/elbow_map_quick.toml)")
+    p.add_argument("--study", type=Path, default=None, help="another grid: a study file over elbow scenarios")
+    p.add_argument("--json", action="store_true", help="print the map as one JSON object")
+    p.add_argument("--out", type=Path, default=None, help="output directory (default results/elbow_map/<study name>)")
+    p.add_argument("--workers", type=int, default=None, help="worker processes (default: one per CPU)")
+    p.add_argument("--scheduler", metavar="ADDRESS", default=None, help="run on this Dask scheduler instead")
+    p.add_argument("--restart", action="store_true", help="start over in --out (the old journal is kept)")
+    p.set_defaults(handler=main)
+
+
+def main(ns: argparse.Namespace) -> int:
+    from cosim.tuning.cli_sweep import interrupted
+    from cosim.tuning.elbow_map import elbow_runner, load_study, points
+    from cosim.tuning.study import StudyError
+    from cosim.tuning.sweep import run_sweep
+
+    if ns.workers is not None and ns.workers < 1:
+        print(f"error: --workers must be >= 1, got {ns.workers}", file=sys.stderr)
+        return 2
+    try:
+        study = load_study(ns.quick, ns.study)
+        out = ns.out or DEFAULT_OUT / study.name
+        res = run_sweep(study, out, workers=ns.workers, scheduler=ns.scheduler, restart=ns.restart,
+                        runner=elbow_runner, progress=not ns.json)
+    except StudyError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return interrupted()
+    doc = points(res.rows, study)
+    from cosim.master.results import write_json
+    from cosim.tuning.sweep_plots import plot_elbow_map
+
+    write_json(out / "elbow_map.json", doc)
+    png = plot_elbow_map(doc, out / "elbow_map.png")
+    if ns.json:
+        print(json.dumps(doc, indent=2))
+    else:
+        print(report(doc, res, png))
+    return 0 if doc["valid_points"] else 1
+
+
+def report(doc: dict, res, png: Path) -> str:
+    head = f"{'direction':>9} {'Rc m':>7} {'ratio':>6} {'mu':>5} {'dynamic':>8} {'quasi-static':>12} {'qs mu need':>10}"
+    lines = [head]
+    for p in doc["points"]:
+        if "error" in p:
+            lines.append(f"  point {p['point']} {p['scenario']}: ERROR {p['error'][:150]}")
+            continue
+        need = "none" if p["qs_mu_needed"] is None else f"{p['qs_mu_needed']:.2f}"
+        mark = "" if p["dynamic"] == p["quasi_static"] else "   <- disagree"
+        lines.append(f"{p['direction']:>9} {p['Rc_m']:7.4f} {p['spring_ratio']:6.2f} {p['mu']:5.2f} "
+                     f"{p['dynamic']:>8} {p['quasi_static']:>12} {need:>10}{mark}")
+    agree = "-" if doc["agreement"] is None else f"{doc['agreement']:.2f}"
+    lines.append(f"\n{doc['valid_points']} valid points ({doc['invalid_points']} invalid, {doc['failed_points']} failed "
+                 f"to run); the two models agree on {agree} of the valid points; {res.ran} run now, {res.skipped} "
+                 f"from the journal, {res.elapsed_s:.0f} s")
+    lines.append(f"map: {png}\ntable: {res.out_dir / 'results.csv'}")
+    return "\n".join(lines)
