@@ -40,7 +40,7 @@ def main(ns: argparse.Namespace) -> int:
         study = load_study(ns.quick, ns.study)
         out = ns.out or DEFAULT_OUT / study.name
         res = run_sweep(study, out, workers=ns.workers, scheduler=ns.scheduler, restart=ns.restart,
-                        runner=elbow_runner, progress=not ns.json)
+                        runner=elbow_runner, progress=True)   # on stderr: the JSON on stdout stays clean
     except StudyError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

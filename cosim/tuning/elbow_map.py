@@ -77,7 +77,8 @@ def elbow_case(scn: Any) -> ElbowCase:
     D = float(seg.diameter)
     params = dataclasses.replace(RobotParams(), pipe_diameter=D)
     required = elbow.s_end - scn["robot"]["start_s"] + straight_length(params)
-    return ElbowCase(bend_radius=float(seg.bend_radius - D / 2), side="inner" if inner else "outer",
+    # Rc to the picometre: the network stores the centre-line radius, Rc + D/2.
+    return ElbowCase(bend_radius=round(float(seg.bend_radius - D / 2), 12), side="inner" if inner else "outer",
                      direction=_elbow_direction(elbow.direction_start, seg.angle), required=float(required),
                      diameter=D, mu=float(seg.mu), elbow_start=float(elbow.s_start))
 
@@ -178,7 +179,8 @@ def points(rows: list[dict[str, Any]], study: Study) -> dict[str, Any]:
                     "mu": r.get("pipe.mu"), "direction": r["direction"], "dynamic": r["dynamic"],
                     "quasi_static": r["quasi_static"], "distance_m": r.get("distance_m"),
                     "required_m": r["required_m"], "qs_mu_needed": r.get("qs_mu_needed"),
-                    "scenario": r["scenario"], **{k: v for k, v in r.items() if k.startswith(("qs_", "dyn_"))}})
+                    "scenario": r["scenario"], **({"invalid": r.get("invalid")} if r["dynamic"] == "invalid" else {}),
+                    **{k: v for k, v in r.items() if k.startswith(("qs_", "dyn_"))}})
     valid = [p for p in out if p.get("dynamic") in OUTCOMES]
     agree = sum(p["dynamic"] == p["quasi_static"] for p in valid)
     return {"points": out, "agreement": agree / len(valid) if valid else None, "valid_points": len(valid),
