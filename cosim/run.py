@@ -4,7 +4,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import os
 import time
 from pathlib import Path
 from typing import Any
@@ -13,6 +12,7 @@ import numpy as np
 
 from cosim import checks
 from cosim.assembly import DEFAULT_DESIGN_MU, Assembly, build, straight_length
+from cosim.command import OutputError, check_output_dir
 from cosim.design.vertical import friction_needed, module_forces, spring_moments
 from cosim.master import (DiskFullError, InvariantViolation, Master, iter_results, read_results, results_info,
                           write_json)
@@ -40,27 +40,17 @@ RUN_FILES = ("results.h5", "results.csv", "results.npz", "config.json", "version
 MAX_SNAPSHOTS = 64
 
 
-class OutputError(ValueError):
-    """The output directory cannot be used; the message says why."""
-
-
 def prepare_run_dir(out: Path) -> Path:
     """Make out a clean directory for a run: created if needed, writable, and without the
     files of an earlier run (RUN_FILES). Raises OutputError."""
-    where = f"output directory {out}"
+    check_output_dir(out, "output directory")
     try:
-        if out.exists() and not out.is_dir():
-            raise OutputError(f"{where} is a file, not a directory: choose another --out")
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / f".write-test-{os.getpid()}"
-        probe.write_bytes(b"")
-        probe.unlink()
         for pattern in RUN_FILES:
             for f in out.glob(pattern):
                 if f.is_file():
                     f.unlink()
     except OSError as exc:
-        raise OutputError(f"{where} cannot be used: {exc.strerror or exc}") from None
+        raise OutputError(f"output directory {out} cannot be used: {exc.strerror or exc}") from None
     return out
 
 

@@ -165,3 +165,32 @@ class DuckSpring:
 
     def terminate(self):
         pass
+
+
+VERTICAL = """
+[scenario]
+duration_s = {duration}
+[pipe]
+direction_deg = 90.0
+diameter = 0.075
+mu = {mu}
+[[pipe.segment]]
+type = "straight"
+length = {length}
+[robot]
+start_s = {start}
+modules = "rigid"
+rigid_contacts = 3
+[gait]
+speed_m_s = 0.5
+ramp_s = 0.2
+"""
+
+
+def vertical(tmp_path: Path, name: str, extra: str = "", *, duration: float = 1.0, mu: float = 0.7,
+             length: float = 2.0, start: float = 0.6) -> Path:
+    """A vertical climb of rigid modules (three contacts each) written as a scenario file;
+    `extra` is TOML appended to it."""
+    p = tmp_path / f"{name}.toml"
+    p.write_text(VERTICAL.format(duration=duration, mu=mu, length=length, start=start) + extra)
+    return p

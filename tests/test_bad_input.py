@@ -169,3 +169,30 @@ def test_bad_input_leaves_an_earlier_run_alone(tmp_path: Path) -> None:
     bad.write_text(good.read_text() + "[actuators.DriveMotor]\ntau_max = 0.0\n")
     one_line_exit_2(command("run", str(bad), "--out", str(out)), "tau_max = 0 is outside the allowed range")
     assert sorted(p.name for p in out.iterdir()) == before
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["design", "bend", "--steps", "36", "--plot", "{file}/k.png"], "--plot"),
+    (["design", "elbow", "--step", "0.04", "--plot", "{dir}"], "is a directory"),
+    (["design", "report", "--out", "{file}/r.md"], "--out"),
+    (["elbow-map", "--quick", "--out", "{file}"], "is a file, not a directory"),
+    (["sweep", "small", "--out", "{file}"], "is a file, not a directory"),
+])
+def test_unwritable_outputs_are_refused_before_the_work(tmp_path: Path, args: list, needle: str) -> None:
+    f = tmp_path / "a-file"
+    f.write_text("x")
+    proc = command(*(a.format(file=f, dir=tmp_path) for a in args))
+    one_line_exit_2(proc, needle)
+    assert f.read_text() == "x"
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["design", "vertical", "--stiffness", "-0.01", "0.01", "0.01", "0.01"], "k >= 0"),
+    (["design", "elbow", "--stiffness", "0.01", "0.01", "nan", "0.01"], "k >= 0"),
+    (["design", "elbow", "--step", "0.5"], "a submodule's length"),
+    (["design", "vertical", "--stiffness", "0.01", "0.01", "0.01", "0.01", "--preload-deg", "0", "0", "0", "400"],
+     "400 deg"),
+    (["crosscheck", "mujoco", "--elbow", "0.06:50"], "0 < mu <= 2"),
+])
+def test_non_physical_springs_steps_and_friction_are_refused(args: list, needle: str) -> None:
+    one_line_exit_2(command(*args), needle)

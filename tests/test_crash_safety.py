@@ -18,32 +18,11 @@ import pytest
 
 from cosim.master import read_results
 from cosim.master.results import ResultWriter, read_units, write_json
+from master_helpers import vertical
 
 ROOT = Path(__file__).resolve().parents[1]
-LONG = """
-[scenario]
-duration_s = {duration}
-[pipe]
-direction_deg = 90.0
-diameter = 0.075
-mu = 0.7
-[[pipe.segment]]
-type = "straight"
-length = 40.0
-[robot]
-start_s = 0.6
-modules = "rigid"
-rigid_contacts = 3
-[gait]
-speed_m_s = 0.5
-ramp_s = 0.2
-"""
-
-
 def _scenario(tmp_path: Path, duration: float = 60.0) -> Path:
-    p = tmp_path / "long.toml"
-    p.write_text(LONG.format(duration=duration))
-    return p
+    return vertical(tmp_path, "long", duration=duration, length=40.0)
 
 
 def _start(tmp_path: Path, out: Path, **kw) -> subprocess.Popen:

@@ -94,7 +94,7 @@ def test_outer_side_is_the_mirrored_robot():
     # M1/M3 on the outer wall is the robot rolled half a turn: in the straight leg its
     # joint angles, in the robot's own convention, are those of the inner side.
     d = vertical_design(P, 0.7)
-    a, b = (elbow_passage(P, 0.7, RC, direction="v2h-up", side=side, step=0.2, springs=(d.stiffness, d.preload),
+    a, b = (elbow_passage(P, 0.7, RC, direction="v2h-up", side=side, step=0.04, springs=(d.stiffness, d.preload),
                           design=False) for side in ("inner", "outer"))
     assert a.joint_angles[0] == pytest.approx(b.joint_angles[0], abs=1e-12)
     assert a.mu_needed_springs[0] == pytest.approx(b.mu_needed_springs[0], abs=1e-9)
@@ -120,12 +120,12 @@ def test_bad_inputs_are_refused():
     with pytest.raises(ParameterError, match="direction"):
         elbow_posture(P, RC, 1.0, direction="sideways")
     with pytest.raises(PostureError, match=r"Rc >= 0\.05"):
-        elbow_passage(P, 0.7, 0.03, step=0.05)
+        elbow_passage(P, 0.7, 0.03, step=0.04)
 
 
 def test_cli_json_and_plot(capsys, tmp_path):
     png = tmp_path / "elbow.png"
-    code = main(["design", "elbow", "--json", "--direction", "h2v-up", "--step", "0.05", "--plot", str(png)])
+    code = main(["design", "elbow", "--json", "--direction", "h2v-up", "--step", "0.04", "--plot", str(png)])
     out = json.loads(capsys.readouterr().out)
     assert code == 0 and png.stat().st_size > 10_000
     (p,) = out["passages"]
@@ -135,6 +135,6 @@ def test_cli_json_and_plot(capsys, tmp_path):
 
 
 def test_cli_bad_radius_is_one_line(capsys):
-    assert main(["design", "elbow", "--bend-radius", "0.03", "--step", "0.05"]) == 2
+    assert main(["design", "elbow", "--bend-radius", "0.03", "--step", "0.04"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "Rc >=" in err[0]

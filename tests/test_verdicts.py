@@ -17,35 +17,9 @@ from cosim import scenario as S
 from cosim.assembly import build, straight_length
 from cosim.design import RobotParams
 from cosim.master import InvariantViolation, read_results
+from master_helpers import vertical
 
 ROOT = Path(__file__).resolve().parents[1]
-VERTICAL = """
-[scenario]
-duration_s = {duration}
-[pipe]
-direction_deg = 90.0
-diameter = 0.075
-mu = {mu}
-[[pipe.segment]]
-type = "straight"
-length = {length}
-[robot]
-start_s = {start}
-modules = "rigid"
-rigid_contacts = 3
-[gait]
-speed_m_s = 0.5
-ramp_s = 0.2
-"""
-
-
-def vertical(tmp_path: Path, name: str, extra: str = "", *, duration: float = 1.0, mu: float = 0.7,
-             length: float = 2.0, start: float = 0.6) -> Path:
-    p = tmp_path / f"{name}.toml"
-    p.write_text(VERTICAL.format(duration=duration, mu=mu, length=length, start=start) + extra)
-    return p
-
-
 def cosim(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "cosim", *args], capture_output=True, text=True, cwd=ROOT)
 

@@ -12,25 +12,26 @@ import math
 import sys
 
 
+def _mu(text: str) -> float:
+    """A wall mu as the pipe networks allow it (cosim.pipe.segments.check_mu)."""
+    from cosim.pipe.errors import PipeSpecError
+    from cosim.pipe.segments import check_mu
+
+    try:
+        return check_mu(float(text))
+    except (ValueError, PipeSpecError) as exc:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a friction coefficient: {exc}") from None
+
+
 def _elbow_case(text: str) -> tuple[float, float]:
     rc, colon, mu = text.partition(":")
     try:
-        case = (float(rc), float(mu))
+        radius = float(rc)
     except ValueError:
-        case = None
-    if not colon or case is None or not all(math.isfinite(v) and v > 0 for v in case):
-        raise argparse.ArgumentTypeError(f"{text!r}: expected RC:MU with both > 0, e.g. 0.06:0.7")
-    return case
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"{text!r}: expected a friction coefficient > 0")
-    return value
+        radius = math.nan
+    if not colon or not (math.isfinite(radius) and radius > 0):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected RC:MU with Rc > 0 m, e.g. 0.06:0.7")
+    return radius, _mu(mu)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -42,7 +43,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "of the co-simulation (equal sharing at mu 0.5), hold it in a vertical pipe and drive it "
                     "through vertical-to-horizontal elbows; compare with the quasi-static model.")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the tables")
-    p.add_argument("--hold-mu", type=_positive, action="append", metavar="MU", dest="hold_mus",
+    p.add_argument("--hold-mu", type=_mu, action="append", metavar="MU", dest="hold_mus",
                    help="wall mu of a vertical hold (repeatable; default 0.5 and 0.3)")
     p.add_argument("--elbow", type=_elbow_case, action="append", metavar="RC:MU", dest="elbows",
                    help="inner-wall radius [m] and mu of an elbow run (repeatable; default 0.06:0.7 0.06:0.9 "

@@ -15,6 +15,8 @@ from typing import Callable
 
 import numpy as np
 
+from cosim.command import check_output_file
+
 from .config import Settings, build_settings, read_toml
 from .errors import DesignError, InfeasibleError
 
@@ -96,6 +98,13 @@ def _guard(run: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Names
             print(f"error: {exc}", file=sys.stderr)
             return 2
     return wrapped
+
+
+def _outputs(ns: argparse.Namespace, *names: str) -> None:
+    """Refuse an output file that cannot be written before the work that fills it."""
+    for name in names:
+        if getattr(ns, name):
+            check_output_file(getattr(ns, name), "--" + name.replace("_", "-"))
 
 
 def _print_json(obj: dict) -> None:
@@ -182,6 +191,7 @@ def _run_vertical(ns: argparse.Namespace) -> int:
 def _run_bend(ns: argparse.Namespace) -> int:
     from .sweep import bend_sweep
     s = _settings(ns)
+    _outputs(ns, "plot", "rc_plot")
     sw = bend_sweep(s.robot, s.mu, s.bend_radius, steps=s.steps, select_range=s.select_phi,
                     preload=s.preload, check=not ns.no_check)
     rc = None
@@ -247,6 +257,7 @@ def _run_elbow(ns: argparse.Namespace) -> int:
     from .elbow import DIRECTIONS, elbow_passage
     from .vertical import vertical_design
     s = _settings(ns)
+    _outputs(ns, "plot")
     if ns.stiffness is not None:
         springs, label = (np.asarray(ns.stiffness) * 180 / math.pi, s.preload), "given springs"
     else:
@@ -288,6 +299,7 @@ def _run_mu_lim(ns: argparse.Namespace) -> int:
     from .friction import friction_limit, paper_springs_limit
     from .vertical import spring_moments
     s = _settings(ns)
+    _outputs(ns, "plot")
     torques = None
     if ns.stiffness is not None:
         k = np.asarray(ns.stiffness) * 180 / math.pi      # N m/deg -> N m/rad
@@ -327,6 +339,7 @@ def _run_mu_lim(ns: argparse.Namespace) -> int:
 def _run_report(ns: argparse.Namespace) -> int:
     from .report import write_report
     s = _settings(ns)
+    _outputs(ns, "out")
     path = write_report(s, ns.out)
     print(f"reproduction report written to {path}")
     return 0

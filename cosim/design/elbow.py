@@ -34,7 +34,7 @@ from .geometry import Posture, _build
 from .lp import MU_HI, TIGHT, fixed_spring_lp, passage_spring_lp, spring_lp
 from .model import Model
 from .params import RobotParams, check_mu
-from .springs import check_preload, torque_from_stiffness
+from .springs import check_preload, check_stiffness, torque_from_stiffness
 
 # The four elbows as the heading of the first leg (rad); every one turns left by 90 deg.
 DIRECTIONS = {"v2h-up": math.pi / 2, "h2v-up": 0.0, "v2h-down": -math.pi / 2, "h2v-down": math.pi}
@@ -140,7 +140,7 @@ def _lead_behind(params: RobotParams, track: _Track, joint: np.ndarray, start: f
 
 
 def elbow_posture(params: RobotParams, bend_radius: float, s: float, *, direction: str = "v2h-up",
-                  side: str = "inner", leg: float = 1.0, submodules: int | None = None) -> Posture:
+                  side: str = "inner", leg: float = LEG, submodules: int | None = None) -> Posture:
     """The robot in the elbow with M1's leading end at arc length s of its wall's curve."""
     if direction not in DIRECTIONS:
         raise ParameterError(f"direction must be one of {', '.join(DIRECTIONS)}, got {direction!r}")
@@ -268,8 +268,10 @@ def elbow_passage(params: RobotParams | None = None, mu: float = 0.7, bend_radiu
     mirrored, so its joint angles and moments change sign (sign below)."""
     params = RobotParams() if params is None else params
     mu = check_mu(mu)
-    if not (math.isfinite(step) and step > 0):
-        raise ParameterError(f"step must be a positive length in m, got {step!r}")
+    ls = params.module_length / params.submodules
+    if not (math.isfinite(step) and 0 < step <= ls):
+        raise ParameterError(f"step must be a length in (0, {ls:.4g}] m (a submodule's length: every submodule "
+                             f"must be seen entering the arc), got {step!r}")
     if not (math.isfinite(bend_radius) and bend_radius > 0):
         raise ParameterError(f"bend radius Rc (inner-wall radius) must be a finite number > 0 m, got {bend_radius!r}")
     sign = 1.0 if side == "inner" else -1.0
@@ -290,7 +292,7 @@ def elbow_passage(params: RobotParams | None = None, mu: float = 0.7, bend_radiu
             torques[i] = sign * r.x[m.eq.tau]
     given = need = holds = None
     if springs is not None:
-        given = (np.asarray(springs[0], float), np.array(check_preload(springs[1])))
+        given = (check_stiffness(springs[0]), np.array(check_preload(springs[1])))
         k, q0_plane = given[0], sign * given[1]
 
         def feasible(i: int, x: float) -> bool:

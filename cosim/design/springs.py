@@ -42,9 +42,21 @@ def check_preload(preload: object | None) -> tuple[float, float, float, float]:
     except (TypeError, ValueError):
         raise ParameterError(f"preload must be 4 angles, got {preload!r}") from None
     if len(q0) != 4 or not all(math.isfinite(v) and abs(v) <= math.pi for v in q0):
-        raise ParameterError(
-            f"preload must be 4 relaxed joint angles within +-180 deg (J1..J4), got {preload!r}")
+        raise ParameterError("preload must be 4 relaxed joint angles within +-180 deg (J1..J4), got "
+                             + ", ".join(f"{math.degrees(v):g}" for v in q0) + " deg")
     return q0  # type: ignore[return-value]
+
+
+def check_stiffness(stiffness: object) -> np.ndarray:
+    """Validate 4 torsion-spring stiffnesses (N m/rad): finite and >= 0."""
+    try:
+        k = np.array([float(v) for v in stiffness], dtype=float)  # type: ignore[union-attr]
+    except (TypeError, ValueError):
+        raise ParameterError(f"stiffness must be 4 values (J1..J4), got {stiffness!r}") from None
+    if k.shape != (4,) or not np.all(np.isfinite(k)) or np.any(k < 0):
+        raise ParameterError("stiffness must be 4 finite values >= 0 (a torsion spring has k >= 0; J1..J4), got "
+                             + ", ".join(f"{v * math.pi / 180:g}" for v in k) + " N m/deg")
+    return k
 
 
 def stiffness_from_torque(tau: np.ndarray, q: np.ndarray, q0: np.ndarray) -> np.ndarray:

@@ -11,7 +11,7 @@ from .geometry import straight_link_angles
 from .lp import MU_HI, fixed_spring_lp, min_feasible_mu, spring_lp
 from .model import Model, straight_gravity
 from .params import RobotParams, check_mu
-from .springs import check_preload, stiffness_from_torque, torque_from_stiffness
+from .springs import check_preload, check_stiffness, stiffness_from_torque, torque_from_stiffness
 
 VERTICAL = math.pi / 2
 
@@ -149,7 +149,7 @@ def spring_moments(params: RobotParams, stiffness: object, preload: object) -> n
     """Moments (N m) of springs k (N m/rad) relaxed at `preload` (rad) in the straight-pipe
     posture of params.pipe_diameter: tau = k (q0 - q(D))."""
     q = Model.straight(params, 1).posture.spring_angles
-    return torque_from_stiffness(np.asarray(stiffness, float), q, np.asarray(preload, float))
+    return torque_from_stiffness(check_stiffness(stiffness), q, np.array(check_preload(preload)))
 
 
 @dataclass(frozen=True)
@@ -182,9 +182,7 @@ def _fixed_spring_problem(params: RobotParams, stiffness: object, preload: objec
                           inclination: float, contacts: int | None
                           ) -> tuple[Model, np.ndarray, np.ndarray]:
     q0 = np.array(check_preload(preload))
-    k = np.asarray(stiffness, dtype=float).ravel()
-    if k.shape != (4,) or not np.all(np.isfinite(k)):
-        raise ParameterError(f"stiffness must be 4 finite values (J1..J4), got {stiffness!r}")
+    k = check_stiffness(stiffness)
     n = params.submodules if contacts is None else _check_contacts(contacts)
     model = Model.straight(params, n)
     tau = torque_from_stiffness(k, model.posture.spring_angles, q0)

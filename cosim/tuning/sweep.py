@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from cosim.command import OutputError, check_output_dir
 from cosim.master.results import write_json
 from cosim.tuning.study import ScenarioRef, Study, StudyError, Target, scenario_with
 
@@ -330,7 +331,10 @@ def _claim(out: Path, manifest: dict[str, Any], restart: bool) -> None:
     elif journal.exists() and not restart:
         raise StudyError(f"{out} has a {JOURNAL} but no {MANIFEST}: it is not a sweep directory this code "
                          "wrote; choose another --out or rerun with --restart")
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        check_output_dir(out)
+    except OutputError as exc:
+        raise StudyError(str(exc)) from None
     if restart and journal.exists():
         os.replace(journal, out / "journal.old.jsonl")
     _write_atomic(man, json.dumps(manifest, indent=2, default=repr) + "\n")
