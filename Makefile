@@ -5,6 +5,7 @@ VENV     := .venv
 PY       := $(VENV)/bin/python
 STAMP    := $(VENV)/.installed
 COMPILER ?= pymoca
+WORKERS  ?= $(shell nproc 2>/dev/null || echo 1)
 
 .PHONY: setup fmus test cosim reproduce bench tune elbow-map replay clean
 
@@ -34,7 +35,7 @@ cosim: $(STAMP) fmus
 	mkdir -p results/design
 	$(PY) -m cosim design bend --pipe-diameter 0.075 --bend-radius 0.06 --steps 360 --plot results/design/bend_stiffness.png \
 		--rc-sweep --rc-plot results/design/bend_rc_sensitivity.png
-	$(PY) -m cosim run --all --keep-going
+	$(PY) -m cosim run --all --keep-going --workers $(WORKERS)
 
 # Paper reproduction report (quasi-static design, paper Sections IV-V).
 reproduce: $(STAMP)
@@ -42,8 +43,10 @@ reproduce: $(STAMP)
 
 # Benchmarks: every speed figure measured in one run (scenario real-time factors with and
 # without CAN, master overhead per FMU-step beside a plain FMPy loop, the contact model,
-# scaling, FMU build time, sweep throughput) into results/bench.json and docs/benchmarks.md.
+# scaling, FMU build time, sweep throughput, libcosim beside our master on the same FMUs, whole
+# `cosim run` and `make cosim` processes) into results/bench.json and docs/benchmarks.md.
 bench: $(STAMP) fmus
+	$(PY) -m pip install --quiet -r requirements-bench.txt
 	$(PY) -m cosim.bench
 
 # Tuning: the actuators' loops linearized (margins, bandwidth, step response, requirements

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from cantools.database import can
 
 from can_bus import dbc, parameters
+from can_bus.pdo_codec import codec
 from can_bus.cia402_words import (CW_FAULT_RESET, CW_HALT, SW_FOLLOWS_COMMAND, SW_INTERNAL_LIMIT,
                                   SW_REMOTE, SW_TARGET_REACHED, SW_VOLTAGE_ENABLED,
                                   SW_WARNING, Command, Mode, State, decode_command, state_bits,
@@ -141,6 +142,7 @@ QUICK_STOP_DECELERATION: dict[DriveKind, float] = {DriveKind.CRAWLER: 200.0, Dri
 DEFAULT_RPDO_TIMEOUT_MS = 30
 BAD_LOG_LENGTH = 32
 
+_MODE_OF = {int(m): m for m in Mode}
 _ACTUAL_OBJECT = {"VelocityActual": 0x606C, "PositionActual": 0x6064, "TorqueActual": 0x6077,
                   "CurrentActual": 0x6078}
 
@@ -176,6 +178,8 @@ class DriveNode:
         self.tpdo1 = self.db.get_message_by_frame_id(TPDO1_BASE + self.node_id)
         self.emcy = self.db.get_message_by_frame_id(EMCY_BASE + self.node_id)
         self.heartbeat_msg = self.db.get_message_by_frame_id(HEARTBEAT_BASE + self.node_id)
+        self.rpdo_codecs = {m.frame_id: codec(m) for m in (self.rpdo1, self.rpdo2) if m is not None}
+        self.tpdo_codec = codec(self.tpdo1)
         self.counters: Counter[str] = Counter()
         # The last refused frames (t ns or None, identifier, payload hex, reason), for the report.
         self.bad_log: deque[tuple[int | None, int, str, str]] = deque(maxlen=BAD_LOG_LENGTH)
@@ -281,7 +285,7 @@ class DriveNode:
 
     @property
     def mode(self) -> Mode:
-        return Mode(self.od.read(0x6061))
+        return _MODE_OF[self.od.read(0x6061)]   # a dict: Enum's own lookup is slow, read every cycle
 
     @property
     def state(self) -> State:
@@ -453,16 +457,16 @@ class DriveNode:
         setpoint, and they do not feed the watchdog."""
         if t_ns is not None:
             self._now_ns = t_ns
-        msgs = [m for m in (self.rpdo1, self.rpdo2) if m is not None and m.frame_id == frame_id]
-        if not msgs:
+        pdo = self.rpdo_codecs.get(frame_id)
+        if pdo is None:
             return self._count(Rx.NOT_FOR_NODE, frame_id, data)
-        msg = msgs[0]
+        msg = pdo.message
         if self.nmt_state is not NMTState.OPERATIONAL:
             return self._count(Rx.NOT_OPERATIONAL, frame_id, data)
         if len(data) != msg.length:
             return self._count(Rx.BAD_LENGTH, frame_id, data)
         try:
-            values = msg.decode(bytes(data), decode_choices=False)
+            values = pdo.decode(data)
         except Exception:  # cantools raises on a payload it cannot decode
             return self._count(Rx.OUT_OF_RANGE, frame_id, data)
         q = dbc.SETPOINT[self.kind] if msg is self.rpdo1 else dbc.POSITION_SETPOINT[self.kind]
@@ -600,15 +604,16 @@ class DriveNode:
         if saturated:
             self.counters["tpdo_saturated"] += 1
         self._saturated = saturated
-        return bytes(self.tpdo1.encode(values, strict=False))  # clipped to the DBC range above
+        return self.tpdo_codec.encode(values)  # clipped to the DBC range above
 
     def decode_tpdo(self, data: bytes) -> dict[str, float]:
         """The TPDO1 values as the host reads them (scaled, no value names)."""
-        return self.tpdo1.decode(bytes(data), decode_choices=False)
+        return self.tpdo_codec.decode(bytes(data))
 
     # -- snapshots ---------------------------------------------------------------------
     # Fixed at construction (the database and its messages are shared, never copied).
     _STATIC = frozenset({"drive", "kind", "node_id", "db", "rpdo1", "rpdo2", "tpdo1", "emcy", "heartbeat_msg",
+                         "rpdo_codecs", "tpdo_codec",
                          "sm", "od"})
 
     def snapshot(self) -> tuple:

@@ -264,12 +264,12 @@ class HostNode:
 
     def _tpdo_received(self, i: int, data: bytes, t_ns: int = -1) -> None:
         lk = self.links[i]
-        msg = lk.node.tpdo1
-        if len(data) != msg.length:
+        pdo = lk.node.tpdo_codec
+        if len(data) != pdo.length:
             self.counters["bad_frames"] += 1
             return
-        v = msg.decode(bytes(data), decode_choices=False)
-        if dbc.out_of_range(msg, v):  # the drives saturate what they send: this one is garbage
+        v = pdo.decode(data)
+        if dbc.out_of_range(pdo.message, v):  # the drives saturate what they send: this one is garbage
             self.counters["bad_frames"] += 1
             return
         for sig, key, _u, kw in lk.feedback:
@@ -317,8 +317,8 @@ class HostNode:
             else:
                 value = 0.0
             # in range by construction (clipped above, or a decoded TPDO value): no strict check
-            data = lk.rpdo.encode({"Controlword": cw, lk.setpoint_signal: value}, strict=False)
-            out.append((lk.bus, lk.rpdo.frame_id, bytes(data)))
+            data = lk.rpdo_codec.encode({"Controlword": cw, lk.setpoint_signal: float(value)})
+            out.append((lk.bus, lk.rpdo.frame_id, data))
         self.cycles_enabled = k + 1
         return out
 

@@ -15,6 +15,7 @@ from cantools.database import can
 from can_bus import dbc
 from can_bus.cia402 import SUPPORTED_MODES, DriveNode, Mode
 from can_bus.drives import Drive, DriveKind
+from can_bus.pdo_codec import Codec, codec
 
 FMU_PREFIX = {DriveKind.CRAWLER: "drive_", DriveKind.SEA: "sea_", DriveKind.ROLL: "roll_"}
 
@@ -65,6 +66,7 @@ class DriveLink:
     setpoint_port: str = ""   # '<fmu>.<input>'
     setpoint_unit: str = ""
     rpdo: can.Message = field(default=None, repr=False)   # RPDO1 (CSV/CST) or RPDO2 (CSP)
+    rpdo_codec: Codec = field(default=None, repr=False)
     setpoint_signal: str = ""
     lo: float = 0.0           # the setpoint signal's DBC range
     hi: float = 0.0
@@ -80,6 +82,7 @@ class DriveLink:
         port, self.setpoint_unit = SETPOINT_PORT[(kind, self.mode)]
         self.setpoint_port = f"{self.fmu}.{port}"
         self.rpdo = self.node.rpdo2 if self.mode is Mode.CSP else self.node.rpdo1
+        self.rpdo_codec = codec(self.rpdo)
         q = dbc.POSITION_SETPOINT[kind] if self.mode is Mode.CSP else dbc.SETPOINT[kind]
         self.setpoint_signal, self.lo, self.hi = q.name, -q.limit, q.limit
         self.feedback = tuple((sig, f"{self.fmu}.{p}", u, kw) for sig, p, u, kw in FEEDBACK[kind])

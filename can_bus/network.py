@@ -1,13 +1,19 @@
 """The CAN network as one co-simulation component: every setpoint and every feedback value
-crosses a python-can bus as a real frame, in simulation time.
+crosses the bus as a real CAN frame (a python-can message), in simulation time.
 
 Inside: a CiA 402 DriveNode per drive, the HostNode (the host controller as a bus node),
-one or two buses. Each bus is a python-can virtual channel with one Bus object for the host
-side and one for the drives side; frames are sent with their simulated end-of-frame time
-as timestamp and polled with recv(timeout=0) at once (no Notifier, no threads, no wall
-clock), while `can_bus.wire` decides when each frame is on the wire and when it reaches
-its receivers: arbitration by identifier, worst-case-stuffed bit length, optional fixed
-latency, deterministic losses.
+one or two buses. `can_bus.wire` decides when each frame is on the wire and when it
+reaches its receivers: arbitration by identifier, worst-case-stuffed bit length, optional
+fixed latency, deterministic losses. Every frame is a python-can message stamped with its
+simulated end of frame, which the logs (python-can's writers) record. The network advances
+from frame event to frame event, not by a fixed tick.
+
+Transport (CanConfig.transport): 'direct' hands each frame from the wire to its receivers;
+'virtual' sends it through a python-can virtual channel per bus (one Bus object for the
+host side, one for the drives side, polled with recv(timeout=0) at once: no Notifier, no
+threads, no wall clock). Both give the same frames, bit for bit (tests/test_can_network.py);
+'virtual' shows the frames crossing python-can's own bus and costs a copy and two queue
+operations per frame.
 
 Cyclic synchronous operation: every control period the host sends SYNC and its RPDOs; a
 drive takes an RPDO into effect at the next SYNC it receives, and answers each SYNC with
@@ -57,6 +63,7 @@ __all__ = ["CanConfig", "CanNetwork", "BusLoadWarning", "BusOverload", "Drop", "
 from can_bus.wire import Drop, DropPolicy, Wire  # noqa: E402  (re-exported)
 
 LOG_FORMATS = (".log", ".asc", ".blf")
+TRANSPORTS = ("direct", "virtual")
 LOG_FLUSH_S = 1.0   # a streamed log reaches the disk within this wall time (stream_log)
 _BAD = ("bad_length", "out_of_range", "not_for_node")  # DriveNode counters of frames it refused
 
@@ -95,7 +102,8 @@ class CanConfig:
     heartbeat_consumer_s: the host's consumer heartbeat time (0x1016; None: 1.5 producer
     periods, 0: off); interpolate: the drives ramp linearly from the setpoint they run to
     a new one over one control period (CiA 402 interpolation time period 0x60C2) instead
-    of stepping to it."""
+    of stepping to it; transport: 'direct' or 'virtual' (a python-can virtual bus, see the
+    module's docstring), the same frames either way."""
 
     nodes: Mapping[str, int] = field(default_factory=lambda: dict(DEFAULT_NODES))
     bitrate: int = 1_000_000
@@ -112,6 +120,7 @@ class CanConfig:
     rpdo_timeout_s: float | None = None
     heartbeat_consumer_s: float | None = None
     interpolate: bool = False
+    transport: str = "direct"
 
     @property
     def rpdo_timeout_ns(self) -> int:
@@ -157,6 +166,16 @@ class CanConfig:
 
 def frame_kind(frame_id: int) -> str:
     """The CANopen function of an 11-bit identifier (pre-defined connection set)."""
+    kind = _KINDS.get(frame_id)
+    if kind is None:
+        kind = _KINDS[frame_id] = _frame_kind(frame_id)
+    return kind
+
+
+_KINDS: dict[int, str] = {}   # frame_kind per identifier: asked twice for every frame
+
+
+def _frame_kind(frame_id: int) -> str:
     if frame_id == NMT_ID:
         return "NMT"
     if frame_id == SYNC_ID:
@@ -191,6 +210,8 @@ class CanNetwork(Component):
         self.period_ns = cfg.period_ns
         if step_ns is not None and self.period_ns % step_ns:
             raise ConfigError(f"control period {self.period_ns} ns is not a multiple of the master step {step_ns} ns")
+        if cfg.transport not in TRANSPORTS:
+            raise ConfigError(f"transport {cfg.transport!r}: one of {', '.join(TRANSPORTS)}")
         if cfg.latency_s < 0 or cfg.heartbeat_s < 0:
             raise ConfigError("latency_s and heartbeat_s must be >= 0")
         if cfg.rpdo_timeout_ns < 0 or cfg.rpdo_timeout_ns > 0xFFFF * 1_000_000 or cfg.heartbeat_consumer_ns < 0:
@@ -286,7 +307,7 @@ class CanNetwork(Component):
         self._u, self._y = inputs, outputs
 
     def _open(self) -> None:
-        if self._host_bus:
+        if self._host_bus or self.config.transport != "virtual":
             return
         for b in range(self.config.buses):
             ch = f"cocrip-can-{self._uid}-bus{b}"
@@ -460,17 +481,14 @@ class CanNetwork(Component):
             self._corrupt_seq.discard(seq)
             return
         msg = Frame(timestamp=T / 1e9, arbitration_id=fid, is_extended_id=False, data=data, channel=w.index)
-        tx, rx = ((self._host_bus, self._drive_bus) if src < 0 else (self._drive_bus, self._host_bus))
-        tx[w.index].send(msg)
-        got = rx[w.index].recv(timeout=0)  # the virtual bus hands the frame over synchronously
-        if got is None or got.arbitration_id != fid:
-            raise RuntimeError(f"bus {w.index + 1}: frame 0x{fid:03X} did not arrive on the virtual bus")
+        if self._host_bus:
+            fid, data = self._through_virtual_bus(w.index, msg, src)
         self._record(msg)
         corrupt = seq in self._corrupt_seq
         if corrupt:
             self._corrupt_seq.discard(seq)
         extra = self.faults.delay_ns(w.index, fid, T) if self.faults is not None else 0
-        item = (T + w.latency_ns + extra, got, src, queued, corrupt)
+        item = (T + w.latency_ns + extra, fid, data, src, queued, corrupt)
         q = w.inflight
         if not q or q[-1][0] <= item[0]:
             q.append(item)
@@ -480,13 +498,20 @@ class CanNetwork(Component):
                 k -= 1
             q.insert(k, item)
 
-    def _deliver(self, w: Wire, t_ns: int, msg: can.Message, src: int, queued: int, corrupt: bool = False) -> None:
-        fid = msg.arbitration_id
+    def _through_virtual_bus(self, bus: int, msg: can.Message, src: int) -> tuple[int, bytes]:
+        tx, rx = ((self._host_bus, self._drive_bus) if src < 0 else (self._drive_bus, self._host_bus))
+        tx[bus].send(msg)
+        got = rx[bus].recv(timeout=0)  # the virtual bus hands the frame over synchronously
+        if got is None or got.arbitration_id != msg.arbitration_id:
+            raise RuntimeError(f"bus {bus + 1}: frame 0x{msg.arbitration_id:03X} did not arrive on the virtual bus")
+        return got.arbitration_id, bytes(got.data)
+
+    def _deliver(self, w: Wire, t_ns: int, fid: int, data: bytes, src: int, queued: int,
+                 corrupt: bool = False) -> None:
         kind = frame_kind(fid)
         lat = t_ns - queued
         if lat > self._worst_latency.get(kind, -1):
             self._worst_latency[kind] = lat
-        data = bytes(msg.data)
         if corrupt:
             self._deliver_corrupt(w, t_ns, fid, data, src)
             return

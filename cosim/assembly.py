@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from cosim.design import RobotParams, VerticalDesign, straight_posture, vertical_design
+from cosim.design.cache import disk_cached
 from cosim.invariants import PipeInvariants
 from cosim.master import Component, FMUComponent, HostController, Port
 from cosim.pipe import Network, Straight, network_from_dict
@@ -44,6 +45,9 @@ HOST_PERIOD_NS = 10_000_000
 # drive torques and currents differ by about 0.1 % of their range
 # (tests/test_scenarios.py), for 1.4x the speed of the whole co-simulation.
 FMU_SUBSTEP_S = 2.5e-4
+# The scenario's spring design, the same on every run of it: kept on disk (one LP less
+# and no scipy import at start-up).
+_vertical_design = disk_cached(vertical_design)
 
 
 class RobotInPipe(Component):
@@ -208,7 +212,7 @@ def build(scn: Scenario) -> Assembly:
     check_actuator_parameters(scn)
     sp = scn["springs"]
     design_params = dataclasses.replace(params, pipe_diameter=sp["design_diameter"] or D0)
-    design = vertical_design(design_params, mu=sp["design_mu"] or DEFAULT_DESIGN_MU, sharing=sp["sharing"])
+    design = _vertical_design(design_params, mu=sp["design_mu"] or DEFAULT_DESIGN_MU, sharing=sp["sharing"])
     if sp["stiffness_Nm_per_deg"] is not None:
         k = tuple(float(v) * 180.0 / math.pi for v in sp["stiffness_Nm_per_deg"])
         q0 = tuple(math.radians(v) for v in sp["preload_deg"]) if sp["preload_deg"] else design.preload
@@ -314,7 +318,7 @@ def _add_can(asm: Assembly) -> None:
                              faults=parse_faults(c.get("fault", [])), seed=int(c.get("seed", 0)),
                              rpdo_timeout_s=ms(c.get("rpdo_timeout_ms")),
                              heartbeat_consumer_s=ms(c.get("heartbeat_consumer_ms")),
-                             interpolate=bool(c["interpolate"]))
+                             interpolate=bool(c["interpolate"]), transport=c["transport"])
     roll0 = math.radians(asm.scenario["robot"]["roll_start_deg"])
     fmus = {f.name: f for f in asm.fmus}
     access = ParameterAccess(lambda fmu, names: fmus[fmu].get_reals(names),

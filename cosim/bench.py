@@ -14,6 +14,11 @@ Figures (each the median of `repeats` with its min..max):
   build       FMU build time of the Modelica package, cold and cached
   can_fuzz    100,000 random frames into the drive nodes: no exception, valid states
   sweep       tuning-sweep throughput (points per minute) with 1 and 2 workers
+  libcosim    the 15 actuator FMUs in libcosim and in our master, alternated
+  process     a whole `python -m cosim run elbow45_roll_align` process, with and
+              without its plots
+  make_cosim  `make cosim`, set up (skipped with --skip-make-cosim)
+and the speed targets against what was measured (cosim.bench_process.TARGETS).
 
 Ratios hold only within one run (the machine is shared); the file records the machine,
 the versions and the date.
@@ -35,6 +40,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from cosim import bench_process
 from cosim.master.results import write_json
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -42,6 +48,7 @@ OUT_JSON = ROOT / "results" / "bench.json"
 OUT_MD = ROOT / "docs" / "benchmarks.md"
 TARGET_RTF = 50.0          # issue: full robot (15 FMUs + contact + CAN) on one core
 TARGET_OVERHEAD_US = 1.5   # issue: master overhead per FMU-step
+FRAMES_PER_CYCLE = 33      # 15 RPDOs, 15 TPDOs, a SYNC and (every 10th cycle) 15 heartbeats, on average
 
 
 def spread(values: Sequence[float]) -> dict[str, float]:
@@ -300,21 +307,26 @@ def _budget(r: dict[str, Any]) -> list[str]:
         return []
     rows = [("15 actuator FMUs (their own RK4 work and the master's batch call)", b["fmus_us"]),
             ("robot: chain dynamics and contacts, 5 substeps", b["robot_us"]),
-            ("CAN network: drive nodes, host node, frames on the python-can virtual bus", b["can_us"]),
-            ("the rest: master bookkeeping, gait, wall queries in the elbow, recording every step",
+            ("CAN network: drive nodes, host node, wire model, log writer", b["can_us"]),
+            ("the rest: master bookkeeping, gait, wall queries in the elbow, invariants, recording every step",
              b["rest_us"])]
+    per_frame = b["can_us"] / (FRAMES_PER_CYCLE / 10)
     out = ["", "### Where the full robot's time goes", "",
            f"One 1 ms step of elbow45_roll_align with the bus takes {b['total_us']:.0f} us; 50x real time "
            f"leaves {b['budget_us']:.0f} us. From the figures of this run:", "",
            "| part | us per step |", "| --- | --- |"]
     out += [f"| {name} | {v:.0f} |" for name, v in rows]
-    out += ["", "The FMUs and the robot alone nearly fill the 20 us. The bus is the largest part: every "
-                "frame is a python-can message through the virtual bus (a copy and two thread-safe queue "
-                "operations), encoded and decoded with cantools and handled by a Python CiA 402 state "
-                "machine: 33 frames per 10 ms cycle (15 RPDOs, 15 TPDOs, a SYNC, heartbeats). Reaching 50x would take the drive nodes and "
-                "the frame path into compiled code (keeping python-can at the edges: logging, replay, "
-                "real buses), and a cheaper robot step (fewer substeps, or the contact model vectorized "
-                "across the 9 submodules)."]
+    out += ["", "The FMUs and the robot alone nearly fill the 20 us. The bus is still the largest part, "
+                f"{per_frame:.0f} us per frame for its {FRAMES_PER_CYCLE} frames per 10 ms cycle (15 RPDOs, 15 "
+                "TPDOs, a SYNC, heartbeats). Each frame already goes from the wire model straight to its "
+                "receivers (python-can's virtual bus only with `[can] transport = \"virtual\"`, which gives the "
+                "same frames) with its PDO packed by struct; what is left is Python logic per frame: the "
+                "receiving drive's CiA 402 state machine and object dictionary, the host's decoding and range "
+                "checks, arbitration and the log writer. What would close the gap: that logic compiled (drive "
+                "nodes, host PDO handling and wire in C, built by the FMUs' gcc pipeline, with the Python "
+                "nodes kept as the reference the compiled ones are tested against), the elbow's wall queries "
+                "compiled beside the robot block, and the FMUs' own share cut by a stiff-aware integrator with "
+                "a longer substep."]
     return out
 
 
@@ -327,6 +339,10 @@ def markdown(r: dict[str, Any]) -> str:
         "Versions: " + ", ".join(f"{k} {v}" for k, v in r["versions"].items()) + ".", "",
         f"Each figure is the median of {r['repeats']} runs [min..max], all measured in this one run; "
         "ratios between figures hold within it, absolute values move with the machine's load.", "",
+        "## Speed targets", "",
+        *bench_process.targets_table(r), "",
+        "Where a target is not met, the profile under \"Where the full robot's time goes\" says what "
+        "is left and what would close it.", "",
         "## Real-time factor of the scenarios", "",
         "Simulated seconds per wall second of the run (set-up excluded), 1 ms communication step, "
         "recording every step. `CAN`: every setpoint and feedback over the emulated bus (the default); "
@@ -392,6 +408,7 @@ def markdown(r: dict[str, Any]) -> str:
         lines += [f"| {d} s | {v['peak_rss_mb']:.0f} MB | {v['wall_s']:.0f} s |" for d, v in runs.items()]
         lines += ["", f"Ratio of the longest to the shortest: **{mem['ratio']:.2f}** (target {mem['target']:g} or "
                       f"less; {'met' if mem['ratio'] <= mem['target'] else 'not met'})."]
+    lines += _processes(r)
     sw = r.get("sweep")
     lines += ["", "## Sweep throughput", ""]
     if sw:
@@ -403,12 +420,35 @@ def markdown(r: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _processes(r: dict[str, Any]) -> list[str]:
+    lines = ["", "## Whole processes and libcosim", ""]
+    lib = r.get("libcosim", {})
+    if lib.get("available"):
+        lines += [f"The 15 actuator FMUs alone (1 ms step, 0.25 ms RK4 substeps inside, inputs held), alternated "
+                  f"in this run: our master {_f(lib['master'], 'x', '.1f')}, libcosim (libcosimpy, fixed step) "
+                  f"{_f(lib['libcosim'], 'x', '.1f')}: **{lib['ratio']:.2f}x** libcosim's real-time factor.", ""]
+    elif lib:
+        lines += [f"libcosim: {lib.get('note')}.", ""]
+    pr = r.get("process")
+    if pr:
+        lines += [f"`python -m cosim run {bench_process.FULL_ROBOT}` as a whole process (interpreter, imports, "
+                  f"set-up, 3.5 s simulated, checks, results), a second run (the quasi-static answers cached): "
+                  f"{_f(pr['with_plots_s'], ' s', '.2f')} with its five plots, {_f(pr['no_plots_s'], ' s', '.2f')} "
+                  "with `--no-plots`.", ""]
+    mc = r.get("make_cosim")
+    if mc:
+        lines += [f"`make cosim` (the design reports, then the 12 scenarios in worker processes with their "
+                  f"plots), set up: {mc['wall_s']:.1f} s, exit {mc['exit']}."]
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m cosim.bench", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter, allow_abbrev=False)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--quick", action="store_true", help="1 repeat, 1 s scenarios: a smoke run")
     ap.add_argument("--skip-sweep", action="store_true")
+    ap.add_argument("--skip-make-cosim", action="store_true", help="do not time `make cosim` (it rewrites results/)")
     ap.add_argument("--out-json", type=Path, default=OUT_JSON)
     ap.add_argument("--out-md", type=Path, default=OUT_MD)
     ap.add_argument("scenarios", nargs="*", help="default: every scenario")
@@ -431,6 +471,10 @@ def main(argv: list[str] | None = None) -> int:
         ("scaling", lambda: {"fmus": fmu_scaling((1, 3, 15, 60), repeats),
                              "step": step_scaling("vertical_acrylic", (0.5, 1.0, 2.0, 5.0), repeats)}),
     ]
+    steps += [("libcosim", lambda: bench_process.libcosim_side_by_side(repeats)),
+              ("process", lambda: bench_process.process_time(repeats))]
+    if not ns.skip_make_cosim:
+        steps.append(("make_cosim", bench_process.make_cosim_time))
     if not ns.skip_sweep:
         steps.append(("sweep", lambda: sweep_throughput(repeats)))
     for key, fn in steps:

@@ -8,10 +8,12 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 from cosim.master import CosimError, Terminated
 from cosim.scenario import ScenarioError, all_scenarios
+from cosim.workers import default_workers, execute
 
 # Table columns: short name -> check name (printed as a legend under the table).
 COLUMNS = {"drive_torque_within_saturation": "torque", "no_slip": "slip", "hinge_within_limits": "hinge",
@@ -31,6 +33,9 @@ def register(subparsers) -> None:
     p.add_argument("--out", type=Path, default=None,
                    help="output directory (one scenario) or parent directory (several); default results/")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--workers", type=int, default=None,
+                   help="scenarios run at once in worker processes (default: one per CPU; 1: one after the other "
+                        "in this process, with a progress bar)")
     p.add_argument("--keep-going", action="store_true",
                    help="run every scenario even after one came out other than expected (the exit code still "
                         "says so)")
@@ -89,9 +94,35 @@ def out_dir(ns: argparse.Namespace, name: str, several: bool) -> Path:
     return ns.out / stem if several else ns.out
 
 
-def main(ns: argparse.Namespace) -> int:
+@dataclass(frozen=True)
+class RunTask:
+    """One scenario to run: its place in the list, its name or path, where its results go,
+    and whether it draws plots and (in this process only) a progress bar."""
+
+    index: int
+    name: str
+    out: Path
+    plots: bool
+    progress_bar: bool
+
+
+def run_one(task: RunTask) -> dict:
+    """One scenario (in this process or a worker): its summary, or what went wrong as text
+    ('bad': the scenario is wrong, nothing ran; 'error': it failed on the way, its results
+    up to then are kept)."""
     from cosim.run import run_scenario
 
+    res: dict = {"task": task}
+    try:
+        res["summary"] = run_scenario(task.name, task.out, plots=task.plots, tqdm=task.progress_bar)
+    except (ScenarioError, ValueError) as exc:
+        res["bad"] = str(exc)
+    except CosimError as exc:
+        res["error"] = str(exc)
+    return res
+
+
+def main(ns: argparse.Namespace) -> int:
     names = all_scenarios() if ns.all else ns.scenarios
     if not names:
         print("error: name a scenario or use --all; scenarios: " + ", ".join(all_scenarios()), file=sys.stderr)
@@ -100,39 +131,73 @@ def main(ns: argparse.Namespace) -> int:
         print(f"error: --out {ns.out}: its parent directory {ns.out.parent} does not exist (create it first)",
               file=sys.stderr)
         return 2
-    summaries, dirs, failed, bad = [], [], [], []
-    for k, name in enumerate(names, 1):
-        print(f"[{k}/{len(names)}] {name}", flush=True)
-        out = out_dir(ns, name, len(names) > 1)
-        try:
-            summary = run_scenario(name, out, plots=not ns.no_plots)
-        except (ScenarioError, ValueError) as exc:  # the scenario is wrong: nothing ran
-            print(f"error: {exc}", file=sys.stderr)
-            bad.append(name)
-            continue
-        except CosimError as exc:  # it ran and failed on the way; results up to then are kept
-            print(f"error: {name}: {exc}", file=sys.stderr)
-            failed.append(f"ERROR {name}: did not run to its end: {str(exc).splitlines()[0]}")
-        except (KeyboardInterrupt, Terminated):
-            print(f"\n{name} stopped: its results so far are in {out} (see status.json)", file=sys.stderr)
-            raise
-        else:
-            summaries.append(summary)
-            dirs.append(out)
-            label = summary["scenario"]
-            if summary["verdict"] == "invalid":
-                failed.append(f"INVALID {label}: {summary['invalid']['invariant']} (no checks)")
-            elif summary["verdict"] != "as expected":
-                failed.append(f"UNEXPECTED {label}: " + ", ".join(
-                    f"{n} {'passed' if summary['checks'][n]['passed'] else 'failed'}" for n in summary["unexpected"]))
-        if failed and not ns.keep_going and k < len(names):
-            print(f"stopping after {name}: not as expected (--keep-going runs the rest)", file=sys.stderr)
-            break
-    if summaries:
+    if ns.workers is not None and ns.workers < 1:
+        print(f"error: --workers {ns.workers}: give 1 or more", file=sys.stderr)
+        return 2
+    workers = min(ns.workers or default_workers(), len(names))
+    tasks = [RunTask(k, name, out_dir(ns, name, len(names) > 1), not ns.no_plots, workers == 1)
+             for k, name in enumerate(names)]
+    results, failed = _run_tasks(tasks, workers, ns.keep_going)
+    ordered = [results[k] for k in sorted(results)]
+    runs = [r for r in ordered if "summary" in r]
+    if runs:
         print()
-        print(table(summaries, dirs))
+        print(table([r["summary"] for r in runs], [r["task"].out for r in runs]))
     for line in failed:
         print(line)
-    if bad:
+    if any("bad" in r for r in ordered):
         return 2
     return 1 if failed else 0
+
+
+def _run_tasks(tasks: list[RunTask], workers: int, keep_going: bool) -> tuple[dict[int, dict], list[str]]:
+    """Every task's result by its index, and the lines of those not as expected. Progress
+    '[k/n] name': before each run in this process, as each one ends in workers."""
+    n, serial = len(tasks), workers == 1
+    results: dict[int, dict] = {}
+    failed: list[str] = []
+    running = tasks[0] if serial else None
+    try:
+        if serial:
+            print(f"[1/{n}] {running.name}", flush=True)
+        for res in execute(run_one, tasks, workers=workers):
+            task = res["task"]
+            results[task.index] = res
+            failed += _failures(res)
+            done = len(results)
+            if not serial:
+                print(f"[{done}/{n}] {task.name}", flush=True)
+            if failed and not keep_going and done < n:
+                print(f"stopping after {task.name}: not as expected (--keep-going runs the rest)", file=sys.stderr)
+                break
+            if serial and done < n:
+                running = tasks[done]
+                print(f"[{done + 1}/{n}] {running.name}", flush=True)
+    except (KeyboardInterrupt, Terminated):
+        if running is not None:
+            print(f"\n{running.name} stopped: its results so far are in {running.out} (see status.json)",
+                  file=sys.stderr)
+        else:
+            print("\nstopped: the runs that had started finished; their results are kept", file=sys.stderr)
+        raise
+    return results, failed
+
+
+def _failures(res: dict) -> list[str]:
+    """The lines the end of the output gives a run that did not come out as expected
+    (and the error message of a scenario that could not run)."""
+    name = res["task"].name
+    if "bad" in res:
+        print(f"error: {res['bad']}", file=sys.stderr)
+        return []
+    if "error" in res:
+        print(f"error: {name}: {res['error']}", file=sys.stderr)
+        return [f"ERROR {name}: did not run to its end: {res['error'].splitlines()[0]}"]
+    summary = res["summary"]
+    label = summary["scenario"]
+    if summary["verdict"] == "invalid":
+        return [f"INVALID {label}: {summary['invalid']['invariant']} (no checks)"]
+    if summary["verdict"] != "as expected":
+        return [f"UNEXPECTED {label}: " + ", ".join(
+            f"{n} {'passed' if summary['checks'][n]['passed'] else 'failed'}" for n in summary["unexpected"])]
+    return []

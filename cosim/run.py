@@ -13,6 +13,7 @@ import numpy as np
 from cosim import checks
 from cosim.assembly import DEFAULT_DESIGN_MU, Assembly, build, straight_length
 from cosim.command import OutputError, check_output_dir
+from cosim.design.cache import disk_cached
 from cosim.design.vertical import friction_needed, module_forces, spring_moments
 from cosim.master import (DiskFullError, InvariantViolation, Master, iter_results, read_results, results_info,
                           write_json)
@@ -157,6 +158,7 @@ def _design_contacts(asm: Assembly) -> int:
 
 
 @functools.lru_cache(maxsize=256)
+@disk_cached
 def _module_forces(params, stiffness: tuple, preload: tuple, inclination: float, contacts: int):
     return module_forces(params, stiffness, preload, inclination=inclination, contacts=contacts, sharing="equal")
 
@@ -195,10 +197,12 @@ def quasi_static(asm: Assembly, s_lead: np.ndarray, window: np.ndarray) -> dict[
 
 
 @functools.lru_cache(maxsize=64)
+@disk_cached
 def _friction_needed(params, stiffness: tuple, preload: tuple, inclination: float, contacts: int,
                      sharing: str) -> float:
     # 1e-6 is three digits more than the summary needs, at half the bisection steps;
-    # cached because a sweep runs the same springs many times
+    # cached because a sweep runs the same springs many times, and every run of a
+    # scenario asks the same (on disk: a run then neither solves an LP nor imports scipy)
     return friction_needed(params, stiffness, preload, inclination=inclination, contacts=contacts,
                            sharing=sharing, rtol=1e-6)
 

@@ -104,6 +104,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "logs": Key(list, None, choices=("asc", "blf"), help="more traffic logs beside can.log (Vector ASC, BLF)"),
         "interpolate": Key(bool, False, help="drives ramp to each new setpoint over one control period (CiA 402 "
                                              "interpolation, 0x60C2) instead of stepping to it"),
+        "transport": Key(str, "direct", choices=("direct", "virtual"),
+                         help="how a frame reaches its receivers: handed over directly, or through a python-can "
+                              "virtual bus (the same frames, slower)"),
         # [[can.fault]] tables are validated by _faults (can_bus.faults)
     },
     "expect": {

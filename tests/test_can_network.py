@@ -311,3 +311,45 @@ def test_config_above_100_percent_is_refused_with_the_suggested_rate():
         CanNetwork(CanConfig(rate_hz=250.0)).close()
     with pytest.raises(ConfigError, match="multiple of the master step"):
         CanNetwork(CanConfig(), step_ns=3 * MS)
+
+
+@pytest.mark.parametrize("with_faults", [False, True], ids=["clean", "faults"])
+def test_the_virtual_bus_transport_gives_the_same_frames_and_results(with_faults, tmp_path, monkeypatch):
+    """Frames handed over directly and frames through python-can's virtual bus: the same
+    log (every timestamp, identifier and byte), the same results, the same statistics;
+    with delayed, corrupted and dropped frames too. The log files are byte-identical."""
+    from can_bus.faults import parse_faults
+
+    faults = parse_faults([{"kind": "delay", "ids": [0x181, 0x207], "delay_us": 700, "start_s": 0.1, "every": 3},
+                           {"kind": "corrupt", "ids": [0x202], "start_s": 0.15, "every": 4},
+                           {"kind": "drop", "ids": [0x188], "start_s": 0.2, "every": 5}]) if with_faults else ()
+
+    def gait(t_ns, received):
+        s = received["robot.ref.s"]
+        return [4.0] * 6 + [0.1 * math.sin(10 * s)] * 6 + [0.3 if t_ns > 100 * MS else 0.0] * 3
+
+    out, crossed = {}, []
+    through = CanNetwork._through_virtual_bus
+
+    def spy(self, bus, msg, src):
+        crossed.append(msg.arbitration_id)
+        return through(self, bus, msg, src)
+
+    monkeypatch.setattr(CanNetwork, "_through_virtual_bus", spy)
+    for transport in ("direct", "virtual"):
+        m, net = assemble(DEFAULT_NODES, gait, transport=transport, faults=faults, seed=1)
+        data = m.run(300 * MS).data
+        out[transport] = (data, frames(net), net.stats(), net.write_log(tmp_path / f"{transport}.log").read_bytes())
+        m.close()
+        assert len(crossed) == (len(net.log) if transport == "virtual" else 0)
+    (a, la, sa, fa), (b, lb, sb, fb) = out["direct"], out["virtual"]
+    assert a.keys() == b.keys() and all(a[k].tobytes() == b[k].tobytes() for k in a)
+    assert la == lb and sa == sb and fa == fb
+    assert len(la) > 800
+    if with_faults:
+        assert sa["faults"]["corrupted_frames"] > 0 and sa["lost_frames"] > 0
+
+
+def test_an_unknown_transport_is_refused():
+    with pytest.raises(ConfigError, match="transport 'tcp': one of direct, virtual"):
+        CanNetwork(CanConfig(transport="tcp"))

@@ -136,3 +136,17 @@ def test_loops_are_rejected():
                  Straight(0.3, D, 0.7)])
     # The sharpest legal U-turn (Rc = D/2, legs sharing a wall line) is accepted.
     Network([Straight(0.3, D, 0.7), Elbow(math.pi, D / 2, D, 0.7), Straight(0.3, D, 0.7)])
+
+
+def test_close_pairs_are_the_kd_trees() -> None:
+    """The self-contact check's pair search (all pairs in blocks) finds what scipy's k-d
+    tree finds, on points along a curve and scattered ones."""
+    from scipy.spatial import cKDTree
+
+    from cosim.pipe.network import _close_pairs
+
+    rng = np.random.default_rng(3)
+    for pts in (rng.uniform(0, 1, (1500, 2)), np.c_[np.cos(np.linspace(0, 20, 1200)), np.linspace(0, 1, 1200)]):
+        ours = {tuple(p) for p in _close_pairs(pts, 0.03).tolist()}
+        theirs = {tuple(p) for p in cKDTree(pts).query_pairs(0.03, output_type="ndarray").tolist()}
+        assert ours == theirs and len(ours) > 100

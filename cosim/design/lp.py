@@ -10,14 +10,15 @@ columns are left out of the LP and tau_h is read back from its row afterwards.
 Batches (a bend sweep) are solved as one block-diagonal LP: the blocks are independent,
 so minimizing the sum minimizes each block, and HiGHS solves one sparse problem much
 faster than hundreds of small calls.
+
+scipy is imported where a problem is solved: a co-simulation whose quasi-static answers
+come from the cache (cosim.design.cache) never loads it, 0.6 s of start-up.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.optimize import linprog
 
 from .errors import InfeasibleError
 from .statics import Equilibrium
@@ -101,6 +102,9 @@ def _solve(c: np.ndarray, A_ub: np.ndarray, b_ub: np.ndarray, A_eq: np.ndarray,
 
     Returns one scipy result-like tuple (status, x, fun, message) per block.
     """
+    import scipy.sparse as sp
+    from scipy.optimize import linprog
+
     k = b_eq.shape[0]
     nv = len(c)
     if k == 1:
@@ -285,6 +289,9 @@ def robust_spring_lp(eq: Equilibrium, B: np.ndarray, contacts: Contacts, mu: flo
     selection the paper's max-over-phi rule stands in for. Returns (result with the
     shared tau in x[eq.tau] and the first block's forces, all blocks' full x (k, n)).
     """
+    import scipy.sparse as sp
+    from scipy.optimize import linprog
+
     red = _Reduced(eq)
     B = np.atleast_2d(np.asarray(B, dtype=float))
     k = len(B)
@@ -321,6 +328,9 @@ def passage_spring_lp(eqs: list[Equilibrium], B: np.ndarray, Q: np.ndarray,
     posture, contact forces with equilibrium, no slip and the drive limit. Returns
     (k in N m/rad, c in N m); raises InfeasibleError if no spring set holds everywhere.
     """
+    import scipy.sparse as sp
+    from scipy.optimize import linprog
+
     reds = [_Reduced(e) for e in eqs]
     m = len(reds)
     nc, ns = eqs[0].n_contacts, eqs[0].n_springs

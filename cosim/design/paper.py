@@ -8,7 +8,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.optimize import linprog
 
 from .params import RobotParams
 
@@ -55,6 +54,8 @@ def printed_equations(params: RobotParams, *, fix_mj2: bool, fix_mj3: bool
 def printed_lp(params: RobotParams, mu: float, *, fix_mj2: bool, fix_mj3: bool
                ) -> np.ndarray:
     """min sum |tau| over the printed equations, |F| <= mu N: returns y (10,)."""
+    from scipy.optimize import linprog
+
     A, b = printed_equations(params, fix_mj2=fix_mj2, fix_mj3=fix_mj3)
     A_eq = np.hstack([A, -A[:, 6:]])        # tau = p - n
     c = np.r_[np.zeros(6), np.ones(8)]

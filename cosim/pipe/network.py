@@ -160,12 +160,10 @@ class Network:
         dmax = float(max(self._d0.max(), self._d1.max()))
         if self._total <= math.pi * dmin / 2:
             return
-        from scipy.spatial import cKDTree   # only needed here, at construction
-
         n = int(min(200_000, math.ceil(self._total / (dmin / 8)))) + 1
         s = np.linspace(0.0, self._total, n)
         pts = self.point(s)
-        pairs = cKDTree(pts).query_pairs(dmax * (1 - 1e-9), output_type="ndarray")
+        pairs = _close_pairs(pts, dmax * (1 - 1e-9))
         if not len(pairs):
             return
         a, b = pairs[:, 0], pairs[:, 1]
@@ -340,3 +338,24 @@ def check_continuity(segments: Sequence[Segment],
                 f"A diameter change needs a reducer: insert a segment with type = \"reducer\", "
                 f"diameter_in = {a:g}, diameter_out = {b:g} between them")
 
+
+BRUTE_FORCE_PAIRS = 4000   # samples up to which all pairs are compared (a pipe of 35 m at D 75 mm)
+
+
+def _close_pairs(pts: np.ndarray, r: float) -> np.ndarray:
+    """Index pairs (i < j) of points at most r apart, (k, 2). Up to BRUTE_FORCE_PAIRS
+    points by comparing all pairs in blocks (no scipy import at start-up: scipy.spatial
+    alone is half a second), beyond by scipy's k-d tree."""
+    n = len(pts)
+    if n > BRUTE_FORCE_PAIRS:
+        from scipy.spatial import cKDTree
+
+        return cKDTree(pts).query_pairs(r, output_type="ndarray")
+    out = []
+    for i0 in range(0, n, 512):
+        block = pts[i0:i0 + 512]
+        d2 = np.sum((block[:, None, :] - pts[None, :, :]) ** 2, axis=-1)
+        i, j = np.nonzero(d2 <= r * r)
+        keep = j > i + i0
+        out.append(np.c_[i[keep] + i0, j[keep]])
+    return np.concatenate(out) if out else np.empty((0, 2), dtype=np.intp)

@@ -23,42 +23,49 @@ def wall_curvature(centre_curvature: np.ndarray, diameter: np.ndarray, side: np.
     A left turn (centre-line curvature c > 0) puts the bend centre on the left: the left
     wall is the convex inner wall, radius 1/c - D/2; the right wall the concave outer one.
     """
+    left, right = side_curvatures(centre_curvature, diameter)
+    return np.where(side > 0, left, right)
+
+
+def side_curvatures(centre_curvature: np.ndarray, diameter: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """wall_curvature of the left and of the right wall."""
     c, half = np.asarray(centre_curvature), np.asarray(diameter) / 2
-    return np.where(side > 0, -c / (1 - c * half), c / (1 + c * half))
+    return -c / (1 - c * half), c / (1 + c * half)
 
 
 class NetworkWalls:
     """WallProvider over a Network, with a warm start per contact.
 
     RobotComponent asks for the own walls and then the opposite walls of the same points;
-    one pipe query answers both.
+    one pipe query answers both: its left and right wall rows are laid out once, and each
+    request picks its side per contact.
     """
 
     def __init__(self, net: Network):
         self.net = net
         self._points: np.ndarray | None = None
         self._q = None
+        self._rows: tuple[np.ndarray, np.ndarray] | None = None  # (left, right), (N, WALL_FIELDS)
         self._s_guess: np.ndarray | None = None
 
     def _query(self, points: np.ndarray):
         if self._points is None or self._points.shape != points.shape or not np.array_equal(self._points, points):
             guess = self._s_guess if self._s_guess is not None and len(self._s_guess) == len(points) else None
-            self._q = self.net.query(points, guess)
-            self._s_guess = self._q.s
+            q = self._q = self.net.query(points, guess)
+            self._s_guess = q.s
             self._points = points.copy()
+            rows = []
+            for w, kappa in zip((q.left, q.right), side_curvatures(q.curvature, q.diameter)):
+                r = np.empty((len(points), len(WALL_FIELDS)))
+                r[:, 0:2], r[:, 2:4], r[:, 4:6], r[:, 6], r[:, 7] = w.point, w.normal, w.tangent, kappa, w.mu
+                rows.append(r)
+            self._rows = (rows[0], rows[1])
         return self._q
 
     def local_walls(self, points: np.ndarray, sides: np.ndarray) -> np.ndarray:
-        q = self._query(np.asarray(points, dtype=float))
-        out = np.empty((len(sides), len(WALL_FIELDS)))
-        left = np.asarray(sides) > 0
-        for mask, w in ((left, q.left), (~left, q.right)):
-            out[mask, 0:2] = w.point[mask]
-            out[mask, 2:4] = w.normal[mask]
-            out[mask, 4:6] = w.tangent[mask]
-            out[mask, 7] = w.mu[mask]
-        out[:, 6] = wall_curvature(q.curvature, q.diameter, np.where(left, 1, -1))
-        return out
+        self._query(np.asarray(points, dtype=float))
+        left, right = self._rows
+        return np.where((np.asarray(sides) > 0)[:, None], left, right)
 
     def frame(self, point: np.ndarray) -> np.ndarray:
         """Axis point, direction and arc length for the reference-point diagnostics.
@@ -69,11 +76,13 @@ class NetworkWalls:
         pipe query per refresh."""
         p = np.asarray(point, dtype=float).reshape(2)
         if self._q is None:
-            q = self.net.query(p.reshape(1, 2))
-            return np.array([*q.point[0], *q.tangent[0], q.s[0]])
-        q = self._q
-        k = int(np.argmin(np.sum((self._points - p) ** 2, axis=1)))
-        return np.array([*q.point[k], *q.tangent[k], q.s[k]])
+            q, k = self.net.query(p.reshape(1, 2)), 0
+        else:
+            q = self._q
+            k = int(np.argmin(np.sum((self._points - p) ** 2, axis=1)))
+        out = np.empty(5)
+        out[0:2], out[2:4], out[4] = q.point[k], q.tangent[k], q.s[k]
+        return out
 
     def arc_length(self, point: np.ndarray) -> float:
         return float(self.net.query(np.asarray(point, dtype=float).reshape(1, 2)).s[0])

@@ -20,20 +20,18 @@ import functools
 import hashlib
 import io
 import json
-import multiprocessing
 import os
 import shutil
-import signal
 import tempfile
 import time
-from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from cosim.command import OutputError, check_output_dir
 from cosim.master.results import write_json
+from cosim.workers import default_workers, execute
 from cosim.tuning.study import ScenarioRef, Study, StudyError, Target, scenario_with
 
 JOURNAL = "journal.jsonl"
@@ -192,76 +190,6 @@ def run_task(task: Task, runner: Runner | None = None) -> dict[str, Any]:
     return {"row": row, "summary": summary}
 
 
-# -- executors -----------------------------------------------------------------------
-
-def _quiet_worker() -> None:
-    # Ctrl-C reaches the whole process group: only the parent handles it (it lets the
-    # running points finish and records them).
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def _serial(fn: Callable, todo: list[Task]) -> Iterator[dict]:
-    for t in todo:
-        yield fn(t)
-
-
-def _processes(fn: Callable, todo: list[Task], workers: int) -> Iterator[dict]:
-    # forkserver: workers fork from a clean process (not from one with threads, such as a
-    # test's Dask cluster or the progress bar), with the co-simulation already imported.
-    ctx = multiprocessing.get_context("forkserver")
-    ctx.set_forkserver_preload(["cosim.run", "cosim.tuning.sweep"])
-    ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_quiet_worker)
-    futures = [ex.submit(fn, t) for t in todo]
-    given = set()
-    try:
-        try:
-            for f in as_completed(futures):
-                given.add(f)
-                yield f.result()
-        except KeyboardInterrupt:
-            for f in futures:
-                f.cancel()
-            for f in futures:  # the ones already running: keep their results
-                if f in given or f.cancelled():
-                    continue
-                try:
-                    res = f.result()
-                except BaseException:
-                    continue
-                given.add(f)
-                yield res
-            raise
-    finally:
-        ex.shutdown(wait=True, cancel_futures=True)
-
-
-def _dask(fn: Callable, todo: list[Task], scheduler: Any) -> Iterator[dict]:
-    from distributed import Client
-    from distributed import as_completed as dask_completed
-
-    own = isinstance(scheduler, str)
-    client = Client(scheduler, timeout="20s") if own else scheduler
-    futures = []
-    try:
-        futures = client.map(fn, todo, pure=False)
-        for f in dask_completed(futures):
-            yield f.result()
-    finally:
-        if futures:
-            client.cancel([f for f in futures if not f.done()])
-        if own:
-            client.close()
-
-
-def execute(fn: Callable, todo: list[Task], *, workers: int = 1, scheduler: Any = None) -> Iterator[dict]:
-    """fn(task) for every task, results in completion order."""
-    if scheduler is not None:
-        return _dask(fn, todo, scheduler)
-    if workers <= 1 or len(todo) <= 1:
-        return _serial(fn, todo)
-    return _processes(fn, todo, min(workers, len(todo)))
-
-
 # -- journal, manifest, table --------------------------------------------------------
 
 class Journal:
@@ -390,7 +318,7 @@ def run_sweep(study: Study, out_dir: Path | str | None = None, *, workers: int |
               scheduler: Any = None, restart: bool = False, retry_errors: bool = False,
               keep_runs: bool = False, runner: Runner | None = None, progress: bool = True) -> SweepResult:
     """Run the study's missing runs into out_dir (default results/sweeps/<name>) and write
-    its table. workers: processes (default os.cpu_count(); 1: in this process);
+    its table. workers: processes (default one per CPU; 1: in this process);
     scheduler: a Dask scheduler address (or Client) instead. runner replaces the
     co-simulation (a picklable function, for tests and benchmarks)."""
     t0 = time.perf_counter()
@@ -408,14 +336,15 @@ def run_sweep(study: Study, out_dir: Path | str | None = None, *, workers: int |
     stale = sum((t.point, t.scenario.label) in older for t in pending)
     (out / "runs").mkdir(exist_ok=True)
     fn = functools.partial(run_task, runner=runner)
-    n_workers = workers if workers is not None else (os.cpu_count() or 1)
+    n_workers = workers if workers is not None else default_workers()
     from tqdm import tqdm
 
     bar = tqdm(total=len(todo_all), initial=len(todo_all) - len(pending), unit="run",
                desc=study.name, disable=not progress, dynamic_ncols=True)
     errors = 0
     try:
-        for res in execute(fn, pending, workers=n_workers, scheduler=scheduler):
+        for res in execute(fn, pending, workers=n_workers, scheduler=scheduler,
+                           preload=("cosim.run", "cosim.tuning.sweep")):
             row = res["row"]
             journal.append(row)
             done[row["key"]] = row

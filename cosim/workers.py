@@ -1,0 +1,91 @@
+"""Tasks run in worker processes (or in this one, or on a Dask cluster), results as they
+complete: the executor of the sweeps and of `cosim run` over several scenarios.
+
+Ctrl-C reaches the whole process group; the workers ignore it and only the parent acts:
+the tasks not started are cancelled, the running ones finish and their results are
+still handed out, then KeyboardInterrupt goes on.
+"""
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from typing import Any
+
+
+def default_workers() -> int:
+    """One worker per CPU this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:
+        return max(1, os.cpu_count() or 1)
+
+
+def _quiet_worker() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _serial(fn: Callable, todo: Sequence[Any]) -> Iterator[Any]:
+    for t in todo:
+        yield fn(t)
+
+
+def _processes(fn: Callable, todo: Sequence[Any], workers: int, preload: Sequence[str]) -> Iterator[Any]:
+    # forkserver: workers fork from a clean process (not from one with threads, such as a
+    # test's Dask cluster or the progress bar), with the co-simulation already imported.
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(list(preload))
+    ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_quiet_worker)
+    futures = [ex.submit(fn, t) for t in todo]
+    given = set()
+    try:
+        try:
+            for f in as_completed(futures):
+                given.add(f)
+                yield f.result()
+        except KeyboardInterrupt:
+            for f in futures:
+                f.cancel()
+            for f in futures:  # the ones already running: keep their results
+                if f in given or f.cancelled():
+                    continue
+                try:
+                    res = f.result()
+                except BaseException:
+                    continue
+                given.add(f)
+                yield res
+            raise
+    finally:
+        ex.shutdown(wait=True, cancel_futures=True)
+
+
+def _dask(fn: Callable, todo: Sequence[Any], scheduler: Any) -> Iterator[Any]:
+    from distributed import Client
+    from distributed import as_completed as dask_completed
+
+    own = isinstance(scheduler, str)
+    client = Client(scheduler, timeout="20s") if own else scheduler
+    futures = []
+    try:
+        futures = client.map(fn, todo, pure=False)
+        for f in dask_completed(futures):
+            yield f.result()
+    finally:
+        if futures:
+            client.cancel([f for f in futures if not f.done()])
+        if own:
+            client.close()
+
+
+def execute(fn: Callable, todo: Sequence[Any], *, workers: int = 1, scheduler: Any = None,
+            preload: Sequence[str] = ("cosim.run",)) -> Iterator[Any]:
+    """fn(task) for every task, results in completion order. fn must be a module-level
+    function (workers import it); preload: modules the worker processes import first."""
+    if scheduler is not None:
+        return _dask(fn, todo, scheduler)
+    if workers <= 1 or len(todo) <= 1:
+        return _serial(fn, todo)
+    return _processes(fn, todo, min(workers, len(todo)), preload)
