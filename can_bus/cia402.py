@@ -180,6 +180,9 @@ class DriveNode:
         self.heartbeat_msg = self.db.get_message_by_frame_id(HEARTBEAT_BASE + self.node_id)
         self.rpdo_codecs = {m.frame_id: codec(m) for m in (self.rpdo1, self.rpdo2) if m is not None}
         self.tpdo_codec = codec(self.tpdo1)
+        # TPDO1's actual values: signal, object, DBC range (fixed with the database)
+        self._tpdo_actuals = tuple((sig.name, _ACTUAL_OBJECT[sig.name], sig.minimum, sig.maximum)
+                                   for sig in self.tpdo1.signals if sig.name != "Statusword")
         self.counters: Counter[str] = Counter()
         # The last refused frames (t ns or None, identifier, payload hex, reason), for the report.
         self.bad_log: deque[tuple[int | None, int, str, str]] = deque(maxlen=BAD_LOG_LENGTH)
@@ -470,7 +473,7 @@ class DriveNode:
         except Exception:  # cantools raises on a payload it cannot decode
             return self._count(Rx.OUT_OF_RANGE, frame_id, data)
         q = dbc.SETPOINT[self.kind] if msg is self.rpdo1 else dbc.POSITION_SETPOINT[self.kind]
-        if dbc.out_of_range(msg, values) or not math.isfinite(float(values[q.name])):
+        if pdo.out_of_range(values) or not math.isfinite(float(values[q.name])):
             return self._count(Rx.OUT_OF_RANGE, frame_id, data)
         comm = 0x1400 if msg is self.rpdo1 else 0x1401
         timeout_ms = float(self.od.read(comm, 5))
@@ -593,14 +596,11 @@ class DriveNode:
             return None
         values: dict[str, float] = {"Statusword": self.statusword()}
         saturated = False
-        for sig in self.tpdo1.signals:
-            if sig.name == "Statusword":
-                continue
-            idx = _ACTUAL_OBJECT[sig.name]
+        for name, idx, lo, hi in self._tpdo_actuals:
             v = float(self.od.read(idx))
-            c = min(max(v, sig.minimum), sig.maximum)
+            c = min(max(v, lo), hi)
             saturated |= c != v
-            values[sig.name] = c
+            values[name] = c
         if saturated:
             self.counters["tpdo_saturated"] += 1
         self._saturated = saturated
@@ -613,7 +613,7 @@ class DriveNode:
     # -- snapshots ---------------------------------------------------------------------
     # Fixed at construction (the database and its messages are shared, never copied).
     _STATIC = frozenset({"drive", "kind", "node_id", "db", "rpdo1", "rpdo2", "tpdo1", "emcy", "heartbeat_msg",
-                         "rpdo_codecs", "tpdo_codec",
+                         "rpdo_codecs", "tpdo_codec", "_tpdo_actuals",
                          "sm", "od"})
 
     def snapshot(self) -> tuple:

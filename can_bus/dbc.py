@@ -16,8 +16,6 @@ traffic is not cyclic: the bus load does not count it.
 """
 from __future__ import annotations
 
-import math
-import weakref
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,6 +26,7 @@ from cantools.database.conversion import BaseConversion
 
 from can_bus.cia402_words import CONTROLWORD_NAMES, STATUSWORD_BITS, STATUSWORD_NAMES
 from can_bus.drives import Drive, DriveKind, drives
+from can_bus.pdo_codec import codec
 from can_bus.protocol import (EMCY_BASE, EMCY_CODES, HEARTBEAT_BASE, NMT_ID, RPDO1_BASE, RPDO2_BASE,
                               SDO_RX_BASE, SDO_TX_BASE, SYNC_ID, TPDO1_BASE, NMTCommand, NMTState)
 from can_bus.sdo import REQUEST_SPECIFIERS, RESPONSE_SPECIFIERS
@@ -305,32 +304,10 @@ def load_database(path: Path = DBC_PATH) -> can.Database:
     return cantools.database.load_file(str(path))
 
 
-_BOUNDS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-
-def _bounds(message: can.Message) -> tuple[tuple[str, float, float, float | None, float | None], ...]:
-    # per message object (every frame is checked): name, the range widened by half a bit
-    # (the ends themselves decode with rounding error), the range
-    b = _BOUNDS.get(message)
-    if b is None:
-        b = tuple((sig.name,
-                   -math.inf if sig.minimum is None else sig.minimum - abs(sig.scale) / 2,
-                   math.inf if sig.maximum is None else sig.maximum + abs(sig.scale) / 2,
-                   sig.minimum, sig.maximum) for sig in message.signals)
-        _BOUNDS[message] = b
-    return b
-
-
 def out_of_range(message: can.Message, decoded: Mapping[str, float]) -> list[str]:
     """Signals of a decoded (scaled, choices not decoded) frame outside their range.
 
     cantools checks ranges when encoding only; a received frame's raw integer can
-    hold values beyond the documented range, which must not reach a drive."""
-    bad = []
-    for name, lo, hi, mn, mx in _bounds(message):
-        v = decoded.get(name)
-        if v is None or isinstance(v, str):
-            continue
-        if not lo <= v <= hi:
-            bad.append(f"{name} = {float(v):g} outside [{mn:g}, {mx:g}]")
-    return bad
+    hold values beyond the documented range, which must not reach a drive. (The check
+    lives with the message's codec, which the frame path calls directly.)"""
+    return codec(message).out_of_range(decoded)

@@ -269,7 +269,7 @@ class HostNode:
             self.counters["bad_frames"] += 1
             return
         v = pdo.decode(data)
-        if dbc.out_of_range(pdo.message, v):  # the drives saturate what they send: this one is garbage
+        if pdo.out_of_range(v):  # the drives saturate what they send: this one is garbage
             self.counters["bad_frames"] += 1
             return
         for sig, key, _u, kw in lk.feedback:

@@ -351,8 +351,9 @@ class CanNetwork(Component):
         self._unknown = 0
         self._next_cycle = start_time_ns
         self._next_hb = start_time_ns + self.config.heartbeat_ns if self.config.heartbeat_ns else None
-        self._dirty = np.ones(len(self.links), dtype=bool)
+        self._dirty = set(range(len(self.links)))  # drives whose output is to be worked out again
         self._hold = np.zeros(len(self.links), dtype=bool)  # not energised, position mode
+        self._held: list[int] = []                          # ... their indices
         # interpolation (config.interpolate): per drive the ramp from _from to _to that
         # started at _t_from (ns); the output follows it for one control period
         n = len(self.links)
@@ -431,9 +432,9 @@ class CanNetwork(Component):
             for i, lk in enumerate(self.links):
                 if lk.node.watchdog(T):
                     self._flush(i, T)
-                    self._dirty[i] = True
+                    self._dirty.add(i)
                 elif lk.node.state is State.QUICK_STOP_ACTIVE:
-                    self._dirty[i] = True  # the stop ramp runs on the drive's clock, SYNC or not
+                    self._dirty.add(i)  # the stop ramp runs on the drive's clock, SYNC or not
             self.host.check_heartbeats(T)
             for b, fid, data in self.host.cycle(T, self._u[self._sensor_in]):
                 self._queue(b, fid, data, -1, T)
@@ -531,7 +532,7 @@ class CanNetwork(Component):
                 self._flush(i, t_ns)
                 continue  # a synchronous RPDO waits for the SYNC: the command is unchanged
             self._flush(i, t_ns)
-            self._dirty[i] = True
+            self._dirty.add(i)
 
     def _deliver_corrupt(self, w: Wire, t_ns: int, fid: int, data: bytes, src: int) -> None:
         """A corrupted frame, delivered as any other, with what each receiver made of it
@@ -558,7 +559,7 @@ class CanNetwork(Component):
             rejected = aborted or sum(node.counters[k] for k in _BAD) > before
             self.corrupt_deliveries.append((t_ns, fid, self.links[i].fmu, detectable, rejected))
             self._flush(i, t_ns)
-            self._dirty[i] = True
+            self._dirty.add(i)
 
     def _to_drive(self, i: int, fid: int, data: bytes, t_ns: int) -> None:
         node = self.links[i].node
@@ -575,7 +576,7 @@ class CanNetwork(Component):
     def _outputs(self) -> None:
         y, n, u = self._y, len(self.links), self._u
         interp = self.config.interpolate
-        for i in np.flatnonzero(self._dirty).tolist():
+        for i in sorted(self._dirty):
             lk = self.links[i]
             cmd = lk.node.command()
             # the output is the link's setpoint input: only a drive energised in that mode
@@ -588,15 +589,16 @@ class CanNetwork(Component):
             else:
                 y[i] = self._from[i] = self._to[i] = target
             y[n + i] = 1.0 if lk.node.state is State.OPERATION_ENABLED else 0.0
-            self._dirty[i] = False
+        if self._dirty:
+            self._dirty.clear()
+            self._held = np.flatnonzero(self._hold).tolist()
         if interp:
             frac = np.clip((self._now - self._t_from) / self.period_ns, 0.0, 1.0)
             ramping = self._from != self._to
             y[:n][ramping] = (self._from + (self._to - self._from) * frac)[ramping]
-        if self._hold.any():
-            for i in np.flatnonzero(self._hold).tolist():
-                j = self._pos_in[i]
-                y[i] = u[j] if j >= 0 else 0.0
+        for i in self._held:
+            j = self._pos_in[i]
+            y[i] = u[j] if j >= 0 else 0.0
 
     # -- rollback -----------------------------------------------------------------------
     def get_state(self, reuse: Any = None) -> Any:
@@ -642,7 +644,8 @@ class CanNetwork(Component):
         self._u[:] = s["u"]
         self._y[:] = s["y"]
         self._hold[:] = s["hold"]
-        self._dirty[:] = False
+        self._held = np.flatnonzero(self._hold).tolist()
+        self._dirty.clear()
         self._checked_step = s["checked"]
         self._params_read = s["params_read"]
         for dst, src in zip((self._from, self._to, self._t_from), s["interp"]):

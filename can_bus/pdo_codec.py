@@ -7,10 +7,12 @@ A `Codec` is built from the cantools message and uses cantools' own scaling
 cantools' (tests/test_can_pdo_codec.py compares them over every raw value). It applies
 to messages whose signals are little-endian integers of 8, 16 or 32 bits on byte
 boundaries (every PDO of cocrip.dbc); any other message, and any value struct cannot
-pack, goes through cantools itself.
+pack, goes through cantools itself. The codec also holds the range check of a received
+frame (cantools checks ranges only when encoding).
 """
 from __future__ import annotations
 
+import math
 import struct
 import weakref
 from collections.abc import Mapping
@@ -31,6 +33,12 @@ class Codec:
         sigs = sorted(message.signals, key=lambda s: s.start)
         self._names = tuple(s.name for s in sigs)
         self._conv = tuple(s.conversion for s in sigs)
+        # per signal: name, the range widened by half a bit (the ends themselves decode
+        # with rounding error), the range
+        self._bounds = tuple((sig.name,
+                              -math.inf if sig.minimum is None else sig.minimum - abs(sig.scale) / 2,
+                              math.inf if sig.maximum is None else sig.maximum + abs(sig.scale) / 2,
+                              sig.minimum, sig.maximum) for sig in message.signals)
 
     @property
     def fast(self) -> bool:
@@ -57,6 +65,17 @@ class Codec:
             return self.message.decode(bytes(data), decode_choices=False)
         return {name: conv.raw_to_scaled(raw, False)
                 for name, conv, raw in zip(self._names, self._conv, st.unpack(data))}
+
+    def out_of_range(self, decoded: Mapping[str, Any]) -> list[str]:
+        """Signals of a decoded frame (scaled, choices not decoded) outside their DBC range."""
+        bad = []
+        for name, lo, hi, mn, mx in self._bounds:
+            v = decoded.get(name)
+            if v is None or isinstance(v, str):
+                continue
+            if not lo <= v <= hi:
+                bad.append(f"{name} = {float(v):g} outside [{mn:g}, {mx:g}]")
+        return bad
 
 
 _CODECS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()

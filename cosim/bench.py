@@ -327,6 +327,12 @@ def _budget(r: dict[str, Any]) -> list[str]:
                 "nodes kept as the reference the compiled ones are tested against), the elbow's wall queries "
                 "compiled beside the robot block, and the FMUs' own share cut by a stiff-aware integrator with "
                 "a longer substep."]
+    cp = r.get("can_profile")
+    if cp:
+        out += ["", f"The bus's time by where it goes (cProfile over {cp['sim_s']:g} s of the full robot's "
+                    "stepping, the own time of the bus's functions; shares only, as the profiler slows Python "
+                    "more than C):", "", "| part of the bus | share |", "| --- | --- |"]
+        out += [f"| {g} | {v * 100:.0f} % |" for g, v in cp["share"].items()]
     return out
 
 
@@ -434,11 +440,17 @@ def _processes(r: dict[str, Any]) -> list[str]:
         lines += [f"`python -m cosim run {bench_process.FULL_ROBOT}` as a whole process (interpreter, imports, "
                   f"set-up, 3.5 s simulated, checks, results), a second run (the quasi-static answers cached): "
                   f"{_f(pr['with_plots_s'], ' s', '.2f')} with its five plots, {_f(pr['no_plots_s'], ' s', '.2f')} "
-                  "with `--no-plots`.", ""]
+                  "with `--no-plots`. Its parts (medians):", "", "| part | s |", "| --- | --- |"]
+        lines += [f"| {k} | {v:.2f} |" for k, v in pr["parts_s"].items()]
+        lines += ["", "Under 1.5 s the stepping alone would need about 5x real time, and the five plots "
+                      "(matplotlib's text and tick layout, most of their cost) would have to go to a process of "
+                      "their own or be drawn on request.", ""]
     mc = r.get("make_cosim")
     if mc:
         lines += [f"`make cosim` (the design reports, then the 12 scenarios in worker processes with their "
-                  f"plots), set up: {mc['wall_s']:.1f} s, exit {mc['exit']}."]
+                  f"plots), set up: {mc['wall_s']:.1f} s, exit {mc['exit']}. The design reports run first, one "
+                  "after the other on one core (the bend sweep's LPs and plots most of it); each scenario spends "
+                  "about as long on its plots as on its stepping."]
     return lines
 
 
@@ -471,7 +483,8 @@ def main(argv: list[str] | None = None) -> int:
         ("scaling", lambda: {"fmus": fmu_scaling((1, 3, 15, 60), repeats),
                              "step": step_scaling("vertical_acrylic", (0.5, 1.0, 2.0, 5.0), repeats)}),
     ]
-    steps += [("libcosim", lambda: bench_process.libcosim_side_by_side(repeats)),
+    steps += [("can_profile", lambda: bench_process.can_profile(0.5 if ns.quick else 1.0)),
+              ("libcosim", lambda: bench_process.libcosim_side_by_side(repeats)),
               ("process", lambda: bench_process.process_time(repeats))]
     if not ns.skip_make_cosim:
         steps.append(("make_cosim", bench_process.make_cosim_time))

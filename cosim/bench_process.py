@@ -5,6 +5,7 @@ what was measured.
 """
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 import tempfile
@@ -94,19 +95,81 @@ def _timed(cmd: list[str]) -> float:
 
 
 def process_time(repeats: int) -> dict[str, Any]:
-    """Wall time of a whole `python -m cosim run elbow45_roll_align` process (interpreter
-    start, imports, set-up, stepping, checks, writing), with its plots and without; after
-    one untimed run, as a user's second run (the quasi-static cache filled)."""
+    """Wall time of a whole `python -m cosim run elbow45_roll_align` process, with its
+    plots and without, after one untimed run (a user's second run: the quasi-static cache
+    filled), and its parts: set-up and stepping from the run's summary.json, the plots as
+    the difference of the two, the rest (interpreter, imports, checks, writing) what is left."""
     from cosim.bench import spread
 
-    out: dict[str, list[float]] = {"with_plots_s": [], "no_plots_s": []}
+    out: dict[str, list[float]] = {k: [] for k in ("with_plots_s", "no_plots_s", "setup_s", "stepping_s")}
     with tempfile.TemporaryDirectory() as tmp:
-        base = [sys.executable, "-m", "cosim", "run", FULL_ROBOT, "--out", str(Path(tmp) / FULL_ROBOT)]
+        run_dir = Path(tmp) / FULL_ROBOT
+        base = [sys.executable, "-m", "cosim", "run", FULL_ROBOT, "--out", str(run_dir)]
         _timed(base + ["--no-plots"])
         for _ in range(repeats):
             out["with_plots_s"].append(_timed(base))
             out["no_plots_s"].append(_timed(base + ["--no-plots"]))
-    return {k: spread(v) for k, v in out.items()}
+            summary = json.loads((run_dir / "summary.json").read_text())
+            out["setup_s"].append(summary["setup_time_s"])
+            out["stepping_s"].append(summary["wall_time_s"])
+    r = {k: spread(v) for k, v in out.items()}
+    med = {k: v["median"] for k, v in r.items()}
+    r["parts_s"] = {"set-up (FMUs, robot, design, bus)": med["setup_s"], "stepping": med["stepping_s"],
+                    "plots": med["with_plots_s"] - med["no_plots_s"],
+                    "the rest (interpreter, imports, checks, writing)":
+                        med["no_plots_s"] - med["setup_s"] - med["stepping_s"]}
+    return r
+
+
+# Where the bus's own time goes, by the module that spends it (cProfile's own time).
+CAN_GROUPS = (("event loop, wire, frames (can_bus.network, can_bus.wire)", ("can_bus/network.py", "can_bus/wire.py")),
+              ("drive nodes (CiA 402 state machine, object dictionary)",
+               ("can_bus/cia402", "can_bus/od.py", "can_bus/parameters.py", "can_bus/sdo.py")),
+              ("host node (TPDOs in, RPDOs out, heartbeats)", ("can_bus/host_node.py",)),
+              ("PDO packing (pdo_codec, cantools' scaling, range checks)",
+               ("can_bus/pdo_codec.py", "cantools/", "can_bus/dbc.py")),
+              ("python-can (messages, the log writer)", ("/can/",)))
+
+
+def can_profile(sim_s: float = 1.0) -> dict[str, Any]:
+    """The full robot's bus under cProfile, stepping only: the share of the bus's time (the
+    own time of the functions of CAN_GROUPS; the gait, the FMUs and the robot left out)
+    spent in each group. The profiler slows Python code more than C, so only the shares
+    are reported."""
+    import cProfile
+    import pstats
+    import tomllib
+
+    from cosim import scenario as S
+    from cosim.master.master import Master
+    from cosim.run import run_scenario
+
+    doc = tomllib.loads((S.SCENARIO_DIR / f"{FULL_ROBOT}.toml").read_text())
+    doc["scenario"]["duration_s"] = sim_s
+    prof = cProfile.Profile()
+    loop = Master._loop
+
+    def profiled(self: Any, *args: Any) -> None:   # the stepping only, not the set-up
+        prof.enable()
+        try:
+            loop(self, *args)
+        finally:
+            prof.disable()
+
+    with tempfile.TemporaryDirectory() as tmp:
+        Master._loop = profiled
+        try:
+            run_scenario(S.parse(doc, Path(f"{FULL_ROBOT}.toml")), Path(tmp) / "run", tqdm=False, plots=False)
+        finally:
+            Master._loop = loop
+    own = {group: 0.0 for group, _ in CAN_GROUPS}
+    for (path, _line, _fn), (_cc, _nc, tt, _ct, _callers) in pstats.Stats(prof).stats.items():
+        for group, keys in CAN_GROUPS:
+            if any(k in path for k in keys):
+                own[group] += tt
+                break
+    total = sum(own.values())
+    return {"sim_s": sim_s, "share": {g: v / total for g, v in own.items()}}
 
 
 def make_cosim_time() -> dict[str, Any]:

@@ -108,3 +108,28 @@ def test_a_command_imports_only_its_own_tools(command: str, tmp_path: Path) -> N
     mods = loaded()
     assert "control" not in mods
     assert ("scipy" in mods) is (command == "design")
+
+
+def test_wall_rows_are_the_query_picked_per_side() -> None:
+    """The robot's wall rows, laid out once per pipe query, are field for field the
+    query's own wall of each contact's side (bit for bit), with the signed wall curvature
+    of pipe_walls.wall_curvature, along a 90 deg elbow and its straights."""
+    import numpy as np
+
+    from cosim.pipe.builders import elbow90_v2h
+    from cosim.robot.pipe_walls import NetworkWalls, wall_curvature
+
+    net = elbow90_v2h()
+    walls = NetworkWalls(net)
+    rng = np.random.default_rng(5)
+    s = rng.uniform(0.05, net.total_length - 0.05, 27)
+    pts = net.point(s) + (rng.uniform(-0.03, 0.03, 27)[:, None] * net.normal(s))
+    sides = rng.choice([-1.0, 1.0], 27)
+    q = net.query(pts)
+    for side in (sides, -sides):
+        rows = walls.local_walls(pts, side)
+        for k in range(27):
+            w = q.left if side[k] > 0 else q.right
+            expect = [*w.point[k], *w.normal[k], *w.tangent[k],
+                      wall_curvature(q.curvature[k], q.diameter[k], side[k]), w.mu[k]]
+            assert rows[k].tolist() == [float(x) for x in expect]
