@@ -14,6 +14,9 @@ Figures (each the median of `repeats` with its min..max):
   build       FMU build time of the Modelica package, cold and cached
   can_fuzz    100,000 random frames into the drive nodes: no exception, valid states
   sweep       tuning-sweep throughput (points per minute) with 1 and 2 workers
+  instructions  callgrind's instruction count per step of the full robot, with and
+              without CAN (repeatable, unlike seconds; needs valgrind)
+  can_profile the bus's time by where it goes (cProfile shares)
   libcosim    the 15 actuator FMUs in libcosim and in our master, alternated
   process     a whole `python -m cosim run elbow45_roll_align` process, with and
               without its plots
@@ -327,6 +330,11 @@ def _budget(r: dict[str, Any]) -> list[str]:
                 "nodes kept as the reference the compiled ones are tested against), the elbow's wall queries "
                 "compiled beside the robot block, and the FMUs' own share cut by a stiff-aware integrator with "
                 "a longer substep."]
+    ins = r.get("instructions")
+    if ins:
+        out += ["", f"Instructions per 1 ms step of the same stepping, counted by callgrind over {ins['sim_s']:g} s "
+                    f"simulated (they repeat from run to run, unlike seconds): {ins['can'] / 1e3:.0f}k with the bus, "
+                    f"{ins['no_can'] / 1e3:.0f}k without, so {(ins['can'] - ins['no_can']) / 1e3:.0f}k for the bus."]
     cp = r.get("can_profile")
     if cp:
         out += ["", f"The bus's time by where it goes (cProfile over {cp['sim_s']:g} s of the full robot's "
@@ -483,7 +491,8 @@ def main(argv: list[str] | None = None) -> int:
         ("scaling", lambda: {"fmus": fmu_scaling((1, 3, 15, 60), repeats),
                              "step": step_scaling("vertical_acrylic", (0.5, 1.0, 2.0, 5.0), repeats)}),
     ]
-    steps += [("can_profile", lambda: bench_process.can_profile(0.5 if ns.quick else 1.0)),
+    steps += [("instructions", lambda: bench_process.instructions_per_step(0.2 if ns.quick else 1.0)),
+              ("can_profile", lambda: bench_process.can_profile(0.5 if ns.quick else 1.0)),
               ("libcosim", lambda: bench_process.libcosim_side_by_side(repeats)),
               ("process", lambda: bench_process.process_time(repeats))]
     if not ns.skip_make_cosim:

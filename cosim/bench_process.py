@@ -204,3 +204,61 @@ def targets_table(r: dict[str, Any]) -> list[str]:
         shown = "not measured" if v is None else f"{v:.2f}{unit}"
         rows.append(f"| {what} | {sense} {limit:g}{unit} | {shown} | {met} |")
     return rows
+
+
+# -- instruction counts -------------------------------------------------------------------
+
+def instructions_per_step(sim_s: float = 1.0) -> dict[str, Any] | None:
+    """Instructions per 1 ms step of the full robot's stepping, with and without CAN, as
+    valgrind's callgrind counts them (None without valgrind). Unlike seconds, the counts
+    repeat whatever else the machine does, so they compare across runs and machines of
+    one kind: the figure to follow a speed change by."""
+    import shutil
+
+    if shutil.which("valgrind") is None or shutil.which("callgrind_control") is None:
+        return None
+    out: dict[str, Any] = {"sim_s": sim_s}
+    with tempfile.TemporaryDirectory() as tmp:
+        for mode in ("can", "no_can"):
+            log = Path(tmp) / f"{mode}.log"
+            cmd = ["valgrind", "--tool=callgrind", "--instr-atstart=no", f"--callgrind-out-file={tmp}/{mode}.out",
+                   f"--log-file={log}", sys.executable, "-m", "cosim.bench_process", "stepping", FULL_ROBOT, mode,
+                   str(sim_s)]
+            subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            refs = [ln for ln in log.read_text().splitlines() if "refs:" in ln]
+            out[mode] = int(refs[-1].split()[-1].replace(",", "")) / (sim_s * 1000)
+    return out
+
+
+def _stepping(name: str, mode: str, sim_s: float) -> None:
+    """Run a scenario with callgrind's instrumentation on during the stepping only."""
+    import os
+    import tomllib
+
+    from cosim import scenario as S
+    from cosim.master.master import Master
+    from cosim.run import run_scenario
+
+    doc = tomllib.loads((S.SCENARIO_DIR / f"{name}.toml").read_text())
+    doc.setdefault("can", {})["enabled"] = mode == "can"
+    doc["scenario"]["duration_s"] = sim_s
+    loop = Master._loop
+
+    def instrumented(self: Any, *args: Any) -> None:
+        subprocess.run(["callgrind_control", "-i", "on", str(os.getpid())], capture_output=True, check=False)
+        time.sleep(0.5)   # callgrind takes the command at its next poll; nothing runs meanwhile
+        try:
+            loop(self, *args)
+        finally:
+            subprocess.run(["callgrind_control", "-i", "off", str(os.getpid())], capture_output=True, check=False)
+
+    Master._loop = instrumented
+    with tempfile.TemporaryDirectory() as tmp:
+        run_scenario(S.parse(doc, Path(f"{name}.toml")), Path(tmp) / "run", tqdm=False, plots=False)
+
+
+if __name__ == "__main__":
+    if len(sys.argv) == 5 and sys.argv[1] == "stepping":
+        _stepping(sys.argv[2], sys.argv[3], float(sys.argv[4]))
+    else:
+        sys.exit("usage: python -m cosim.bench_process stepping SCENARIO can|no_can SIM_S (run under callgrind)")
