@@ -457,8 +457,8 @@ def _processes(r: dict[str, Any]) -> list[str]:
     if mc:
         lines += [f"`make cosim` (the design reports, then the 12 scenarios in worker processes with their "
                   f"plots), set up: {mc['wall_s']:.1f} s, exit {mc['exit']}. The design reports run first, one "
-                  "after the other on one core (the bend sweep's LPs and plots most of it); each scenario spends "
-                  "about as long on its plots as on its stepping."]
+                  "after the other on one core (the bend sweep's LPs and plots most of it); then a scenario's "
+                  "plots cost more than its stepping, as the parts of the whole process above show."]
     return lines
 
 
@@ -493,7 +493,7 @@ def main(argv: list[str] | None = None) -> int:
     ]
     steps += [("instructions", lambda: bench_process.instructions_per_step(0.2 if ns.quick else 1.0)),
               ("can_profile", lambda: bench_process.can_profile(0.5 if ns.quick else 1.0)),
-              ("libcosim", lambda: bench_process.libcosim_side_by_side(repeats)),
+              ("libcosim", lambda: bench_process.libcosim_side_by_side(repeats if ns.quick else max(repeats, 5))),
               ("process", lambda: bench_process.process_time(repeats))]
     if not ns.skip_make_cosim:
         steps.append(("make_cosim", bench_process.make_cosim_time))

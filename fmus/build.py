@@ -19,6 +19,7 @@ import shutil
 import subprocess
 import tempfile
 import uuid
+import warnings
 import zipfile
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -30,7 +31,7 @@ import fmpy
 import pymoca
 
 from .codegen import generate_c, make_layout
-from .errors import CompileError, ToolchainError
+from .errors import CompileError, CompilerWarning, ToolchainError
 from .frontend import FlatModel, _all_classes, find_sources, flatten_class, parse_sources
 from .model_description import build_xml
 from .ode import make_explicit
@@ -101,6 +102,9 @@ def _run_gcc(args: list[str]) -> None:
     proc = subprocess.run([cc, *args], capture_output=True, text=True)
     if proc.returncode != 0:
         raise ToolchainError(f"gcc failed ({cc} {' '.join(args)}):\n{proc.stderr[-4000:]}")
+    if proc.stderr.strip():
+        target = Path(args[args.index("-o") + 1]).name if "-o" in args else "?"
+        warnings.warn(f"{cc} warned building {target}:\n{proc.stderr.strip()[-4000:]}", CompilerWarning, stacklevel=2)
 
 
 def _wrapper_object(cache_dir: Path) -> Path:

@@ -36,8 +36,9 @@ class FmiVar:
     description: str
     index: int  # index into the C array r[]
     derivative_of: int | None = None  # 1-based ModelVariables index of the state
-    min: float | None = None          # the Modelica min/max attributes (Real parameters)
+    min: float | None = None          # the Modelica min/max/nominal attributes (Real variables)
     max: float | None = None
+    nominal: float | None = None
     deps: list[int] = field(default_factory=list)
 
 
@@ -55,6 +56,10 @@ class Layout:
     np_ind: int
 
 
+def _bounds(v) -> dict[str, float | None]:
+    return {"min": v.min, "max": v.max, "nominal": v.nominal}
+
+
 def _num(v) -> float:
     return float(ca.DM(ca.evalf(v))) if isinstance(v, (ca.SX, ca.MX)) else float(v)
 
@@ -70,7 +75,7 @@ def make_layout(m: ExplicitModel) -> Layout:
         states.append(len(vars_))
         calc = m.x0_calculated[i]
         vars_.append(FmiVar(v.name, i, "Real", "local", "continuous", "calculated" if calc else "exact",
-                            None if calc else float(v.start or 0.0), v.unit, v.description, i))
+                            None if calc else float(v.start or 0.0), v.unit, v.description, i, **_bounds(v)))
     for i, v in enumerate(f.derivatives):
         derivs.append(len(vars_))
         vars_.append(FmiVar(v.name, nx + i, "Real", "local", "continuous", "calculated", None, v.unit,
@@ -79,12 +84,12 @@ def make_layout(m: ExplicitModel) -> Layout:
         inputs.append(len(vars_))
         start = v.start if isinstance(v.start, float) else 0.0
         vars_.append(FmiVar(v.name, 2 * nx + i, "Real", "input", "continuous", None, start, v.unit,
-                            v.description, 2 * nx + i))
+                            v.description, 2 * nx + i, **_bounds(v)))
     for i, v in enumerate(f.algebraics):
         if v.is_output:
             outputs.append(len(vars_))
         vars_.append(FmiVar(v.name, 2 * nx + nu + i, "Real", "output" if v.is_output else "local",
-                            "continuous", "calculated", None, v.unit, v.description, 2 * nx + nu + i))
+                            "continuous", "calculated", None, v.unit, v.description, 2 * nx + nu + i, **_bounds(v)))
     counters = {"Real": 2 * nx + nu + nz, "Integer": 0, "Boolean": 0}
     base = 2 * nx + nu + nz
     for i, v in enumerate(m.parameters):
@@ -96,14 +101,14 @@ def make_layout(m: ExplicitModel) -> Layout:
         start = None if calc else (_num(v.start) if t == "Real" else int(round(_num(v.start))))
         vars_.append(FmiVar(v.name, vr, t, "calculatedParameter" if calc else "parameter",
                             "tunable", "calculated" if calc else "exact", start, v.unit, v.description, base + i,
-                            min=v.min if t == "Real" else None, max=v.max if t == "Real" else None))
+                            **(_bounds(v) if t == "Real" else {})))
     vars_.append(FmiVar("solver_max_step", base + np_, "Real", "parameter", "tunable", "exact", DEFAULT_MAX_STEP,
                         "s", "largest RK4 substep of fmi2DoStep (Co-Simulation)", base + np_, min=POSITIVE_MIN))
-    # A top-level output that is a state has no algebraic copy: expose the state itself.
+    # A top-level output that is a state has no algebraic copy: expose the state itself,
+    # with the initial it has as a state (exact: its start value is where it starts).
     for i, v in enumerate(f.states):
         if v.is_output:
             vars_[states[i]].causality = "output"
-            vars_[states[i]].initial = None if not m.x0_calculated[i] else "calculated"
             outputs.append(states[i])
     return Layout(vars_, states, derivs, outputs, inputs, nx, nu, nz, np_, np_ind)
 

@@ -28,3 +28,8 @@ class StructuralError(CompileError):
 
 class ToolchainError(CompileError):
     """The C compiler or the packaging step failed."""
+
+
+class CompilerWarning(UserWarning):
+    """What gcc warned of (-Wall) while building an FMU: shown to the user, and an error
+    in the tests (pyproject.toml's filterwarnings)."""

@@ -65,6 +65,7 @@ class Variable:
     python_type: type = float
     min: float | None = None
     max: float | None = None
+    nominal: float | None = None      # > 0 when declared (Modelica's nominal attribute)
     is_output: bool = False
 
 
@@ -82,6 +83,8 @@ class FlatModel:
     initial_residuals: ca.SX
     equation_text: list[str] = field(default_factory=list)
     sources: list[Source] = field(default_factory=list)
+    # annotation(experiment(...)): StartTime, StopTime, Interval, Tolerance as given (s, -)
+    experiment: dict[str, float] = field(default_factory=dict)
 
 
 def find_sources(paths: Iterable[Path | str]) -> list[Path]:
@@ -248,6 +251,30 @@ def _finite(v) -> float | None:
     return n if n is not None and np.isfinite(n) else None
 
 
+def _positive(v) -> float | None:
+    n = _finite(v)
+    return n if n is not None and n > 0 else None   # pymoca's 0: no nominal declared
+
+
+EXPERIMENT_KEYS = ("StartTime", "StopTime", "Interval", "Tolerance")
+
+
+def experiment_of(cls: ast.Class) -> dict[str, float]:
+    """The numbers of the class's annotation(experiment(...)) (MLS 18.4), by key."""
+    out: dict[str, float] = {}
+    for arg in getattr(cls.annotation, "arguments", None) or []:
+        em = arg.value
+        if not isinstance(em, ast.ElementModification) or em.component.name != "experiment":
+            continue
+        for mod in em.modifications:
+            for a in getattr(mod, "arguments", []):
+                key = a.value.component.name
+                values = [_number(m.value) for m in a.value.modifications if isinstance(m, ast.Primary)]
+                if key in EXPERIMENT_KEYS and values and values[0] is not None:
+                    out[key] = float(values[0])
+    return out
+
+
 def _meta(sym: ast.Symbol | None) -> tuple[str | None, str]:
     if sym is None:
         return None, ""
@@ -344,7 +371,7 @@ def flatten_class(tree: ast.Tree, class_name: str, sources: list[Source] | None 
             out.append(Variable(
                 name=name, sym=syms[k], unit=unit, description=desc,
                 start=start_of(v) if with_start else None, python_type=v.python_type,
-                min=_finite(v.min), max=_finite(v.max),
+                min=_finite(v.min), max=_finite(v.max), nominal=_positive(v.nominal),
                 is_output="output" in getattr(v, "prefixes", [])))
         return out
 
@@ -373,7 +400,7 @@ def flatten_class(tree: ast.Tree, class_name: str, sources: list[Source] | None 
         class_name=class_name, description=(cls.comment or "").strip(), t=sx_syms["t"],
         states=states, derivatives=derivs, algebraics=algs, inputs=inputs, parameters=params,
         residuals=residuals, initial_residuals=initial_residuals,
-        equation_text=[str(e) for e in model.equations], sources=sources or [])
+        equation_text=[str(e) for e in model.equations], sources=sources or [], experiment=experiment_of(cls))
 
 
 def load_class(paths: Iterable[Path | str], class_name: str) -> FlatModel:

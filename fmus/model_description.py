@@ -86,6 +86,33 @@ def structure(m: ExplicitModel, lay: Layout) -> dict[str, list[tuple[int, list[i
     return out
 
 
+# FMI 2.0 (section 2.2.7): the initial values a causality allows, per variability (None:
+# the attribute must not be given).
+_INITIAL: dict[str, tuple[str, ...] | None] = {
+    "parameter": ("exact",), "calculatedParameter": ("calculated", "approx"), "input": None,
+    "output": ("calculated", "exact", "approx"), "local": ("calculated", "exact", "approx"), "independent": None,
+}
+
+
+def check_initial(v) -> None:
+    """A variable's causality, initial and start as FMI 2.0 allows them together: start
+    given exactly when initial is exact or approx, or for an input."""
+    allowed = _INITIAL[v.causality]
+    if allowed is None:
+        ok = v.initial is None and (v.start is not None) is (v.causality == "input")
+    else:
+        ok = v.initial in allowed and (v.start is not None) is (v.initial in ("exact", "approx"))
+    if not ok:
+        raise ValueError(f"variable '{v.name}': causality {v.causality}, initial {v.initial}, start {v.start} is not "
+                         "a combination FMI 2.0 allows (a compiler error)")
+
+
+def default_experiment(experiment: dict[str, float]) -> dict[str, str]:
+    """DefaultExperiment's attributes from the class's experiment annotation."""
+    names = {"StartTime": "startTime", "StopTime": "stopTime", "Tolerance": "tolerance", "Interval": "stepSize"}
+    return {names[k]: repr(float(v)) for k, v in experiment.items() if k in names}
+
+
 def _fmt(x: float) -> str:
     return repr(float(x)) if isinstance(x, float) else str(x)
 
@@ -123,13 +150,16 @@ def build_xml(m: ExplicitModel, lay: Layout, identifier: str, guid: str, descrip
     for c, d in (("logEvents", "events and mode changes"), ("logStatusWarning", "warnings"),
                  ("logStatusError", "errors"), ("logAll", "everything")):
         ET.SubElement(cats, "Category", {"name": c, "description": d})
-    ET.SubElement(root, "DefaultExperiment", {"startTime": "0.0", "stopTime": "1.0", "stepSize": "0.001"})
+    experiment = default_experiment(m.flat.experiment)
+    if experiment:
+        ET.SubElement(root, "DefaultExperiment", experiment)
     mv = ET.SubElement(root, "ModelVariables")
     for v in lay.variables:
+        check_initial(v)
         attrs = {"name": v.name, "valueReference": str(v.vr), "causality": v.causality, "variability": v.variability}
         if v.description:
             attrs["description"] = v.description
-        if v.initial and not (v.causality == "input"):
+        if v.initial:
             attrs["initial"] = v.initial
         sv = ET.SubElement(mv, "ScalarVariable", attrs)
         tattrs: dict[str, str] = {}
@@ -138,7 +168,7 @@ def build_xml(m: ExplicitModel, lay: Layout, identifier: str, guid: str, descrip
                 tattrs["unit"] = v.unit
             if v.derivative_of is not None:
                 tattrs["derivative"] = str(v.derivative_of)
-            for key in ("min", "max"):
+            for key in ("min", "max", "nominal"):
                 if getattr(v, key) is not None:
                     tattrs[key] = _fmt(float(getattr(v, key)))
         if v.start is not None:

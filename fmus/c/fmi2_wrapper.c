@@ -316,8 +316,8 @@ static int kind_of(int i) {
 }
 
 static int real_vr_ok(Instance *c, const char *fn, fmi2ValueReference vr) {
-    if (vr >= (fmi2ValueReference)NR || (kind_of((int)vr) == K_PARAM || kind_of((int)vr) == K_CALCPARAM) &&
-                                            MDL_P_TYPE[vr - OFF_P] != MDL_T_REAL) {
+    if (vr >= (fmi2ValueReference)NR || ((kind_of((int)vr) == K_PARAM || kind_of((int)vr) == K_CALCPARAM) &&
+                                             MDL_P_TYPE[vr - OFF_P] != MDL_T_REAL)) {
         logmsg(c, fmi2Error, "logStatusError", "%s: %u is not the value reference of a Real variable", fn, (unsigned)vr);
         c->mode = M_ERROR;
         return 0;

@@ -16,4 +16,13 @@ package TestModels "Small models that exercise the FMU compiler's FMI interface"
     m*der(v) = (if doubleGain then 2 else 1)*nGain*F - k*x - c*v;
     a = der(v);
   end Oscillator;
+
+  model Lag "First-order lag written as a user would: a start value on a state that is an output"
+    parameter Real T(unit="s", min = 1e-6) = 0.5 "time constant";
+    input Real u(start = 1.0, min = -10, max = 10, nominal = 2) "input";
+    output Real y(start = 0, min = -5, max = 5, nominal = 3) "lagged input";
+  equation
+    T*der(y) = u - y;
+    annotation(experiment(StartTime = 0, StopTime = 2.5, Interval = 0.01, Tolerance = 1e-6));
+  end Lag;
 end TestModels;
