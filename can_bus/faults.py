@@ -1,21 +1,8 @@
 """Fault injection on the emulated CAN network: frames dropped, delayed or corrupted over a
 time window, a node that goes silent, a bus-off period.
 
-A fault spec is a table (a scenario's `[[can.fault]]`, or a dict in code):
-
-    kind     "drop" | "delay" | "corrupt" | "silent" | "bus_off"
-    ids      frames it applies to (drop, delay, corrupt): COB-IDs (0x201 or 513) or DBC
-             message names ("RPDO1_M1L", "SYNC", "NMT"; shell-style patterns such as
-             "RPDO1_M?L" allowed); required for those kinds
-    node     the drive that goes silent ("M2L"): it keeps receiving but none of its
-             frames (TPDO, heartbeat, EMCY, SDO responses) reach the bus; required for silent
-    start_s  window start [s] (default 0); stop_s: window end [s] (default: to the end)
-    every    drop/delay/corrupt: the every-th matching frame in the window (default 1: all)
-    delay_us delay: extra delivery delay [us] (required, > 0)
-    bus      1-based bus it applies to (default: every bus); bus_off: the bus that carries
-             nothing in the window (default 1)
-    corrupt  corrupt: "bits" (flip `bits` payload bits, default) or "dlc" (wrong length)
-    bits     corrupt: number of flipped bits (default 1)
+A fault spec is a table (a scenario's `[[can.fault]]`, or a dict in code) with the fields
+of FIELD_HELP below; _ALLOWED says which fields each kind reads.
 
 Windows are half-open, [start_s, stop_s). Silent and bus-off act when a frame is queued,
 corruption too (the wire carries the corrupted frame for its real length), drops and
@@ -36,7 +23,21 @@ from cosim.suggest import did_you_mean
 
 FAULT_KINDS = ("drop", "delay", "corrupt", "silent", "bus_off")
 CORRUPT_MODES = ("bits", "dlc")
-FIELDS = ("kind", "ids", "node", "start_s", "stop_s", "every", "delay_us", "bus", "corrupt", "bits")
+# Every field and what it is, as the module's docstring says (docs/scenarios.md is generated from this).
+FIELD_HELP = {
+    "kind": "\"drop\" | \"delay\" | \"corrupt\" | \"silent\" | \"bus_off\" (required)",
+    "ids": "frames it applies to (drop, delay, corrupt; required there): COB-IDs (0x201 or 513) or DBC message "
+           "names (\"RPDO1_M1L\", \"SYNC\", \"NMT\"; shell patterns such as \"RPDO1_M?L\")",
+    "node": "silent: the drive that goes silent (\"M2L\"; required there)",
+    "start_s": "window start [s] (default 0)",
+    "stop_s": "window end [s] (default: the end of the run)",
+    "every": "drop, delay, corrupt: the every-th matching frame in the window (default 1: all)",
+    "delay_us": "delay: extra delivery delay [us] (required there, > 0)",
+    "bus": "1-based bus it applies to (default: every bus); bus_off: the bus that carries nothing (default 1)",
+    "corrupt": "corrupt: \"bits\" (flip payload bits, default) or \"dlc\" (wrong length)",
+    "bits": "corrupt: number of flipped bits (default 1)",
+}
+FIELDS = tuple(FIELD_HELP)
 _NEEDS_IDS = ("drop", "delay", "corrupt")
 # Which fields each kind reads (others are refused, so a misplaced one is not silently ignored).
 _ALLOWED: dict[str, frozenset[str]] = {

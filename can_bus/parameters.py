@@ -181,7 +181,15 @@ class SdoWrite:
     value: float
 
 
-_SDO_KEYS = ("at_s", "drive", "index", "sub", "value")
+# [[can.sdo]] keys and what each is (docs/scenarios.md is generated from this).
+SDO_KEY_HELP = {
+    "at_s": "time of the write [s], >= 0 and before the end of the run (required)",
+    "drive": "drive name (\"M1L\") or shell pattern (\"M?L\", \"*\") (required)",
+    "index": "object index, e.g. 0x6072 (max torque), in [0, 0xFFFF] (required)",
+    "sub": "sub-index in [0, 0xFF] (default 0)",
+    "value": "value in SI units, within the object's range (required)",
+}
+_SDO_KEYS = tuple(SDO_KEY_HELP)
 
 
 def parse_sdo_writes(tables: Sequence[Mapping]) -> tuple[SdoWrite, ...]:

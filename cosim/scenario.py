@@ -4,6 +4,7 @@ A scenario names the pipe, the robot build, the springs (from the quasi-static d
 given), the gait, actuator parameter overrides and the check limits. Every key is
 validated against SCHEMA; an error names the file, the key, what was wrong and the allowed
 range, with a did-you-mean for misspelt keys. The [pipe] table is validated by cosim.pipe.
+docs/scenarios.md is generated from SCHEMA and those tables (cosim.scenario_docs).
 """
 from __future__ import annotations
 
@@ -31,6 +32,7 @@ class Key:
     hi: float | None = None
     choices: tuple[str, ...] | None = None
     help: str = ""
+    unit: str = ""       # SI unless the key's name says otherwise (_deg, _ms, _us); "" for a pure number
 
 
 NUM = (int, float)
@@ -38,68 +40,70 @@ SCHEMA: dict[str, dict[str, Key]] = {
     "scenario": {
         "name": Key(str, None, help="scenario name (defaults to the file stem)"),
         "description": Key(str, "", help="one line for the summary table"),
-        "duration_s": Key(NUM, None, 1e-3, 600.0, help="simulated time"),
-        "step_ms": Key(NUM, 1.0, 0.01, 20.0, help="communication step"),
-        "order": Key(str, "gauss-seidel", choices=("gauss-seidel", "jacobi")),
+        "duration_s": Key(NUM, None, 1e-3, 600.0, help="simulated time", unit="s"),
+        "step_ms": Key(NUM, 1.0, 0.01, 20.0, help="communication step", unit="ms"),
+        "order": Key(str, "gauss-seidel", choices=("gauss-seidel", "jacobi"),
+                     help="components in a step: each sees the outputs of those stepped before it "
+                          "(gauss-seidel), or all see the previous step's (jacobi)"),
     },
     "robot": {
         "modules": Key(str, "foldable", choices=("rigid", "foldable"), help="module build"),
-        "start_s": Key(NUM, 0.3, 0.0, 1e3, help="arc length of M1's leading end along the pipe [m]"),
-        "joint_damping": Key(NUM, None, 0.0, 10.0, help="passive joint damping [N m s/rad]"),
+        "start_s": Key(NUM, 0.3, 0.0, 1e3, help="arc length of M1's leading end along the pipe", unit="m"),
+        "joint_damping": Key(NUM, None, 0.0, 10.0, help="passive joint damping", unit="N.m.s/rad"),
         "zigzag_side": Key(str, "left", choices=("left", "right", "inner"),
                            help="wall of M1 and M3 seen in the travel direction; 'inner': the inner wall of the first elbow (the paper's minimum-energy posture, reached by rolling the robot about the pipe axis)"),
         "rigid_contacts": Key(int, 1, 1, 5, help="wall contacts along a rigid module (1: the paper's omniball at its middle)"),
         "submodule_contacts": Key(int, 1, 1, 3, help="wall contacts along each submodule of a foldable module (1: one omniball at its middle; 2-3: a contact line)"),
         "roll_start_deg": Key(NUM, 0.0, -180.0, 180.0,
-                              help="initial roll of every module (0: hinges fold in the bend plane)"),
+                              help="initial roll of every module (0: hinges fold in the bend plane)", unit="deg"),
     },
     "springs": {
         "design_mu": Key(NUM, None, 0.05, 2.0, help="mu the springs are designed for (default: the pipe's at the start)"),
-        "design_diameter": Key(NUM, None, 0.05, 0.2, help="pipe diameter the springs are designed for [m]"),
+        "design_diameter": Key(NUM, None, 0.05, 0.2, help="pipe diameter the springs are designed for", unit="m"),
         "sharing": Key(str, "equal", choices=("equal", "optimal"),
                        help="traction split the design assumes: 'equal' (what identical velocity-controlled drives make) or 'optimal' (the paper's LP)"),
-        "stiffness_Nm_per_deg": Key(list, None, 0.0, help="explicit k1..k4 instead of the design (a torsion spring has k >= 0)"),
-        "preload_deg": Key(list, None, -180.0, 180.0, help="relaxed angles q0 of J1..J4"),
+        "stiffness_Nm_per_deg": Key(list, None, 0.0, help="explicit k1..k4 instead of the design (a torsion spring has k >= 0)", unit="N.m/deg"),
+        "preload_deg": Key(list, None, -180.0, 180.0, help="relaxed angles q0 of J1..J4", unit="deg"),
         "moment_ratio": Key(NUM, 1.0, 0.01, 100.0,
                             help="J2 and J3 stiffness times this, J1 and J4 as they are: the spring moment "
                                  "ratio (J2,3 : J1,4) of the springs, scaled"),
     },
     "gait": {
         "speed_m_s": Key(NUM, 0.5, -1.0, 1.0,
-                         help="crawl speed command along the pipe (negative: towards its start, needs descend = true)"),
+                         help="crawl speed command along the pipe (negative: towards its start, needs descend = true)", unit="m/s"),
         "descend": Key(bool, False, help="the robot travels towards the pipe's start (speed_m_s < 0)"),
-        "ramp_s": Key(NUM, 0.2, 0.0, 10.0, help="speed ramp time"),
-        "start_s": Key(NUM, 0.1, 0.0, 60.0, help="time at which crawling starts"),
-        "stop_after_m": Key(NUM, None, 0.0, 100.0, help="stop once this distance is covered"),
-        "roll_align_deg": Key(NUM, 0.0, -180.0, 180.0, help="roll target (0: hinge plane = bend plane)"),
-        "roll_at_s": Key(NUM, None, 0.0, 600.0, help="time of the roll command"),
-        "fold_torque_Nm": Key(NUM, 0.3, 0.0, 1.0, help="SEA torque that folds a module into a bend"),
+        "ramp_s": Key(NUM, 0.2, 0.0, 10.0, help="speed ramp time", unit="s"),
+        "start_s": Key(NUM, 0.1, 0.0, 60.0, help="time at which crawling starts", unit="s"),
+        "stop_after_m": Key(NUM, None, 0.0, 100.0, help="stop once this distance is covered", unit="m"),
+        "roll_align_deg": Key(NUM, 0.0, -180.0, 180.0, help="roll target (0: hinge plane = bend plane)", unit="deg"),
+        "roll_at_s": Key(NUM, None, 0.0, 600.0, help="time of the roll command", unit="s"),
+        "fold_torque_Nm": Key(NUM, 0.3, 0.0, 1.0, help="SEA torque that folds a module into a bend", unit="N.m"),
     },
     "checks": {
-        "velocity_tolerance_m_s": Key(NUM, 0.05, 0.0, 1.0, help="allowed steady crawl speed error"),
+        "velocity_tolerance_m_s": Key(NUM, 0.05, 0.0, 1.0, help="allowed steady crawl speed error", unit="m/s"),
         "contact_force_tolerance": Key(NUM, 0.15, 0.0, 10.0,
                                        help="relative, module normal and traction forces vs the quasi-static model"),
         "slip_tolerance": Key(NUM, 0.005, 0.0, 1.0,
-                              help="gross slip of a track allowed per metre travelled [m/m] (0.005: 5 mm per metre; "
-                                   "a run shorter than the robot counts as one robot length)"),
+                              help="gross slip of a track allowed per metre travelled (0.005: 5 mm per metre; "
+                                   "a run shorter than the robot counts as one robot length)", unit="m/m"),
         "saturation_max_s": Key(NUM, 0.1, 0.0, 600.0,
-                                help="longest time a crawler drive may hold its current limit at a stretch"),
-        "hinge_limit_deg": Key(NUM, 35.0, 1.0, 90.0, help="SEA hinge angle limit"),
-        "steady_after_s": Key(NUM, None, 0.0, 600.0, help="start of the steady window"),
+                                help="longest time a crawler drive may hold its current limit at a stretch", unit="s"),
+        "hinge_limit_deg": Key(NUM, 35.0, 1.0, 90.0, help="SEA hinge angle limit", unit="deg"),
+        "steady_after_s": Key(NUM, None, 0.0, 600.0, help="start of the steady window", unit="s"),
         "hold_drift_m": Key(NUM, 0.005, 0.0, 1.0,
-                            help="CAN faults: largest slide back along the pipe while the drives are stopped"),
+                            help="CAN faults: largest slide back along the pipe while the drives are stopped", unit="m"),
     },
     "can": {
         "enabled": Key(bool, True, help="carry every setpoint and feedback over the emulated CAN bus (false: the host writes the FMU inputs directly)"),
-        "rate_hz": Key(NUM, 100.0, 1.0, 1000.0, help="CiA 402 control cycle (SYNC rate)"),
+        "rate_hz": Key(NUM, 100.0, 1.0, 1000.0, help="CiA 402 control cycle (SYNC rate)", unit="Hz"),
         "buses": Key(int, 1, 1, 2, help="number of 1 Mbit/s buses"),
-        "bitrate": Key(int, 1_000_000, 10_000, 1_000_000, help="bit/s"),
-        "latency_us": Key(NUM, 0.0, 0.0, 10_000.0, help="transport latency on top of the wire time"),
+        "bitrate": Key(int, 1_000_000, 10_000, 1_000_000, help="bit/s", unit="bit/s"),
+        "latency_us": Key(NUM, 0.0, 0.0, 10_000.0, help="transport latency on top of the wire time", unit="us"),
         "rpdo_timeout_ms": Key(NUM, None, 0.0, 65_535.0,
                                help="drives' setpoint watchdog, RPDO event timer 0x1400:5 (default: 3 control "
-                                    "periods; 0: off)"),
+                                    "periods; 0: off)", unit="ms"),
         "heartbeat_consumer_ms": Key(NUM, None, 0.0, 65_535.0,
-                                     help="host's consumer heartbeat time 0x1016 (default: 1.5 heartbeat periods)"),
+                                     help="host's consumer heartbeat time 0x1016 (default: 1.5 heartbeat periods)", unit="ms"),
         "seed": Key(int, 0, 0, 2**31 - 1, help="seed of the random parts of fault injection"),
         "logs": Key(list, None, choices=("asc", "blf"), help="more traffic logs beside can.log (Vector ASC, BLF)"),
         "interpolate": Key(bool, False, help="drives ramp to each new setpoint over one control period (CiA 402 "
@@ -180,7 +184,7 @@ def _check(path: Path | None, section: str, key: str, value: Any, spec: Key) -> 
             raise ScenarioError(f"{where} must be a number, got {value!r}" + (f" ({spec.help})" if spec.help else ""))
         if (spec.lo is not None and value < spec.lo) or (spec.hi is not None and value > spec.hi):
             raise ScenarioError(f"{where} = {value!r} is outside the allowed range [{spec.lo:g}, {spec.hi:g}]"
-                                + (f" ({spec.help})" if spec.help else ""))
+                                + (f" {spec.unit}" if spec.unit else "") + (f" ({spec.help})" if spec.help else ""))
         return float(value)
     if spec.kind is int:
         if isinstance(value, bool) or not isinstance(value, int) or not (spec.lo <= value <= spec.hi):

@@ -241,3 +241,18 @@ def test_declared_connections_replace_the_assembly_wiring_and_are_checked() -> N
         doc["connections"] = [bad]
         with pytest.raises(S.ScenarioError, match=message):
             build(S.parse(doc, Path("c.toml")))
+
+
+def test_the_scenario_format_document_is_generated_from_the_schema() -> None:
+    """docs/scenarios.md is what the definitions give (`python -m cosim.scenario_docs`), and
+    it names every key the loader knows, with its unit."""
+    from cosim import scenario_docs
+
+    text = scenario_docs.markdown()
+    assert scenario_docs.OUT.read_text() == text, "run: python -m cosim.scenario_docs"
+    for section, keys in S.SCHEMA.items():
+        block = text.split(f"\n## [{section}]\n", 1)[1].split("\n## ", 1)[0]
+        for name, key in keys.items():
+            row = next(line for line in block.splitlines() if line.startswith(f"| `{name}` |"))
+            assert f"| {key.unit or '-'} |" in row, row
+    assert "| `tau_max` |" in text and "| `delay_us` |" in text and "| `bend_radius` |" in text
