@@ -173,8 +173,11 @@ def can_profile(sim_s: float = 1.0) -> dict[str, Any]:
 
 
 def make_cosim_time() -> dict[str, Any]:
-    """`make cosim` as a user runs it once set up (venv and FMUs in place): the design
-    reports, then every scenario in worker processes, with plots; one run."""
+    """`make cosim` as a user runs it once set up (venv and FMUs in place: `make setup
+    fmus` first, untimed, so a changed tree's rebuild is not counted): the design reports,
+    then every scenario in worker processes, with plots; one run."""
+    subprocess.run(["make", "--no-print-directory", "setup", "fmus"], cwd=ROOT, check=True,
+                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     t = time.perf_counter()
     proc = subprocess.run(["make", "--no-print-directory", "cosim"], cwd=ROOT, stdout=subprocess.DEVNULL,
                           stderr=subprocess.PIPE, text=True)

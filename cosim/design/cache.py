@@ -5,9 +5,9 @@ scenario (the friction its springs need where it starts); the answers take a few
 hundred LPs and the import of scipy, most of a short run's start-up; the spring design
 itself is one more LP. `disk_cached` keeps each answer in a small pickle named by the
 SHA-256 of the function's name, the repr of its arguments (dataclasses and tuples of
-floats repr exactly) and the source of every module of cosim.design, so a changed input
-or a changed model (its classes included) is computed anew. Only this package writes
-the files, in the user's own cache directory.
+floats repr exactly), the source of every module of cosim.design and the numpy and scipy
+versions, so a changed input, a changed model (its classes included) or another solver
+is computed anew. Only this package writes the files, in the user's own cache directory.
 
 Where: $COCRIP_CACHE_DIR, else $XDG_CACHE_HOME/cocrip-cosim, else ~/.cache/cocrip-cosim.
 A cache that cannot be read or written is not an error: the answer is computed.
@@ -24,6 +24,7 @@ from typing import Any, TypeVar
 
 F = TypeVar("F", bound=Callable[..., Any])
 _DESIGN_DIR = Path(__file__).resolve().parent
+_LIBRARIES = ("numpy", "scipy")
 
 
 def cache_dir() -> Path:
@@ -36,8 +37,11 @@ def cache_dir() -> Path:
 
 @functools.lru_cache(maxsize=1)
 def code_hash() -> str:
-    """SHA-256 over the design package's sources (file names and contents)."""
-    h = hashlib.sha256()
+    """SHA-256 over the design package's sources (file names and contents) and the
+    versions of the libraries its answers come from (an LP solver's answer may move)."""
+    from importlib.metadata import version
+
+    h = hashlib.sha256(" ".join(f"{p}={version(p)}" for p in _LIBRARIES).encode())
     for path in sorted(_DESIGN_DIR.rglob("*.py")):
         h.update(str(path.relative_to(_DESIGN_DIR)).encode())
         h.update(path.read_bytes())
