@@ -32,6 +32,8 @@ __all__ = ["Command", "Mode", "State", "StateMachine", "DriveNode", "DriveComman
            "decode_command", "state_of_statusword", "SUPPORTED_MODES", "SETPOINT_MODE"]
 
 S = State
+# CiA 301 data types of the integer objects (can_bus.od.DATA_TYPES)
+U8, U16, U32, I8, I16 = "UNSIGNED8", "UNSIGNED16", "UNSIGNED32", "INTEGER8", "INTEGER16"
 _NMT_COMMANDS = frozenset(int(c) for c in NMTCommand)
 # Device-control transitions: (state, command) -> (new state, CiA 402 transition number).
 _TRANSITIONS: dict[tuple[State, Command], tuple[State, str]] = {
@@ -197,45 +199,45 @@ class DriveNode:
         self.sm = StateMachine()
         self.od = od = ObjectDictionary()
         n = self.node_id
-        od.add(0x1000, 0, "Device type", 0x00020192, "ro")          # CiA 402 servo drive
-        od.add(0x1001, 0, "Error register", 0, "ro")
-        od.add(0x1005, 0, "COB-ID SYNC", SYNC_ID, "ro")
-        od.add(0x1014, 0, "COB-ID EMCY", EMCY_BASE + n, "ro")
-        od.add(0x1017, 0, "Producer heartbeat time", 100, "rw", "ms", minimum=0, maximum=0xFFFF)
+        od.add(0x1000, 0, "Device type", 0x00020192, "ro", data_type=U32)          # CiA 402 servo drive
+        od.add(0x1001, 0, "Error register", 0, "ro", data_type=U8)
+        od.add(0x1005, 0, "COB-ID SYNC", SYNC_ID, "ro", data_type=U32)
+        od.add(0x1014, 0, "COB-ID EMCY", EMCY_BASE + n, "ro", data_type=U32)
+        od.add(0x1017, 0, "Producer heartbeat time", 100, "rw", "ms", data_type=U16)
         for k, base in enumerate((RPDO1_BASE, RPDO2_BASE) if self.kind in dbc.POSITION_SETPOINT else (RPDO1_BASE,)):
-            od.add(0x1400 + k, 1, f"RPDO{k + 1} COB-ID", base + n, "ro")
+            od.add(0x1400 + k, 1, f"RPDO{k + 1} COB-ID", base + n, "ro", data_type=U32)
             # 1: synchronous (applied at the next SYNC); 254/255: asynchronous (at once).
-            od.add(0x1400 + k, 2, f"RPDO{k + 1} transmission type", 1, "rw", minimum=0, maximum=255)
+            od.add(0x1400 + k, 2, f"RPDO{k + 1} transmission type", 1, "rw", data_type=U8)
             # CiA 301 RPDO deadline monitoring: no RPDO for this long while Operation
             # enabled is a lost connection (0x6007 reaction, EMCY 0x8250); 0 switches it off.
-            od.add(0x1400 + k, 5, f"RPDO{k + 1} event timer", DEFAULT_RPDO_TIMEOUT_MS, "rw", "ms",
-                   minimum=0, maximum=0xFFFF)
-        od.add(0x1800, 1, "TPDO1 COB-ID", TPDO1_BASE + n, "ro")
-        od.add(0x1800, 2, "TPDO1 transmission type", 1, "ro")
+            od.add(0x1400 + k, 5, f"RPDO{k + 1} event timer", DEFAULT_RPDO_TIMEOUT_MS, "rw", "ms", data_type=U16)
+        od.add(0x1800, 1, "TPDO1 COB-ID", TPDO1_BASE + n, "ro", data_type=U32)
+        od.add(0x1800, 2, "TPDO1 transmission type", 1, "ro", data_type=U8)
         # The static PDO mappings (CiA 301 0x1600/0x1A00: object << 16 | sub << 8 | bits),
         # as the DBC lays the PDOs out.
         for index, msg in ((0x1600, self.rpdo1), (0x1601, self.rpdo2), (0x1A00, self.tpdo1)):
             if msg is None:
                 continue
             sigs = sorted(msg.signals, key=lambda sg: sg.start)
-            od.add(index, 0, f"{msg.name.split('_')[0]} number of mapped objects", len(sigs), "ro")
+            od.add(index, 0, f"{msg.name.split('_')[0]} number of mapped objects", len(sigs), "ro", data_type=U8)
             for k, sg in enumerate(sigs, 1):
                 od.add(index, k, f"{msg.name.split('_')[0]} mapped object {k}",
-                       (dbc.SIGNAL_OBJECT[sg.name] << 16) | sg.length, "ro")
-        od.add(0x603F, 0, "Error code", 0, "ro")
-        od.add(0x6007, 0, "Abort connection option code", 3, "rw", minimum=0, maximum=3)
-        od.add(0x6040, 0, "Controlword", 0, "rw", minimum=0, maximum=0xFFFF)
-        od.add(0x6041, 0, "Statusword", 0, "ro")
-        od.add(0x605A, 0, "Quick stop option code", 2, "rw", minimum=0, maximum=8)
-        od.add(0x605E, 0, "Fault reaction option code", 2, "ro")
+                       (dbc.SIGNAL_OBJECT[sg.name] << 16) | sg.length, "ro", data_type=U32)
+        od.add(0x603F, 0, "Error code", 0, "ro", data_type=U16)
+        od.add(0x6007, 0, "Abort connection option code", 3, "rw", data_type=I16, minimum=0, maximum=3)
+        od.add(0x6040, 0, "Controlword", 0, "rw", data_type=U16)
+        od.add(0x6041, 0, "Statusword", 0, "ro", data_type=U16)
+        od.add(0x605A, 0, "Quick stop option code", 2, "rw", data_type=I16, minimum=0, maximum=8)
+        od.add(0x605E, 0, "Fault reaction option code", 2, "ro", data_type=I16)
         # Option 2 stops on this ramp in velocity mode (position modes hold at once): a
         # step to 0 from full speed would saturate the crawler drives.
         od.add(0x6085, 0, "Quick stop deceleration", QUICK_STOP_DECELERATION[self.kind], "rw", "rad/s^2",
                minimum=0.0)
         mode = DEFAULT_MODE[self.kind]
-        od.add(0x6060, 0, "Modes of operation", int(mode), "rw")
-        od.add(0x6061, 0, "Modes of operation display", int(mode), "ro")
-        od.add(0x6502, 0, "Supported drive modes", sum(1 << (m - 1) for m in SUPPORTED_MODES[self.kind]), "ro")
+        od.add(0x6060, 0, "Modes of operation", int(mode), "rw", data_type=I8)
+        od.add(0x6061, 0, "Modes of operation display", int(mode), "ro", data_type=I8)
+        od.add(0x6502, 0, "Supported drive modes", sum(1 << (m - 1) for m in SUPPORTED_MODES[self.kind]), "ro",
+               data_type=U32)
         od.add(0x6064, 0, "Position actual value", 0.0, "ro", "rad")
         od.add(0x606C, 0, "Velocity actual value", 0.0, "ro", "rad/s")
         od.add(0x6077, 0, "Torque actual value", 0.0, "ro", "N.m")
@@ -255,7 +257,7 @@ class DriveNode:
             subs.setdefault(e.index, []).append(e.sub)
         for index, ss in subs.items():
             if 0 not in ss:
-                od.add(index, 0, "Highest sub-index supported", max(ss), "ro")
+                od.add(index, 0, "Highest sub-index supported", max(ss), "ro", data_type=U8)
         od.on_write(0x6040, 0, self.controlword)
         od.on_write(0x6060, 0, self._mode_written, self._check_mode)
         od.on_write(0x605A, 0, lambda v: setattr(self.sm, "quick_stop_option", int(v)))

@@ -161,13 +161,14 @@ def _sdo_signals(specifiers: Mapping[int, str], services: str, data: str) -> tup
 
 SDO_REQUEST_SIGNALS = _sdo_signals(
     REQUEST_SPECIFIERS, "1 initiate download, 2 initiate upload, 4 abort",
-    "download: the value written, little-endian in the first 4 - n bytes (integer objects as signed "
-    "integers, e.g. 0x6060 modes of operation 8 CSP, 9 CSV, 10 CST; the others as REAL32 bits); "
-    "upload request: 0; abort: the CiA 301 abort code")
+    "download: the value written, little-endian in the first 4 - n bytes as the object's data type "
+    "(e.g. 0x6060 modes of operation INTEGER8: 8 CSP, 9 CSV, 10 CST; 0x6040 controlword UNSIGNED16; the SI "
+    "quantities as REAL32 bits); upload request: 0; abort: the CiA 301 abort code")
 SDO_RESPONSE_SIGNALS = _sdo_signals(
     RESPONSE_SPECIFIERS, "3 initiate download response, 2 initiate upload response, 4 abort",
-    "upload response: the object's value (integer objects as 32-bit integers, the others as REAL32 bits); "
-    "download response: 0; abort: the CiA 301 abort code (e.g. 0x06090030 value range, 0x06020000 no object)")
+    "upload response: the object's value in the first 4 - n bytes as its data type (UNSIGNED8/16/32, "
+    "INTEGER8/16/32, or REAL32 bits for the SI quantities); download response: 0; abort: the CiA 301 abort "
+    "code (e.g. 0x06090030 value range, 0x06070010 wrong length, 0x06020000 no object)")
 
 
 def rpdo1_name(d: Drive) -> str:

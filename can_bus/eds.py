@@ -4,12 +4,12 @@ object the emulated drives serve.
 
 One file per drive kind (crawler, sea, roll), taken from the kind's first drive: its
 node-specific defaults (the COB-IDs of 0x1014, 0x1400, 0x1800) are that node's. Data types
-follow what the SDO server (can_bus.sdo) puts on the wire: integer objects as INTEGER32
-(signed, little-endian), the SI quantities as REAL32. Object names are the dictionary's;
-records take the DBC's object names (dbc.SDO_OBJECTS); their sub-index 0 (the highest
-sub-index) is INTEGER32 too, where CiA 301 has UNSIGNED8, because the server sends every
-integer as 4 bytes. `python -m can_bus eds` regenerates the files; a test
-checks the committed ones are what the drives serve.
+are the dictionary's, which the SDO server (can_bus.sdo) puts on the wire: the CiA 301/402
+types of the integer objects (0x6040 Controlword UNSIGNED16, 0x6060 Modes of operation
+INTEGER8, every record's sub-index 0 UNSIGNED8, ...), the SI quantities as REAL32. Object
+names are the dictionary's; records take the DBC's object names (dbc.SDO_OBJECTS).
+`python -m can_bus eds` regenerates the files; a test checks the committed ones are what
+the drives serve.
 """
 from __future__ import annotations
 
@@ -48,7 +48,7 @@ def drive_od(kind: DriveKind) -> cod.ObjectDictionary:
 
 def _variable(e, name: str, index: int, sub: int) -> cod.ODVariable:
     v = cod.ODVariable(name, index, sub)
-    v.data_type = cod.INTEGER32 if e.integer else cod.REAL32
+    v.data_type = getattr(cod, e.data_type)       # canopen names its type constants as CiA 301 does
     v.access_type = e.access
     v.default = int(e.value) if e.integer else float(e.value)
     v.unit = e.unit

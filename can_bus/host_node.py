@@ -143,8 +143,15 @@ class HostNode:
             self._sdo_pending[(i, index, sub)] = len(self.sdo_results)
             self.sdo_results.append({"sent_s": t_ns / 1e9, "fmu": lk.fmu, "object": f"0x{index:04X}:{sub}",
                                      "value": value, "status": "sent"})
-            out.append((lk.bus, sdo.SDO_RX_BASE + lk.drive.node_id, sdo.download_request(index, sub, float(value))))
+            out.append((lk.bus, sdo.SDO_RX_BASE + lk.drive.node_id, self._download(lk, index, sub, value)))
         return out
+
+    @staticmethod
+    def _download(lk: DriveLink, index: int, sub: int, value: float) -> bytes:
+        """An SDO download of an object as its data type, which the host knows as a CANopen
+        master knows it from the drive's EDS (can_bus.eds writes the EDS from the same
+        dictionary)."""
+        return sdo.download_request(index, sub, value, data_type=lk.node.od.entry(index, sub).data_type)
 
     def snapshot(self) -> tuple:
         fs = getattr(self.function, "get_state", None)
@@ -259,7 +266,7 @@ class HostNode:
             out += [(self.links[i].bus, NMT_ID, bytes([NMTCommand.START, self.links[i].drive.node_id])) for i in which]
         for i in which:
             lk = self.links[i]
-            out.append((lk.bus, sdo.SDO_RX_BASE + lk.drive.node_id, sdo.download_request(0x6060, 0, int(lk.mode), 1)))
+            out.append((lk.bus, sdo.SDO_RX_BASE + lk.drive.node_id, self._download(lk, 0x6060, 0, int(lk.mode))))
         return out
 
     def _tpdo_received(self, i: int, data: bytes, t_ns: int = -1) -> None:

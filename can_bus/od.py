@@ -1,11 +1,15 @@
 """A drive's object dictionary: (index, subindex) -> value, read and written as an SDO would.
 
-Values are SI (N.m, A, rad, rad/s, s) for the scaled quantities, integers for codes; the
-PDOs carry them scaled as the DBC says. SDO errors are raised as SDOAbort with the CiA 301
-abort code, so an SDO server can answer with it.
+Values are SI (N.m, A, rad, rad/s, s) for the scaled quantities, REAL32 on the bus;
+codes, words and counts are integers of the data type CiA 301/402 gives their object
+(0x6040 Controlword UNSIGNED16, 0x6060 Modes of operation INTEGER8, ...), which bounds
+them and sizes their SDO transfer. The PDOs carry values scaled as the DBC says. SDO
+errors are raised as SDOAbort with the CiA 301 abort code, so an SDO server can answer
+with it.
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
@@ -17,6 +21,22 @@ ABORT_TYPE = 0x06070010
 ABORT_RANGE = 0x06090030
 
 Value = int | float
+
+# CiA 301 basic data types of the entries: name -> (struct code, bytes). SI quantities
+# are REAL32; codes, words and counts the integer type CiA 301/402 gives their object.
+DATA_TYPES: dict[str, tuple[str, int]] = {
+    "UNSIGNED8": ("B", 1), "UNSIGNED16": ("H", 2), "UNSIGNED32": ("I", 4),
+    "INTEGER8": ("b", 1), "INTEGER16": ("h", 2), "INTEGER32": ("i", 4), "REAL32": ("f", 4),
+}
+
+
+def type_range(data_type: str) -> tuple[int, int] | None:
+    """The integer range of a data type (None for REAL32)."""
+    code, size = DATA_TYPES[data_type]
+    if code == "f":
+        return None
+    bits = 8 * size
+    return (-(1 << (bits - 1)), (1 << (bits - 1)) - 1) if code.islower() else (0, (1 << bits) - 1)
 
 
 class SDOAbort(Exception):
@@ -33,9 +53,13 @@ class Entry:
     value: Value
     access: str = "rw"        # "ro" or "rw"
     unit: str = ""
-    integer: bool = False     # integer objects refuse non-integral values
+    data_type: str = "REAL32"  # DATA_TYPES; an integer type refuses non-integral values and its range
     minimum: float | None = None
     maximum: float | None = None
+
+    @property
+    def integer(self) -> bool:
+        return self.data_type != "REAL32"
 
 
 class ObjectDictionary:
@@ -47,9 +71,16 @@ class ObjectDictionary:
         self._check: dict[tuple[int, int], Callable[[Value], str | None]] = {}
 
     def add(self, index: int, sub: int, name: str, value: Value, access: str = "rw", unit: str = "",
-            integer: bool | None = None, minimum: float | None = None, maximum: float | None = None) -> None:
-        integer = isinstance(value, int) if integer is None else integer
-        self._entries[(index, sub)] = Entry(index, sub, name, value, access, unit, integer, minimum, maximum)
+            data_type: str | None = None, minimum: float | None = None, maximum: float | None = None) -> None:
+        """An entry; data_type defaults to REAL32 for a float value, and must be given for
+        an integer one (its CiA 301/402 type decides its size on the bus)."""
+        if data_type is None:
+            if isinstance(value, int):
+                raise ValueError(f"0x{index:04X}:{sub} {name}: give the data type of an integer object")
+            data_type = "REAL32"
+        if data_type not in DATA_TYPES:
+            raise ValueError(f"0x{index:04X}:{sub} {name}: data type {data_type!r}, one of {', '.join(DATA_TYPES)}")
+        self._entries[(index, sub)] = Entry(index, sub, name, value, access, unit, data_type, minimum, maximum)
 
     def on_write(self, index: int, sub: int, hook: Callable[[Value], None],
                  check: Callable[[Value], str | None] | None = None) -> None:
@@ -81,8 +112,13 @@ class ObjectDictionary:
         if isinstance(value, bool) or not isinstance(value, (int, float)) or (e.integer and value != int(value)):
             raise SDOAbort(ABORT_TYPE, index, sub, f"{e.name}: {value!r} is not {'an integer' if e.integer else 'a number'}")
         value = int(value) if e.integer else float(value)
-        if (e.minimum is not None and value < e.minimum) or (e.maximum is not None and value > e.maximum):
-            raise SDOAbort(ABORT_RANGE, index, sub, f"{e.name}: {value} outside [{e.minimum}, {e.maximum}]")
+        if not math.isfinite(value):
+            raise SDOAbort(ABORT_RANGE, index, sub, f"{e.name}: {value} is not a finite number")
+        lo, hi = type_range(e.data_type) or (None, None)
+        lo = e.minimum if e.minimum is not None else lo
+        hi = e.maximum if e.maximum is not None else hi
+        if (lo is not None and value < lo) or (hi is not None and value > hi):
+            raise SDOAbort(ABORT_RANGE, index, sub, f"{e.name}: {value} outside [{lo}, {hi}]")
         check = self._check.get((index, sub))
         reason = check(value) if check else None
         if reason:

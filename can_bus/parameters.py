@@ -76,8 +76,8 @@ def add_entries(od, kind: DriveKind) -> None:
     """The parameter entries of a drive of this kind, with the models' defaults."""
     for p in PARAMETERS[kind]:
         minimum = None if p.index == 0x607D else 0.0  # the position limits are signed
-        od.add(p.index, p.sub, p.name, p.default, "rw" if p.writable else "ro", p.unit,
-               integer=False, minimum=minimum)
+        od.add(p.index, p.sub, p.name, float(p.default), "rw" if p.writable else "ro", p.unit,
+               data_type="REAL32", minimum=minimum)
         if p.writable and p.fmu_var is not None:
             od.on_write(p.index, p.sub, _keep, check=_check(p))
 

@@ -1,16 +1,17 @@
 """Expedited SDO (CiA 301): the 8-byte requests and responses for one object up to 4 bytes.
 
-The drives' object dictionaries hold SI values: integer objects travel as little-endian
-signed integers of the size the client gives (uploads: 4 bytes), the others as REAL32.
-Segmented and block transfers are not needed for the parameters here and are refused
-with an abort, as a drive without them would.
+Every object travels as its data type (can_bus.od.DATA_TYPES): UNSIGNED8/16/32 and
+INTEGER8/16/32 little-endian in 1, 2 or 4 bytes, the SI quantities as REAL32. An upload
+says its size; a download must have the object's size (else the abort "length of service
+parameter does not match", as CiA 301 asks). Segmented and block transfers are not needed
+for the parameters here and are refused with an abort, as a drive without them would.
 """
 from __future__ import annotations
 
 import struct
 from dataclasses import dataclass
 
-from can_bus.od import SDOAbort, ObjectDictionary
+from can_bus.od import ABORT_TYPE, DATA_TYPES, SDOAbort, ObjectDictionary
 from can_bus.protocol import SDO_RX_BASE, SDO_TX_BASE  # noqa: F401  (callers use sdo.SDO_RX_BASE)
 
 ABORT_COMMAND = 0x05040001    # client/server command specifier not valid
@@ -37,15 +38,25 @@ def _head(cs: int, index: int, sub: int) -> bytes:
     return struct.pack("<BHB", cs, index, sub)
 
 
-def download_request(index: int, sub: int, value: int | float, size: int = 4) -> bytes:
-    """Client request writing `value` (an int of `size` bytes, or a float as REAL32)."""
-    if isinstance(value, float):
-        size, data = 4, struct.pack("<f", value)
+def pack(data_type: str, value: int | float) -> bytes:
+    """The bytes of a value of this data type (an integer type takes the value rounded)."""
+    code, _size = DATA_TYPES[data_type]
+    return struct.pack("<" + code, float(value) if code == "f" else int(round(value)))
+
+
+def download_request(index: int, sub: int, value: int | float, size: int = 4, *,
+                     data_type: str | None = None) -> bytes:
+    """Client request writing `value`: as data_type when given, else an int of `size`
+    bytes or a float as REAL32."""
+    if data_type is not None:
+        data = pack(data_type, value)
+    elif isinstance(value, float):
+        data = struct.pack("<f", value)
     else:
         if size not in (1, 2, 4):
             raise ValueError(f"expedited integer size is 1, 2 or 4 bytes, not {size}")
         data = int(value).to_bytes(size, "little", signed=int(value) < 0)
-    n = 4 - size
+    n = 4 - len(data)
     return _head((_CCS_DOWNLOAD << 5) | (n << 2) | 0x03, index, sub) + data + bytes(n)
 
 
@@ -67,21 +78,21 @@ def serve(od: ObjectDictionary, request: bytes) -> bytes:
         if ccs == _CCS_DOWNLOAD:
             if not cs & 0x02:  # segmented
                 return abort_frame(index, sub, ABORT_COMMAND)
-            size = 4 - ((cs >> 2) & 0x03) if cs & 0x01 else 4
-            raw = bytes(request[4:4 + size])
-            if od.entry(index, sub).integer:
-                value: int | float = int.from_bytes(raw, "little", signed=True)
-            else:
-                value = struct.unpack("<f", raw.ljust(4, b"\0"))[0]
-            od.write(index, sub, value)
+            code, size = DATA_TYPES[od.entry(index, sub).data_type]
+            if cs & 0x01 and 4 - ((cs >> 2) & 0x03) != size:
+                raise SDOAbort(ABORT_TYPE, index, sub, f"{4 - ((cs >> 2) & 0x03)} bytes for an object of {size}")
+            od.write(index, sub, struct.unpack_from("<" + code, request, 4)[0])
             return _head(_SCS_DOWNLOAD << 5, index, sub) + bytes(4)
         if ccs == _CCS_UPLOAD:
             e = od.entry(index, sub)
-            data = (int(e.value) & 0xFFFFFFFF).to_bytes(4, "little") if e.integer else struct.pack("<f", e.value)
-            return _head((_SCS_UPLOAD << 5) | 0x03, index, sub) + data
+            data = pack(e.data_type, e.value)
+            n = 4 - len(data)
+            return _head((_SCS_UPLOAD << 5) | (n << 2) | 0x03, index, sub) + data + bytes(n)
         return abort_frame(index, sub, ABORT_COMMAND)
     except SDOAbort as exc:
         return abort_frame(index, sub, exc.code)
+    except (struct.error, ValueError, OverflowError):   # a value its type cannot carry
+        return abort_frame(index, sub, ABORT_GENERAL)
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,7 @@ from can_bus import eds, sdo
 from can_bus.cia402 import DriveNode
 from can_bus.dbc import build_database
 from can_bus.drives import DriveKind, drives
-from can_bus.od import ABORT_NO_OBJECT, ABORT_RANGE, ABORT_READ_ONLY
+from can_bus.od import ABORT_NO_OBJECT, ABORT_RANGE, ABORT_READ_ONLY, ABORT_TYPE
 
 _channels = itertools.count()
 
@@ -30,7 +30,7 @@ def test_canopen_reads_every_object_of_the_eds(kind: DriveKind) -> None:
     node = DriveNode(next(d for d in drives() if d.kind is kind), build_database())
     for e in node.od:
         v = od[e.index] if e.sub == 0 and isinstance(od[e.index], cod.ODVariable) else od[e.index][e.sub]
-        assert v.data_type == (cod.INTEGER32 if e.integer else cod.REAL32), (hex(e.index), e.sub)
+        assert v.data_type == getattr(cod, e.data_type), (hex(e.index), e.sub)
         assert v.access_type == e.access
         assert v.default == pytest.approx(e.value, rel=1e-6), (hex(e.index), e.sub)
 
@@ -80,8 +80,48 @@ def test_canopen_sdo_client_reads_and_writes_through_our_server(remote) -> None:
     assert client.sdo[0x6072].raw == pytest.approx(node.od.read(0x6072))  # max torque, REAL32
     client.sdo[0x6072].raw = 0.5
     assert node.od.read(0x6072) == pytest.approx(0.5)
-    client.sdo[0x1017].raw = 50                                        # heartbeat time, INTEGER32
+    client.sdo[0x1017].raw = 50                                        # heartbeat time, UNSIGNED16
     assert node.od.read(0x1017) == 50 and client.sdo[0x1017].raw == 50
+
+
+# CiA 301/402 types of objects a CANopen tool knows by number
+CIA_TYPES = {(0x1000, 0): cod.UNSIGNED32, (0x1001, 0): cod.UNSIGNED8, (0x1017, 0): cod.UNSIGNED16,
+             (0x1400, 0): cod.UNSIGNED8, (0x1400, 1): cod.UNSIGNED32, (0x1400, 2): cod.UNSIGNED8,
+             (0x603F, 0): cod.UNSIGNED16, (0x6040, 0): cod.UNSIGNED16, (0x6041, 0): cod.UNSIGNED16,
+             (0x605A, 0): cod.INTEGER16, (0x6060, 0): cod.INTEGER8, (0x6061, 0): cod.INTEGER8,
+             (0x6502, 0): cod.UNSIGNED32}
+
+
+def test_canopen_sdo_client_reads_every_entry_with_its_type(remote) -> None:
+    """Every object of the drive through canopen's SDO client, decoded by the EDS's type:
+    the drive's own value, and the response's size is the type's (canopen checks it);
+    the objects CiA 301/402 types are typed so."""
+    client, node = remote
+    node.od.set(0x6041, 0, 0xF237)               # values that need the unsigned type to read right
+    node.od.set(0x603F, 0, 0x8250)
+    for e in node.od:
+        var = client.sdo[e.index] if e.sub == 0 and not isinstance(client.object_dictionary[e.index], cod.ODRecord) \
+            else client.sdo[e.index][e.sub]
+        assert var.od.data_type == getattr(cod, e.data_type)
+        got = var.raw
+        assert type(got) is (int if e.integer else float), (hex(e.index), e.sub, got)
+        assert got == (e.value if e.integer else pytest.approx(e.value, rel=1e-6)), (hex(e.index), e.sub)
+    for (index, sub), t in CIA_TYPES.items():
+        assert getattr(cod, node.od.entry(index, sub).data_type) == t, (hex(index), sub)
+        od_var = client.object_dictionary[index] if isinstance(client.object_dictionary[index], cod.ODVariable) else client.object_dictionary[index][sub]
+        assert od_var.data_type == t, (hex(index), sub)
+
+
+def test_a_download_of_the_wrong_size_is_refused(remote) -> None:
+    client, node = remote
+    with pytest.raises(canopen.SdoAbortedError) as info:
+        client.sdo.download(0x6040, 0, (6).to_bytes(4, "little"))     # 4 bytes to an UNSIGNED16
+    assert info.value.code == ABORT_TYPE and node.od.read(0x6040) == 0
+    client.sdo.download(0x6040, 0, (6).to_bytes(2, "little"))
+    assert node.od.read(0x6040) == 6
+    with pytest.raises(canopen.SdoAbortedError) as info:
+        client.sdo[0x6072].raw = float("nan")                         # not a number: refused
+    assert info.value.code == ABORT_RANGE
 
 
 def test_canopen_sdo_client_sees_our_aborts(remote) -> None:

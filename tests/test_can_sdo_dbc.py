@@ -81,7 +81,10 @@ def test_uploads_and_aborts_decode() -> None:
     up = db.decode_message(0x607, sdo.upload_request(0x6041, 0))
     assert (up["Command"], up["Index"], up["Data"]) == ("UploadRequest", "Statusword", 0)
     answer = db.decode_message(0x587, sdo.serve(node.od, sdo.upload_request(0x1017, 0)), decode_choices=False)
-    assert (answer["Command"], answer["Index"], answer["Data"]) == (0x43, 0x1017, node.od.read(0x1017))
+    # the heartbeat time is UNSIGNED16: a 2-byte upload response
+    assert (answer["Command"], answer["Index"], answer["Data"]) == (0x4B, 0x1017, node.od.read(0x1017))
+    named = db.decode_message(0x587, sdo.serve(node.od, sdo.upload_request(0x6060, 0)))
+    assert (named["Command"], named["Index"]) == ("UploadResponse1Byte", "ModesOfOperation")   # INTEGER8
     refused = db.decode_message(0x587, sdo.serve(node.od, sdo.download_request(0x6041, 0, 1, 2)))
     assert (refused["Command"], refused["Index"], refused["Data"]) == ("Abort", "Statusword", 0x06010002)
     real = db.decode_message(0x607, sdo.download_request(0x6085, 0, 12.5), decode_choices=False)
