@@ -99,3 +99,40 @@ def test_step_control_settings_are_validated() -> None:
     assert "h_min_ns 3000 is not a multiple of 2 * quantum_ns" in msg
     assert "unknown output 'drive.w_ot' (did you mean 'drive.w_out'" in msg
     comps[0].close()
+
+
+def _fixed_step_fmu(tmp_path) -> "Path":
+    """The drive FMU as one that cannot handle a variable communication step size."""
+    import zipfile
+    from pathlib import Path
+
+    out = Path(tmp_path) / "FixedStepDrive.fmu"
+    with zipfile.ZipFile(DRIVE) as src, zipfile.ZipFile(out, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                data = data.replace(b'canHandleVariableCommunicationStepSize="true"',
+                                    b'canHandleVariableCommunicationStepSize="false"')
+                assert b'canHandleVariableCommunicationStepSize="false"' in data
+            dst.writestr(item, data)
+    return out
+
+
+def test_an_fmu_without_variable_steps_gets_no_step_control_and_no_short_last_step(tmp_path) -> None:
+    fmu = _fixed_step_fmu(tmp_path)
+    comps = lambda: [FMUComponent("drive", fmu), SpringLoad(substep_ns=Q)]  # noqa: E731
+    with pytest.raises(ConfigurationError, match=r"step control varies the communication step, which drive cannot "
+                                                 r"take \(canHandleVariableCommunicationStepSize=\"false\"\)"):
+        Master(comps(), LOOP, step_ns=1_000_000, step_control=_control(1e-3))
+    m = Master(comps(), LOOP, step_ns=1_000_000)
+    with m, pytest.raises(ConfigurationError, match=r"stop time 0\.0105 s is not on the communication grid of 0\.001 s "
+                                                    r"from 0 s, and drive cannot take the shorter last step .* stop at "
+                                                    r"0\.01 s or 0\.011 s"):
+        m.run(10_500_000)
+    m = Master(comps(), LOOP, step_ns=1_000_000)
+    with m:
+        r = m.run(20_000_000)                    # on the grid: every step the full 1 ms
+    assert r.data["time_ns"][-1] == 20_000_000 and np.all(np.diff(r.data["time_ns"]) == 1_000_000)
+    m = Master([FMUComponent("drive", DRIVE), SpringLoad(substep_ns=Q)], LOOP, step_ns=1_000_000)
+    with m:                                      # an FMU that can: the short last step as before
+        assert m.run(10_500_000).data["time_ns"][-1] == 10_500_000

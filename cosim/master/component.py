@@ -49,6 +49,9 @@ class Component(abc.ABC):
 
     #: True if get_state/set_state work; the master's step-size control needs it.
     can_rollback: bool = True
+    #: True if it takes only the communication step it was started with (an FMU with
+    #: canHandleVariableCommunicationStepSize="false"): no step control, no short last step.
+    fixed_step_only: bool = False
 
     def __init__(self, name: str, inputs: list[Port], outputs: list[Port]):
         self.name = name

@@ -184,6 +184,7 @@ class FMUComponent(Component):
                          [Port(v.name, _unit(v), 0.0, v.description or "") for v in outs])
         self.parameters = self._check_parameters(dict(parameters or {}))
         self.can_rollback = bool(md.coSimulation.canGetAndSetFMUstate)
+        self.fixed_step_only = not md.coSimulation.canHandleVariableCommunicationStepSize
 
         # FMU messages of this instance (the newest kept), shown when a call fails.
         self.log: deque[tuple[int, str, str]] = deque(maxlen=50)

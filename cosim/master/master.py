@@ -12,7 +12,8 @@ One communication step from t to t + h:
      that names the component and output runs only when the sum is not finite).
 
 Time is integer ns on the grid t0 + k*h (a shorter last step ends exactly at the stop
-time). Rows of the results hold, at t, the outputs at t and the inputs applied over the
+time; with an FMU whose canHandleVariableCommunicationStepSize is false, a stop time off
+the grid and step control are refused). Rows of the results hold, at t, the outputs at t and the inputs applied over the
 step that starts at t; the last row holds the outputs at the stop time and the inputs
 they would feed. When a step fails, its row (outputs at its start, inputs it was given)
 is still written, unless record_every skips that step.
@@ -155,10 +156,15 @@ class Master:
             self._sequence = list(range(len(self.components)))
 
         self.step_control = step_control
+        self._fixed_step = [c.name for c in self.components if c.fixed_step_only]
         if step_control is not None:
             no_rollback = [c.name for c in self.components if not c.can_rollback]
             if no_rollback:
                 raise ConfigurationError(f"step control needs get/set state, which {', '.join(no_rollback)} cannot do")
+            if self._fixed_step:
+                raise ConfigurationError(f"step control varies the communication step, which {', '.join(self._fixed_step)}"
+                                         " cannot take (canHandleVariableCommunicationStepSize=\"false\"): run without "
+                                         "step control")
             step_control.validate(self.wiring.output_index, step_ns)
 
         self._host = host
@@ -416,6 +422,7 @@ class Master:
               progress: Callable[[int], None] | None) -> None:
         if stop_ns < self._t:
             raise ConfigurationError(f"stop time {stop_ns} ns is before the current time {self._t} ns")
+        self._check_on_grid(stop_ns)
         if self.step_control is not None:
             self._loop_controlled(stop_ns, writer, record_every, progress)
             return
@@ -439,6 +446,18 @@ class Master:
             self.steps += 1
             if progress is not None:
                 progress(t_next)
+
+    def _check_on_grid(self, stop_ns: int) -> None:
+        """A stop time off the grid t0 + k h needs a shorter last step, which an FMU that
+        cannot handle a variable communication step size must not be given."""
+        h, off = self.step_ns, (stop_ns - self._t0) % self.step_ns
+        if off and self._fixed_step:
+            below = stop_ns - off
+            raise ConfigurationError(
+                f"stop time {stop_ns / 1e9:.9g} s is not on the communication grid of {h / 1e9:.9g} s from "
+                f"{self._t0 / 1e9:.9g} s, and {', '.join(self._fixed_step)} cannot take the shorter last step "
+                f"(canHandleVariableCommunicationStepSize=\"false\"): stop at {below / 1e9:.9g} s or "
+                f"{(below + h) / 1e9:.9g} s")
 
     def _loop_controlled(self, stop_ns: int, writer: ResultWriter | None, record_every: int,
                          progress: Callable[[int], None] | None) -> None:
