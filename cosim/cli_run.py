@@ -128,8 +128,8 @@ def main(ns: argparse.Namespace) -> int:
         print("error: name a scenario or use --all; scenarios: " + ", ".join(all_scenarios()), file=sys.stderr)
         return 2
     if ns.out is not None and not ns.out.parent.is_dir():
-        print(f"error: --out {ns.out}: its parent directory {ns.out.parent} does not exist (create it first)",
-              file=sys.stderr)
+        why = "is a file, not a directory" if ns.out.parent.exists() else "does not exist (create it first)"
+        print(f"error: --out {ns.out}: its parent directory {ns.out.parent} {why}", file=sys.stderr)
         return 2
     if ns.workers is not None and ns.workers < 1:
         print(f"error: --workers {ns.workers}: give 1 or more", file=sys.stderr)

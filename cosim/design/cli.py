@@ -107,6 +107,11 @@ def _outputs(ns: argparse.Namespace, *names: str) -> None:
             check_output_file(getattr(ns, name), "--" + name.replace("_", "-"))
 
 
+def _given_stiffness(ns: argparse.Namespace) -> np.ndarray | None:
+    """--stiffness (N m/deg, the user's edge) in N m/rad, or None when not given."""
+    return None if ns.stiffness is None else np.asarray(ns.stiffness) * 180 / math.pi
+
+
 def _print_json(obj: dict) -> None:
     def clean(v: object) -> object:
         if isinstance(v, float):
@@ -146,8 +151,8 @@ def _ranges(r: list[tuple[float, float]]) -> str:
 def _run_vertical(ns: argparse.Namespace) -> int:
     from .vertical import check_springs, vertical_design
     s = _settings(ns)
-    if ns.stiffness is not None:
-        k = np.asarray(ns.stiffness) * 180 / math.pi      # N m/deg -> N m/rad
+    k = _given_stiffness(ns)
+    if k is not None:
         chk = check_springs(s.robot, s.mu, k, preload=s.preload, inclination=s.inclination,
                             sharing=ns.sharing)
         if ns.json:
@@ -258,8 +263,9 @@ def _run_elbow(ns: argparse.Namespace) -> int:
     from .vertical import vertical_design
     s = _settings(ns)
     _outputs(ns, "plot")
-    if ns.stiffness is not None:
-        springs, label = (np.asarray(ns.stiffness) * 180 / math.pi, s.preload), "given springs"
+    k = _given_stiffness(ns)
+    if k is not None:
+        springs, label = (k, s.preload), "given springs"
     else:
         vd = vertical_design(s.robot, s.mu, preload=s.preload, sharing=ns.sharing)
         springs, label = (vd.stiffness, vd.preload), f"vertical design at mu = {s.mu:g} ({ns.sharing} sharing)"
@@ -300,10 +306,8 @@ def _run_mu_lim(ns: argparse.Namespace) -> int:
     from .vertical import spring_moments
     s = _settings(ns)
     _outputs(ns, "plot")
-    torques = None
-    if ns.stiffness is not None:
-        k = np.asarray(ns.stiffness) * 180 / math.pi      # N m/deg -> N m/rad
-        torques = spring_moments(s.robot, k, s.preload)
+    k = _given_stiffness(ns)
+    torques = None if k is None else spring_moments(s.robot, k, s.preload)
     fl = friction_limit(s.robot, s.mu, torques=torques, mu_cap=s.mu_cap, inclination=s.inclination)
     printed = paper_springs_limit(s.robot, s.mu_cap)
     if ns.plot:
