@@ -71,7 +71,7 @@ def run_handler(ns: argparse.Namespace) -> int:
         return 2
     except Terminated:
         ignore_more_interrupts()
-        print("terminated (SIGTERM): what was written so far is kept; a run's status.json says 'terminated'",
+        print("terminated (SIGTERM): what was written so far is kept; a run's status.json says 'interrupted'",
               file=sys.stderr)
         return 128 + signal.SIGTERM
     except Exception as exc:

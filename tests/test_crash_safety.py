@@ -75,7 +75,7 @@ def test_a_signal_ends_the_run_with_its_status_and_everything_on_disk(tmp_path: 
         proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     status = _status(out)
-    want = {"SIGTERM": ("terminated", 143), "SIGINT twice": ("interrupted", 130)}[how]
+    want = {"SIGTERM": ("interrupted", 143), "SIGINT twice": ("interrupted", 130)}[how]
     assert (status["status"], proc.returncode) == want, err
     assert "Traceback" not in err and f"its results so far are in {out}" in err
     data = read_results(out)
@@ -130,7 +130,7 @@ def test_a_rerun_into_the_same_directory_keeps_nothing_of_the_old_run(tmp_path: 
     _wait_for_rows(proc, out, 200)
     proc.send_signal(signal.SIGTERM)
     proc.communicate(timeout=60)
-    assert _status(out)["status"] == "terminated"
+    assert _status(out)["status"] == "interrupted"
     assert not (out / "summary.json").exists() and not list(out.glob("*.png"))   # those were the old run's
 
 

@@ -94,7 +94,7 @@ def test_fixed_and_host_inputs_are_validated() -> None:
     msg = str(e.value)
     assert "fixed input 'motor.w_rf': component 'motor' has no input 'w_rf' (did you mean 'w_ref'?)" in msg
     assert "fixed input 'motor.tau_load' is also connected from 'load.tau'" in msg
-    assert "fixed input 'load.v' must be a finite number [m/s]" in msg
+    assert "fixed input 'load.v': must be a finite number [m/s], got nan" in msg
     assert "host input 'motor.tau_load' is also connected from 'load.tau'" in msg
 
 

@@ -1,6 +1,8 @@
 """Co-simulation master: components, connections, the stepping loop and result files.
 
-    Port(name, unit, start, description)      one real input or output
+    Port(name, unit, start, description, type)
+                                              one input or output (Real, Integer,
+                                              Enumeration or Boolean)
     Component                                 the interface every stepped thing implements
     as_component(obj)                         the same for a duck-typed object (ports as
                                               (name, unit) tuples, get_state() without reuse)
@@ -17,7 +19,8 @@
     read_units(path), ResultWriter, write_json (atomic)
     seconds_to_ns, ns_to_s, format_ns         integer-nanosecond time
     CosimError, ConfigurationError, ComponentError, NonFiniteOutputError, InvariantViolation,
-    DiskFullError; Terminated (SIGTERM during a run)
+    DiskFullError; Terminated (SIGTERM during a run); FMUTerminated (an FMU asked to end:
+    run() ends with status 'terminated', advance() raises it)
 
 Time is integer nanoseconds everywhere; values are SI.
 
@@ -36,8 +39,8 @@ Example (a drive pushing a Python load, a host setting the speed at 100 Hz):
 """
 from .component import Component, Port, as_component, as_port
 from .connections import Connection, Wiring, parse_connection, split_name
-from .errors import (ComponentError, ConfigurationError, CosimError, DiskFullError, InvariantViolation,
-                     NonFiniteOutputError)
+from .errors import (ComponentError, ConfigurationError, CosimError, DiskFullError, FMUTerminated,
+                     InvariantViolation, NonFiniteOutputError)
 from .fmu import FMUComponent
 from .host import HostController, SignalView
 from .master import Master, MasterState, RunResult
@@ -47,7 +50,7 @@ from .simtime import format_ns, ns_to_s, seconds_to_ns
 from .stepcontrol import StepControl
 
 __all__ = [
-    "ComponentError", "Component", "DiskFullError", "Terminated", "iter_results", "results_info", "write_json", "as_component", "as_port", "ConfigurationError", "Connection", "CosimError", "FMUComponent",
+    "ComponentError", "Component", "DiskFullError", "FMUTerminated", "Terminated", "iter_results", "results_info", "write_json", "as_component", "as_port", "ConfigurationError", "Connection", "CosimError", "FMUComponent",
     "HostController", "InvariantViolation", "Master", "MasterState", "NonFiniteOutputError", "Port", "ResultWriter",
     "RunResult", "SignalView", "StepControl", "Wiring", "format_ns", "ns_to_s", "parse_connection",
     "read_results", "read_units", "seconds_to_ns", "split_name", "versions",

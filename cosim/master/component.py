@@ -2,10 +2,12 @@
 
 It copies FMI 2.0 Co-Simulation semantics:
 
-    setup(t0)          fmi2SetupExperiment + fmi2Enter/ExitInitializationMode
-    set_inputs(u)      fmi2SetReal of every input, in one call
+    enter_initialization(t0)  fmi2SetupExperiment + fmi2EnterInitializationMode
+    exit_initialization()     fmi2ExitInitializationMode
+    setup(t0)          both at once (what a component used on its own needs)
+    set_inputs(u)      fmi2Set{Real,Integer,Boolean} of every input, in one call per type
     step(t, h)         fmi2DoStep(t, h): advance from t to t + h with the inputs held
-    get_outputs()      fmi2GetReal of every output, in one call
+    get_outputs()      fmi2Get{Real,Integer,Boolean} of every output
     get_state(reuse)   fmi2GetFMUstate (reuse: overwrite an earlier state, as FMI allows)
     set_state(s)       fmi2SetFMUstate
     free_state(s)      fmi2FreeFMUstate
@@ -15,25 +17,68 @@ Time is an integer number of nanoseconds. A component must give the same outputs
 the same sequence of calls (no wall clock, no threads, no global random state), so that
 runs are bit-identical. Inputs and outputs are float64 arrays ordered as `inputs` and
 `outputs`; `step` sees the inputs of the last `set_inputs` as constant over the step.
+Integer, Enumeration and Boolean ports travel in the same float64 arrays (every int32
+is exact in a float64; a Boolean is 0.0 or 1.0); a Port's `type` says which it is, and
+connections join ports of the same type only.
+
+Between enter_ and exit_initialization the master sets inputs and reads outputs in the
+order `initial_dependencies` allows, so that an output computed from an input at
+initialization sees the value its source gives, not the input's start value.
 """
 from __future__ import annotations
 
 import abc
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+#: The FMI 2.0 types a port may have (String ports are not exchanged: see fmu.py).
+PORT_TYPES = ("Real", "Integer", "Enumeration", "Boolean")
+_INT32 = (-2**31, 2**31 - 1)
+
 
 @dataclass(frozen=True)
 class Port:
-    """One real-valued input or output: name, SI unit string ('' if dimensionless/unknown),
-    start value (what an unconnected input holds) and a description."""
+    """One input or output: name, SI unit string ('' if dimensionless/unknown), start
+    value (what an unconnected input holds), a description, its FMI type, and for an
+    Enumeration the name of its declared type and the values of its items."""
 
     name: str
     unit: str = ""
     start: float = 0.0
     description: str = ""
+    type: str = "Real"
+    declared_type: str = ""
+    items: tuple[int, ...] = ()
+
+    def type_text(self) -> str:
+        return f"Enumeration {self.declared_type}" if self.type == "Enumeration" and self.declared_type else self.type
+
+
+def check_value(port: Port, value: Any) -> float:
+    """`value` as a port of this type carries it (a float64), or TypeError/ValueError
+    saying what the type allows."""
+    if port.type == "Real":
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+            raise TypeError(f"expected a number [{port.unit or '1'}], got {value!r}")
+        if not math.isfinite(float(value)):
+            raise ValueError(f"must be a finite number [{port.unit or '1'}], got {value!r}")
+        return float(value)
+    if port.type == "Boolean":
+        if not isinstance(value, (bool, np.bool_)) and value not in (0, 1):
+            raise TypeError(f"expected true or false (a Boolean), got {value!r}")
+        return float(bool(value))
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.floating, np.integer)) \
+            or not math.isfinite(float(value)) or int(value) != value:
+        raise TypeError(f"expected an integer (an {port.type_text()}), got {value!r}")
+    if not _INT32[0] <= int(value) <= _INT32[1]:
+        raise ValueError(f"{int(value)} does not fit an {port.type} (32-bit)")
+    if port.items and int(value) not in port.items:
+        raise ValueError(f"{int(value)} is not an item of {port.type_text()} (allowed: "
+                         f"{', '.join(map(str, port.items))})")
+    return float(int(value))
 
 
 class Component(abc.ABC):
@@ -52,6 +97,8 @@ class Component(abc.ABC):
     #: True if it takes only the communication step it was started with (an FMU with
     #: canHandleVariableCommunicationStepSize="false"): no step control, no short last step.
     fixed_step_only: bool = False
+    #: True if the master may step it inside a C batch (an FMU with Real ports only).
+    batchable: bool = False
 
     def __init__(self, name: str, inputs: list[Port], outputs: list[Port]):
         self.name = name
@@ -62,6 +109,19 @@ class Component(abc.ABC):
     @abc.abstractmethod
     def setup(self, start_time_ns: int) -> None:
         """Initialize (or re-initialize, for a second run) at start_time_ns."""
+
+    def enter_initialization(self, start_time_ns: int) -> None:
+        """The first half of `setup`: after it the master sets inputs and reads outputs in
+        dependency order, then calls exit_initialization. Default: all of `setup`."""
+        self.setup(start_time_ns)
+
+    def exit_initialization(self) -> None:
+        """Leave initialization: stepping may start. Default: nothing."""
+
+    def initial_dependencies(self) -> list[tuple[int, ...]]:
+        """For each output, the indices of the inputs its value depends on during
+        initialization. Default: none (outputs follow from the initial state alone)."""
+        return [()] * len(self.outputs)
 
     def bind(self, inputs: np.ndarray, outputs: np.ndarray) -> None:
         """Master-owned buffers for the inputs/outputs of this component (optional)."""

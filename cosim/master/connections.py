@@ -11,13 +11,12 @@ up by name while stepping.
 """
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from .component import Component, Port, as_component
+from .component import Component, Port, as_component, check_value
 from .errors import ConfigurationError, did_you_mean
 
 @dataclass(frozen=True)
@@ -123,7 +122,12 @@ class Wiring:
             dst = self._resolve(conn.target, "target", conn, problems)
             if src is None or dst is None:
                 continue
-            su, tu = _unit(self.output_ports[conn.source]), _unit(self.input_ports[conn.target])
+            sp, tp = self.output_ports[conn.source], self.input_ports[conn.target]
+            su, tu = _unit(sp), _unit(tp)
+            if (sp.type, sp.declared_type) != (tp.type, tp.declared_type):
+                problems.append(f"type mismatch in '{conn}': {conn.source} is {sp.type_text()} but {conn.target} "
+                                f"is {tp.type_text()} (a connection joins variables of the same type)")
+                continue
             if su != tu:
                 problems.append(f"unit mismatch in '{conn}': {conn.source} is in [{su or 'no unit'}] "
                                 f"but {conn.target} expects [{tu or 'no unit'}]")
@@ -140,12 +144,11 @@ class Wiring:
             if self._check_input_name(name, "fixed input", problems):
                 if name in self.driven_by:
                     problems.append(f"fixed input '{name}' is also connected from '{self.driven_by[name]}'")
-                elif isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
-                        or not math.isfinite(float(value)):
-                    problems.append(f"fixed input '{name}' must be a finite number "
-                                    f"[{_unit(self.input_ports[name]) or '1'}], got {value!r}")
                 else:
-                    self.fixed_inputs[name] = float(value)
+                    try:
+                        self.fixed_inputs[name] = check_value(self.input_ports[name], value)
+                    except (TypeError, ValueError) as e:
+                        problems.append(f"fixed input '{name}': {e}")
 
         self.host_inputs: list[str] = []
         for name in host_inputs or ():
@@ -203,6 +206,9 @@ class Wiring:
         if port in [p.name for p in other]:
             problems.append(f"in '{conn}': '{full}' is an {other_kind}, but the {end} of a connection "
                             f"must be an {kind} (connections run output -> input)")
+        elif port in getattr(c, "string_ports", ()):
+            problems.append(f"in '{conn}': '{full}' is a String {kind}, which the master does not exchange "
+                            "(its signals are numbers; a String input keeps its start value)")
         else:
             problems.append(f"in '{conn}': component '{comp}' has no {kind} '{port}'"
                             + did_you_mean(port, names, kind))

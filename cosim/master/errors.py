@@ -82,3 +82,22 @@ class DiskFullError(CosimError):
     rows written before are kept."""
 
     status = "disk_full"
+
+
+class StepDiscarded(Exception):
+    """An FMU's fmi2DoStep returned fmi2Discard without asking to end the simulation:
+    under step control the step is rejected and retried shorter; otherwise the run fails."""
+
+
+class FMUTerminated(Exception):
+    """An FMU asked to end the simulation (fmi2DoStep returned fmi2Discard and
+    fmi2GetBooleanStatus(fmi2Terminated) is true). Not an error: the master ends the run
+    at `time_s`, the FMU's fmi2LastSuccessfulTime, with status 'terminated'."""
+
+    def __init__(self, component: str, time_s: float | None):
+        at = "" if time_s is None else f" at t = {time_s:.9g} s"
+        super().__init__(f"component '{component}' asked to end the simulation{at} "
+                         "(fmi2Discard with fmi2Terminated)")
+        self.component, self.time_s = component, time_s
+        self.index = -1                               # the component's index in the master
+        self.step_ns: tuple[int, int] | None = None   # (t, h) of the step it ended, set by the master

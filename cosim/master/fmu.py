@@ -28,8 +28,8 @@ from fmpy.fmi1 import FMICallException, printLogMessage
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2False, fmi2ValueReference)
 
-from .component import Component, Port
-from .errors import ComponentError, ConfigurationError, did_you_mean
+from .component import PORT_TYPES, Component, Port, check_value
+from .errors import ComponentError, ConfigurationError, FMUTerminated, StepDiscarded, did_you_mean
 from .simtime import ns_to_s
 
 _P_DOUBLE = POINTER(c_double)
@@ -77,10 +77,28 @@ def _unit(v) -> str:
 
 
 def _start(v) -> float:
+    if v.start is None:
+        return 0.0
+    if isinstance(v.start, str) and v.start.strip().lower() in ("true", "false"):
+        return float(v.start.strip().lower() == "true")
     try:
-        return float(v.start) if v.start is not None else 0.0
+        return float(v.start)
     except ValueError:
         return 0.0
+
+
+def _port(v, start: float) -> Port:
+    """The Port of an FMU input or output (its Enumeration's items included)."""
+    items: tuple[int, ...] = ()
+    declared = ""
+    if v.type == "Enumeration" and v.declaredType is not None:
+        declared = v.declaredType.name or ""
+        items = tuple(int(it.value) for it in v.declaredType.items)
+    return Port(v.name, _unit(v), start, v.description or "", v.type, declared, items)
+
+
+# fmi2StatusKind values (fmi2FunctionTypes.h)
+_LAST_SUCCESSFUL_TIME, _TERMINATED = 2, 3
 
 
 def _platform() -> str:
@@ -155,36 +173,53 @@ def _sha256(path: Path) -> str:
     return h.hexdigest()
 
 
+class _TypedPorts:
+    """Where the ports of each FMI type sit in a component's input or output vector."""
+
+    def __init__(self, variables):
+        kinds = [v.type for v in variables]
+        self.real = np.array([j for j, k in enumerate(kinds) if k == "Real"], dtype=np.intp)
+        self.ints = np.array([j for j, k in enumerate(kinds) if k in ("Integer", "Enumeration")], dtype=np.intp)
+        self.bools = np.array([j for j, k in enumerate(kinds) if k == "Boolean"], dtype=np.intp)
+        self.int_vr = [variables[j].valueReference for j in self.ints]
+        self.bool_vr = [variables[j].valueReference for j in self.bools]
+
+    def as_ints(self, values: np.ndarray, ports: Sequence[Port]) -> list[int]:
+        return [int(check_value(ports[j], float(values[j]))) for j in self.ints]
+
+    def as_bools(self, values: np.ndarray, ports: Sequence[Port]) -> list[bool]:
+        return [bool(check_value(ports[j], float(values[j]))) for j in self.bools]
+
+
 class FMUComponent(Component):
     """One instance of an FMI 2.0 CS FMU.
 
-    parameters: name -> value, set before initialization in every `setup`; unknown names
-    and variables that are not parameters are rejected here, with a did-you-mean.
+    parameters: name -> value (Real, Integer, Enumeration, Boolean or String), set before
+    initialization in every `setup`; unknown names, variables that are not parameters and
+    values outside the type or min/max are rejected here, with a did-you-mean.
+    Real, Integer, Enumeration and Boolean inputs and outputs are ports; String inputs
+    keep their start value and String outputs are not exchanged (`string_ports`).
     """
 
-    def __init__(self, name: str, fmu: str | Path, parameters: Mapping[str, float | int | bool] | None = None,
+    def __init__(self, name: str, fmu: str | Path, parameters: Mapping[str, float | int | bool | str] | None = None,
                  *, instance_name: str | None = None, debug_logging: bool = False):
         self.fmu_path = Path(fmu).resolve()
         md = load_model_description(self.fmu_path, f"component '{name}'")
         self.model_description = md
         self.guid: str = md.guid
-        ins, outs, problems = [], [], []
-        for v in md.modelVariables:
-            if v.causality not in ("input", "output"):
-                continue
-            if v.type != "Real":
-                problems.append(f"component '{name}': {v.causality} '{v.name}' is {v.type}; "
-                                "only Real inputs and outputs are supported")
-                continue
-            (ins if v.causality == "input" else outs).append(v)
-        if problems:
-            raise ConfigurationError(problems)
-        super().__init__(name,
-                         [Port(v.name, _unit(v), _start(v), v.description or "") for v in ins],
-                         [Port(v.name, _unit(v), 0.0, v.description or "") for v in outs])
+        ins = [v for v in md.modelVariables if v.causality == "input" and v.type in PORT_TYPES]
+        outs = [v for v in md.modelVariables if v.causality == "output" and v.type in PORT_TYPES]
+        # String inputs keep their start value and String outputs are not exchanged: the
+        # master's signals are numbers. They are listed so that a connection names them.
+        self.string_ports = [v.name for v in md.modelVariables
+                             if v.causality in ("input", "output") and v.type == "String"]
+        super().__init__(name, [_port(v, _start(v)) for v in ins], [_port(v, 0.0) for v in outs])
+        self._variables = {v.name: v for v in md.modelVariables}
         self.parameters = self._check_parameters(dict(parameters or {}))
         self.can_rollback = bool(md.coSimulation.canGetAndSetFMUstate)
         self.fixed_step_only = not md.coSimulation.canHandleVariableCommunicationStepSize
+        self.batchable = all(v.type == "Real" for v in ins + outs)
+        self._initial_deps = self._read_initial_dependencies(ins, outs)
 
         # FMU messages of this instance (the newest kept), shown when a call fails.
         self.log: deque[tuple[int, str, str]] = deque(maxlen=50)
@@ -209,24 +244,31 @@ class FMUComponent(Component):
             raise ComponentError(f"component '{name}': fmi2Instantiate failed: {e}{self._log_text()}",
                                  component=name) from e
         self._initialized = False
+        self._in_initialization = False
         self._needs_reset = False       # set once initialized: a new setup must fmi2Reset first
         self._failed = False
         self._closed = False
         self._states: list[c_void_p] = []
 
-        # Prebuilt call arguments: the hot path converts nothing.
+        # Prebuilt call arguments: the hot path converts nothing. They cover the Real
+        # ports; the others go through FMPy's typed calls (_set_typed, _get_typed).
         self._c = c_void_p(self.slave.component)
-        self._n_in, self._n_out = len(ins), len(outs)
+        real_in = [v for v in ins if v.type == "Real"]
+        real_out = [v for v in outs if v.type == "Real"]
+        self._typed_in = _TypedPorts(ins)
+        self._typed_out = _TypedPorts(outs)
+        self._n_in, self._n_out = len(real_in), len(real_out)
         self._n_in_c, self._n_out_c = c_size_t(self._n_in), c_size_t(self._n_out)
-        self._vr_in = (fmi2ValueReference * max(1, self._n_in))(*[v.valueReference for v in ins])
-        self._vr_out = (fmi2ValueReference * max(1, self._n_out))(*[v.valueReference for v in outs])
+        self._vr_in = (fmi2ValueReference * max(1, self._n_in))(*[v.valueReference for v in real_in])
+        self._vr_out = (fmi2ValueReference * max(1, self._n_out))(*[v.valueReference for v in real_out])
         self._u = np.zeros(self._n_in)
         self._y = np.zeros(self._n_out)
         self._u_ptr = self._u.ctypes.data_as(_P_DOUBLE)
         self._y_ptr = self._y.ctypes.data_as(_P_DOUBLE)
         self._u_bound: np.ndarray | None = None
         self._u_bound_ptr = None
-        self._y_out = self._y            # what get_outputs returns (own buffer, or the bound one)
+        # what get_outputs returns (own buffer, or the bound one)
+        self._y_out = self._y if self.batchable else np.zeros(len(self.outputs))
         self._y_out_ptr = self._y_ptr
         # The master may roll back (step-size control), so never promise otherwise.
         self._no_set_prior = c_int(fmi2False)
@@ -239,6 +281,8 @@ class FMUComponent(Component):
         for f in (self._set_real, self._get_real, self._do_step):
             f.argtypes = None
             f.restype = c_int
+        if not self.batchable:
+            self.set_inputs, self.get_outputs = self._set_inputs_typed, self._get_outputs_typed
 
     # -- parameters ---------------------------------------------------------------------
     def _check_parameters(self, params: dict[str, Any]) -> dict[str, Any]:
@@ -267,39 +311,30 @@ class FMUComponent(Component):
 
     @staticmethod
     def _coerce(v, value):
-        if v.type == "Real":
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-                raise TypeError(f"expected a number [{_unit(v) or '1'}], got {value!r}")
-            x = float(value)
-            if not np.isfinite(x):
-                raise ValueError(f"must be finite, got {value!r}")
-            why = out_of_range(v, x)
-            if why is not None:
-                raise ValueError(why)
-            return x
-        if v.type == "Integer":
-            if isinstance(value, bool) or int(value) != value:
-                raise TypeError(f"expected an integer, got {value!r}")
-            return int(value)
-        if v.type == "Boolean":
-            if value not in (True, False, 0, 1):
-                raise TypeError(f"expected true or false, got {value!r}")
-            return bool(value)
-        raise TypeError(f"{v.type} parameters are not supported")
+        """A parameter value checked against the variable's type and min/max."""
+        if v.type == "String":
+            if not isinstance(value, str):
+                raise TypeError(f"expected a string, got {value!r}")
+            return value
+        if v.type not in PORT_TYPES:
+            raise TypeError(f"{v.type} parameters are not supported")
+        x = check_value(_port(v, 0.0), value)
+        why = out_of_range(v, x)
+        if why is not None:
+            raise ValueError(why)
+        return x if v.type == "Real" else bool(x) if v.type == "Boolean" else int(x)
 
     def _apply_parameters(self) -> None:
-        by_name = {v.name: v for v in self.model_description.modelVariables}
-        groups: dict[str, tuple[list[int], list]] = {"Real": ([], []), "Integer": ([], []), "Boolean": ([], [])}
+        by_type: dict[str, tuple[list[int], list]] = {}
         for key, value in self.parameters.items():
-            vr, vals = groups[by_name[key].type]
-            vr.append(by_name[key].valueReference)
+            v = self._variables[key]
+            vrs, vals = by_type.setdefault("Integer" if v.type == "Enumeration" else v.type, ([], []))
+            vrs.append(v.valueReference)
             vals.append(value)
-        if groups["Real"][0]:
-            self.slave.setReal(*groups["Real"])
-        if groups["Integer"][0]:
-            self.slave.setInteger(*groups["Integer"])
-        if groups["Boolean"][0]:
-            self.slave.setBoolean(*groups["Boolean"])
+        setters = {"Real": self.slave.setReal, "Integer": self.slave.setInteger,
+                   "Boolean": self.slave.setBoolean, "String": self.slave.setString}
+        for kind, (vrs, vals) in by_type.items():
+            setters[kind](vrs, vals)
 
     def _real_vrs(self, names: Sequence[str], tunable: bool) -> list[int]:
         by_name = {v.name: v for v in self.model_description.modelVariables}
@@ -337,7 +372,7 @@ class FMUComponent(Component):
             raise ConfigurationError(f"component '{self.name}': parameter '{name}': {e}") from None
 
     # -- life cycle ---------------------------------------------------------------------
-    def setup(self, start_time_ns: int) -> None:
+    def enter_initialization(self, start_time_ns: int) -> None:
         _claim_logger()
         try:
             if self._needs_reset:
@@ -346,22 +381,56 @@ class FMUComponent(Component):
             self._apply_parameters()
             self.slave.setupExperiment(startTime=ns_to_s(start_time_ns))
             self.slave.enterInitializationMode()
-            self.slave.exitInitializationMode()
         except FMICallException as e:
             self._failed = True
             raise ComponentError(f"component '{self.name}': initialization failed: {e}{self._log_text()}",
                                  component=self.name, time_s=ns_to_s(start_time_ns)) from e
+        self._in_initialization = True
+        self._start_ns = start_time_ns
+
+    def exit_initialization(self) -> None:
+        try:
+            self.slave.exitInitializationMode()
+        except FMICallException as e:
+            self._failed = True
+            raise ComponentError(f"component '{self.name}': fmi2ExitInitializationMode failed: {e}"
+                                 f"{self._log_text()}", component=self.name,
+                                 time_s=ns_to_s(self._start_ns)) from e
+        self._in_initialization = False
         self._initialized = True
         self._failed = False
         self._h_ns = -1
+
+    def setup(self, start_time_ns: int) -> None:
+        self.enter_initialization(start_time_ns)
+        self.exit_initialization()
+
+    def initial_dependencies(self) -> list[tuple[int, ...]]:
+        return list(self._initial_deps)
+
+    def _read_initial_dependencies(self, ins, outs) -> list[tuple[int, ...]]:
+        """Per output, the inputs its initial value depends on (ModelStructure
+        InitialUnknowns). An output not listed there has initial="exact": it depends on
+        nothing; a listed one without a dependencies attribute depends on every input."""
+        position = {id(v): j for j, v in enumerate(ins)}
+        listed = {id(u.variable): u.dependencies for u in self.model_description.initialUnknowns}
+        deps = []
+        for v in outs:
+            if id(v) not in listed:
+                deps.append(())
+            elif listed[id(v)] is None:
+                deps.append(tuple(range(len(ins))))
+            else:
+                deps.append(tuple(sorted(position[id(d)] for d in listed[id(v)] if id(d) in position)))
+        return deps
 
     def bind(self, inputs: np.ndarray, outputs: np.ndarray) -> None:
         for a, what in ((inputs, "inputs"), (outputs, "outputs")):
             if a.dtype != np.float64 or not a.flags.c_contiguous:
                 raise ValueError(f"{what} buffer must be contiguous float64")
-        if inputs.shape != (self._n_in,) or outputs.shape != (self._n_out,):
+        if inputs.shape != (len(self.inputs),) or outputs.shape != (len(self.outputs),):
             raise ValueError(f"buffers of shape {inputs.shape}/{outputs.shape} do not fit "
-                             f"{self._n_in} inputs/{self._n_out} outputs")
+                             f"{len(self.inputs)} inputs/{len(self.outputs)} outputs")
         self._u_bound, self._u_bound_ptr = inputs, inputs.ctypes.data_as(_P_DOUBLE)
         self._y_out, self._y_out_ptr = outputs, outputs.ctypes.data_as(_P_DOUBLE)
 
@@ -415,9 +484,52 @@ class FMUComponent(Component):
                 self._raise("fmi2GetReal", status)
         return self._y_out
 
+    # -- Integer, Enumeration and Boolean ports (not on the hot path) ---------------------
+    def _set_inputs_typed(self, values: np.ndarray) -> None:
+        ports = self._typed_in
+        if self._n_in:
+            self._u[:] = values[ports.real]
+            status = self._set_real(self._c, self._vr_in, self._n_in_c, self._u_ptr)
+            if status > 1:
+                self._raise("fmi2SetReal", status)
+        if ports.ints.size:
+            self.slave.setInteger(ports.int_vr, ports.as_ints(values, self.inputs))
+        if ports.bools.size:
+            self.slave.setBoolean(ports.bool_vr, ports.as_bools(values, self.inputs))
+
+    def _get_outputs_typed(self) -> np.ndarray:
+        ports, y = self._typed_out, self._y_out
+        if self._n_out:
+            status = self._get_real(self._c, self._vr_out, self._n_out_c, self._y_ptr)
+            if status > 1:
+                self._raise("fmi2GetReal", status)
+            y[ports.real] = self._y
+        if ports.ints.size:
+            y[ports.ints] = self.slave.getInteger(ports.int_vr)
+        if ports.bools.size:
+            y[ports.bools] = [bool(b) for b in self.slave.getBoolean(ports.bool_vr)]
+        return y
+
     def _raise(self, function: str, status: int):
         self._failed = True
+        if function == "fmi2DoStep" and status == 2:
+            self._discarded()
         raise FMICallException(function=function, status=status)
+
+    def _discarded(self) -> None:
+        """fmi2Discard from fmi2DoStep: the FMU either asks to end or could not take the step."""
+        try:
+            ended = bool(self.slave.getBooleanStatus(_TERMINATED))
+        except FMICallException:
+            ended = False
+        if ended:
+            try:
+                t_end = float(self.slave.getRealStatus(_LAST_SUCCESSFUL_TIME))
+            except FMICallException:
+                t_end = None
+            raise FMUTerminated(self.name, t_end)
+        raise StepDiscarded("fmi2DoStep returned fmi2Discard: the FMU could not complete the step and does not "
+                            "ask to end (fmi2Terminated is false); step control would retry it shorter")
 
     # -- rollback -----------------------------------------------------------------------
     def get_state(self, reuse: Any = None) -> c_void_p:

@@ -17,9 +17,17 @@ the grid and step control are refused). Rows of the results hold, at t, the outp
 step that starts at t; the last row holds the outputs at the stop time and the inputs
 they would feed. When a step fails, its row (outputs at its start, inputs it was given)
 is still written, unless record_every skips that step.
+
+Initialization gives every connected input its source's value before any step, in the
+dependency order of the connection graph and the components' InitialUnknowns (an
+algebraic loop there is refused when the master is built). An FMU that asks to end
+(fmi2Discard with fmi2Terminated) ends the run cleanly at its last successful time,
+status 'terminated'; a step it discards otherwise is retried shorter under step control
+and fails the run without it.
 """
 from __future__ import annotations
 
+import graphlib
 import math
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -32,8 +40,8 @@ import numpy as np
 from .batch import BatchMemberError
 from .component import Component
 from .connections import Wiring
-from .errors import (ComponentError, ConfigurationError, CosimError, DiskFullError, InvariantViolation,
-                     NonFiniteOutputError, did_you_mean)
+from .errors import (ComponentError, ConfigurationError, CosimError, DiskFullError, FMUTerminated,
+                     InvariantViolation, NonFiniteOutputError, did_you_mean)
 from .host import HostController, HostFunction, SignalView
 from .results import FLUSH_S, STATUS_RESERVE, ResultWriter, disk_full, read_results, versions, write_json
 from .signals import Terminated, deferred, terminate_raises
@@ -189,6 +197,8 @@ class Master:
                       for i in self._sequence]
         if batch_fmus:
             self._plan = self._batched(self._plan)
+        self._init_order = self._initialization_order()
+        self._ended: FMUTerminated | None = None
         self._t0 = 0
         self._t = 0
         self._h_ctrl: int | None = None
@@ -229,32 +239,101 @@ class Master:
     def initialize(self, start_time_ns: int = 0) -> None:
         """Set up every component at start_time_ns and read the initial outputs.
 
-        Before the first exchange every input holds its fixed or start value."""
+        Every component enters initialization mode with its inputs at their fixed or start
+        values; then, in the order of the connection graph and of each component's
+        initial_dependencies (an FMU's InitialUnknowns), every connected input is given
+        the value its source has, and the outputs that depend on it are read again; then
+        every component leaves initialization mode and its outputs are read."""
         if not isinstance(start_time_ns, int) or isinstance(start_time_ns, bool):
             raise ConfigurationError(f"start time must be an integer number of ns, got {start_time_ns!r}")
         self._free_saved()
         self._signals[:] = self.wiring.initial_signals
         self._signals.take(self._own_slots, out=self._U)
+        n = len(self.components)
         for i, c in enumerate(self.components):
-            try:
-                c.bind(self._u_views[i], self._y_views[i])
-                c.setup(start_time_ns)
-                c.set_inputs(self._u_views[i])
-                y = c.get_outputs()
-                if y is not self._y_views[i]:
-                    self._y_views[i][:] = y
-            except CosimError:
-                raise
-            except Exception as e:
-                raise self._component_error(i, start_time_ns, 0, e, "initialization") from e
+            self._initializing(i, start_time_ns, self._enter, c, i, start_time_ns)
+        stale = [False] * n
+        for kind, i, index in self._init_order:
+            if kind == "in":
+                self._U[index] = self._signals[self._src_all[index]]
+                stale[i] = True
+            elif stale[i]:
+                self._initializing(i, start_time_ns, self._exchange, i)
+                stale[i] = False
+        for i, c in enumerate(self.components):
+            if stale[i]:
+                self._initializing(i, start_time_ns, self.components[i].set_inputs, self._u_views[i])
+            self._initializing(i, start_time_ns, c.exit_initialization)
+        for i in range(n):
+            self._initializing(i, start_time_ns, self._read_outputs, i)
         self._t0 = self._t = start_time_ns
         self._h_ctrl = self.step_control.first_step_ns if self.step_control else None
         self._host_next = start_time_ns if self._host is not None else None
         self._host_last = None
+        self._ended = None
         self.steps = self.rejected_steps = self.component_steps = 0
         self._initialized = True
         if self.check_finite:
             self._check_outputs(start_time_ns, 0, initial=True)
+
+    def _enter(self, c: Component, i: int, start_time_ns: int) -> None:
+        c.bind(self._u_views[i], self._y_views[i])
+        c.enter_initialization(start_time_ns)
+        self._exchange(i)
+
+    def _exchange(self, i: int) -> None:
+        self.components[i].set_inputs(self._u_views[i])
+        self._read_outputs(i)
+
+    def _read_outputs(self, i: int) -> None:
+        y = self.components[i].get_outputs()
+        if y is not self._y_views[i]:
+            self._y_views[i][:] = y
+
+    def _initializing(self, i: int, t: int, call: Callable, *args) -> None:
+        try:
+            call(*args)
+        except CosimError:
+            raise
+        except Exception as e:
+            raise self._component_error(i, t, 0, e, "initialization") from e
+
+    def _initialization_order(self) -> list[tuple[str, int, int]]:
+        """('in', component, input index) and ('out', component, output index) in an order
+        where each connected input comes after the output that feeds it and each output
+        after the inputs it depends on at initialization; a cycle is an algebraic loop."""
+        w = self.wiring
+        graph: dict[tuple[str, int, int], list[tuple[str, int, int]]] = {}
+        problems = []
+        for i, c in enumerate(self.components):
+            deps = c.initial_dependencies()
+            if len(deps) != len(c.outputs):
+                problems.append(f"component '{c.name}': initial_dependencies gives {len(deps)} entries for "
+                                f"{len(c.outputs)} outputs")
+                continue
+            first_in, first_out = w.in_slices[i].start, w.out_slices[i].start
+            for local, d in enumerate(deps):
+                graph[("out", i, first_out + local)] = [("in", i, first_in + j) for j in d]
+        if problems:
+            raise ConfigurationError(problems)
+        owner = {k: i for i, sl in enumerate(w.out_slices) for k in range(sl.start, sl.stop)}
+        for i, sl in enumerate(w.in_slices):
+            for j in range(sl.start, sl.stop):
+                src = int(w.source_index[j])
+                if src < w.n_outputs:
+                    graph[("in", i, j)] = [("out", owner[src], src)]
+        try:
+            # only connected inputs (graph keys) and outputs with dependencies need visiting
+            return [node for node in graphlib.TopologicalSorter(graph).static_order() if graph.get(node)]
+        except graphlib.CycleError as e:
+            outs, ins = list(w.output_index), list(w.input_index)
+            names = [(outs if kind == "out" else ins)[index] for kind, _, index in e.args[1]]
+            raise ConfigurationError(
+                "algebraic loop at initialization: " + " -> ".join(names) + " (each input is fed by the output "
+                "before it, and each output depends on the input before it by the component's initial "
+                "dependencies, an FMU's ModelStructure/InitialUnknowns): no order gives every input its "
+                "source's value; break the loop with a component whose output does not depend on its input "
+                "at initialization") from None
 
     def terminate(self) -> None:
         """Terminate every component (all of them, even if one fails) and free saved states."""
@@ -357,6 +436,9 @@ class Master:
                 i, e = e.index, e.error
             if row is not None and not self._jacobi:
                 self._fill_row(row, outputs=False, failed_at=i)
+            if isinstance(e, FMUTerminated):
+                e.step_ns, e.index = (t, h), i
+                raise e from None
             if isinstance(e, CosimError):
                 raise
             if disk_full(e):   # a component writing its own files (a CAN log) found the disk full
@@ -396,7 +478,8 @@ class Master:
             run.clear()
 
         for entry in plan:
-            if type(self.components[entry[0]]) is FMUComponent:
+            comp = self.components[entry[0]]
+            if type(comp) is FMUComponent and comp.batchable:
                 run.append(entry)
             else:
                 flush()
@@ -696,17 +779,17 @@ class Master:
         try:
             with terminate_raises():
                 self.initialize(start_time_ns)
-                self._loop(stop_time_ns, writer, record_every, notify)
+                try:
+                    self._loop(stop_time_ns, writer, record_every, notify)
+                except FMUTerminated as e:
+                    self._end_early(e)
                 self._final_row(writer)
-            status = "completed"
+            status = "completed" if self._ended is None else "terminated"
         except CosimError as e:
             status, error = e.status, e
             raise
-        except KeyboardInterrupt as e:
+        except (KeyboardInterrupt, Terminated) as e:
             status, error = "interrupted", e
-            raise
-        except Terminated as e:
-            status, error = "terminated", e
             raise
         except OSError as e:
             if not disk_full(e):
@@ -719,14 +802,29 @@ class Master:
             raise
         finally:
             # a second Ctrl-C waits until the files are complete (and is dropped: the run stops anyway)
-            with deferred(discard=status in ("interrupted", "terminated")):
+            with deferred(discard=status == "interrupted"):
                 wall = time.perf_counter() - wall0
                 self._finish(out, writer, status, error, bar, start_time_ns, wall)
         if progress is not None and shown.get("last") != self._t:
             progress(self._t, stop_time_ns)
-        return RunResult("completed", start_time_ns, stop_time_ns, self._t, self.steps, self.rejected_steps,
+        return RunResult(status, start_time_ns, stop_time_ns, self._t, self.steps, self.rejected_steps,
                          self.component_steps, wall, out, columns, self.unconnected_inputs,
                          _memory=None if out is not None else writer.data())
+
+    def _end_early(self, ended: FMUTerminated) -> None:
+        """An FMU asked to end in the step from t to t + h: the run ends at its last
+        successful time (within the step), with its outputs read there; the others keep
+        the outputs they last gave."""
+        t, h = ended.step_ns
+        t_end = t + h if ended.time_s is None else min(max(round(ended.time_s * 1e9), t), t + h)
+        try:
+            self._read_outputs(ended.index)   # FMI 2.0 allows fmi2Get* after a discarded step
+        except Exception:
+            pass
+        self._ended = ended
+        if t_end > t:
+            self.steps += 1
+        self._t = t_end
 
     def _finish(self, out: Path | None, writer: ResultWriter, status: str, error: BaseException | None, bar,
                 start_ns: int, wall: float) -> None:
@@ -760,6 +858,8 @@ class Master:
                     "error": (str(error) or type(error).__name__) if error is not None else None,
                     "component": getattr(error, "component", None),
                     "error_time_s": getattr(error, "time_s", None),
+                    **({"ended_by": {"component": self._ended.component, "time_s": self._ended.time_s,
+                                     "reason": str(self._ended)}} if status == "terminated" else {}),
                     **({"invariant": error.as_dict()} if isinstance(error, InvariantViolation) else {}),
                     "time_s": format_ns(self._t), "last_row_s": None if last is None else format_ns(last),
                     "steps": self.steps, "rejected_steps": self.rejected_steps,

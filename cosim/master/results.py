@@ -51,8 +51,10 @@ FLUSH_S = 1.0             # the longest wall time a recorded row waits in memory
 # status.json is written padded to this size at the start, so that its final state fits
 # in place even when the disk is full by then (write_json's reserve).
 STATUS_RESERVE = 16384
-# The final states of status.json; 'running' while the run goes.
-STATUSES = ("completed", "failed", "invalid", "interrupted", "terminated", "disk_full")
+# The final states of status.json; 'running' while the run goes. 'terminated': an FMU
+# asked to end (fmi2Terminated), a clean end before the stop time; 'interrupted': Ctrl-C
+# or SIGTERM (the error field names which).
+STATUSES = ("completed", "terminated", "failed", "invalid", "interrupted", "disk_full")
 # Free space kept for the HDF5 file's own bookkeeping when it closes (ResultWriter._check_space).
 SPACE_MARGIN = 1 << 20
 _DISK_FULL = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)
