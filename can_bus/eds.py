@@ -10,23 +10,29 @@ INTEGER8, every record's sub-index 0 UNSIGNED8, ...), the SI quantities as REAL3
 names are the dictionary's; records take the DBC's object names (dbc.SDO_OBJECTS).
 `python -m can_bus eds` regenerates the files; a test checks the committed ones are what
 the drives serve.
+
+The host reads them back as a CANopen master does (read_eds: canopen's ObjectDictionary,
+parsed from the file): it encodes its SDO writes by the types the EDS declares.
 """
 from __future__ import annotations
 
+import functools
 from collections import defaultdict
 from pathlib import Path
 
 from canopen import objectdictionary as cod
 
 from can_bus import dbc
-from can_bus.cia402 import DriveNode
 from can_bus.drives import DriveKind, drives
+from can_bus.od import DATA_TYPES
 
 EDS_DIR = Path(__file__).resolve().parent / "eds"
 
 
 def drive_od(kind: DriveKind) -> cod.ObjectDictionary:
     """canopen's object dictionary of a drive of this kind, from the emulated drive's."""
+    from can_bus.cia402 import DriveNode
+
     drive = next(d for d in drives() if d.kind is kind)
     node = DriveNode(drive, dbc.build_database())
     by_index: dict[int, list] = defaultdict(list)
@@ -83,3 +89,20 @@ def write_eds(out_dir: Path = EDS_DIR) -> list[Path]:
 def eds_up_to_date(out_dir: Path = EDS_DIR) -> bool:
     return all((out_dir / f"{k.value}.eds").exists() and (out_dir / f"{k.value}.eds").read_text() == eds_text(k)
                for k in DriveKind)
+
+
+# canopen's data type constants by their CiA 301 names (the names DATA_TYPES uses)
+_TYPE_NAMES = {getattr(cod, name): name for name in DATA_TYPES}
+
+
+@functools.lru_cache(maxsize=None)
+def read_eds(kind: DriveKind, eds_dir: Path = EDS_DIR) -> cod.ObjectDictionary:
+    """canopen's ObjectDictionary of a drive kind, parsed from its EDS file."""
+    return cod.import_od(str(eds_dir / f"{kind.value}.eds"))
+
+
+def eds_data_type(kind: DriveKind, index: int, sub: int) -> str:
+    """The CiA 301 data type name (DATA_TYPES) of an object, as the kind's EDS declares it."""
+    obj = read_eds(kind)[index]
+    var = obj if isinstance(obj, cod.ODVariable) else obj[sub]
+    return _TYPE_NAMES[var.data_type]

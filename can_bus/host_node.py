@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from can_bus import dbc, sdo
+from can_bus.eds import eds_data_type
 from can_bus.cia402_words import Mode, State, state_of_statusword
 from can_bus.layout import DriveLink
 from can_bus.protocol import (EMCY_BASE, HEARTBEAT_BASE, NMT_ID, SYNC_ID, TPDO1_BASE, NMTCommand,
@@ -148,10 +149,9 @@ class HostNode:
 
     @staticmethod
     def _download(lk: DriveLink, index: int, sub: int, value: float) -> bytes:
-        """An SDO download of an object as its data type, which the host knows as a CANopen
-        master knows it from the drive's EDS (can_bus.eds writes the EDS from the same
-        dictionary)."""
-        return sdo.download_request(index, sub, value, data_type=lk.node.od.entry(index, sub).data_type)
+        """An SDO download of an object as its data type, which the host reads from the
+        drive's EDS with canopen, as a CANopen master does."""
+        return sdo.download_request(index, sub, value, data_type=eds_data_type(lk.drive.kind, index, sub))
 
     def snapshot(self) -> tuple:
         fs = getattr(self.function, "get_state", None)

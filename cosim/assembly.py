@@ -266,7 +266,7 @@ def build(scn: Scenario) -> Assembly:
                 fixed[f"{n}.tau_ref"] = 0.0
                 seas.append(n)
         n = f"roll_{m}"
-        roll0 = {"angle.phi": math.radians(scn["robot"]["roll_start_deg"]), "solver_max_step": FMU_SUBSTEP_S}
+        roll0 = {"phi_start": math.radians(scn["robot"]["roll_start_deg"]), "solver_max_step": FMU_SUBSTEP_S}
         fmus.append(FMUComponent(n, _fmu("RollMotor"), {**roll0, **scn.actuators.get("RollMotor", {})}))
         conns += [(f"{n}.phi", f"robot.{m}.roll.phi"), (f"{n}.w", f"robot.{m}.roll.w"),
                   (f"robot.{m}.roll.tau_load", f"{n}.tau_load")]
@@ -398,8 +398,8 @@ class Gait:
             self.s0 = s
         if self.stop_after is not None and self.stopped_at is None and abs(s - self.s0) >= self.stop_after:
             self.stopped_at, self.v_at_stop = t, self._ramped(t)
-        if self.stopped_at is not None:
-            frac = 1.0 if self.ramp <= 0 else max(0.0, 1.0 - (t - self.stopped_at) / self.ramp)
+        if self.stopped_at is not None:   # without a ramp it stops at once
+            frac = 0.0 if self.ramp <= 0 else max(0.0, 1.0 - (t - self.stopped_at) / self.ramp)
             return self.v_at_stop * frac
         return self._ramped(t)
 

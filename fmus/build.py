@@ -107,16 +107,18 @@ def _run_gcc(args: list[str]) -> None:
         warnings.warn(f"{cc} warned building {target}:\n{proc.stderr.strip()[-4000:]}", CompilerWarning, stacklevel=2)
 
 
-def _wrapper_object(cache_dir: Path) -> Path:
-    """The shared FMI wrapper compiled once per wrapper version (it is the slow part of gcc)."""
-    h = hashlib.sha256(" ".join(CFLAGS).encode())
+def _wrapper_object(cache_dir: Path, defines: Sequence[str] = ()) -> Path:
+    """The shared FMI wrapper compiled once per wrapper version and set of -D defines (it
+    is the slow part of gcc)."""
+    flags = [*CFLAGS, *(f"-D{d}" for d in defines)]
+    h = hashlib.sha256(" ".join(flags).encode())
     for f in ("fmi2_wrapper.c", "model_interface.h"):
         h.update((C_DIR / f).read_bytes())
     obj = cache_dir / f"fmi2_wrapper-{h.hexdigest()[:16]}.o"
     if not obj.exists():
         cache_dir.mkdir(parents=True, exist_ok=True)
         part = obj.with_name(obj.name + f".{os.getpid()}.part")
-        _run_gcc([*CFLAGS, "-c", f"-I{C_DIR}", f"-I{FMI_HEADERS}", str(C_DIR / "fmi2_wrapper.c"), "-o", str(part)])
+        _run_gcc([*flags, "-c", f"-I{C_DIR}", f"-I{FMI_HEADERS}", str(C_DIR / "fmi2_wrapper.c"), "-o", str(part)])
         os.replace(part, obj)
     return obj
 
@@ -156,14 +158,15 @@ def _prepare(flat: FlatModel, out_fmu: Path, key: str | None) -> BuildResult | _
     return _Prepared(result, tmp, _add_source_files(build_xml(model, layout, ident, guid, flat.description)), key)
 
 
-def _finish(p: _Prepared, wrapper_obj: Path) -> BuildResult:
+def _finish(p: _Prepared, wrapper_obj: Path, defines: Sequence[str] = ()) -> BuildResult:
     """gcc and zip; the FMU appears atomically or not at all."""
     out_fmu = p.result.fmu
     ident = identifier_of(p.result.class_name)
     try:
         src = Path(p.tmp.name) / "sources"
         so = Path(p.tmp.name) / f"{ident}.so"
-        _run_gcc([*CFLAGS, f"-I{C_DIR}", f"-I{FMI_HEADERS}", str(wrapper_obj), str(src / "model.c"), "-o", str(so), "-lm"])
+        _run_gcc([*CFLAGS, *(f"-D{d}" for d in defines), f"-I{C_DIR}", f"-I{FMI_HEADERS}", str(wrapper_obj),
+                  str(src / "model.c"), "-o", str(so), "-lm"])
         out_fmu.parent.mkdir(parents=True, exist_ok=True)
         part = out_fmu.with_name(out_fmu.name + ".part")
         with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
@@ -186,13 +189,14 @@ def compile_flat(flat: FlatModel, out_fmu: Path, key: str | None = None) -> Buil
     return _finish(prepared, _wrapper_object(out_fmu.parent / ".obj"))
 
 
-def _add_source_files(xml: bytes) -> bytes:
+def _add_source_files(xml: bytes, files: Sequence[str] = ("fmi2_wrapper.c", "model.c")) -> bytes:
     """List the shipped C sources so other tools can rebuild the binary."""
-    files = "".join(f'<File name="{n}"/>' for n in ("fmi2_wrapper.c", "model.c"))
-    block = f"<SourceFiles>{files}</SourceFiles>"
+    block = "<SourceFiles>" + "".join(f'<File name="{n}"/>' for n in files) + "</SourceFiles>"
     text = xml.decode()
     for tag in ("ModelExchange", "CoSimulation"):
-        start = text.index(f"<{tag} ")
+        start = text.find(f"<{tag} ")
+        if start < 0:
+            continue
         end = text.index("/>", start)
         text = text[:end] + ">" + block + f"</{tag}>" + text[end + 2:]
     return text.encode()

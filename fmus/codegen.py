@@ -145,31 +145,41 @@ def generate_c(m: ExplicitModel, layout: Layout, guid: str, identifier: str, pat
         cg.add(fn)
     code = cg.dump()
     ptypes = [{bool: 2, int: 1}.get(v.python_type, 0) for v in m.parameters]
+    x_start = [(_num(v.start) if not c else 0.0) for v, c in zip(m.flat.states, m.x0_calculated)]
+    independent = m.parameters[: m.n_p_independent]
+    tables = c_tables(guid, identifier, layout, DEFAULT_MAX_STEP, x_start, [int(c) for c in m.x0_calculated],
+                      [v.start if isinstance(v.start, float) else 0.0 for v in m.flat.inputs],
+                      [_num(v.start) for v in independent],
+                      [-math.inf if v.min is None or v.python_type is not float else v.min for v in independent],
+                      [math.inf if v.max is None or v.python_type is not float else v.max for v in independent],
+                      ptypes)
+    path.write_text(code + "\n/* ---- model tables ---- */\n" + tables)
+
+
+def c_tables(guid: str, identifier: str, layout: Layout, max_step: float, x_start, x_calc, u_start,
+             p_start, p_min, p_max, ptypes) -> str:
+    """The tables of model_interface.h for one model."""
     int_p = [i for i, tcode in enumerate(ptypes) if tcode == 1]
     bool_p = [i for i, tcode in enumerate(ptypes) if tcode == 2]
-    names = [""] * (2 * m.x.numel() + m.u.numel() + m.z.numel() + m.p.numel() + 1)
+    names = [""] * (2 * layout.nx + layout.nu + layout.nz + layout.np_ + 1)
     for v in layout.variables:
         names[v.index] = v.name
-    x_start = [(_num(v.start) if not c else 0.0) for v, c in zip(m.flat.states, m.x0_calculated)]
-    tables = [
+    return "".join([
         '#include "model_interface.h"\n',
         f"const char *const MDL_GUID = {_c_string(guid)};\n",
         f"const char *const MDL_IDENTIFIER = {_c_string(identifier)};\n",
         f"const int MDL_NX = {layout.nx}, MDL_NU = {layout.nu}, MDL_NZ = {layout.nz}, "
         f"MDL_NP = {layout.np_}, MDL_NP_IND = {layout.np_ind};\n",
         f"const int MDL_N_INT = {len(int_p)}, MDL_N_BOOL = {len(bool_p)};\n",
-        f"const double MDL_MAX_STEP_DEFAULT = {DEFAULT_MAX_STEP!r};\n",
+        f"const double MDL_MAX_STEP_DEFAULT = {max_step!r};\n",
         _c_array("double", "MDL_X_START", x_start),
-        _c_array("int", "MDL_X_CALC", [int(c) for c in m.x0_calculated]),
-        _c_array("double", "MDL_U_START", [v.start if isinstance(v.start, float) else 0.0 for v in m.flat.inputs]),
-        _c_array("double", "MDL_P_START", [_num(v.start) for v in m.parameters[: m.n_p_independent]]),
-        _c_array("double", "MDL_P_MIN", [-math.inf if v.min is None or v.python_type is not float else v.min
-                                         for v in m.parameters[: m.n_p_independent]]),
-        _c_array("double", "MDL_P_MAX", [math.inf if v.max is None or v.python_type is not float else v.max
-                                         for v in m.parameters[: m.n_p_independent]]),
+        _c_array("int", "MDL_X_CALC", x_calc),
+        _c_array("double", "MDL_U_START", u_start),
+        _c_array("double", "MDL_P_START", p_start),
+        _c_array("double", "MDL_P_MIN", p_min),
+        _c_array("double", "MDL_P_MAX", p_max),
         _c_array("int", "MDL_P_TYPE", ptypes),
         _c_array("int", "MDL_INT_P", int_p),
         _c_array("int", "MDL_BOOL_P", bool_p),
         "const char *const MDL_NAMES[] = {" + ", ".join(_c_string(n) for n in names) + "};\n",
-    ]
-    path.write_text(code + "\n/* ---- model tables ---- */\n" + "".join(tables))
+    ])

@@ -118,14 +118,25 @@ def _fmt(x: float) -> str:
 
 
 def build_xml(m: ExplicitModel, lay: Layout, identifier: str, guid: str, description: str) -> bytes:
+    return write_xml(m.flat.class_name, lay, identifier, guid, description, structure(m, lay),
+                     default_experiment(m.flat.experiment))
+
+
+def write_xml(model_name: str, lay: Layout, identifier: str, guid: str, description: str,
+              model_structure: dict[str, list[tuple[int, list[int]]]], experiment: dict[str, str],
+              model_exchange: bool = True) -> bytes:
+    """The modelDescription of a wrapper-built FMU: CS (and ME unless model_exchange is
+    False, as for a discrete-time model, which then provides no directional derivatives)."""
     root = ET.Element("fmiModelDescription", {
-        "fmiVersion": "2.0", "modelName": m.flat.class_name, "guid": guid,
+        "fmiVersion": "2.0", "modelName": model_name, "guid": guid,
         "description": description, "generationTool": GENERATOR,
         "variableNamingConvention": "structured", "numberOfEventIndicators": "0",
     })
     common = {"modelIdentifier": identifier, "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true",
-              "providesDirectionalDerivative": "true", "canNotUseMemoryManagementFunctions": "false"}
-    ET.SubElement(root, "ModelExchange", {**common, "completedIntegratorStepNotNeeded": "true"})
+              "providesDirectionalDerivative": "true" if model_exchange else "false",
+              "canNotUseMemoryManagementFunctions": "false"}
+    if model_exchange:
+        ET.SubElement(root, "ModelExchange", {**common, "completedIntegratorStepNotNeeded": "true"})
     ET.SubElement(root, "CoSimulation", {**common, "canHandleVariableCommunicationStepSize": "true",
                                           "canInterpolateInputs": "false", "maxOutputDerivativeOrder": "0",
                                           "canRunAsynchronuously": "false"})
@@ -150,7 +161,6 @@ def build_xml(m: ExplicitModel, lay: Layout, identifier: str, guid: str, descrip
     for c, d in (("logEvents", "events and mode changes"), ("logStatusWarning", "warnings"),
                  ("logStatusError", "errors"), ("logAll", "everything")):
         ET.SubElement(cats, "Category", {"name": c, "description": d})
-    experiment = default_experiment(m.flat.experiment)
     if experiment:
         ET.SubElement(root, "DefaultExperiment", experiment)
     mv = ET.SubElement(root, "ModelVariables")
@@ -175,7 +185,7 @@ def build_xml(m: ExplicitModel, lay: Layout, identifier: str, guid: str, descrip
             tattrs["start"] = ("true" if v.start else "false") if v.fmi_type == "Boolean" else _fmt(v.start)
         ET.SubElement(sv, v.fmi_type, tattrs)
     ms = ET.SubElement(root, "ModelStructure")
-    for section, items in structure(m, lay).items():
+    for section, items in model_structure.items():
         if not items:
             continue
         se = ET.SubElement(ms, section)

@@ -35,6 +35,15 @@ def test_canopen_reads_every_object_of_the_eds(kind: DriveKind) -> None:
         assert v.default == pytest.approx(e.value, rel=1e-6), (hex(e.index), e.sub)
 
 
+@pytest.mark.parametrize("kind", list(DriveKind))
+def test_the_host_encodes_every_object_by_the_type_its_eds_declares(kind: DriveKind) -> None:
+    # The host knows the drives only through their EDS files (canopen's reader), as a
+    # CANopen master does; what it reads there is what each drive's SDO server expects.
+    for d in (d for d in drives() if d.kind is kind):
+        for e in DriveNode(d, build_database()).od:
+            assert eds.eds_data_type(kind, e.index, e.sub) == e.data_type, (d.name, hex(e.index), e.sub)
+
+
 class _Server(can.Listener):
     """One drive node on the bus: our SDO server (can_bus.sdo.serve) answers its SDO
     requests; NMT commands go to the node, which then sends its heartbeat."""

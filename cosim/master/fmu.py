@@ -244,14 +244,14 @@ class FMUComponent(Component):
             raise ComponentError(f"component '{name}': fmi2Instantiate failed: {e}{self._log_text()}",
                                  component=name) from e
         self._initialized = False
-        self._in_initialization = False
         self._needs_reset = False       # set once initialized: a new setup must fmi2Reset first
+        self._start_ns = 0
         self._failed = False
         self._closed = False
         self._states: list[c_void_p] = []
 
         # Prebuilt call arguments: the hot path converts nothing. They cover the Real
-        # ports; the others go through FMPy's typed calls (_set_typed, _get_typed).
+        # ports; the others go through FMPy's typed calls (_set_inputs_typed, _get_outputs_typed).
         self._c = c_void_p(self.slave.component)
         real_in = [v for v in ins if v.type == "Real"]
         real_out = [v for v in outs if v.type == "Real"]
@@ -385,7 +385,6 @@ class FMUComponent(Component):
             self._failed = True
             raise ComponentError(f"component '{self.name}': initialization failed: {e}{self._log_text()}",
                                  component=self.name, time_s=ns_to_s(start_time_ns)) from e
-        self._in_initialization = True
         self._start_ns = start_time_ns
 
     def exit_initialization(self) -> None:
@@ -396,7 +395,6 @@ class FMUComponent(Component):
             raise ComponentError(f"component '{self.name}': fmi2ExitInitializationMode failed: {e}"
                                  f"{self._log_text()}", component=self.name,
                                  time_s=ns_to_s(self._start_ns)) from e
-        self._in_initialization = False
         self._initialized = True
         self._failed = False
         self._h_ns = -1

@@ -249,10 +249,9 @@ class Master:
         self._free_saved()
         self._signals[:] = self.wiring.initial_signals
         self._signals.take(self._own_slots, out=self._U)
-        n = len(self.components)
         for i, c in enumerate(self.components):
             self._initializing(i, start_time_ns, self._enter, c, i, start_time_ns)
-        stale = [False] * n
+        stale = [False] * len(self.components)
         for kind, i, index in self._init_order:
             if kind == "in":
                 self._U[index] = self._signals[self._src_all[index]]
@@ -262,9 +261,8 @@ class Master:
                 stale[i] = False
         for i, c in enumerate(self.components):
             if stale[i]:
-                self._initializing(i, start_time_ns, self.components[i].set_inputs, self._u_views[i])
+                self._initializing(i, start_time_ns, c.set_inputs, self._u_views[i])
             self._initializing(i, start_time_ns, c.exit_initialization)
-        for i in range(n):
             self._initializing(i, start_time_ns, self._read_outputs, i)
         self._t0 = self._t = start_time_ns
         self._h_ctrl = self.step_control.first_step_ns if self.step_control else None

@@ -210,6 +210,12 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
         logmsg(&tmp, fmi2Error, "logStatusError", "fmi2Instantiate: unknown fmuType %d", (int)type);
         return NULL;
     }
+#ifdef MDL_DISCRETE
+    if (type != fmi2CoSimulation) {
+        logmsg(&tmp, fmi2Error, "logStatusError", "fmi2Instantiate: this FMU is a discrete-time model: Co-Simulation only");
+        return NULL;
+    }
+#endif
     c = (Instance *)c_alloc(&tmp, 1, sizeof(Instance));
     if (!c) return NULL;
     *c = tmp;
@@ -222,12 +228,15 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     work_max(mdl_jac_work, &na, &nres, &niw, &nw);
     work_max(mdl_pcalc_work, &na, &nres, &niw, &nw);
     work_max(mdl_x0_work, &na, &nres, &niw, &nw);
+#ifdef MDL_DISCRETE
+    work_max(mdl_map_work, &na, &nres, &niw, &nw);
+#endif
     c->arg = (const double **)c_alloc(c, (size_t)na, sizeof(double *));
     c->res = (double **)c_alloc(c, (size_t)nres, sizeof(double *));
     c->iw = (mdl_int *)c_alloc(c, (size_t)(niw > 0 ? niw : 1), sizeof(mdl_int));
     c->w = (double *)c_alloc(c, (size_t)(nw > 0 ? nw : 1), sizeof(double));
     c->r = (double *)c_alloc(c, NR, sizeof(double));
-    c->k = (double *)c_alloc(c, (size_t)(4 * MDL_NX + 1), sizeof(double));
+    c->k = (double *)c_alloc(c, (size_t)(4 * MDL_NX + 2 * MDL_NZ + 1), sizeof(double));
     c->xs = (double *)c_alloc(c, (size_t)(MDL_NX + 1), sizeof(double));
     c->jac = (double *)c_alloc(c, (size_t)(NJROW * NJCOL + 1), sizeof(double));
     if (!c->name || !c->arg || !c->res || !c->iw || !c->w || !c->r || !c->k || !c->xs || !c->jac) {
@@ -366,6 +375,11 @@ static fmi2Status set_one(Instance *c, const char *fn, int idx, double v) {
                    k == K_DER ? "a derivative" : k == K_LOCAL ? "computed by the model (output or local)" : "a calculated parameter");
     }
     c->r[idx] = v;
+#ifdef MDL_DISCRETE
+    /* A discrete model's outputs after a step are that step's (ModelStructure: no
+       dependencies): a new input acts from the next step on. */
+    if (k == K_INPUT && (c->mode & M_STEP)) return fmi2OK;
+#endif
     c->dirty_z = 1;
     return fmi2OK;
 }
@@ -557,6 +571,10 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component comp, const fmi2ValueRefer
     size_t i, j;
     int row, col;
     if (bad_mode(c, "fmi2GetDirectionalDerivative", M_INIT | M_RUNNING | M_TERMINATED)) return fmi2Error;
+#ifdef MDL_DISCRETE
+    return ERR(c, "fmi2GetDirectionalDerivative: not provided by this discrete-time model "
+                  "(providesDirectionalDerivative=false)");
+#endif
     if ((nU && (!vUnknown || !dvUnknown)) || (nK && (!vKnown || !dvKnown)))
         return ERR(c, "fmi2GetDirectionalDerivative: NULL array");
     if (c->mode & M_INIT) update_x0(c);
@@ -618,6 +636,31 @@ static void rk4(Instance *c, double t, double h) {
     for (i = 0; i < MDL_NX; i++) x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
 }
 
+#ifdef MDL_DISCRETE
+/* n blocks of dt: x <- map(x); z <- the last block's z, or the blocks' mean (MDL_Z_MEAN). */
+static void discrete_step(Instance *c, double t, double dt, long n) {
+    double *x = c->r + OFF_X, *x_next = c->k, *z_block = c->k + MDL_NX, *z_sum = z_block + MDL_NZ;
+    long b;
+    int i;
+    for (i = 0; i < MDL_NZ; i++) z_sum[i] = 0.0;
+    for (b = 0; b < n; b++) {
+        double tb = t + (double)b * dt;
+        c->arg[0] = &tb;
+        c->arg[1] = x;
+        c->arg[2] = c->r + OFF_U;
+        c->arg[3] = c->r + OFF_P;
+        c->arg[4] = &dt;
+        c->res[0] = x_next;
+        c->res[1] = z_block;
+        mdl_map(c->arg, c->res, c->iw, c->w, 0);
+        memcpy(x, x_next, MDL_NX * sizeof(double));
+        for (i = 0; i < MDL_NZ; i++) z_sum[i] += z_block[i];
+    }
+    for (i = 0; i < MDL_NZ; i++) c->r[OFF_Z + i] = MDL_Z_MEAN[i] ? z_sum[i] / (double)n : z_block[i];
+    c->dirty_z = 0;
+}
+#endif
+
 fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     Instance *c = (Instance *)comp;
     double dt, tol;
@@ -633,9 +676,13 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean no
     n = (long)ceil(h / c->r[OFF_MAXSTEP] - 1e-9);
     if (n < 1) n = 1;
     dt = h / (double)n;
+#ifdef MDL_DISCRETE
+    discrete_step(c, t, dt, n);
+#else
     for (i = 0; i < n; i++) rk4(c, t + (double)i * dt, dt);
-    c->time = t + h;
     c->dirty_z = 1;
+#endif
+    c->time = t + h;
     for (i = 0; i < MDL_NX; i++)
         if (!isfinite(c->r[OFF_X + i]))
             return ERR(c, "fmi2DoStep: state '%s' became %g at t=%g: the model diverged (reduce solver_max_step or check inputs)",

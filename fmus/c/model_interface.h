@@ -51,4 +51,14 @@ int mdl_pcalc_work(mdl_int *sz_arg, mdl_int *sz_res, mdl_int *sz_iw, mdl_int *sz
 int mdl_x0(const double **arg, double **res, mdl_int *iw, double *w, int mem);
 int mdl_x0_work(mdl_int *sz_arg, mdl_int *sz_res, mdl_int *sz_iw, mdl_int *sz_w);
 
+/* A discrete-time model (Co-Simulation only; the wrapper built with MDL_DISCRETE defined,
+ * as sources/fmi2_wrapper_discrete.c does): fmi2DoStep
+ * applies the map (t, x, u, p, h) -> (x after h, z over h) in blocks of at most
+ * solver_max_step, instead of integrating der(x) = mdl_f. z after a step is the last
+ * block's, or the mean over the blocks where MDL_Z_MEAN is 1 (loads, forces); mdl_g
+ * gives z at the present state (initialization). mdl_f and mdl_jac are unused. */
+int mdl_map(const double **arg, double **res, mdl_int *iw, double *w, int mem);
+int mdl_map_work(mdl_int *sz_arg, mdl_int *sz_res, mdl_int *sz_iw, mdl_int *sz_w);
+extern const int MDL_Z_MEAN[];
+
 #endif

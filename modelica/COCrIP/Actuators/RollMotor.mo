@@ -8,6 +8,7 @@ model RollMotor "External roll actuator of a module: gearmotor with PI current, 
   parameter Real K_p_pos(unit="1/s", min = 1e-60) = 12.566370614359172 "Position-loop gain (2 Hz)";
   parameter Real w_max(unit="rad/s", min = 1e-60) = 5.0 "Speed-setpoint limit";
   parameter Real i_sat_band(unit="A", min = 1e-60) = 0.02*i_max "Current excess over the limit at which the saturation indicator reaches tanh(1)";
+  parameter Real phi_start(unit="rad") = 0 "Roll angle at the start (a parameter, so that every master and SSP tool can set it)";
   input Real phi_ref(unit="rad") "Roll angle setpoint (position mode)";
   input Real w_ref(unit="rad/s") "Roll speed setpoint (velocity mode) or speed feedforward (position mode)";
   input Real tau_load(unit="N.m") "Load torque at the output (positive opposes positive rotation)";
@@ -21,19 +22,19 @@ model RollMotor "External roll actuator of a module: gearmotor with PI current, 
     u(unit = "rad/s"), y(unit = "rad/s")) "Speed-setpoint limit";
   Drives.VelocityLoop velLoop(K_p = K_p_vel, K_i = K_i_vel, i_lim = i_max) "PI velocity loop with current limit";
   Components.LoadTorque load "Load torque";
-  Components.AngleSensor angle "Output angle";
+  Components.AngleSensor angle "Output angle turned since the start";
 equation
   connect(gear.flange_b, load.flange);
   connect(gear.flange_b, angle.flange);
   load.tau = tau_load;
   posLoop.phi_ref = phi_ref;
-  posLoop.phi_meas = angle.phi;
+  posLoop.phi_meas = phi;
   posLoop.w_ff = w_ref;
   wLimit.u = if positionControl then posLoop.w_cmd else w_ref;
   velLoop.w_ref = wLimit.y;
   velLoop.w_meas = gear.flange_b.w;
   curLoop.i_ref = velLoop.i_ref;
-  phi = angle.phi;
+  phi = phi_start + angle.phi;
   w = gear.flange_b.w;
   i = motor.i;
   tau_out = k_t*ratio*motor.i;
