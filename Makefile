@@ -7,7 +7,7 @@ STAMP    := $(VENV)/.installed
 COMPILER ?= pymoca
 WORKERS  ?= $(shell nproc 2>/dev/null || echo 1)
 
-.PHONY: setup fmus test cosim reproduce bench tune elbow-map replay clean
+.PHONY: setup fmus test lint cosim reproduce bench tune elbow-map replay clean
 
 setup: $(STAMP)
 
@@ -24,6 +24,12 @@ fmus: $(STAMP)
 
 test: $(STAMP) fmus
 	$(PY) -m pytest -q
+
+# ruff (pycodestyle, pyflakes, bugbear, import order, pyupgrade) and mypy on the packages,
+# as configured in pyproject.toml
+lint: $(STAMP)
+	$(PY) -m ruff check cosim can_bus fmus tests
+	$(PY) -m mypy
 
 # The main job: the quasi-static spring design of the paper (and with equal traction
 # sharing, which the scenarios' springs use), then every co-simulation scenario into

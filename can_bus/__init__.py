@@ -8,9 +8,11 @@
 - `can_bus.network`: the network as one co-simulation component (`CanNetwork`, `CanConfig`),
   built from `can_bus.wire` (arbitration and time on the wire), `can_bus.host_node` (the
   host controller as a bus node), `can_bus.layout` (PDO signals <-> FMU ports) and
-  `can_bus.sdo` (expedited SDO). Not imported here: it needs cosim.master.
+  `can_bus.sdo` (expedited SDO). Not imported here: it needs cosim.master, the component
+  protocol (can_bus imports nothing else of cosim but its did-you-mean and command-line
+  shell; tests/test_dependencies.py keeps it so).
 - `can_bus.replay`: a recorded log's host frames replayed against a scenario, the drives'
-  feedback compared (`python -m can_bus replay`; .log, .asc or .blf, time origin from the
+  feedback compared (`python -m cosim replay`; .log, .asc or .blf, time origin from the
   log itself unless --offset is given). Not imported here either.
 - `can_bus.socketcan`: whether a Linux vcan interface can be used (created where permitted),
   to run drives on the kernel's CAN stack.

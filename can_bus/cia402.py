@@ -14,19 +14,41 @@ import math
 from collections import Counter, deque
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import cast
 
 from cantools.database import can
 
 from can_bus import dbc, parameters
-from can_bus.pdo_codec import codec
-from can_bus.cia402_words import (CW_FAULT_RESET, CW_HALT, SW_FOLLOWS_COMMAND, SW_INTERNAL_LIMIT,
-                                  SW_REMOTE, SW_TARGET_REACHED, SW_VOLTAGE_ENABLED,
-                                  SW_WARNING, Command, Mode, State, decode_command, state_bits,
-                                  state_of_statusword)
+from can_bus.cia402_words import (
+    CW_FAULT_RESET,
+    CW_HALT,
+    SW_FOLLOWS_COMMAND,
+    SW_INTERNAL_LIMIT,
+    SW_REMOTE,
+    SW_TARGET_REACHED,
+    SW_VOLTAGE_ENABLED,
+    SW_WARNING,
+    Command,
+    Mode,
+    State,
+    decode_command,
+    state_bits,
+    state_of_statusword,
+)
 from can_bus.drives import Drive, DriveKind, drives
-from can_bus.od import ObjectDictionary
-from can_bus.protocol import (EMCY_BASE, HEARTBEAT_BASE, RPDO1_BASE, RPDO2_BASE, SYNC_ID, TPDO1_BASE,
-                              NMTCommand, NMTState, error_register_for)
+from can_bus.od import ObjectDictionary, Value
+from can_bus.pdo_codec import codec
+from can_bus.protocol import (
+    EMCY_BASE,
+    HEARTBEAT_BASE,
+    RPDO1_BASE,
+    RPDO2_BASE,
+    SYNC_ID,
+    TPDO1_BASE,
+    NMTCommand,
+    NMTState,
+    error_register_for,
+)
 
 __all__ = ["Command", "Mode", "State", "StateMachine", "DriveNode", "DriveCommand", "Rx",
            "decode_command", "state_of_statusword", "SUPPORTED_MODES", "SETPOINT_MODE"]
@@ -144,7 +166,7 @@ QUICK_STOP_DECELERATION: dict[DriveKind, float] = {DriveKind.CRAWLER: 200.0, Dri
 DEFAULT_RPDO_TIMEOUT_MS = 30
 BAD_LOG_LENGTH = 32
 
-_MODE_OF = {int(m): m for m in Mode}
+_MODE_OF: dict[Value, Mode] = {int(m): m for m in Mode}  # keyed by the value 0x6061 reads
 _ACTUAL_OBJECT = {"VelocityActual": 0x606C, "PositionActual": 0x6064, "TorqueActual": 0x6077,
                   "CurrentActual": 0x6078}
 
@@ -182,9 +204,11 @@ class DriveNode:
         self.heartbeat_msg = self.db.get_message_by_frame_id(HEARTBEAT_BASE + self.node_id)
         self.rpdo_codecs = {m.frame_id: codec(m) for m in (self.rpdo1, self.rpdo2) if m is not None}
         self.tpdo_codec = codec(self.tpdo1)
-        # TPDO1's actual values: signal, object, DBC range (fixed with the database)
-        self._tpdo_actuals = tuple((sig.name, _ACTUAL_OBJECT[sig.name], sig.minimum, sig.maximum)
-                                   for sig in self.tpdo1.signals if sig.name != "Statusword")
+        # TPDO1's actual values: signal, object, DBC range (fixed with the database; every
+        # signal of the DBC has one)
+        self._tpdo_actuals = cast("tuple[tuple[str, int, float, float], ...]",
+                                  tuple((sig.name, _ACTUAL_OBJECT[sig.name], sig.minimum, sig.maximum)
+                                        for sig in self.tpdo1.signals if sig.name != "Statusword"))
         self.counters: Counter[str] = Counter()
         # The last refused frames (t ns or None, identifier, payload hex, reason), for the report.
         self.bad_log: deque[tuple[int | None, int, str, str]] = deque(maxlen=BAD_LOG_LENGTH)
@@ -281,7 +305,8 @@ class DriveNode:
 
     def _check_mode(self, value: float) -> str | None:
         if int(value) not in [int(m) for m in SUPPORTED_MODES[self.kind]]:
-            return f"mode {int(value)} not supported (supported: {', '.join(str(int(m)) for m in SUPPORTED_MODES[self.kind])})"
+            supported = ", ".join(str(int(m)) for m in SUPPORTED_MODES[self.kind])
+            return f"mode {int(value)} not supported (supported: {supported})"
         return None
 
     def _mode_written(self, value: float) -> None:
@@ -383,7 +408,7 @@ class DriveNode:
         left = abs(v0) - float(self.od.read(0x6085)) * (self._now_ns - t0) / 1e9
         return math.copysign(left, v0) if left > 0 else 0.0
 
-    def controlword(self, cw: int) -> str | None:
+    def controlword(self, cw: Value) -> str | None:
         """Apply a controlword now (an SDO write of 0x6040, or an RPDO taking effect)."""
         cw = int(cw)
         self.od.set(0x6040, 0, cw)

@@ -19,6 +19,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import cantools
 from cantools.database import can
@@ -27,8 +28,20 @@ from cantools.database.conversion import BaseConversion
 from can_bus.cia402_words import CONTROLWORD_NAMES, STATUSWORD_BITS, STATUSWORD_NAMES
 from can_bus.drives import Drive, DriveKind, drives
 from can_bus.pdo_codec import codec
-from can_bus.protocol import (EMCY_BASE, EMCY_CODES, HEARTBEAT_BASE, NMT_ID, RPDO1_BASE, RPDO2_BASE,
-                              SDO_RX_BASE, SDO_TX_BASE, SYNC_ID, TPDO1_BASE, NMTCommand, NMTState)
+from can_bus.protocol import (
+    EMCY_BASE,
+    EMCY_CODES,
+    HEARTBEAT_BASE,
+    NMT_ID,
+    RPDO1_BASE,
+    RPDO2_BASE,
+    SDO_RX_BASE,
+    SDO_TX_BASE,
+    SYNC_ID,
+    TPDO1_BASE,
+    NMTCommand,
+    NMTState,
+)
 from can_bus.sdo import REQUEST_SPECIFIERS, RESPONSE_SPECIFIERS
 
 DBC_PATH = Path(__file__).resolve().parent / "cocrip.dbc"
@@ -270,8 +283,10 @@ SIGNAL_OBJECT: dict[str, int] = {s.name: s.od_index for m in messages() for s in
 
 
 def _signal(s: SignalSpec, receivers: tuple[str, ...]) -> can.Signal:
+    # cantools annotates choices as an OrderedDict, but takes any dict
+    choices = dict(s.choices) if s.choices else None
     return can.Signal(s.name, s.start, s.length, "little_endian", s.signed,
-                      conversion=BaseConversion.factory(s.scale, 0, dict(s.choices) if s.choices else None, False),
+                      conversion=BaseConversion.factory(s.scale, 0, choices, False),  # type: ignore[arg-type]
                       minimum=s.minimum, maximum=s.maximum, unit=s.unit or None, comment=s.comment,
                       receivers=list(receivers))
 
@@ -302,7 +317,7 @@ def dbc_up_to_date(path: Path = DBC_PATH) -> bool:
 
 def load_database(path: Path = DBC_PATH) -> can.Database:
     """The committed DBC as cantools loads it."""
-    return cantools.database.load_file(str(path))
+    return cast(can.Database, cantools.database.load_file(str(path)))  # a DBC file loads as a CAN database
 
 
 def out_of_range(message: can.Message, decoded: Mapping[str, float]) -> list[str]:

@@ -24,7 +24,7 @@ from canopen import objectdictionary as cod
 
 from can_bus import dbc
 from can_bus.drives import DriveKind, drives
-from can_bus.od import DATA_TYPES
+from can_bus.od import DATA_TYPES, Entry
 
 EDS_DIR = Path(__file__).resolve().parent / "eds"
 
@@ -52,16 +52,17 @@ def drive_od(kind: DriveKind) -> cod.ObjectDictionary:
     return od
 
 
-def _variable(e, name: str, index: int, sub: int) -> cod.ODVariable:
+def _variable(e: Entry, name: str, index: int, sub: int) -> cod.ODVariable:
     v = cod.ODVariable(name, index, sub)
     v.data_type = getattr(cod, e.data_type)       # canopen names its type constants as CiA 301 does
     v.access_type = e.access
-    v.default = int(e.value) if e.integer else float(e.value)
+    # canopen annotates default/min/max as int, though REAL32 objects hold floats (as its EDS import gives)
+    v.default = int(e.value) if e.integer else float(e.value)  # type: ignore[assignment]
     v.unit = e.unit
     if e.minimum is not None:
-        v.min = int(e.minimum) if e.integer else float(e.minimum)
+        v.min = int(e.minimum) if e.integer else float(e.minimum)  # type: ignore[assignment]
     if e.maximum is not None:
-        v.max = int(e.maximum) if e.integer else float(e.maximum)
+        v.max = int(e.maximum) if e.integer else float(e.maximum)  # type: ignore[assignment]
     return v
 
 
@@ -95,7 +96,7 @@ def eds_up_to_date(out_dir: Path = EDS_DIR) -> bool:
 _TYPE_NAMES = {getattr(cod, name): name for name in DATA_TYPES}
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def read_eds(kind: DriveKind, eds_dir: Path = EDS_DIR) -> cod.ObjectDictionary:
     """canopen's ObjectDictionary of a drive kind, parsed from its EDS file."""
     return cod.import_od(str(eds_dir / f"{kind.value}.eds"))

@@ -98,13 +98,15 @@ def _num(v: Any) -> bool:
 def check(f: Fault) -> None:
     """Field-level validation (names are resolved against a database by resolve_ids)."""
     if f.kind not in FAULT_KINDS:
-        raise FaultSpecError(f"kind = {f.kind!r} is not a fault kind{did_you_mean(str(f.kind), FAULT_KINDS, 'kind', n=1)}")
+        raise FaultSpecError(f"kind = {f.kind!r} is not a fault kind"
+                             f"{did_you_mean(str(f.kind), FAULT_KINDS, 'kind', n=1)}")
     if not _num(f.start_s) or f.start_s < 0:
         raise FaultSpecError(f"start_s must be a number >= 0, got {f.start_s!r}")
     if not (_num(f.stop_s) or f.stop_s == math.inf):
         raise FaultSpecError(f"stop_s must be a number, got {f.stop_s!r}")
     if f.stop_s <= f.start_s:
-        raise FaultSpecError(f"stop_s = {f.stop_s:g} is not after start_s = {f.start_s:g} (the window is [start_s, stop_s))")
+        raise FaultSpecError(f"stop_s = {f.stop_s:g} is not after start_s = {f.start_s:g} "
+                             "(the window is [start_s, stop_s))")
     if f.kind in _NEEDS_IDS:
         if not f.ids:
             raise FaultSpecError(f"a {f.kind} fault needs ids (COB-IDs or DBC message names such as 'RPDO1_M1L')")
@@ -140,7 +142,8 @@ def parse_fault(table: Mapping[str, Any]) -> Fault:
         if key not in FIELDS:
             raise FaultSpecError(f"{key}: unknown field{did_you_mean(str(key), FIELDS, 'field', n=1)}")
         if key not in _ALLOWED[kind]:
-            raise FaultSpecError(f"{key}: not a field of a {kind} fault (its fields: {', '.join(sorted(_ALLOWED[kind]))})")
+            raise FaultSpecError(f"{key}: not a field of a {kind} fault "
+                                 f"(its fields: {', '.join(sorted(_ALLOWED[kind]))})")
     kw = dict(table)
     if "ids" in kw:
         ids = kw["ids"]
@@ -202,7 +205,7 @@ class FaultPolicy:
             if f.bus is not None and f.bus > buses:
                 raise FaultSpecError(f"{f.kind} fault: bus {f.bus}, but the network has {buses} bus(es)")
             if f.kind == "silent":
-                if f.node not in drive_index:
+                if f.node is None or f.node not in drive_index:
                     raise FaultSpecError(f"silent fault: no drive {f.node!r} on this network"
                                          f"{did_you_mean(str(f.node), drive_index, 'drive', n=2)}")
                 self.source.append(drive_index[f.node])

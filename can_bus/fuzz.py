@@ -16,7 +16,7 @@ import time
 import traceback
 from collections import Counter
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -66,7 +66,8 @@ def _frame(rng: np.random.Generator, node_ids: list[int], nodes: dict[int, Drive
         node = nodes[nid]
         msg = node.rpdo2 if node.rpdo2 is not None and rng.random() < 0.5 else node.rpdo1
         sig = msg.signals[1]
-        value = float(rng.uniform(sig.minimum, sig.maximum)) if rng.random() < 0.9 else 0.0
+        lo, hi = cast(float, sig.minimum), cast(float, sig.maximum)  # every DBC signal has a range
+        value = float(rng.uniform(lo, hi)) if rng.random() < 0.9 else 0.0
         # mostly the word that moves the drive on (so every state is reached), else any usual one
         cw = _NEXT_CW.get(node.state, 0x0F) if rng.random() < 0.7 else int(rng.choice(_CW))
         return msg.frame_id, bytes(msg.encode({"Controlword": cw, sig.name: value}, strict=False))

@@ -28,21 +28,27 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from types import MappingProxyType
-from typing import Any
+from typing import Any, Protocol, cast
 
 import numpy as np
 
-from can_bus import dbc, sdo
-from can_bus.eds import eds_data_type
+from can_bus import sdo
 from can_bus.cia402_words import Mode, State, state_of_statusword
+from can_bus.eds import eds_data_type
 from can_bus.layout import DriveLink
-from can_bus.protocol import (EMCY_BASE, HEARTBEAT_BASE, NMT_ID, SYNC_ID, TPDO1_BASE, NMTCommand,
-                              NMTState)
+from can_bus.protocol import EMCY_BASE, HEARTBEAT_BASE, NMT_ID, SYNC_ID, NMTCommand, NMTState
 
 HostFunction = Callable[[int, Mapping[str, float]], Any]
 OutFrame = tuple[int, int, bytes]  # (bus, identifier, data)
+
+
+class _Stateful(Protocol):
+    """A host function that keeps state across snapshots (get_state/set_state)."""
+
+    def set_state(self, state: Any, /) -> Any: ...
+
 
 ENABLE_SEQUENCE = (0x06, 0x07, 0x0F)
 # Controlword for the state a fresh TPDO reports. From Ready to switch on, Enable
@@ -82,7 +88,8 @@ class HostNode:
             raise ValueError(f"host setpoints {unknown} are no drive setpoint of the network "
                              f"(known: {', '.join(by_port)})")
         if len(set(setpoints)) != len(setpoints):
-            raise ValueError(f"host setpoints listed twice: {sorted({s for s in setpoints if list(setpoints).count(s) > 1})}")
+            twice = sorted({s for s in setpoints if list(setpoints).count(s) > 1})
+            raise ValueError(f"host setpoints listed twice: {twice}")
         self.setpoints = list(setpoints)
         self._sp_index = np.array([by_port[s] for s in self.setpoints], dtype=np.intp)
         self._sp_pos = {s: by_port[s] for s in self.setpoints}
@@ -177,8 +184,8 @@ class HostNode:
         self.state, self.nmt_state = list(state), list(nmt)
         self.emcy, self.sdo_aborts, self.counters = list(emcy), list(aborts), Counter(counters)
         self.heartbeat_events, self.state_log = list(hb_events), list(state_log)
-        if fstate is not None:
-            self.function.set_state(fstate)
+        if fstate is not None:  # only a function with get_state gave one
+            cast(_Stateful, self.function).set_state(fstate)
 
     # -- heartbeat consumer -------------------------------------------------------------
     def consumer_heartbeat_objects(self) -> dict[int, int]:
@@ -309,8 +316,8 @@ class HostNode:
         for i, lk in enumerate(self.links):
             if k < len(ENABLE_SEQUENCE):
                 cw = ENABLE_SEQUENCE[k]
-            elif self.fresh[i] and self.state[i] is not None:
-                cw = _CW_FOR[self.state[i]]
+            elif self.fresh[i] and (st := self.state[i]) is not None:
+                cw = _CW_FOR[st]
             else:
                 cw = int(self.cw[i])  # no news from the drive: keep the word
             self.cw[i] = cw
@@ -351,12 +358,14 @@ class HostNode:
         self.calls += 1
         if result is None:
             return
+        items: Iterable[tuple[int, Any]]
         if isinstance(result, Mapping):
             items = []
             for name, x in result.items():
                 j = self._sp_pos.get(name)
                 if j is None:
-                    raise ValueError(f"the host function set '{name}', which is not one of its setpoints {self.setpoints}")
+                    raise ValueError(f"the host function set '{name}', "
+                                     f"which is not one of its setpoints {self.setpoints}")
                 items.append((j, x))
         else:
             xs = np.asarray(result, dtype=float).reshape(-1)

@@ -9,6 +9,7 @@ velocity a drive needs for its own standstill detection.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import cast
 
 from cantools.database import can
 
@@ -65,8 +66,9 @@ class DriveLink:
     fmu: str = ""
     setpoint_port: str = ""   # '<fmu>.<input>'
     setpoint_unit: str = ""
-    rpdo: can.Message = field(default=None, repr=False)   # RPDO1 (CSV/CST) or RPDO2 (CSP)
-    rpdo_codec: Codec = field(default=None, repr=False)
+    # RPDO1 (CSV/CST) or RPDO2 (CSP), and its codec: set by __post_init__
+    rpdo: can.Message = field(default=cast(can.Message, None), repr=False)
+    rpdo_codec: Codec = field(default=cast(Codec, None), repr=False)
     setpoint_signal: str = ""
     lo: float = 0.0           # the setpoint signal's DBC range
     hi: float = 0.0
@@ -81,7 +83,8 @@ class DriveLink:
         self.fmu = fmu_name(self.drive)
         port, self.setpoint_unit = SETPOINT_PORT[(kind, self.mode)]
         self.setpoint_port = f"{self.fmu}.{port}"
-        self.rpdo = self.node.rpdo2 if self.mode is Mode.CSP else self.node.rpdo1
+        # a drive supporting CSP has an RPDO2
+        self.rpdo = cast(can.Message, self.node.rpdo2) if self.mode is Mode.CSP else self.node.rpdo1
         self.rpdo_codec = codec(self.rpdo)
         q = dbc.POSITION_SETPOINT[kind] if self.mode is Mode.CSP else dbc.SETPOINT[kind]
         self.setpoint_signal, self.lo, self.hi = q.name, -q.limit, q.limit

@@ -41,7 +41,7 @@ from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import can
 import numpy as np
@@ -49,10 +49,10 @@ import numpy as np
 from can_bus import busload, dbc, sdo
 from can_bus.busload import BusConfig, BusOverload, ConfigError
 from can_bus.cia402 import DriveNode, Mode
-from can_bus.faults import Fault, FaultPolicy
 from can_bus.cia402_words import State
 from can_bus.drives import DEFAULT_NODES, DriveKind, drives
-from can_bus.host_node import HostFunction, HostNode
+from can_bus.faults import Fault, FaultPolicy
+from can_bus.host_node import HostNode
 from can_bus.layout import DEFAULT_MODES, DriveLink
 from can_bus.parameters import ParameterAccess, ParameterBridge, SdoWrite, resolve_sdo_writes
 from can_bus.protocol import HEARTBEAT_BASE, NMT_ID, RPDO1_BASE, RPDO2_BASE, SYNC_ID, NMTState
@@ -75,7 +75,7 @@ class Frame(can.Message):
 
     __slots__ = ()
 
-    def __deepcopy__(self, memo: Any) -> "Frame":
+    def __deepcopy__(self, memo: Any) -> Frame:
         return Frame(timestamp=self.timestamp, arbitration_id=self.arbitration_id, is_extended_id=self.is_extended_id,
                      is_remote_frame=self.is_remote_frame, is_error_frame=self.is_error_frame, channel=self.channel,
                      dlc=self.dlc, data=bytearray(self.data), is_fd=self.is_fd, is_rx=self.is_rx,
@@ -537,7 +537,7 @@ class CanNetwork(Component):
     def _deliver_corrupt(self, w: Wire, t_ns: int, fid: int, data: bytes, src: int) -> None:
         """A corrupted frame, delivered as any other, with what each receiver made of it
         (refused: counted as a bad frame, or an SDO request answered with an abort)."""
-        detectable = self.faults.detectable(fid, data)
+        detectable = cast(FaultPolicy, self.faults).detectable(fid, data)  # only faults corrupt frames
         if src >= 0:
             before = self.host.counters["bad_frames"] + self.host.counters["unknown_frames"]
             for b, f, d in self.host.receive(fid, data, t_ns):
@@ -777,19 +777,22 @@ class CanNetwork(Component):
     def fault_report(self) -> dict[str, Any]:
         """What the injected faults did: per fault the frames affected, frames kept off the
         wire, and per corrupted frame delivered whether its receiver refused it."""
+        faults = self.faults
+        if faults is None:
+            raise AttributeError("fault_report: the network has no faults")
         deliveries = self.corrupt_deliveries
         must = [d for d in deliveries if d[3]]
         return {
-            "faults": self.faults.report(),
+            "faults": faults.report(),
             "suppressed_frames": self.suppressed,
-            "corrupted_frames": len(self.faults.corrupted),
+            "corrupted_frames": len(faults.corrupted),
             "corrupt_deliveries": len(deliveries),
             "corrupt_detectable": len(must),
             "corrupt_detectable_rejected": sum(1 for d in must if d[4]),
             "corrupt_undetectable_applied": sum(1 for d in deliveries if not d[3] and not d[4]),
             "corrupted": [{"t_s": c["t_ns"] / 1e9, "id": f"0x{c['id']:03X}", "sent": c["sent"],
                            "corrupted": c["corrupted"], "detectable": c["detectable"]}
-                          for c in self.faults.corrupted[:50]],
+                          for c in faults.corrupted[:50]],
         }
 
     def describe(self) -> dict[str, Any]:

@@ -67,7 +67,7 @@ class ObjectDictionary:
 
     def __init__(self) -> None:
         self._entries: dict[tuple[int, int], Entry] = {}
-        self._hooks: dict[tuple[int, int], Callable[[Value], None]] = {}
+        self._hooks: dict[tuple[int, int], Callable[[Value], object]] = {}  # return value unused
         self._check: dict[tuple[int, int], Callable[[Value], str | None]] = {}
 
     def add(self, index: int, sub: int, name: str, value: Value, access: str = "rw", unit: str = "",
@@ -82,7 +82,7 @@ class ObjectDictionary:
             raise ValueError(f"0x{index:04X}:{sub} {name}: data type {data_type!r}, one of {', '.join(DATA_TYPES)}")
         self._entries[(index, sub)] = Entry(index, sub, name, value, access, unit, data_type, minimum, maximum)
 
-    def on_write(self, index: int, sub: int, hook: Callable[[Value], None],
+    def on_write(self, index: int, sub: int, hook: Callable[[Value], object],
                  check: Callable[[Value], str | None] | None = None) -> None:
         """`check(value)` returns a reason to refuse the write (abort: value range)."""
         self._hooks[(index, sub)] = hook
@@ -110,10 +110,13 @@ class ObjectDictionary:
         if e.access == "ro":
             raise SDOAbort(ABORT_READ_ONLY, index, sub, f"{e.name} is read-only")
         if isinstance(value, bool) or not isinstance(value, (int, float)) or (e.integer and value != int(value)):
-            raise SDOAbort(ABORT_TYPE, index, sub, f"{e.name}: {value!r} is not {'an integer' if e.integer else 'a number'}")
+            raise SDOAbort(ABORT_TYPE, index, sub,
+                           f"{e.name}: {value!r} is not {'an integer' if e.integer else 'a number'}")
         value = int(value) if e.integer else float(value)
         if not math.isfinite(value):
             raise SDOAbort(ABORT_RANGE, index, sub, f"{e.name}: {value} is not a finite number")
+        lo: float | None
+        hi: float | None
         lo, hi = type_range(e.data_type) or (None, None)
         lo = e.minimum if e.minimum is not None else lo
         hi = e.maximum if e.maximum is not None else hi

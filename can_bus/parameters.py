@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import cast
 
 from can_bus.drives import DriveKind
 
@@ -126,10 +127,12 @@ class ParameterBridge:
                     lk.node.od.on_write(p.index, p.sub, self._hook(lk, p), check=_check(p))
 
     def _hook(self, lk, p: Parameter) -> Callable[[float], None]:
+        fmu_var = cast(str, p.fmu_var)  # hooked only for entries with an FMU variable
+
         def write(value: float) -> None:
-            self.writes.append(ParameterWrite(self._now_ns, lk.fmu, p.index, p.sub, p.fmu_var, float(value)))
+            self.writes.append(ParameterWrite(self._now_ns, lk.fmu, p.index, p.sub, fmu_var, float(value)))
             if self.access is not None:
-                self.access.set(lk.fmu, {p.fmu_var: float(value)})
+                self.access.set(lk.fmu, {fmu_var: float(value)})
                 self.refresh(lk)
         return write
 
@@ -143,7 +146,7 @@ class ParameterBridge:
             return
         for link in ([lk] if lk is not None else self.links):
             params = [p for p in PARAMETERS[link.drive.kind] if p.fmu_var is not None]
-            values = self.access.get(link.fmu, [p.fmu_var for p in params])
+            values = self.access.get(link.fmu, cast("list[str]", [p.fmu_var for p in params]))
             od = link.node.od
             for p, v in zip(params, values):
                 od.set(p.index, p.sub, float(v))

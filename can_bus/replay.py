@@ -1,4 +1,5 @@
-"""Replay of a recorded CAN log against the model: `python -m can_bus replay LOG --scenario S`.
+"""Replay of a recorded CAN log against the model, the CAN side (`python -m cosim replay LOG
+--scenario S` runs it, cosim.replay).
 
 The frames the host controller sent (NMT, SYNC, RPDOs, SDO requests) are taken from the
 log and fed into a fresh co-simulation of the scenario (CAN enabled) in place of the live
@@ -49,25 +50,26 @@ recorded feedback the model did not produce, or no recorded feedback to compare 
 from __future__ import annotations
 
 import bisect
-import copy
 import dataclasses
 import fnmatch
 import math
 from collections import deque
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import can
 import numpy as np
 
 from can_bus import dbc
 from can_bus.host_node import HostNode, OutFrame
-from cosim.master.results import write_json
 
-__all__ = ["ReplayError", "LogFrame", "TimeOrigin", "ReplayHost", "ReplayResult", "read_log", "time_origin",
-           "replay", "parse_tolerances", "format_report", "HOST_KINDS", "LOG_FORMATS"]
+if TYPE_CHECKING:
+    from can_bus.network import CanNetwork
+
+__all__ = ["ReplayError", "LogFrame", "TimeOrigin", "ReplayHost", "ReplayPlan", "read_log", "read_stamped",
+           "time_origin", "plan", "report", "parse_tolerances", "format_report", "HOST_KINDS", "LOG_FORMATS"]
 
 HOST_KINDS = ("NMT", "SYNC", "RPDO1", "RPDO2", "SDO_rx")  # what the host controller sends
 HALF_RESOLUTION_NS = 500  # .log/.asc timestamps: microseconds
@@ -196,7 +198,8 @@ def time_origin(frames: Sequence[Any], wires: Sequence[Any] | None = None,
         return TimeOrigin(start_s, "first frame", "wall-clock timestamps: the first frame started at 0")
     if first.timestamp * 1e9 < dur - HALF_RESOLUTION_NS:
         return TimeOrigin(start_s, "first frame", f"the first frame ends at {first.timestamp:.6f} s, before its "
-                                                  f"{dur / 1e3:g} us on the wire: times relative to it; it started at 0")
+                                                  f"{dur / 1e3:g} us on the wire: times relative to it; "
+                                                  "it started at 0")
     return TimeOrigin(0.0, "simulation time", "timestamps as recorded")
 
 
@@ -286,20 +289,6 @@ def _no_function(_t_ns: int, _received: Any) -> None:
     return None
 
 
-@dataclass
-class ReplayResult:
-    """A replay: the report (as in replay.json), the run's recorded arrays, the network."""
-
-    report: dict[str, Any]
-    data: dict[str, np.ndarray] = field(repr=False)
-    network: Any = field(repr=False)
-    recorded: list[LogFrame] = field(repr=False, default_factory=list)
-
-    @property
-    def ok(self) -> bool:
-        return self.report["ok"]
-
-
 def parse_tolerances(items: Sequence[str | float] | None) -> tuple[float | None, list[tuple[str, float]]]:
     """'--tolerance' values: a number (every signal, in its own unit) or PATTERN=NUMBER
     (signals whose 'Message.Signal' or 'Signal' name matches the glob pattern; the last
@@ -371,51 +360,46 @@ def exact_times(frames: Sequence[LogFrame], net: Any, t0_ns: int = 0) -> list[Lo
     return out
 
 
-def replay(log: str | Path, scenario: Any, *, out_dir: str | Path | None = None,
-           tolerance: Sequence[str | float] | None = None, duration_s: float | None = None,
-           offset_s: float | None = None) -> ReplayResult:
-    """Replay the host frames of `log` against `scenario` (a name, a path or a
-    cosim.scenario.Scenario; CAN is enabled for the replay) and compare the drives'
-    feedback. duration_s: simulated time (default: to the end of the control period of
-    the log's last frame, at most the scenario's duration); offset_s: subtracted from the
-    log's timestamps (None: the time origin the log itself gives, see the module doc).
-    out_dir: replay.json, the model's can.log and the run's results go there (None:
-    nothing written). Raises ReplayError."""
-    from cosim.assembly import build
-    from cosim.master import Master
-    from cosim.run import CSV_EVERY
-    from cosim.scenario import Scenario, ScenarioError, load
+@dataclass
+class ReplayPlan:
+    """What a replay feeds the network and compares: the log's frames placed in simulation
+    time (`placed`; `recorded`, those from the origin on with their exact times), the host
+    frames to send (start of frame, bus, id, data) and the run's stop time."""
 
-    from can_bus.busload import ConfigError
+    log: str
+    origin: TimeOrigin
+    placed: list[LogFrame]
+    recorded: list[LogFrame]
+    host_in_log: int
+    host: list[tuple[int, int, int, bytes]]
+    after_end: int
+    stop_ns: int
 
-    default_tol, rules = parse_tolerances(tolerance)
-    try:
-        scn = scenario if isinstance(scenario, Scenario) else load(scenario)
-    except ScenarioError as exc:
-        raise ReplayError(str(exc)) from None
-    sections = copy.deepcopy(scn.sections)
-    sections["can"]["enabled"] = True
-    scn = dataclasses.replace(scn, sections=sections)
-    db = dbc.load_database()
-    stamped = _read_stamped(log, db)  # the log's errors before the (slower) build
+
+def read_stamped(log: str | Path, offset_s: float | None = None) -> list[_Stamped]:
+    """The log's frames as recorded, refused with a ReplayError before anything slower
+    is built (a bad --offset too)."""
+    stamped = _read_stamped(log, dbc.load_database())
     if offset_s is not None:
-        time_origin(stamped, None, offset_s)  # a bad --offset, too
-    try:
-        asm = build(scn)
-    except (ScenarioError, ConfigError) as exc:
-        raise ReplayError(f"scenario {scn.name}: {exc}") from None
-    net = asm.can
+        time_origin(stamped, None, offset_s)
+    return stamped
+
+
+def plan(log: str | Path, stamped: Sequence[_Stamped], net: CanNetwork, scenario: str, step_ns: int,
+         scenario_stop_ns: int, duration_s: float | None = None, offset_s: float | None = None) -> ReplayPlan:
+    """Check the log against the network (its buses and drives), place its frames and
+    choose the host frames to replay; then put a ReplayHost of them on the network."""
     buses = net.config.buses
     wrong_bus = next((f for f in stamped if f.bus >= buses), None)
     if wrong_bus is not None:
-        raise ReplayError(f"{log}: frame {wrong_bus.line} is on bus {wrong_bus.bus + 1}, scenario {scn.name} "
+        raise ReplayError(f"{log}: frame {wrong_bus.line} is on bus {wrong_bus.bus + 1}, scenario {scenario} "
                           f"has {buses} bus(es)")
     nodes = {lk.drive.node_id: lk for lk in net.links}
     for f in stamped:
         node = f.frame_id & 0x7F
         if f.kind not in ("NMT", "SYNC", "other") and node not in nodes:
             raise ReplayError(f"{log}: frame {f.line} (0x{f.frame_id:03X}, {f.kind}) is for node {node}, "
-                              f"which scenario {scn.name} has no drive for "
+                              f"which scenario {scenario} has no drive for "
                               f"(its nodes: {', '.join(f'{lk.drive.name}={n}' for n, lk in sorted(nodes.items()))})")
     origin = time_origin(stamped, net.wires, offset_s)
     raw = _place(stamped, origin, net.wires)
@@ -426,63 +410,54 @@ def replay(log: str | Path, scenario: Any, *, out_dir: str | Path | None = None,
         raise ReplayError(f"{log}: no host frames (NMT, SYNC, RPDO, SDO request) to replay"
                           + (f" at or after the time origin ({origin.describe()}; {before} before it)"
                              if before else ""))
-
-    step = scn.step_ns
-    scn_stop = int(round(scn.duration_s * 1e9))
-    # the run must pass the end of the last frame: the period after it (a longer one
-    # would compare nothing more)
-    longest = min((rec[-1].t_ns // net.period_ns + 1) * net.period_ns, scn_stop)
-    longest -= longest % step
-    if duration_s is not None:
-        stop = int(round(duration_s * 1e9)) if math.isfinite(duration_s) else -1
-        if stop <= 0 or stop % step or stop > longest:
-            raise ReplayError(f"duration {duration_s!r} s: allowed is a multiple of the step ({step / 1e9:g} s) "
-                              f"up to {longest / 1e9:g} s (the log's end, at most the scenario's duration)")
-    else:
-        stop = longest
-    host = []
-    after = 0
-    for f in host_all:
-        w = net.wires[f.bus]
-        start = f.t_ns - _duration_ns(w.bits_of(f.frame_id, f.data), w.bitrate)
-        if f.t_ns >= stop:  # would leave the wire after the run's end
+    stop = _stop_ns(rec[-1].t_ns, net.period_ns, step_ns, scenario_stop_ns, duration_s)
+    host, after = [], 0
+    for fr in host_all:
+        w = net.wires[fr.bus]
+        if fr.t_ns >= stop:  # would leave the wire after the run's end
             after += 1
             continue
-        host.append((start, f.bus, f.frame_id, f.data))
+        host.append((fr.t_ns - _duration_ns(w.bits_of(fr.frame_id, fr.data), w.bitrate), fr.bus, fr.frame_id,
+                     fr.data))
     if not host:
         raise ReplayError(f"{log}: no host frame within the replay's {stop / 1e9:g} s (first at "
                           f"{host_all[0].t_ns / 1e9:.6f} s, time origin: {origin.describe()}; "
                           f"use --offset or --duration)")
     net.host = ReplayHost(host, net.links, net.host.sensors, buses)
+    return ReplayPlan(str(log), origin, raw, rec, len(host_all), host, after, stop)
 
-    out = Path(out_dir) if out_dir is not None else None
-    gs = {"gauss_seidel_order": asm.order} if scn["scenario"]["order"] == "gauss-seidel" else {}
-    try:
-        master = Master(asm.components, asm.connections, step_ns=step, order=scn["scenario"]["order"],
-                        fixed_inputs=asm.fixed_inputs, host=asm.host, **gs)
-        with master:
-            res = master.run(stop, out_dir=out, csv_every=CSV_EVERY, tqdm=False,
-                             config={"scenario": scn.sections, "replay_of": str(log)})
-    except ConfigError as exc:
-        raise ReplayError(f"scenario {scn.name}: {exc}") from None
 
-    model = [LogFrame(int(round(m.timestamp * 1e9)), int(m.channel), m.arbitration_id, bytes(m.data), k)
+def _stop_ns(last_ns: int, period_ns: int, step_ns: int, scenario_stop_ns: int, duration_s: float | None) -> int:
+    """The run's end: past the end of the log's last frame, by the control period after it
+    (a longer run would compare nothing more), at most the scenario's duration."""
+    longest = min((last_ns // period_ns + 1) * period_ns, scenario_stop_ns)
+    longest -= longest % step_ns
+    if duration_s is None:
+        return longest
+    stop = int(round(duration_s * 1e9)) if math.isfinite(duration_s) else -1
+    if stop <= 0 or stop % step_ns or stop > longest:
+        raise ReplayError(f"duration {duration_s!r} s: allowed is a multiple of the step ({step_ns / 1e9:g} s) "
+                          f"up to {longest / 1e9:g} s (the log's end, at most the scenario's duration)")
+    return stop
+
+
+def report(p: ReplayPlan, net: CanNetwork, scenario: str, tolerance: Sequence[str | float] | None = None
+           ) -> dict[str, Any]:
+    """The replay's report (replay.json): the model's feedback frames against the log's."""
+    default_tol, rules = parse_tolerances(tolerance)
+    # the network records its frames with the bus index as channel
+    model = [LogFrame(int(round(m.timestamp * 1e9)), int(cast(int, m.channel)), m.arbitration_id, bytes(m.data), k)
              for k, m in enumerate(net.log, 1)]
-    report = compare(rec, model, db, net, stop, default_tol, rules)
-    if not report["frames_feedback"]["recorded"]:  # in the replayed range
-        report["ok"] = False
-        report["nothing_compared"] = _why_nothing_compared(raw, stop, origin)
-    report.update({"log": str(log), "scenario": scn.name, "offset_s": origin.offset_s,
-                   "time_origin": {"rule": origin.rule, "why": origin.why},
-                   "frames_host": {"in_log": len(host_all), "replayed": len(host), "after_end": after}})
-    report = {k: report[k] for k in ("log", "scenario", "duration_s", "offset_s", "time_origin", "ok", "identical",
-                                     "first_beyond", "nothing_compared", "frames_host", "frames_feedback", "signals")
-              if k in report}
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        write_json(out / "replay.json", report)
-        net.write_log(out / "can.log")
-    return ReplayResult(report, res.data, net, rec)
+    out = compare(p.recorded, model, dbc.load_database(), net, p.stop_ns, default_tol, rules)
+    if not out["frames_feedback"]["recorded"]:  # in the replayed range
+        out["ok"] = False
+        out["nothing_compared"] = _why_nothing_compared(p.placed, p.stop_ns, p.origin)
+    out.update({"log": p.log, "scenario": scenario, "offset_s": p.origin.offset_s,
+                "time_origin": {"rule": p.origin.rule, "why": p.origin.why},
+                "frames_host": {"in_log": p.host_in_log, "replayed": len(p.host), "after_end": p.after_end}})
+    return {k: out[k] for k in ("log", "scenario", "duration_s", "offset_s", "time_origin", "ok", "identical",
+                                "first_beyond", "nothing_compared", "frames_host", "frames_feedback", "signals")
+            if k in out}
 
 
 def _why_nothing_compared(frames: Sequence[LogFrame], stop_ns: int, origin: Any) -> str:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass
 
-from can_bus.od import ABORT_TYPE, DATA_TYPES, SDOAbort, ObjectDictionary
+from can_bus.od import ABORT_TYPE, DATA_TYPES, ObjectDictionary, SDOAbort
 from can_bus.protocol import SDO_RX_BASE, SDO_TX_BASE  # noqa: F401  (callers use sdo.SDO_RX_BASE)
 
 ABORT_COMMAND = 0x05040001    # client/server command specifier not valid

@@ -13,6 +13,7 @@ import math
 from collections import Counter, deque
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -120,7 +121,7 @@ class Wire:
 
     def finish(self) -> tuple[Frame, int, int]:
         """The current frame leaves the wire: (frame, start ns, bits)."""
-        cur = self.current
+        cur = cast("tuple[Frame, int, int]", self.current)  # set by start()
         self.current = self.end_ns = None
         self.frames += 1
         self.bits += cur[2]

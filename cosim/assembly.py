@@ -8,6 +8,7 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -21,6 +22,9 @@ from cosim.robot.errors import RobotParameterError
 from cosim.robot.params import Springs
 from cosim.robot.pipe_walls import NetworkWalls, place_posture
 from cosim.scenario import Scenario, ScenarioError
+
+if TYPE_CHECKING:
+    from can_bus.network import CanNetwork
 
 FMU_DIR = Path(__file__).resolve().parents[1] / "fmus" / "build"
 MODULES = ("M1", "M2", "M3")
@@ -109,8 +113,8 @@ class Assembly:
     sea_names: list[str] = field(default_factory=list)
     roll_names: list[str] = field(default_factory=list)
     mirrored: bool = False  # the pipe is simulated mirrored (x -> -x): M1/M3 on its right wall
-    can: Component | None = None  # the CAN network, which then carries the host's setpoints
-    gait: "Gait | None" = None    # the host's gait (behind the bus or the in-process host)
+    can: CanNetwork | None = None  # the CAN network, which then carries the host's setpoints
+    gait: Gait | None = None    # the host's gait (behind the bus or the in-process host)
 
     @property
     def components(self) -> list[Component]:
@@ -223,7 +227,8 @@ def build(scn: Scenario) -> Assembly:
         r = sp["moment_ratio"]
         k1, k2, k3, k4 = springs.stiffness
         springs = Springs((k1, k2 * r, k3 * r, k4), springs.preload)
-    dyn_kw = {"rigid_contacts": scn["robot"]["rigid_contacts"], "submodule_contacts": scn["robot"]["submodule_contacts"]}
+    dyn_kw = {"rigid_contacts": scn["robot"]["rigid_contacts"],
+              "submodule_contacts": scn["robot"]["submodule_contacts"]}
     if scn["robot"]["joint_damping"] is not None:
         dyn_kw["joint_damping"] = scn["robot"]["joint_damping"]
     # The hinge end stop is the chassis' stopper: the robot model carries it (inside its
@@ -240,7 +245,8 @@ def build(scn: Scenario) -> Assembly:
     try:
         posture = place_posture(straight_posture(params, params.submodules if foldable else 1), net, s0)
     except RobotParameterError as exc:
-        raise ScenarioError(f"{scn.where('robot', 'start_s')} = {s0:g} m: the robot does not fit there: {exc}") from None
+        raise ScenarioError(f"{scn.where('robot', 'start_s')} = {s0:g} m: the robot does not fit there: "
+                            f"{exc}") from None
     robot = RobotComponent(springs, params, dyn, kinds="foldable" if foldable else "rigid",
                            posture=posture, walls=walls)
     uniform = len(net) == 1 and isinstance(net.placed[0].segment, Straight)
@@ -376,17 +382,17 @@ class Gait:
         self.v_at_stop = 0.0
         # Arc-length offset of every hinge behind M1's leading end, and its module's wall
         # side (+1 left: M1, M3; -1 right: M2), in the straight zig-zag.
-        l, la = params.module_length, link_axial(params)
-        self.l_sub = l / params.submodules
+        lm, la = params.module_length, link_axial(params)
+        self.l_sub = lm / params.submodules
         self.hinges = []
         for h in seas:  # names sea_M<i>H<k>
             i, k = int(h[5]) - 1, int(h[7])
-            self.hinges.append((i * (l + la) + k * self.l_sub, 1 if i != 1 else -1, i))
+            self.hinges.append((i * (lm + la) + k * self.l_sub, 1 if i != 1 else -1, i))
         self.half_gap = (params.pipe_diameter - params.module_diameter) / 2
         # Each module's centre behind M1's leading end and its wall, for the bend speeds.
-        self._mod_offsets = np.array([i * (l + la) + l / 2 for i in range(3)])
+        self._mod_offsets = np.array([i * (lm + la) + lm / 2 for i in range(3)])
         self._mod_sides = np.array([1.0, -1.0, 1.0])
-        self._mod_half = l / 2
+        self._mod_half = lm / 2
         self.drive_module = [int(d[7]) - 1 for d in drives]   # names drive_M<i><L/R>
         self._offsets = np.array([h[0] for h in self.hinges])
         self._sides = np.array([h[1] for h in self.hinges], dtype=float)

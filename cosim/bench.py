@@ -216,8 +216,8 @@ def memory(durations: Sequence[float] = (30.0, 240.0)) -> dict[str, Any]:
         for d in durations:
             scn = Path(tmp) / f"climb_{d:g}s.toml"
             scn.write_text(MEMORY_SCENARIO.format(duration=d, length=0.5 * d + 5.0))
-            proc = subprocess.Popen([sys.executable, "-m", "cosim", "run", str(scn), "--out", str(Path(tmp) / scn.stem)],
-                                    cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            cmd = [sys.executable, "-m", "cosim", "run", str(scn), "--out", str(Path(tmp) / scn.stem)]
+            proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             t = time.perf_counter()
             _pid, status, usage = os.wait4(proc.pid, 0)
             out[f"{d:g}"] = {"peak_rss_mb": usage.ru_maxrss / 1024, "wall_s": time.perf_counter() - t,
@@ -377,7 +377,8 @@ def markdown(r: dict[str, Any]) -> str:
         "| path | us per FMU-step |", "| --- | --- |",
         f"| plain FMPy loop (`FMU2Slave` setReal + doStep + getReal) | {_f(_us(m['plain']), '', '.2f')} |",
         f"| `FMUComponent` set_inputs + step + get_outputs | {_f(_us(m['component']), '', '.2f')} |",
-        f"| `Master.advance` over {m['n_fmus_master']} FMUs (one C call per step for all) | {_f(_us(m['master']), '', '.2f')} |",
+        f"| `Master.advance` over {m['n_fmus_master']} FMUs (one C call per step for all) | "
+        f"{_f(_us(m['master']), '', '.2f')} |",
         f"| raw `fmi2DoStep` (the FMU's own work) | {_f(_us(m['doStep']), '', '.2f')} |",
         "",
         f"Master overhead = master - doStep = **{m['overhead_us']:.2f} us** per FMU-step (target "
@@ -479,7 +480,7 @@ def main(argv: list[str] | None = None) -> int:
 
     repeats = 1 if ns.quick else ns.repeats
     names = ns.scenarios or all_scenarios()
-    r: dict[str, Any] = {"date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+    r: dict[str, Any] = {"date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
                          "machine": _machine(), "versions": _versions(), "repeats": repeats}
     steps: list[tuple[str, Callable[[], Any]]] = [
         ("master", lambda: master_overhead(max(repeats, 3), 5_000 if ns.quick else 20_000)),

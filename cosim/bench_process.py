@@ -157,13 +157,13 @@ def can_profile(sim_s: float = 1.0) -> dict[str, Any]:
             prof.disable()
 
     with tempfile.TemporaryDirectory() as tmp:
-        Master._loop = profiled
+        Master._loop = profiled  # type: ignore[method-assign,assignment]  # profile one run's stepping
         try:
             run_scenario(S.parse(doc, Path(f"{FULL_ROBOT}.toml")), Path(tmp) / "run", tqdm=False, plots=False)
         finally:
-            Master._loop = loop
+            Master._loop = loop  # type: ignore[method-assign]
     own = {group: 0.0 for group, _ in CAN_GROUPS}
-    for (path, _line, _fn), (_cc, _nc, tt, _ct, _callers) in pstats.Stats(prof).stats.items():
+    for (path, _line, _fn), (_cc, _nc, tt, _ct, _callers) in pstats.Stats(prof).stats.items():  # type: ignore[attr-defined]
         for group, keys in CAN_GROUPS:
             if any(k in path for k in keys):
                 own[group] += tt
@@ -255,7 +255,7 @@ def _stepping(name: str, mode: str, sim_s: float) -> None:
         finally:
             subprocess.run(["callgrind_control", "-i", "off", str(os.getpid())], capture_output=True, check=False)
 
-    Master._loop = instrumented
+    Master._loop = instrumented  # type: ignore[method-assign,assignment]  # count the stepping only
     with tempfile.TemporaryDirectory() as tmp:
         run_scenario(S.parse(doc, Path(f"{name}.toml")), Path(tmp) / "run", tqdm=False, plots=False)
 

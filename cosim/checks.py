@@ -37,7 +37,7 @@ class Block:
 
     @classmethod
     def whole(cls, data: dict[str, np.ndarray], t: np.ndarray, window: np.ndarray | None = None,
-              qs: dict[str, Any] | None = None) -> "Block":
+              qs: dict[str, Any] | None = None) -> Block:
         dt = np.diff(t, append=t[-1]) if t.size else t
         return cls(data, t, dt, np.zeros(t.size, bool) if window is None else window, qs or {})
 
@@ -255,7 +255,7 @@ class HingeLimits:
                 "limit_source": "[checks] hinge_limit_deg (paper Sec. II-A: the 35 deg fold stop)"}
         if not self.columns:
             return {"passed": True, "value": None, **base, "note": "rigid modules: no hinges"}
-        hinge = max(self.peak, key=self.peak.get)
+        hinge = max(self.peak, key=lambda name: self.peak[name])
         peak = self.peak[hinge]
         return {"passed": bool(peak <= self.limit), "value": math.degrees(peak), **base,
                 "hinge": hinge[len("robot."):-len(".q")], "margin_deg": math.degrees(self.limit - peak),
@@ -302,7 +302,8 @@ class ContactForces:
         self.columns += self.springs
         self.scale, self.tol = scale_N, tol
         self.sums = {k: 0.0 for k in self.KEYS}
-        self.rows, self.why_not = 0, None
+        self.rows = 0
+        self.why_not: str | None = None
 
     def _module(self, b: Block, wall: str, quantity: str) -> np.ndarray:
         return np.array([sum(b.data[c + quantity][b.window] for c in m[wall]) for m in self.modules.values()])
@@ -339,7 +340,8 @@ class ContactForces:
                 "quasi_static_traction_N": mean["qs_traction"].tolist(),
                 "relative_error_normal": err["normal"].tolist(), "relative_error_traction": err["traction"].tolist(),
                 "error_scale_N": self.scale, "opposite_wall_normal_N": mean["opposite"].tolist(),
-                "spring_moments": {"dynamic_Nm": mean["springs"].tolist(), "quasi_static_Nm": mean["qs_springs"].tolist(),
+                "spring_moments": {"dynamic_Nm": mean["springs"].tolist(),
+                                   "quasi_static_Nm": mean["qs_springs"].tolist(),
                                    "note": "diagnostic: with q fixed by the pipe, the moments follow the geometry"},
                 "note": "mean own-wall normal and traction force per module (M1..M3) in steady crawling in straight "
                         "pipe vs the quasi-static equilibrium of the same springs with equal traction sharing "
@@ -463,7 +465,8 @@ def watchdog_stopped(net, enabled_at) -> dict[str, Any]:
         return {"passed": True, "state": "armed, not exercised", "value": None, "limit": limit / 1e9, "unit": "s",
                 "limit_source": source, "note": "no fault cut a drive's setpoints for longer than its RPDO timeout"}
     return {"passed": not (late or missing or spurious), "state": "armed", "value": worst / 1e9,
-            "limit": limit / 1e9, "unit": "s", "limit_source": source, "rpdo_timeout_s": timeout / 1e9, "drives": expected, "not_stopped": missing, "late_or_unseen": late,
+            "limit": limit / 1e9, "unit": "s", "limit_source": source, "rpdo_timeout_s": timeout / 1e9,
+            "drives": expected, "not_stopped": missing, "late_or_unseen": late,
             "unexpected_trips": spurious,
             "note": "setpoints cut -> RPDO watchdog quick stop: worst delay from the cut to the trip vs "
                     "timeout + one control period; EMCY 0x8250 and the stopped state seen by the host"}
@@ -565,7 +568,8 @@ class FaultChecks:
         self._held = [enabled[f] for f in trips if f in enabled]   # all enabled again ends the hold
         self._enabled = enabled
         self._outside: set[str] = set()
-        self._hold = {"phase": 0, "first": None, "max": -math.inf, "back": 0.0, "end_t": None, "v": None}
+        self._hold: dict[str, Any] = {"phase": 0, "first": None, "max": -math.inf, "back": 0.0, "end_t": None,
+                                      "v": None}
         self.columns = sorted({*enabled.values(), *(c for c, _ in self._setpoints.values()), "robot.ref.s",
                                "robot.ref.v"})
 
@@ -573,9 +577,9 @@ class FaultChecks:
         t_ns = np.round(b.t * 1e9)
         for (fmu, a), was in self._probes.items():
             before = np.flatnonzero(t_ns < a)     # the row just before the cut (else the run's first)
-            col = b.data[self._enabled[fmu]]
+            enabled = b.data[self._enabled[fmu]]
             if before.size or was is None:
-                self._probes[(fmu, a)] = bool(col[before[-1] if before.size else 0] > 0.5)
+                self._probes[(fmu, a)] = bool(enabled[before[-1] if before.size else 0] > 0.5)
         for fmu, (col, lk) in self._setpoints.items():
             v = b.data[col]
             if np.any((v < lk.lo) | (v > lk.hi) | ~np.isfinite(v)):

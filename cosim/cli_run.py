@@ -158,7 +158,7 @@ def _run_tasks(tasks: list[RunTask], workers: int, keep_going: bool) -> tuple[di
     failed: list[str] = []
     running = tasks[0] if serial else None
     try:
-        if serial:
+        if running is not None:
             print(f"[1/{n}] {running.name}", flush=True)
         for res in execute(run_one, tasks, workers=workers):
             task = res["task"]

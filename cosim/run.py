@@ -15,8 +15,7 @@ from cosim.assembly import DEFAULT_DESIGN_MU, Assembly, build, straight_length
 from cosim.command import OutputError, check_output_dir
 from cosim.design.cache import disk_cached
 from cosim.design.vertical import friction_needed, module_forces, spring_moments
-from cosim.master import (DiskFullError, InvariantViolation, Master, iter_results, read_results, results_info,
-                          write_json)
+from cosim.master import DiskFullError, InvariantViolation, Master, iter_results, read_results, results_info, write_json
 from cosim.master.results import disk_full
 from cosim.master.signals import deferred
 from cosim.scenario import Scenario, load
@@ -104,9 +103,10 @@ def run_scenario(scn: Scenario | str, out_dir: Path | None = None, *, tqdm: bool
     out = prepare_run_dir(Path(out_dir) if out_dir is not None else RESULTS / scn.name)
     snapshots = _Snapshots(asm.robot.robot)
     snapshots(0)
-    gs = {"gauss_seidel_order": asm.order} if scn["scenario"]["order"] == "gauss-seidel" else {}
+    gauss_seidel = scn["scenario"]["order"] == "gauss-seidel"
     master = Master(asm.components, asm.connections, step_ns=scn.step_ns, order=scn["scenario"]["order"],
-                    fixed_inputs=asm.fixed_inputs, host=asm.host, **gs)
+                    fixed_inputs=asm.fixed_inputs, host=asm.host,
+                    gauss_seidel_order=asm.order if gauss_seidel else None)
     stop_ns = int(round(scn.duration_s * 1e9))
     setup_s = time.perf_counter() - t_setup
     invalid = None
@@ -177,7 +177,7 @@ def quasi_static(asm: Assembly, s_lead: np.ndarray, window: np.ndarray) -> dict[
     if not np.any(window):
         return out
     mid = np.clip(s_lead - robot_span(asm.params) / 2, 0.0, asm.net.total_length)
-    key = np.round(np.c_[asm.net.diameter(mid), asm.net.direction_at(mid)], 9)
+    key = np.column_stack([asm.net.diameter(mid), asm.net.direction_at(mid)]).round(9)
     k, q0 = tuple(asm.springs.stiffness), tuple(asm.springs.preload)
     module_of_drive = [int(d[7]) - 1 for d in asm.drive_names]        # names drive_M<i><L/R>
     for D, direction in np.unique(key[window], axis=0):
@@ -324,7 +324,7 @@ def run_checks(asm: Assembly, out: Path, names: list[str], stats: dict[str, Any]
         "velocity_tracking": speed.result(),
         "climbs": checks.climbs(last[1] - first[1], wanted),
     }
-    if stats is not None:
+    if stats is not None and asm.can is not None:
         result["can_bus_within_design"] = checks.can_bus(stats, asm.can.period_ns / 1e9)
     if faults is not None:
         result.update(faults.results())

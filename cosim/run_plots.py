@@ -15,7 +15,7 @@ import numpy as np  # noqa: E402
 from cosim.pipe import draw_pipe  # noqa: E402
 
 
-def _robot(ax, pose: dict, color: str, alpha: float) -> None:
+def _robot(ax, pose: dict, color: str | tuple[float, ...], alpha: float) -> None:
     r = pose["radius"]
     for name, a, b in zip(pose["names"], pose["start"], pose["end"]):
         lw = 1.5 if name.startswith("L") else 0.0

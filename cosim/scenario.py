@@ -51,18 +51,25 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "start_s": Key(NUM, 0.3, 0.0, 1e3, help="arc length of M1's leading end along the pipe", unit="m"),
         "joint_damping": Key(NUM, None, 0.0, 10.0, help="passive joint damping", unit="N.m.s/rad"),
         "zigzag_side": Key(str, "left", choices=("left", "right", "inner"),
-                           help="wall of M1 and M3 seen in the travel direction; 'inner': the inner wall of the first elbow (the paper's minimum-energy posture, reached by rolling the robot about the pipe axis)"),
-        "rigid_contacts": Key(int, 1, 1, 5, help="wall contacts along a rigid module (1: the paper's omniball at its middle)"),
-        "submodule_contacts": Key(int, 1, 1, 3, help="wall contacts along each submodule of a foldable module (1: one omniball at its middle; 2-3: a contact line)"),
+                           help="wall of M1 and M3 seen in the travel direction; 'inner': the inner wall of the "
+                                "first elbow (the paper's minimum-energy posture, reached by rolling the robot "
+                                "about the pipe axis)"),
+        "rigid_contacts": Key(int, 1, 1, 5,
+                              help="wall contacts along a rigid module (1: the paper's omniball at its middle)"),
+        "submodule_contacts": Key(int, 1, 1, 3, help="wall contacts along each submodule of a foldable module "
+                                                     "(1: one omniball at its middle; 2-3: a contact line)"),
         "roll_start_deg": Key(NUM, 0.0, -180.0, 180.0,
                               help="initial roll of every module (0: hinges fold in the bend plane)", unit="deg"),
     },
     "springs": {
-        "design_mu": Key(NUM, None, 0.05, 2.0, help="mu the springs are designed for (default: the pipe's at the start)"),
+        "design_mu": Key(NUM, None, 0.05, 2.0,
+                         help="mu the springs are designed for (default: the pipe's at the start)"),
         "design_diameter": Key(NUM, None, 0.05, 0.2, help="pipe diameter the springs are designed for", unit="m"),
         "sharing": Key(str, "equal", choices=("equal", "optimal"),
-                       help="traction split the design assumes: 'equal' (what identical velocity-controlled drives make) or 'optimal' (the paper's LP)"),
-        "stiffness_Nm_per_deg": Key(list, None, 0.0, help="explicit k1..k4 instead of the design (a torsion spring has k >= 0)", unit="N.m/deg"),
+                       help="traction split the design assumes: 'equal' (what identical velocity-controlled "
+                            "drives make) or 'optimal' (the paper's LP)"),
+        "stiffness_Nm_per_deg": Key(list, None, 0.0, help="explicit k1..k4 instead of the design (a torsion spring "
+                                                          "has k >= 0)", unit="N.m/deg"),
         "preload_deg": Key(list, None, -180.0, 180.0, help="relaxed angles q0 of J1..J4", unit="deg"),
         "moment_ratio": Key(NUM, 1.0, 0.01, 100.0,
                             help="J2 and J3 stiffness times this, J1 and J4 as they are: the spring moment "
@@ -70,7 +77,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
     "gait": {
         "speed_m_s": Key(NUM, 0.5, -1.0, 1.0,
-                         help="crawl speed command along the pipe (negative: towards its start, needs descend = true)", unit="m/s"),
+                         help="crawl speed command along the pipe (negative: towards its start, needs "
+                              "descend = true)", unit="m/s"),
         "descend": Key(bool, False, help="the robot travels towards the pipe's start (speed_m_s < 0)"),
         "ramp_s": Key(NUM, 0.2, 0.0, 10.0, help="speed ramp time", unit="s"),
         "start_s": Key(NUM, 0.1, 0.0, 60.0, help="time at which crawling starts", unit="s"),
@@ -91,10 +99,12 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "hinge_limit_deg": Key(NUM, 35.0, 1.0, 90.0, help="SEA hinge angle limit", unit="deg"),
         "steady_after_s": Key(NUM, None, 0.0, 600.0, help="start of the steady window", unit="s"),
         "hold_drift_m": Key(NUM, 0.005, 0.0, 1.0,
-                            help="CAN faults: largest slide back along the pipe while the drives are stopped", unit="m"),
+                            help="CAN faults: largest slide back along the pipe while the drives are stopped",
+                            unit="m"),
     },
     "can": {
-        "enabled": Key(bool, True, help="carry every setpoint and feedback over the emulated CAN bus (false: the host writes the FMU inputs directly)"),
+        "enabled": Key(bool, True, help="carry every setpoint and feedback over the emulated CAN bus (false: the "
+                                        "host writes the FMU inputs directly)"),
         "rate_hz": Key(NUM, 100.0, 1.0, 1000.0, help="CiA 402 control cycle (SYNC rate)", unit="Hz"),
         "buses": Key(int, 1, 1, 2, help="number of 1 Mbit/s buses"),
         "bitrate": Key(int, 1_000_000, 10_000, 1_000_000, help="bit/s", unit="bit/s"),
@@ -103,7 +113,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
                                help="drives' setpoint watchdog, RPDO event timer 0x1400:5 (default: 3 control "
                                     "periods; 0: off)", unit="ms"),
         "heartbeat_consumer_ms": Key(NUM, None, 0.0, 65_535.0,
-                                     help="host's consumer heartbeat time 0x1016 (default: 1.5 heartbeat periods)", unit="ms"),
+                                     help="host's consumer heartbeat time 0x1016 (default: 1.5 heartbeat periods)",
+                                     unit="ms"),
         "seed": Key(int, 0, 0, 2**31 - 1, help="seed of the random parts of fault injection"),
         "logs": Key(list, None, choices=("asc", "blf"), help="more traffic logs beside can.log (Vector ASC, BLF)"),
         "interpolate": Key(bool, False, help="drives ramp to each new setpoint over one control period (CiA 402 "
@@ -187,6 +198,7 @@ def _check(path: Path | None, section: str, key: str, value: Any, spec: Key) -> 
                                 + (f" {spec.unit}" if spec.unit else "") + (f" ({spec.help})" if spec.help else ""))
         return float(value)
     if spec.kind is int:
+        assert spec.lo is not None and spec.hi is not None   # every whole-number key has its range
         if isinstance(value, bool) or not isinstance(value, int) or not (spec.lo <= value <= spec.hi):
             raise ScenarioError(f"{where} must be a whole number in [{spec.lo:g}, {spec.hi:g}], got {value!r}"
                                 + (f" ({spec.help})" if spec.help else ""))
@@ -333,7 +345,8 @@ def _faults(path: Path | None, can: Any, enabled: bool) -> list[dict[str, Any]]:
             try:
                 resolve_ids(f.ids, db)
                 if f.kind == "silent" and f.node not in DEFAULT_NODES:
-                    raise FaultSpecError(f"node: no drive {f.node!r}{did_you_mean(str(f.node), DEFAULT_NODES, 'drive', n=2)}")
+                    hint = did_you_mean(str(f.node), DEFAULT_NODES, "drive", n=2)
+                    raise FaultSpecError(f"node: no drive {f.node!r}{hint}")
             except FaultSpecError as exc:
                 raise FaultSpecError(f"fault #{k}: {exc}") from None
     except FaultSpecError as exc:
@@ -368,7 +381,8 @@ def load(name_or_path: str | Path) -> Scenario:
     try:
         data = tomllib.loads(p.read_text(encoding="utf-8"))
     except UnicodeDecodeError as exc:
-        raise ScenarioError(f"{p}: not a text file (byte {exc.start} is not UTF-8): a scenario is a TOML file") from None
+        raise ScenarioError(f"{p}: not a text file (byte {exc.start} is not UTF-8): a scenario is a TOML "
+                            "file") from None
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{p}: not valid TOML: {exc}") from None
     return parse(data, p)

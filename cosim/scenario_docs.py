@@ -36,7 +36,7 @@ def _type(k: S.Key) -> str:
         return "number"
     if k.kind is list:
         return "list of names" if k.choices else "list of 4 numbers (J1..J4)"
-    return _TYPE.get(k.kind, str(k.kind))
+    return _TYPE.get(k.kind, str(k.kind)) if isinstance(k.kind, type) else str(k.kind)
 
 
 def _num(x: Any) -> str:

@@ -68,7 +68,7 @@ def _dask(fn: Callable, todo: Sequence[Any], scheduler: Any) -> Iterator[Any]:
 
     own = isinstance(scheduler, str)
     client = Client(scheduler, timeout="20s") if own else scheduler
-    futures = []
+    futures: list = []
     try:
         futures = client.map(fn, todo, pure=False)
         for f in dask_completed(futures):

@@ -19,12 +19,14 @@ def _report(results: list[B.BuildResult], dt: float) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m fmus", description="Compile Modelica classes to FMI 2.0 FMUs (CS + ME).")
+    ap = argparse.ArgumentParser(prog="python -m fmus",
+                                 description="Compile Modelica classes to FMI 2.0 FMUs (CS + ME).")
     sub = ap.add_subparsers(dest="cmd", required=True)
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--sources", type=Path, nargs="+", default=B.DEFAULT_SOURCES,
                         help="Modelica files or directories (default: modelica/COCrIP)")
-    common.add_argument("-o", "--out-dir", type=Path, default=B.DEFAULT_OUT, help="output directory (default: fmus/build)")
+    common.add_argument("-o", "--out-dir", type=Path, default=B.DEFAULT_OUT,
+                        help="output directory (default: fmus/build)")
     common.add_argument("--force", action="store_true", help="rebuild even when the cache says unchanged")
     common.add_argument("--compiler", choices=("pymoca", "omc"), default="pymoca",
                         help="pymoca (built in) or omc (OpenModelica, if on PATH)")

@@ -21,10 +21,10 @@ import tempfile
 import uuid
 import warnings
 import zipfile
+from collections.abc import Iterable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Sequence
 
 import casadi
 import fmpy
@@ -210,7 +210,8 @@ def build(class_names: Iterable[str], sources: Sequence[Path | str] = DEFAULT_SO
     idents = [identifier_of(n) for n in names]
     dup = {i for i in idents if idents.count(i) > 1}
     if dup:
-        raise CompileError(f"classes {sorted(n for n in names if identifier_of(n) in dup)} would write the same FMU name")
+        clashing = sorted(n for n in names if identifier_of(n) in dup)
+        raise CompileError(f"classes {clashing} would write the same FMU name")
     results: list[BuildResult] = []
     pending = []
     for name in names:

@@ -9,9 +9,9 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TypedDict
 
 import casadi as ca
-import numpy as np
 
 from .ode import ExplicitModel
 
@@ -56,7 +56,13 @@ class Layout:
     np_ind: int
 
 
-def _bounds(v) -> dict[str, float | None]:
+class _Bounds(TypedDict, total=False):
+    min: float | None
+    max: float | None
+    nominal: float | None
+
+
+def _bounds(v) -> _Bounds:
     return {"min": v.min, "max": v.max, "nominal": v.nominal}
 
 
@@ -82,7 +88,7 @@ def make_layout(m: ExplicitModel) -> Layout:
                             v.description, nx + i, derivative_of=states[i] + 1))
     for i, v in enumerate(f.inputs):
         inputs.append(len(vars_))
-        start = v.start if isinstance(v.start, float) else 0.0
+        start: float | None = v.start if isinstance(v.start, float) else 0.0
         vars_.append(FmiVar(v.name, 2 * nx + i, "Real", "input", "continuous", None, start, v.unit,
                             v.description, 2 * nx + i, **_bounds(v)))
     for i, v in enumerate(f.algebraics):

@@ -22,8 +22,16 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from .build import (C_DIR, GUID_PLACEHOLDER, BuildResult, _add_source_files, _finish, _Prepared, _read_key,
-                    _wrapper_object)
+from .build import (
+    C_DIR,
+    GUID_PLACEHOLDER,
+    BuildResult,
+    _add_source_files,
+    _finish,
+    _Prepared,
+    _read_key,
+    _wrapper_object,
+)
 from .codegen import POSITIVE_MIN, FmiVar, Layout, c_tables
 from .model_description import write_xml
 

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import difflib
 import re
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Sequence
 
 import casadi as ca
 import numpy as np
@@ -345,10 +345,10 @@ def flatten_class(tree: ast.Tree, class_name: str, sources: list[Source] | None 
     # Constants become numbers now; parameters stay symbolic (tunable in the FMU).
     const_vals = []
     for c in model.constants:
-        v = _number(c.value)
-        if v is None:
+        num = _number(c.value)
+        if num is None:
             raise UnsupportedConstruct(f"constant '{c.symbol.name()}' in class '{class_name}' has no numeric value")
-        const_vals.append(v)
+        const_vals.append(num)
     c_sx = sx_syms["c"]
 
     def sub_c(e: ca.SX) -> ca.SX:

@@ -203,7 +203,7 @@ def make_explicit(flat: FlatModel) -> ExplicitModel:
         eq = ir[k]
         hit = [i for i, v in enumerate(flat.states) if ca.depends_on(eq, v.sym)]
         coeff = ca.jacobian(eq, x[hit[0]]) if len(hit) == 1 else None
-        if (len(hit) != 1 or ca.depends_on(coeff, x) or ca.depends_on(eq, w) or ca.depends_on(eq, u)
+        if (coeff is None or ca.depends_on(coeff, x) or ca.depends_on(eq, w) or ca.depends_on(eq, u)
                 or not coeff.is_constant()):
             raise UnsupportedConstruct(
                 f"initial equation 0 = {eq} in class '{flat.class_name}' is not supported: only "

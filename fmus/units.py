@@ -53,7 +53,7 @@ def parse(unit: str) -> list[tuple[str, int]]:
 
 
 def format_unit(factors: list[tuple[str, int]]) -> str:
-    acc: "OrderedDict[str, int]" = OrderedDict()
+    acc: OrderedDict[str, int] = OrderedDict()
     for s, e in factors:
         acc[s] = acc.get(s, 0) + e
     num = [s + (str(e) if e != 1 else "") for s, e in acc.items() if e > 0]

@@ -30,9 +30,9 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Mapping
 
 import casadi as ca
 import numpy as np
@@ -415,7 +415,6 @@ def simulate_reference(
             u[fm.input_names.index(k)] = float(f(t)) if callable(f) else float(f)
         return u
 
-    nx = fm.n_states
     x = fm.start_values(p)
     u0 = u_at(0.0)
     y = fm.solve_algebraic(0.0, x, u0, p)

@@ -10,11 +10,9 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import BUILD, ROOT, Loaded
 from reference import simulate_reference
 

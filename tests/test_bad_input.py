@@ -120,11 +120,15 @@ def test_a_binary_study_or_scenario_file_gets_a_message(tmp_path: Path) -> None:
 @pytest.mark.parametrize("args, needle", [
     (("fuzz", "--seed", "-1"), "argument --seed: -1 is outside the allowed range 0 .. 4294967295"),
     (("fuzz", "--frames", "-5"), "argument --frames: -5 is outside the allowed range 1 .. 100000000"),
-    (("replay", "can_bus/examples/horizontal_0p5s.log", "--scenario", "horizontal", "--duration", "1e9"),
-     "allowed is a multiple of the step (0.001 s) up to 0.5 s (the log's end"),
 ])
 def test_can_bus_commands_refuse_unbounded_input(args, needle) -> None:
     one_line_exit_2(command(*args, module="can_bus"), needle)
+
+
+def test_a_replay_of_unbounded_duration_is_refused() -> None:
+    one_line_exit_2(command("replay", "can_bus/examples/horizontal_0p5s.log", "--scenario", "horizontal",
+                            "--duration", "1e9"),
+                    "allowed is a multiple of the step (0.001 s) up to 0.5 s (the log's end")
 
 
 def test_names_from_files_stay_inside_the_output_tree(tmp_path: Path) -> None:
@@ -140,10 +144,10 @@ def test_names_from_files_stay_inside_the_output_tree(tmp_path: Path) -> None:
 
 
 def test_a_resumed_sweep_reruns_what_other_models_computed(tmp_path: Path, monkeypatch) -> None:
+    from test_tuning_sweep import GRID, stub, write
+
     from cosim.tuning import study as T
     from cosim.tuning import sweep as W
-
-    from test_tuning_sweep import GRID, stub, write
 
     st = T.load(write(tmp_path, GRID.format(log="")))
     first = W.run_sweep(st, tmp_path / "out", workers=1, runner=stub, progress=False)

@@ -117,7 +117,8 @@ def test_canopen_sdo_client_reads_every_entry_with_its_type(remote) -> None:
         assert got == (e.value if e.integer else pytest.approx(e.value, rel=1e-6)), (hex(e.index), e.sub)
     for (index, sub), t in CIA_TYPES.items():
         assert getattr(cod, node.od.entry(index, sub).data_type) == t, (hex(index), sub)
-        od_var = client.object_dictionary[index] if isinstance(client.object_dictionary[index], cod.ODVariable) else client.object_dictionary[index][sub]
+        obj = client.object_dictionary[index]
+        od_var = obj if isinstance(obj, cod.ODVariable) else obj[sub]
         assert od_var.data_type == t, (hex(index), sub)
 
 

@@ -12,8 +12,8 @@ import pytest
 from can_bus import busload, dbc
 from can_bus.cia402_words import State, state_of_statusword
 from can_bus.drives import DEFAULT_NODES
-from can_bus.layout import fmu_name
 from can_bus.drives import drives as all_drives
+from can_bus.layout import fmu_name
 from can_bus.network import BusLoadWarning, BusOverload, CanConfig, CanNetwork, ConfigError, Drop
 from cosim.master import Component, Master, Port
 

@@ -82,7 +82,8 @@ def test_drive_node_refuses_bad_parameter_values() -> None:
 
 @pytest.mark.parametrize("table, message", [
     ({"at_s": 0.1, "drive": "M9L", "index": 0x6072, "value": 0.5}, "no drive 'M9L' on this network"),
-    ({"at_s": 0.1, "drive": "M1L", "index": 0x6073, "sub": 3, "value": 0.5}, "has no parameter 0x6073:3; its parameters: 0x6072:0 Max torque"),
+    ({"at_s": 0.1, "drive": "M1L", "index": 0x6073, "sub": 3, "value": 0.5},
+     "has no parameter 0x6073:3; its parameters: 0x6072:0 Max torque"),
     ({"at_s": 0.1, "drive": "M1L", "idx": 0x6072, "value": 0.5}, "unknown key 'idx' (did you mean 'index'?)"),
     ({"at_s": -1, "drive": "M1L", "index": 0x6072, "value": 0.5}, "at_s must be >= 0"),
 ])

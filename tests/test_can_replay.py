@@ -10,12 +10,12 @@ import tomllib
 from pathlib import Path
 
 import can
-import numpy as np
 import pytest
 
 from can_bus import dbc, replay
 from cosim import scenario as S
 from cosim.master import read_results
+from cosim.replay import replay as replay_log
 from cosim.run import run_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -65,7 +65,7 @@ def _edit(lines: list[list[str]], fid: int, after_s: float, change) -> float:
 
 def test_self_recorded_run_replays_bit_for_bit(recorded, tmp_path: Path) -> None:
     scn, out = recorded
-    r = replay.replay(out / "can.log", scn, out_dir=tmp_path / "replay")
+    r = replay_log(out / "can.log", scn, out_dir=tmp_path / "replay")
     rep = r.report
     assert rep["ok"] and rep["identical"] and rep["first_beyond"] is None
     assert rep["duration_s"] == pytest.approx(DURATION_S)
@@ -94,7 +94,7 @@ def test_changed_rpdo_setpoint_is_found_on_that_drive(recorded, tmp_path: Path) 
     lines = _lines(out / "can.log")
     # one crawler setpoint (drive M1L, RPDO1 0x201) raised by 5 rad/s for one cycle
     t_change = _edit(lines, 0x201, 0.2, lambda v: {**v, "TargetVelocity": v["TargetVelocity"] + 5.0})
-    r = replay.replay(_write(tmp_path / "rpdo.log", lines), scn)
+    r = replay_log(_write(tmp_path / "rpdo.log", lines), scn)
     fb = r.report["first_beyond"]
     assert not r.report["ok"] and not r.report["identical"]
     assert fb["signal"].startswith("TPDO1_M1L."), fb
@@ -110,7 +110,7 @@ def test_changed_tpdo_is_reported_on_its_signal_at_its_time(recorded, tmp_path: 
     lines = _lines(out / "can.log")
     scale = dbc.load_database().get_message_by_frame_id(0x182).get_signal_by_name("VelocityActual").scale
     t_change = _edit(lines, 0x182, 0.15, lambda v: {**v, "VelocityActual": v["VelocityActual"] + 100 * scale})
-    r = replay.replay(_write(tmp_path / "tpdo.log", lines), scn, tolerance=["0", "*Velocity*=0.1"])
+    r = replay_log(_write(tmp_path / "tpdo.log", lines), scn, tolerance=["0", "*Velocity*=0.1"])
     sig = r.report["signals"]
     assert r.report["first_beyond"] == {"signal": "TPDO1_M1R.VelocityActual", "time_s": pytest.approx(t_change)}
     s = sig["TPDO1_M1R.VelocityActual"]
@@ -119,13 +119,13 @@ def test_changed_tpdo_is_reported_on_its_signal_at_its_time(recorded, tmp_path: 
     assert s["tolerance"] == 0.1 and sig["TPDO1_M1R.TorqueActual"]["tolerance"] == 0.0
     assert [n for n, x in sig.items() if x["max_error"] > 0] == ["TPDO1_M1R.VelocityActual"]
     # below the tolerance: found as an error, not flagged
-    r2 = replay.replay(tmp_path / "tpdo.log", scn, tolerance=["*VelocityActual=0.5"])
+    r2 = replay_log(tmp_path / "tpdo.log", scn, tolerance=["*VelocityActual=0.5"])
     assert r2.report["ok"] and r2.report["signals"]["TPDO1_M1R.VelocityActual"]["max_error"] > 0
     assert "TPDO1_M1R.VelocityActual" in replay.format_report(r2.report)
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "can_bus", "replay", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "cosim", "replay", *args], capture_output=True, text=True,
                           cwd=ROOT, timeout=120)
 
 

@@ -10,11 +10,11 @@ from pathlib import Path
 import can
 import cantools
 import pytest
+from can_helpers import short_can_run
 
 from can_bus import busload, dbc, sdo
 from can_bus.cia402 import DriveNode
 from can_bus.drives import DEFAULT_NODES, drives
-from can_helpers import short_can_run
 
 ROOT = Path(__file__).resolve().parents[1]
 DURATION_S = 0.05  # the start-up (boot-up, NMT start, mode SDOs) and the enable sequence
@@ -48,7 +48,8 @@ def test_every_frame_of_a_run_decodes(run) -> None:
         assert (v["Command"], v["SubIndex"], v["Data"]) == (0x2F, 0, modes[n])
     named = db.decode_message(0x601, sdo.download_request(0x6060, 0, modes[1], 1))
     assert (named["Command"], named["Index"]) == ("DownloadRequest1Byte", "ModesOfOperation")
-    confirmed = [db.decode_message(m.arbitration_id, bytes(m.data)) for m in frames if m.arbitration_id & 0x780 == 0x580]
+    confirmed = [db.decode_message(m.arbitration_id, bytes(m.data)) for m in frames
+                 if m.arbitration_id & 0x780 == 0x580]
     assert len(confirmed) == len(modes)
     assert all((c["Command"], c["Index"]) == ("DownloadResponse", "ModesOfOperation") for c in confirmed)
 
@@ -88,7 +89,8 @@ def test_uploads_and_aborts_decode() -> None:
     refused = db.decode_message(0x587, sdo.serve(node.od, sdo.download_request(0x6041, 0, 1, 2)))
     assert (refused["Command"], refused["Index"], refused["Data"]) == ("Abort", "Statusword", 0x06010002)
     real = db.decode_message(0x607, sdo.download_request(0x6085, 0, 12.5), decode_choices=False)
-    assert real["Command"] == 0x23 and real["Data"] == int.from_bytes(sdo.download_request(0x6085, 0, 12.5)[4:], "little")
+    assert real["Command"] == 0x23
+    assert real["Data"] == int.from_bytes(sdo.download_request(0x6085, 0, 12.5)[4:], "little")
 
 
 def test_every_object_of_the_drives_is_named() -> None:

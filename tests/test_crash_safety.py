@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from master_helpers import vertical
 
 from cosim.master import read_results
 from cosim.master.results import ResultWriter, read_units, write_json
-from master_helpers import vertical
 
 ROOT = Path(__file__).resolve().parents[1]
 def _scenario(tmp_path: Path, duration: float = 60.0) -> Path:

@@ -6,10 +6,9 @@ import argparse
 import json
 import math
 
+import mujoco  # pinned in requirements.txt: a missing engine fails here, it is not skipped
 import numpy as np
 import pytest
-
-import mujoco  # pinned in requirements.txt: a missing engine fails here, it is not skipped
 
 from cosim.crosscheck import cli
 from cosim.crosscheck import mujoco_check as mc

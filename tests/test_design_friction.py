@@ -3,9 +3,16 @@
 import numpy as np
 import pytest
 
-from cosim.design import (InfeasibleError, PAPER_PRELOAD, ParameterError, RobotParams,
-                          check_springs, friction_limit, vertical_design)
-from cosim.design import paper
+from cosim.design import (
+    PAPER_PRELOAD,
+    InfeasibleError,
+    ParameterError,
+    RobotParams,
+    check_springs,
+    friction_limit,
+    paper,
+    vertical_design,
+)
 from cosim.design.friction import paper_springs_limit
 from cosim.design.geometry import straight_posture
 

@@ -4,8 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from cosim.design import PAPER_PRELOAD, RobotParams, vertical_design
-from cosim.design import paper
+from cosim.design import PAPER_PRELOAD, RobotParams, paper, vertical_design
 from cosim.design.config import Settings
 from cosim.design.report import build_report
 
@@ -43,20 +42,20 @@ def test_explicit_equation_list_of_quasistatic_md(inclination_deg):
     F1, F2, F3 = d.friction_forces
     N1, N2, N3 = d.normal_forces
     t1, t2, t3, t4 = (-t for t in d.joint_torques)
-    mm, ml, l, dm, L = P.module_mass, P.link_mass, P.module_length, P.module_diameter, \
+    mm, ml, lm, dm, L = P.module_mass, P.link_mass, P.module_length, P.module_diameter, \
         P.link_length
     a = P.pipe_diameter - dm
     h = math.sqrt(L ** 2 - a ** 2)
     eqs = [
         N1 - N2 + N3 + (3 * mm + 2 * ml) * gx,
         F1 + F2 + F3 + (3 * mm + 2 * ml) * gy,
-        F1 * dm / 2 + N1 * l / 2 + mm * gx * l / 2 - t1,
+        F1 * dm / 2 + N1 * lm / 2 + mm * gx * lm / 2 - t1,
         a * F1 + h * N1 + a * mm * gy + h * mm * gx + a / 2 * ml * gy + h / 2 * ml * gx
         + t1 - t2,
-        -F2 * dm / 2 + N1 * l - N2 * l / 2 + (1.5 * mm + ml) * l * gx + t2 - t3,
+        -F2 * dm / 2 + N1 * lm - N2 * lm / 2 + (1.5 * mm + ml) * lm * gx + t2 - t3,
         -a * (F1 + F2) + h * (N1 - N2) - a * (2 * mm + ml) * gy - a / 2 * ml * gy
         + h * (2 * mm + ml) * gx + h / 2 * ml * gx + t3 - t4,
-        N3 * l / 2 - F3 * dm / 2 + mm * gx * l / 2 - t4,
+        N3 * lm / 2 - F3 * dm / 2 + mm * gx * lm / 2 - t4,
     ]
     assert np.abs(eqs).max() < 1e-10
 

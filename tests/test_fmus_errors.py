@@ -72,8 +72,8 @@ def test_failed_rebuild_keeps_previous_fmu(tmp_path: Path) -> None:
 def test_cli_reports_error_without_traceback(tmp_path: Path) -> None:
     src = tmp_path / "bad.mo"
     src.write_text(CASES["when"][0])
-    proc = subprocess.run([sys.executable, "-m", "fmus", "build", "--sources", str(src), "-o", str(tmp_path / "o"), "A"],
-                          capture_output=True, text=True)
+    cmd = [sys.executable, "-m", "fmus", "build", "--sources", str(src), "-o", str(tmp_path / "o"), "A"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
     assert proc.returncode == 2
     assert proc.stderr.startswith("error: 'when' clause in class 'A'")
     assert "Traceback" not in proc.stderr

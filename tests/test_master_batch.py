@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from master_helpers import DRIVE
 
 from cosim import scenario as S
 from cosim.assembly import build
 from cosim.master import ComponentError, FMUComponent, Master
 from cosim.master.batch import library
-from master_helpers import DRIVE
 
 pytestmark = pytest.mark.skipif(library() is None, reason="no C compiler for the batch helper")
 

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from cosim.master import (Component, ConfigurationError, Connection, FMUComponent, Master, Port, Wiring,
-                          parse_connection)
 from master_helpers import DRIVE, SpringLoad
+
+from cosim.master import Component, ConfigurationError, Connection, FMUComponent, Master, Port, Wiring, parse_connection
 
 
 class Box(Component):
@@ -62,7 +61,8 @@ def test_unknown_component_and_port_get_a_did_you_mean() -> None:
 
 
 def test_input_used_as_a_source_is_explained() -> None:
-    with pytest.raises(ConfigurationError, match="'load.w_drive' is an input, but the source of a connection must be an output"):
+    with pytest.raises(ConfigurationError,
+                       match="'load.w_drive' is an input, but the source of a connection must be an output"):
         Wiring(boxes(), ["load.w_drive -> motor.w_ref"])
 
 

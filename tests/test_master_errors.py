@@ -6,10 +6,17 @@ import json
 
 import numpy as np
 import pytest
-
-from cosim.master import (ComponentError, CosimError, FMUComponent, HostController, Master,
-                          NonFiniteOutputError, read_results)
 from master_helpers import DRIVE, SpringLoad
+
+from cosim.master import (
+    ComponentError,
+    CosimError,
+    FMUComponent,
+    HostController,
+    Master,
+    NonFiniteOutputError,
+    read_results,
+)
 
 LOOP = ["drive.w_out -> load.w_drive", "load.tau -> drive.tau_load"]
 HALF = 500_000_000
@@ -126,5 +133,6 @@ def test_failure_in_initialization_names_the_component() -> None:
     drive = FMUComponent("drive", DRIVE, {"solver_max_step": 1e-4})
     drive.parameters["solver_max_step"] = -1.0  # bypass the check: the FMU itself must refuse
     m = Master([drive, SpringLoad()], LOOP)
-    with m, pytest.raises(ComponentError, match="(?s)component 'drive': initialization failed.*solver_max_step must be a positive"):
+    with m, pytest.raises(ComponentError,
+                          match="(?s)component 'drive': initialization failed.*solver_max_step must be a positive"):
         m.run(10_000_000)

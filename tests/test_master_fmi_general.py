@@ -10,9 +10,9 @@ import fmpy
 import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
+from fmu_fixtures import build_fmu
 
 from cosim.master import ComponentError, ConfigurationError, FMUComponent, Master, StepControl
-from fmu_fixtures import build_fmu
 
 MS = 1_000_000
 S = 1_000_000_000

@@ -4,9 +4,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from fmpy import read_model_description
+from master_helpers import DRIVE, ROLL, SEA, Plain, SpringLoad, input_profile
 
 from cosim.master import ConfigurationError, FMUComponent, HostController, Master
-from master_helpers import DRIVE, ROLL, SEA, Plain, SpringLoad, input_profile
 
 H = 1_000_000
 N = 300

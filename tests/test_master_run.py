@@ -6,10 +6,17 @@ import json
 
 import numpy as np
 import pytest
-
-from cosim.master import (ConfigurationError, FMUComponent, HostController, Master, read_results,
-                          read_units, seconds_to_ns)
 from master_helpers import DRIVE, SpringLoad
+
+from cosim.master import (
+    ConfigurationError,
+    FMUComponent,
+    HostController,
+    Master,
+    read_results,
+    read_units,
+    seconds_to_ns,
+)
 
 LOOP = ["drive.w_out -> load.w_drive", "load.tau -> drive.tau_load"]
 
@@ -183,8 +190,9 @@ def test_csv_can_be_thinner_than_the_h5(tmp_path) -> None:
 def test_a_duck_typed_component_plugs_in() -> None:
     """An object with the methods but not the base class (tuple ports, get_state() without
     reuse) runs through the adapter, with step control too, to the same bits."""
-    from cosim.master import StepControl
     from master_helpers import DuckSpring
+
+    from cosim.master import StepControl
 
     def go(load, control):
         m = Master([FMUComponent("drive", DRIVE), load], LOOP, fixed_inputs={"drive.w_ref": 10.0},

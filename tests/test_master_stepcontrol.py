@@ -2,11 +2,13 @@
 fewer steps, and keeps to integer, quantized, sensible step sizes."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
+from master_helpers import DRIVE, SpringLoad
 
 from cosim.master import ConfigurationError, FMUComponent, HostController, Master, StepControl
-from master_helpers import DRIVE, SpringLoad
 
 LOOP = ["drive.w_out -> load.w_drive", "load.tau -> drive.tau_load"]
 STOP = 400_000_000
@@ -101,7 +103,7 @@ def test_step_control_settings_are_validated() -> None:
     comps[0].close()
 
 
-def _fixed_step_fmu(tmp_path) -> "Path":
+def _fixed_step_fmu(tmp_path) -> Path:
     """The drive FMU as one that cannot handle a variable communication step size."""
     import zipfile
     from pathlib import Path

@@ -7,9 +7,21 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from cosim.pipe import (Cone, Elbow, GLOSSY_MU, default_bend_radius, draw_pipe, elbow45,
-                        elbow90_h2v, elbow90_v2h, elbow_network, plot_network, reducer_network,
-                        straight_pipe, straight_vertical)
+from cosim.pipe import (
+    GLOSSY_MU,
+    Cone,
+    Elbow,
+    default_bend_radius,
+    draw_pipe,
+    elbow45,
+    elbow90_h2v,
+    elbow90_v2h,
+    elbow_network,
+    plot_network,
+    reducer_network,
+    straight_pipe,
+    straight_vertical,
+)
 
 
 def test_straight_vertical_and_inclined():

@@ -7,8 +7,7 @@ import tomllib
 
 import pytest
 
-from cosim.pipe import (Cone, Elbow, PipeSpecError, Straight, load_network, network_from_dict,
-                        network_to_dict)
+from cosim.pipe import Cone, Elbow, PipeSpecError, Straight, load_network, network_from_dict, network_to_dict
 
 TOML = """
 [robot]                       # belongs to someone else: left alone

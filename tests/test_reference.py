@@ -8,9 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from scipy.linalg import expm
-
 from reference import load_model, rk4_max_stable_step, simulate_reference
+from scipy.linalg import expm
 
 MO = Path(__file__).resolve().parents[1] / "modelica"
 EX = "COCrIP.Examples."

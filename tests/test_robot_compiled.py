@@ -10,8 +10,7 @@ import pytest
 
 from cosim.design import RobotParams, vertical_design
 from cosim.design.errors import PostureError
-from cosim.robot import (DynamicsParams, RobotComponent, RobotInputError,
-                         RobotParameterError, Springs)
+from cosim.robot import DynamicsParams, RobotComponent, RobotInputError, RobotParameterError, Springs
 from cosim.robot.compiled import library_path
 from cosim.robot.contact import StraightPipe
 from cosim.robot.params import check_geometry

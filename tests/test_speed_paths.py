@@ -9,9 +9,9 @@ import sys
 from pathlib import Path
 
 import pytest
+from master_helpers import vertical
 
 from cosim.design import cache
-from master_helpers import vertical
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -32,10 +32,10 @@ def ssp(tmp_path_factory) -> Path:
 
 def libcosim_travel(path: Path, stop_s: float, step_ns: int) -> float:
     """robot.ref.s at the stop time minus at the start, run by libcosim (libcosimpy)."""
+    from libcosimpy._internal import get_last_error_message
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
-    from libcosimpy._internal import get_last_error_message
 
     log_output_level(CosimLogLevel.ERROR)
     try:

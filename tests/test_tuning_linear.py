@@ -12,8 +12,8 @@ import math
 import control
 import numpy as np
 import pytest
-
 from conftest import BUILD
+
 from cosim.__main__ import main as cosim_main
 from cosim.design import RobotParams, bend_sweep, vertical_design
 from cosim.tuning import analytic as AN

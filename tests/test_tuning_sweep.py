@@ -119,19 +119,22 @@ def test_bad_parameters_are_rejected_naming_the_file(tmp_path: Path, param: str,
 
 
 @pytest.mark.parametrize("study, message", [
-    ('[study]\nscenarios = ["vertical_acrylc"]', "scenario 'vertical_acrylc' not found (did you mean 'vertical_acrylic'?)"),
+    ('[study]\nscenarios = ["vertical_acrylc"]',
+     "scenario 'vertical_acrylc' not found (did you mean 'vertical_acrylic'?)"),
     ('[study]\nscenarios = ["nowhere.toml"]', "scenario file 'nowhere.toml' not found"),
     ('[study]\nscenarios = []', "scenarios must list at least one scenario"),
     ('[study]\nscenarios = ["horizontal"]\nsampler = "lhs"\n[[param]]\npath = "pipe.mu"\nmin = 0.4\nmax = 0.7',
      'sampler = "lhs" needs samples'),
-    ('[study]\nscenarios = ["horizontal"]\nsampler = "random"\nsamples = 0\n[[param]]\npath = "pipe.mu"\nmin = 0.4\nmax = 0.7',
+    ('[study]\nscenarios = ["horizontal"]\nsampler = "random"\nsamples = 0\n'
+     '[[param]]\npath = "pipe.mu"\nmin = 0.4\nmax = 0.7',
      "samples = a whole number >= 1, got 0"),
     ('[study]\nscenarios = ["horizontal"]\nsamplr = "grid"', "unknown key (did you mean 'sampler'?)"),
     ('[study]\nscenarios = ["horizontal"]\n[overrides]\n"gait.speed_m_s" = 3.0', "outside the allowed range"),
     ('[study]\nscenarios = ["horizontal"]\n[overrides]\n"gait.sped_m_s" = 0.3', "did you mean 'gait.speed_m_s'"),
     ('[study]\nscenarios = ["reducer_100_65"]\n[[param]]\npath = "pipe.diameter"\nvalues = [0.07]',
      "sweep 'pipe.segment[0].diameter' instead"),
-    ('[study]\nscenarios = ["horizontal"]\n[param]\npath = "pipe.mu"\nvalues = [0.3]\n[params]', "unknown table [params]"),
+    ('[study]\nscenarios = ["horizontal"]\n[param]\npath = "pipe.mu"\nvalues = [0.3]\n[params]',
+     "unknown table [params]"),
     ("[study\nscenarios = 1", "not valid TOML"),
 ])
 def test_bad_study_files_are_rejected_naming_the_file(tmp_path: Path, study: str, message: str) -> None:
@@ -273,7 +276,8 @@ def test_another_study_in_the_same_directory_is_refused(tmp_path: Path) -> None:
     W.run_sweep(T.load(write(tmp_path, text)), out, workers=1, runner=stub, progress=False)
     journal = (out / W.JOURNAL).read_bytes()
     changed = T.load(write(tmp_path, text.replace("0.6]", "0.65]")))
-    with pytest.raises(T.StudyError, match=r"holds the results of another study .*\[\[param\]\] tables differ.*--restart"):
+    with pytest.raises(T.StudyError,
+                       match=r"holds the results of another study .*\[\[param\]\] tables differ.*--restart"):
         W.run_sweep(changed, out, workers=1, runner=stub, progress=False)
     scn.write_text(scn.read_text().replace("mu = 0.7", "mu = 0.71"))
     with pytest.raises(T.StudyError, match="scenario file of mine changed"):

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import copy
 import json
-import math
 import subprocess
 import sys
 import tomllib
@@ -12,12 +11,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from master_helpers import vertical
 
 from cosim import scenario as S
 from cosim.assembly import build, straight_length
 from cosim.design import RobotParams
 from cosim.master import InvariantViolation, read_results
-from master_helpers import vertical
 
 ROOT = Path(__file__).resolve().parents[1]
 def cosim(*args: str) -> subprocess.CompletedProcess:
@@ -196,7 +195,7 @@ def test_a_result_that_contradicts_expect_exits_1(tmp_path: Path) -> None:
 
 
 def _replay(log: Path, *args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "can_bus", "replay", str(log), "--scenario", "horizontal", *args],
+    return subprocess.run([sys.executable, "-m", "cosim", "replay", str(log), "--scenario", "horizontal", *args],
                           capture_output=True, text=True, cwd=ROOT)
 
 
@@ -211,7 +210,8 @@ def test_a_replay_that_compared_nothing_exits_1(tmp_path: Path) -> None:
     # feedback there is, but all of it after the replayed 5 ms
     proc = _replay(ROOT / "can_bus" / "examples" / "horizontal_0p5s.log", "--duration", "0.005")
     assert proc.returncode == 1
-    assert "NOTHING COMPARED: none of the log's 441 feedback (TPDO) frames lies in the replayed time range" in proc.stdout
+    assert ("NOTHING COMPARED: none of the log's 441 feedback (TPDO) frames lies in the replayed time range"
+            in proc.stdout)
 
 
 # -- checks that measure what their names say ---------------------------------------------

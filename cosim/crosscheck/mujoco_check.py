@@ -31,6 +31,7 @@ import dataclasses
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -527,8 +528,8 @@ def _quasi_static_record(params: RobotParams, design, mod_N: np.ndarray, mod_F: 
     k, q0, n = design.stiffness, design.preload, params.submodules
     qs = module_forces(params, k, q0, contacts=n, sharing="equal")
     need = {s: friction_needed(params, k, q0, contacts=n, sharing=s) for s in ("equal", "optimal")}
-    out = {"quasi_static": None, "normal_rel_error": None, "traction_total_rel_error": None,
-           "quasi_static_at_mujoco_split": None, "normal_rel_error_at_split": None}
+    out: dict[str, Any] = {"quasi_static": None, "normal_rel_error": None, "traction_total_rel_error": None,
+                           "quasi_static_at_mujoco_split": None, "normal_rel_error_at_split": None}
     if qs is not None:
         out["quasi_static"] = {"sharing": "equal", "normal_N": list(qs.normal), "traction_N": list(qs.traction),
                                "traction_total_N": float(sum(qs.traction)), "unique": qs.unique,

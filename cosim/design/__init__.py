@@ -26,6 +26,6 @@ __all__ = [
     "BendSweep", "ConfigError", "DesignError", "FrictionLimit", "InfeasibleError", "ModuleForces",
     "PAPER_PRELOAD", "ParameterError", "Posture", "PostureError", "RobotParams",
     "SpringCheck", "VerticalDesign", "bend_posture", "bend_sweep", "check_springs",
-    "friction_limit", "module_forces", "paper_springs_limit", "stiffness_from_torque", "straight_link_angles", "straight_posture",
-    "torque_from_stiffness", "vertical_design",
+    "friction_limit", "module_forces", "paper_springs_limit", "stiffness_from_torque", "straight_link_angles",
+    "straight_posture", "torque_from_stiffness", "vertical_design",
 ]

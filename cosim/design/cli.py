@@ -11,7 +11,8 @@ import argparse
 import json
 import math
 import sys
-from typing import Callable
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -19,6 +20,9 @@ from cosim.command import check_output_file
 
 from .config import Settings, build_settings, read_toml
 from .errors import DesignError, InfeasibleError
+
+if TYPE_CHECKING:
+    from .sweep import RcPoint
 
 # (flag, TOML key of [robot], type, help); absent options stay absent (SUPPRESS) so
 # that the TOML file and the defaults show through.
@@ -58,7 +62,7 @@ def _common_parser() -> argparse.ArgumentParser:
 
 
 def _design_option(p: argparse.ArgumentParser | argparse._ArgumentGroup, flag: str,
-                   key: str, help: str, **kw: object) -> None:
+                   key: str, help: str, **kw: Any) -> None:
     kw.setdefault("metavar", "X")
     p.add_argument(flag, dest="design:" + key, default=argparse.SUPPRESS, help=help, **kw)
 
@@ -208,7 +212,7 @@ def _run_bend(ns: argparse.Namespace) -> int:
         plot_bend(sw, ns.plot)
     if ns.rc_plot:
         from .plots import plot_rc_sensitivity
-        plot_rc_sensitivity(rc, s.mu, ns.rc_plot)
+        plot_rc_sensitivity(cast("list[RcPoint]", rc), s.mu, ns.rc_plot)    # computed for rc_plot above
     for w in sw.warnings():
         print(f"warning: {w}", file=sys.stderr)
     if ns.json:
@@ -240,7 +244,7 @@ def _run_bend(ns: argparse.Namespace) -> int:
         if sw.robust_torques is not None:
             print(f"one spring set for all phi in [{lo:g}, {hi:g}] deg: tau = "
                   + ", ".join(f"{t:.4f}" for t in sw.robust_torques) + " N m, k = "
-                  + ", ".join(f"{k * math.pi / 180:.6f}" for k in sw.robust_stiffness)
+                  + ", ".join(f"{k * math.pi / 180:.6f}" for k in cast(np.ndarray, sw.robust_stiffness))
                   + " N m/deg")
     if rc:
         print(f"\nthe selection against the inner-wall radius Rc (0.5 D .. 3 D), mu = {s.mu:g}:")
@@ -264,6 +268,7 @@ def _run_elbow(ns: argparse.Namespace) -> int:
     s = _settings(ns)
     _outputs(ns, "plot")
     k = _given_stiffness(ns)
+    springs: tuple[np.ndarray | tuple[float, ...], tuple[float, ...]]
     if k is not None:
         springs, label = (k, s.preload), "given springs"
     else:
@@ -284,11 +289,11 @@ def _run_elbow(ns: argparse.Namespace) -> int:
           + " N m/deg, q0 = " + ", ".join(f"{math.degrees(q):.1f}" for q in springs[1]) + " deg\n")
     rows = []
     for p in passages:
-        need = p.mu_needed_springs
+        need = cast(np.ndarray, p.mu_needed_springs)     # springs given
         i = int(np.argmax(need))
-        k = ("-",) * 4 if p.passage is None else tuple(p.passage[0] * math.pi / 180)
+        k_star = ("-",) * 4 if p.passage is None else tuple(p.passage[0] * math.pi / 180)
         rows.append([p.direction, "none" if not math.isfinite(need[i]) else float(need[i]),
-                     f"{p.s[i] - p.s[0]:.2f}", "pass" if p.passes() else "stall", *k])
+                     f"{p.s[i] - p.s[0]:.2f}", "pass" if p.passes() else "stall", *k_star])
     print(_table(["elbow", "mu needed", "at travel [m]", "at the wall's mu",
                   "k1*", "k2*", "k3*", "k4*"], rows))
     print("(mu needed: the largest over the passage with the evaluated springs; travel of M1 from the first leg;\n"

@@ -30,14 +30,15 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Collection
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from cosim.suggest import did_you_mean
 
 from .errors import ConfigError, DesignError
-from .params import (DEFAULT_BEND_RADIUS, DEFAULT_MU, DEFAULT_MU_CAP, DEFAULT_SELECT_PHI,
-                     DEFAULT_STEPS, RobotParams)
+from .params import DEFAULT_BEND_RADIUS, DEFAULT_MU, DEFAULT_MU_CAP, DEFAULT_SELECT_PHI, DEFAULT_STEPS, RobotParams
 from .springs import PAPER_PRELOAD
 
 # TOML key -> (RobotParams field, kind of value)
@@ -104,10 +105,10 @@ def _convert(label: str, kind: str, value: object) -> object:
     raise AssertionError(kind)
 
 
-def _unknown(where: str, key: str, known: object) -> ConfigError:
+def _unknown(where: str, key: str, known: Collection[str]) -> ConfigError:
     hint = did_you_mean(key, list(known), n=1, list_when_none=False)
     return ConfigError(f"{where}: unknown key {key!r}{hint}; known keys: "
-                       + ", ".join(sorted(known)))  # type: ignore[arg-type]
+                       + ", ".join(sorted(known)))
 
 
 def read_toml(path: str | Path) -> dict[str, dict[str, object]]:
@@ -149,11 +150,12 @@ def build_settings(file_values: dict[str, dict[str, object]] | None = None,
     for layer in (file_values or {}, cli_values or {}):
         robot.update(layer.get("robot", {}))
         design.update(layer.get("design", {}))
-    kwargs = {ROBOT_KEYS[k][0]: v for k, v in robot.items()}
+    kwargs: dict[str, Any] = {ROBOT_KEYS[k][0]: v for k, v in robot.items()}
     try:
         params = RobotParams(**kwargs)
     except DesignError as exc:
         raise type(exc)(f"{source}: {exc}") from None
     rename = {"inclination_deg": "inclination", "select_phi_deg": "select_phi",
               "preload_deg": "preload"}
-    return Settings(robot=params, **{rename.get(k, k): v for k, v in design.items()})
+    values: dict[str, Any] = {rename.get(k, k): v for k, v in design.items()}
+    return Settings(robot=params, **values)

@@ -26,8 +26,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
+import numpy.typing as npt
 
 from .errors import InfeasibleError, ParameterError, PostureError
 from .geometry import Posture, _build
@@ -73,7 +75,7 @@ class _Track:
         h = self.heading + self.angle
         return p + (u - self.leg - self.arc) * np.array([math.cos(h), math.sin(h)])
 
-    def across(self, u: float, other: "_Track") -> float:
+    def across(self, u: float, other: _Track) -> float:
         """Arc length on this curve at the cross-section of `other`'s arc length u."""
         if u <= other.leg:
             return u
@@ -149,11 +151,11 @@ def elbow_posture(params: RobotParams, bend_radius: float, s: float, *, directio
     n = params.submodules if submodules is None else int(submodules)
     a, b = _tracks(params, bend_radius, DIRECTIONS[direction], leg, side)
     inward = 1.0 if side == "inner" else -1.0         # M1/M3's wall on the left of travel
-    l = params.module_length
+    lm = params.module_length
     m1 = _module(params, a, s, n, inward)
-    u2 = _lead_behind(params, b, m1["ends"][-1], b.across(s - l, a), n, -inward)
+    u2 = _lead_behind(params, b, m1["ends"][-1], b.across(s - lm, a), n, -inward)
     m2 = _module(params, b, u2, n, -inward)
-    u3 = _lead_behind(params, a, m2["ends"][-1], a.across(u2 - l, b), n, inward)
+    u3 = _lead_behind(params, a, m2["ends"][-1], a.across(u2 - lm, b), n, inward)
     m3 = _module(params, a, u3, n, inward)
     mods = [m1, m2, m3]
     if n > 1:
@@ -196,7 +198,10 @@ class ElbowPassage:
 
     def to_dict(self) -> dict:
         per_deg = math.pi / 180
-        fin = (lambda a: [None if not math.isfinite(v) else float(v) for v in np.ravel(a)])
+
+        def fin(a: npt.ArrayLike) -> list[float | None]:
+            return [None if not math.isfinite(v) else float(v) for v in np.ravel(a)]
+
         out = {"case": "elbow passage", "direction": self.direction, "side": self.side,
                "bend_radius_m": self.bend_radius, "mu": self.mu, "pipe_diameter_m": self.params.pipe_diameter,
                "s_m": self.s.tolist(), "in_elbow": self.in_elbow.tolist(),
@@ -204,16 +209,17 @@ class ElbowPassage:
                "torques_Nm": [fin(r) for r in self.torques],
                "sum_abs_torque_Nm": fin(np.abs(self.torques).sum(axis=1)),
                "max_abs_torque_Nm": fin(np.nanmax(np.abs(self.torques), axis=0))}
-        if self.springs is not None:
+        if self.springs is not None:       # set together with mu_needed_springs and holds
+            need, holds = cast(np.ndarray, self.mu_needed_springs), cast(np.ndarray, self.holds)
             out.update({"springs_stiffness_Nm_per_deg": (self.springs[0] * per_deg).tolist(),
                         "springs_preload_deg": np.degrees(self.springs[1]).tolist(),
-                        "mu_needed_springs": fin(self.mu_needed_springs),
-                        "max_mu_needed_springs": _worst(self.mu_needed_springs),
-                        "holds": self.holds.tolist(), "springs_pass": self.passes()})
+                        "mu_needed_springs": fin(need),
+                        "max_mu_needed_springs": _worst(need),
+                        "holds": holds.tolist(), "springs_pass": self.passes()})
         out["passage_springs"] = None if self.passage is None else {
             "stiffness_Nm_per_deg": (self.passage[0] * per_deg).tolist(),
             "preload_deg": np.degrees(self.passage[1]).tolist(),
-            "torques_Nm": self.passage_torques.tolist()}
+            "torques_Nm": cast(np.ndarray, self.passage_torques).tolist()}
         return out
 
     def passes(self) -> bool | None:
@@ -289,7 +295,7 @@ def elbow_passage(params: RobotParams | None = None, mu: float = 0.7, bend_radiu
     for i, (m, b) in enumerate(zip(models, bs)):
         r = spring_lp(m.eq, b, m.contacts, mu)[0]
         if r.ok:
-            torques[i] = sign * r.x[m.eq.tau]
+            torques[i] = sign * cast(np.ndarray, r.x)[m.eq.tau]
     given = need = holds = None
     if springs is not None:
         given = (check_stiffness(springs[0]), np.array(check_preload(springs[1])))

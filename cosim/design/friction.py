@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -123,7 +124,8 @@ def limit_point(params: RobotParams, tau: np.ndarray, contacts: int, inclination
         A = eq.A[:, :eq.tau.start]
         y, *_ = np.linalg.lstsq(A, b - eq.A[:, eq.tau] @ tau, rcond=None)
         return LimitPoint(contacts, None, residual=float(np.abs(A @ y - (b - eq.A[:, eq.tau] @ tau)).max()))
-    F, N = model.module_sums(res.x[eq.F]), model.module_sums(res.x[eq.N])
+    x = cast(np.ndarray, res.x)           # min_feasible_mu returns a feasible LP
+    F, N = model.module_sums(x[eq.F]), model.module_sums(x[eq.N])
     floor = 1e-9 * params.total_mass * params.gravity
     return LimitPoint(contacts, float(mu), tuple(map(float, _ratio(F, N, floor))), tuple(map(float, N)),
                       tuple(map(float, F)), tuple(float(abs(f)) / params.traction_max for f in F))
@@ -156,7 +158,8 @@ def friction_limit(params: RobotParams | None = None, mu: float = 0.7, *,
     eq = model.eq
     floor = 1e-9 * params.total_mass * params.gravity
     if literal.ok:     # else the springs do not hold even with F <= mu_cap N
-        F, N = literal.x[eq.F], literal.x[eq.N]
+        x = cast(np.ndarray, literal.x)
+        F, N = x[eq.F], x[eq.N]
         reading = (float(np.nanmax(_ratio(F, N, floor))),
                    tuple(map(float, _ratio(model.module_sums(F), model.module_sums(N), floor))), tuple(map(float, N)))
     else:

@@ -21,8 +21,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
+import numpy.typing as npt
 
 from .errors import PostureError
 from .params import RobotParams, check_straight_fit
@@ -74,7 +76,7 @@ class Posture:
     def hinge_angles(self) -> np.ndarray:
         return self.joint_angle[self.hinge_index]
 
-    def rotated(self, angle: float) -> "Posture":
+    def rotated(self, angle: float) -> Posture:
         """The same posture rotated by `angle` about the bend centre (a copy)."""
         c, s = math.cos(angle), math.sin(angle)
         rot = np.array([[c, -s], [s, c]])
@@ -95,7 +97,7 @@ class Posture:
             bend_radius=self.bend_radius)
 
 
-def _frozen(a: np.ndarray) -> np.ndarray:
+def _frozen(a: npt.ArrayLike) -> np.ndarray:
     a = np.array(a, dtype=float)
     a.setflags(write=False)
     return a
@@ -130,7 +132,8 @@ def _build(kind: str, params: RobotParams, n: int, modules: list[dict],
     "axis", "contact", "normal", "tangent", and "ends" (n + 1 points: leading end,
     hinges, trailing end). links[k] = (proximal joint point, distal joint point).
     """
-    names, mass, com, axis, bmod = [], [], [], [], []
+    names: list[str] = []
+    mass, com, axis, bmod = [], [], [], []
     jnames, jpoint, jspring = [], [], []
     cbody, cmod, cpt, cnrm, ctan = [], [], [], [], []
     m_sub = params.module_mass / n
@@ -188,19 +191,19 @@ def straight_posture(params: RobotParams, submodules: int = 1) -> Posture:
     one contact at its middle; > 1 splits each module into submodules joined by straight
     (q = 0) hinges, each with its own contact.
     """
-    D, d, L, l = (params.pipe_diameter, params.module_diameter, params.link_length,
-                  params.module_length)
+    D, d, L, lm = (params.pipe_diameter, params.module_diameter, params.link_length,
+                   params.module_length)
     _, theta2 = straight_link_angles(D, d, L)
     n = int(submodules)
     if n < 1:
         raise PostureError(f"submodules must be >= 1, got {submodules!r}")
     drop = L * math.sin(theta2)     # axial length of a link
-    ls = l / n
+    ls = lm / n
     x_axis = [d / 2, D - d / 2, d / 2]
     x_wall = [0.0, D, 0.0]
     inward = [1.0, -1.0, 1.0]
     down = np.array([0.0, -1.0])
-    y_lead = [0.0, -(l + drop), -2 * (l + drop)]
+    y_lead = [0.0, -(lm + drop), -2 * (lm + drop)]
     modules = []
     for i in range(3):
         ys = y_lead[i] - ls * (np.arange(n) + 0.5)
@@ -225,8 +228,8 @@ def bend_geometry(params: RobotParams, bend_radius: float,
     adjacent submodule centres on each (= the fold-hinge angle), the radius of the joint
     points, the angle gamma a link subtends and the robot's total angular span.
     """
-    D, d, L, l = (params.pipe_diameter, params.module_diameter, params.link_length,
-                  params.module_length)
+    D, d, L, lm = (params.pipe_diameter, params.module_diameter, params.link_length,
+                   params.module_length)
     check_straight_fit(D, d, L)
     n = params.submodules if submodules is None else int(submodules)
     if not (math.isfinite(bend_radius) and bend_radius > 0):
@@ -234,7 +237,7 @@ def bend_geometry(params: RobotParams, bend_radius: float,
             f"bend radius Rc (inner-wall radius) must be a finite number > 0, got {bend_radius!r}")
     r_in = bend_radius + d / 2                  # paper: R_cin = Rc + d/2
     r_out = bend_radius + D - d / 2             # paper: R_cout = Rc + D - d/2
-    ls = l / n
+    ls = lm / n
     # Submodules tangent to their circle at their centres: adjacent centres are
     # 2 atan(ls / 2R) apart, which is also the relative rotation at the hinge.
     step_in = 2 * math.atan(ls / (2 * r_in))
@@ -280,7 +283,7 @@ def bend_posture(params: RobotParams, bend_radius: float,
     along the circular pipe are `bend_posture(...).rotated(phi)`.
     """
     g = bend_geometry(params, bend_radius, submodules)
-    n = g["submodules"]
+    n = cast(int, g["submodules"])
     r_c = [g["r_in"], g["r_out"], g["r_in"]]
     step = [g["step_in"], g["step_out"], g["step_in"]]
     rho = [g["rho_in"], g["rho_out"], g["rho_in"]]

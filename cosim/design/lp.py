@@ -19,6 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from .errors import InfeasibleError
 from .statics import Equilibrium
@@ -144,7 +145,7 @@ def _elastic(A_ub: np.ndarray, b_ub: np.ndarray, A_eq: np.ndarray, b_eq: np.ndar
         if status == 0 and fun <= tol * scale:
             out.append((0, z[:nv], 0.0, msg))
         else:
-            out.append((2, None, float("nan"), "infeasible (slack %.3g)" % fun))
+            out.append((2, None, float("nan"), f"infeasible (slack {fun:.3g})"))
     return out
 
 
@@ -317,7 +318,7 @@ def robust_spring_lp(eq: Equilibrium, B: np.ndarray, contacts: Contacts, mu: flo
     return LPResult("optimal", X[0], float(r.fun), r.message), X
 
 
-def passage_spring_lp(eqs: list[Equilibrium], B: np.ndarray, Q: np.ndarray,
+def passage_spring_lp(eqs: list[Equilibrium], B: npt.ArrayLike, Q: npt.ArrayLike,
                       contacts: list[Contacts], mu: float, method: str = "highs"
                       ) -> tuple[np.ndarray, np.ndarray]:
     """One spring set (k, c = k q0) that holds the robot at every posture i.

@@ -20,16 +20,16 @@ class Model:
     contacts: Contacts
 
     @classmethod
-    def of(cls, params: RobotParams, posture: Posture) -> "Model":
+    def of(cls, params: RobotParams, posture: Posture) -> Model:
         return cls(params, posture, assemble(posture),
                    Contacts(posture.contact_module, 3, params.traction_max))
 
     @classmethod
-    def straight(cls, params: RobotParams, submodules: int = 1) -> "Model":
+    def straight(cls, params: RobotParams, submodules: int = 1) -> Model:
         return cls.of(params, straight_posture(params, submodules))
 
     @classmethod
-    def bend(cls, params: RobotParams, bend_radius: float) -> "Model":
+    def bend(cls, params: RobotParams, bend_radius: float) -> Model:
         return cls.of(params, bend_posture(params, bend_radius))
 
     def module_sums(self, values: np.ndarray) -> np.ndarray:

@@ -31,7 +31,7 @@ def printed_equations(params: RobotParams, *, fix_mj2: bool, fix_mj3: bool
     """
     g = params.gravity
     wm, wl = params.module_mass * g, params.link_mass * g
-    l, d, L = params.module_length, params.module_diameter, params.link_length
+    lm, d, L = params.module_length, params.module_diameter, params.link_length
     c = (params.pipe_diameter - d) / L
     th1, th2 = math.pi - math.acos(c), math.acos(c)
     c1, s1, c2, s2 = math.cos(th1), math.sin(th1), math.cos(th2), math.sin(th2)
@@ -39,14 +39,14 @@ def printed_equations(params: RobotParams, *, fix_mj2: bool, fix_mj3: bool
     rows = [
         ([0, 0, 0, 1, -1, 1, 0, 0, 0, 0], 0.0),                                   # f_x
         ([1, 1, 1, 0, 0, 0, 0, 0, 0, 0], 3 * wm + 2 * wl),                        # f_y
-        ([d / 2, 0, 0, l / 2, 0, 0, -1, 0, 0, 0], 0.0),                           # MJ1
+        ([d / 2, 0, 0, lm / 2, 0, 0, -1, 0, 0, 0], 0.0),                          # MJ1
         ([k * L * c1, 0, 0, L * s1, 0, 0, 1, -1, 0, 0],
          k * (wm * L * c1 + wl * L / 2 * c1)),                                    # MJ2
-        (([0, -d / 2, 0, l, -l / 2, 0, 0, 1, -1, 0]) if fix_mj3 else
-         ([0, -d / 2, 0, l - l / 2, 0, 0, 0, 1, -1, 0]), 0.0),                    # MJ3
+        (([0, -d / 2, 0, lm, -lm / 2, 0, 0, 1, -1, 0]) if fix_mj3 else
+         ([0, -d / 2, 0, lm - lm / 2, 0, 0, 0, 1, -1, 0]), 0.0),                  # MJ3
         ([-L * c2, -L * c2, 0, L * s2, -L * s2, 0, 0, 0, 1, -1],
          -(2 * wm + wl) * L * c2 - wl * L / 2 * c2),                              # MJ4
-        ([0, 0, -d / 2, 0, 0, l / 2, 0, 0, 0, -1], 0.0),                          # MJ4'
+        ([0, 0, -d / 2, 0, 0, lm / 2, 0, 0, 0, -1], 0.0),                         # MJ4'
     ]
     return np.array([r for r, _ in rows], float), np.array([b for _, b in rows])
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
@@ -29,7 +29,7 @@ def _save(fig: plt.Figure, path: str | Path) -> Path:
 
 
 def _shade_ranges(ax: plt.Axes, ranges: list[tuple[float, float]], step: float,
-                  **kw: object) -> None:
+                  **kw: Any) -> None:
     for i, (a, b) in enumerate(ranges):
         a, b = math.degrees(a), math.degrees(b) + step
         if i:
@@ -42,7 +42,7 @@ def _shade_ranges(ax: plt.Axes, ranges: list[tuple[float, float]], step: float,
             ax.axvspan(a, b, **kw)
 
 
-def plot_bend(sw: "BendSweep", path: str | Path) -> Path:
+def plot_bend(sw: BendSweep, path: str | Path) -> Path:
     """k_j(phi) with the selection (paper Fig. 9a) and tau_j(phi) underneath."""
     phi = np.degrees(sw.phi)
     step = phi[1] - phi[0]
@@ -127,7 +127,7 @@ def plot_rc_sensitivity(points: list, mu: float, path: str | Path) -> Path:
     return _save(fig, path)
 
 
-def plot_mu_lim(settings: "Settings", fl: "FrictionLimit", path: str | Path,
+def plot_mu_lim(settings: Settings, fl: FrictionLimit, path: str | Path,
                 mu_grid: np.ndarray | None = None) -> Path:
     """Paper Fig. 9b/c idea: bend stiffness for mu and mu_lim; mu_lim versus mu."""
     from .friction import friction_limit

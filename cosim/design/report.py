@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -16,7 +17,6 @@ from .config import Settings
 from .errors import PostureError
 from .friction import friction_limit, paper_springs_limit
 from .geometry import bend_geometry, min_bend_radius
-from .model import Model, straight_gravity
 from .params import RobotParams
 from .sweep import ILL_DEFLECTION, QUADRANTS, bend_sweep, elbow_of, rc_radii
 from .vertical import vertical_design
@@ -100,12 +100,12 @@ def _elbow_section(P: RobotParams, mu: float, rc: float, d) -> list[str]:
     rows, worst = [], {}
     for name in DIRECTIONS:
         ep = elbow_passage(P, mu, rc, direction=name, springs=(d.stiffness, d.preload))
-        need = ep.mu_needed_springs
+        need, holds = cast(np.ndarray, ep.mu_needed_springs), cast(np.ndarray, ep.holds)   # springs given
         i = int(np.argmax(need))
         worst[name] = need[i]
         k = "no single set" if ep.passage is None else ", ".join(_f(v * math.pi / 180, 4) for v in ep.passage[0])
         q0 = "-" if ep.passage is None else ", ".join(f"{math.degrees(v):.0f}" for v in ep.passage[1])
-        rows.append([name, "yes" if ep.holds[0] else "no", "yes" if ep.holds[-1] else "no",
+        rows.append([name, "yes" if holds[0] else "no", "yes" if holds[-1] else "no",
                      "none" if not math.isfinite(need[i]) else _f(float(need[i]), 3),
                      f"{ep.s[i] - ep.s[0]:.2f}" + ("" if ep.in_elbow[i] else " (not in the arc)"), k, q0])
     L += _table(["elbow (M1 leading)", "hold in the first leg", "in the last leg", "largest mu needed",
@@ -200,8 +200,8 @@ def build_report(s: Settings) -> str:
         "quasistatic.md for the two corrections.")
     add(f"- With the published torques fixed, our single-contact equilibrium has no "
         f"solution: the least-squares residual of its 7 equations in the 6 contact forces is "
-        f"{paper_springs_limit(s.robot, s.mu_cap).paper_model.residual:.2e} (N or N m), far above rounding. The published "
-        "torques are not an equilibrium of the Table I robot in the paper's single-contact "
+        f"{paper_springs_limit(s.robot, s.mu_cap).paper_model.residual:.2e} (N or N m), far above rounding. "
+        "The published torques are not an equilibrium of the Table I robot in the paper's single-contact "
         "model.")
     add(f"- When every module sits on F = mu N the LP is linear in the loads, so scaling all "
         f"weights by {scale:.2f} would scale our torques onto the paper's within "
@@ -270,7 +270,7 @@ def build_report(s: Settings) -> str:
             "spring relaxed at that q0 gives. The minimum-torque spring moment changes sign "
             "with phi, which no passive spring can follow.")
     fails = sw.failing_ranges()
-    if fails and len(fails) == 1 and np.all(~sw.holds):
+    if fails and len(fails) == 1 and np.all(~cast(np.ndarray, sw.holds)):
         add("- The selected springs, fixed, admit no equilibrium at any phi of the circle")
     elif fails:
         add(f"- The selected springs, fixed, admit no equilibrium at phi = "
@@ -284,7 +284,7 @@ def build_report(s: Settings) -> str:
         add(f"- One spring set that holds at every phi in [{lo:g}, {hi:g}] deg (smallest "
             "sum |tau|, lp.robust_spring_lp): tau = "
             f"{', '.join(_f(v) for v in sw.robust_torques)} N m, k = "
-            f"{', '.join(_f(v * _PER_DEG, 5) for v in sw.robust_stiffness)} N m/deg with the "
+            f"{', '.join(_f(v * _PER_DEG, 5) for v in cast(np.ndarray, sw.robust_stiffness))} N m/deg with the "
             "relaxed angles above (negative k: those joints need a relaxed angle on the "
             "other side of q, e.g. --preload-deg -90 -90 -90 -90).")
     add("")
@@ -397,7 +397,7 @@ def build_report(s: Settings) -> str:
         "the paper's; the paper's printed equations contain two errors (MJ2 sign, MJ3 typo) "
         "and, corrected, give our values; the published torques are not an equilibrium of "
         "the Table I robot.")
-    if fails and np.all(~sw.holds):
+    if fails and np.all(~cast(np.ndarray, sw.holds)):
         verdict = "a spring set that our model cannot balance at any phi"
     elif fails:
         verdict = f"a spring set that fails at phi = {_ranges_deg(fails)} deg"

@@ -22,6 +22,8 @@ M1/M3 onto their wall; J2/J3 open the zig-zag at M2. PAPER_PRELOAD is that conve
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
+from typing import Any, cast
 
 import numpy as np
 
@@ -38,19 +40,19 @@ def check_preload(preload: object | None) -> tuple[float, float, float, float]:
     if preload is None:
         return PAPER_PRELOAD
     try:
-        q0 = tuple(float(v) for v in preload)  # type: ignore[union-attr]
+        q0 = tuple(float(v) for v in cast("Iterable[Any]", preload))  # non-iterables: TypeError
     except (TypeError, ValueError):
         raise ParameterError(f"preload must be 4 angles, got {preload!r}") from None
     if len(q0) != 4 or not all(math.isfinite(v) and abs(v) <= math.pi for v in q0):
         raise ParameterError("preload must be 4 relaxed joint angles within +-180 deg (J1..J4), got "
                              + ", ".join(f"{math.degrees(v):g}" for v in q0) + " deg")
-    return q0  # type: ignore[return-value]
+    return q0
 
 
 def check_stiffness(stiffness: object) -> np.ndarray:
     """Validate 4 torsion-spring stiffnesses (N m/rad): finite and >= 0."""
     try:
-        k = np.array([float(v) for v in stiffness], dtype=float)  # type: ignore[union-attr]
+        k = np.array([float(v) for v in cast("Iterable[Any]", stiffness)], dtype=float)
     except (TypeError, ValueError):
         raise ParameterError(f"stiffness must be 4 values (J1..J4), got {stiffness!r}") from None
     if k.shape != (4,) or not np.all(np.isfinite(k)) or np.any(k < 0):

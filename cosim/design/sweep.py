@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -19,7 +20,6 @@ from .lp import fixed_spring_lp, robust_spring_lp, spring_lp
 from .model import Model, bend_gravity
 from .params import DEFAULT_BEND_RADIUS, DEFAULT_SELECT_PHI, DEFAULT_STEPS, RobotParams, check_mu
 from .springs import check_preload, stiffness_from_torque, torque_from_stiffness
-
 
 # The quadrants of the circular pipe as 90 deg elbows (the robot travels counter-
 # clockwise, M1 leading, on the inner wall of a left turn): at phi = 0 it climbs, at 90
@@ -220,7 +220,7 @@ def bend_sweep(params: RobotParams | None = None, mu: float = 0.7,
         holds = np.array([r.ok for r in fixed_spring_lp(eq, B, tau_sel, model.contacts, mu)])
         res, _ = robust_spring_lp(eq, B[inside], model.contacts, mu, method=method)
         if res.ok:
-            robust = res.x[eq.tau]
+            robust = cast(np.ndarray, res.x)[eq.tau]
             robust_k = stiffness_from_torque(robust, q, q0)
     return BendSweep(
         params=params, mu=mu, bend_radius=float(bend_radius), phi=phi,

@@ -3,8 +3,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
+import numpy.typing as npt
 
 from .errors import InfeasibleError, ParameterError
 from .geometry import straight_link_angles
@@ -16,11 +18,11 @@ from .springs import check_preload, check_stiffness, stiffness_from_torque, torq
 VERTICAL = math.pi / 2
 
 
-def _deg(values: object) -> list[float]:
+def _deg(values: npt.ArrayLike) -> list[float]:
     return [math.degrees(v) for v in np.ravel(values)]
 
 
-def _floats(values: object) -> list[float]:
+def _floats(values: npt.ArrayLike) -> list[float]:
     return [float(v) for v in np.ravel(values)]
 
 
@@ -118,7 +120,7 @@ def vertical_design(params: RobotParams | None = None, mu: float = 0.7, *,
             f"drive limit {params.traction_max:g} N per module, {sharing} traction sharing "
             f"({res.status}); "
             f"the robot weighs {params.total_mass * params.gravity:.3f} N")
-    return _design_record(model, res.x, mu, inclination, q0, sharing)
+    return _design_record(model, cast(np.ndarray, res.x), mu, inclination, q0, sharing)
 
 
 def _design_record(model: Model, x: np.ndarray, mu: float, inclination: float,
@@ -230,7 +232,7 @@ def check_springs(params: RobotParams | None, mu: float, stiffness: object, *,
         raise InfeasibleError(
             f"the robot slips: with these springs no equilibrium exists at mu = {mu:g} "
             f"with {sharing} traction sharing ({res.status}); {hint}")
-    x = res.x
+    x = cast(np.ndarray, res.x)
     return SpringCheck(mu=mu, joint_torques=tuple(map(float, tau)),
                        contact_names=_contact_names(model),
                        normal_forces=tuple(map(float, x[model.eq.N])),
@@ -266,7 +268,8 @@ def module_forces(params: RobotParams, stiffness: object, preload: object | None
             for obj in ("feasibility", "max_normal")]
     if not all(r.ok for r in lows):
         return None
-    N, F = (np.array([model.module_sums(r.x[sl]) for r in lows]) for sl in (model.eq.N, model.eq.F))
+    N, F = (np.array([model.module_sums(cast(np.ndarray, r.x)[sl]) for r in lows])
+            for sl in (model.eq.N, model.eq.F))
     scale = 1e-6 * (1.0 + np.abs(N).max())
     unique = bool(np.abs(N[0] - N[1]).max() <= scale and np.abs(F[0] - F[1]).max() <= scale)
     return ModuleForces(normal=tuple(map(float, N[0])), traction=tuple(map(float, F[0])),

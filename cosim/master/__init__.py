@@ -39,8 +39,15 @@ Example (a drive pushing a Python load, a host setting the speed at 100 Hz):
 """
 from .component import Component, Port, as_component, as_port
 from .connections import Connection, Wiring, parse_connection, split_name
-from .errors import (ComponentError, ConfigurationError, CosimError, DiskFullError, FMUTerminated,
-                     InvariantViolation, NonFiniteOutputError)
+from .errors import (
+                     ComponentError,
+                     ConfigurationError,
+                     CosimError,
+                     DiskFullError,
+                     FMUTerminated,
+                     InvariantViolation,
+                     NonFiniteOutputError,
+)
 from .fmu import FMUComponent
 from .host import HostController, SignalView
 from .master import Master, MasterState, RunResult
@@ -50,7 +57,8 @@ from .simtime import format_ns, ns_to_s, seconds_to_ns
 from .stepcontrol import StepControl
 
 __all__ = [
-    "ComponentError", "Component", "DiskFullError", "FMUTerminated", "Terminated", "iter_results", "results_info", "write_json", "as_component", "as_port", "ConfigurationError", "Connection", "CosimError", "FMUComponent",
+    "ComponentError", "Component", "DiskFullError", "FMUTerminated", "Terminated", "iter_results", "results_info",
+    "write_json", "as_component", "as_port", "ConfigurationError", "Connection", "CosimError", "FMUComponent",
     "HostController", "InvariantViolation", "Master", "MasterState", "NonFiniteOutputError", "Port", "ResultWriter",
     "RunResult", "SignalView", "StepControl", "Wiring", "format_ns", "ns_to_s", "parse_connection",
     "read_results", "read_units", "seconds_to_ns", "split_name", "versions",

@@ -60,7 +60,7 @@ def library():
 class BatchMemberError(Exception):
     """A member of a batch failed; `index` is its component index in the master."""
 
-    def __init__(self, index: int, error: BaseException):
+    def __init__(self, index: int, error: Exception):
         super().__init__(str(error))
         self.index, self.error = index, error
 

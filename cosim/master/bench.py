@@ -25,6 +25,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from fmpy import extract, read_model_description
@@ -121,7 +122,7 @@ def measure(fmu: str | Path = DEFAULT_FMU, steps: int = 20_000, repeats: int = 7
         if gc_was:
             gc.enable()
         shutil.rmtree(tmp, ignore_errors=True)
-    out = {"fmu": fmu.name, "steps": steps, "repeats": repeats, "n_fmus_master": n_fmus, "h_ns": h_ns,
+    out: dict[str, Any] = {"fmu": fmu.name, "steps": steps, "repeats": repeats, "n_fmus_master": n_fmus, "h_ns": h_ns,
            "python": sys.version.split()[0]}
     for k, v in runs.items():
         out[k] = {"median_us": statistics.median(v), "min_us": min(v), "max_us": max(v)}

@@ -199,12 +199,8 @@ class _Adapted(Component):
     def __init__(self, obj: Any):
         super().__init__(obj.name, [as_port(p) for p in obj.inputs], [as_port(p) for p in obj.outputs])
         self.wrapped = obj
-        self.setup = obj.setup
-        self.set_inputs = obj.set_inputs
-        self.step = obj.step
-        self.get_outputs = obj.get_outputs
-        self.set_state = obj.set_state
-        self.terminate = obj.terminate
+        for method in ("setup", "set_inputs", "step", "get_outputs", "set_state", "terminate"):
+            setattr(self, method, getattr(obj, method))
         for optional in ("bind", "close", "free_state", "diagnostics"):
             if callable(getattr(obj, optional, None)):
                 setattr(self, optional, getattr(obj, optional))
@@ -214,7 +210,7 @@ class _Adapted(Component):
     def setup(self, start_time_ns: int) -> None: ...
     def set_inputs(self, values: np.ndarray) -> None: ...
     def step(self, t_ns: int, h_ns: int) -> None: ...
-    def get_outputs(self) -> np.ndarray: ...
+    def get_outputs(self) -> np.ndarray: raise NotImplementedError
     def set_state(self, state: Any) -> None: ...
     def terminate(self) -> None: ...
 

@@ -19,6 +19,7 @@ import numpy as np
 from .component import Component, Port, as_component, check_value
 from .errors import ConfigurationError, did_you_mean
 
+
 @dataclass(frozen=True)
 class Connection:
     """An output feeding an input, both written 'component.port'."""

@@ -25,8 +25,15 @@ from typing import Any
 import numpy as np
 from fmpy import calloc, extract, free, read_model_description
 from fmpy.fmi1 import FMICallException, printLogMessage
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2False, fmi2ValueReference)
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+    fmi2False,
+    fmi2ValueReference,
+)
 
 from .component import PORT_TYPES, Component, Port, check_value
 from .errors import ComponentError, ConfigurationError, FMUTerminated, StepDiscarded, did_you_mean
@@ -38,7 +45,7 @@ _STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
 # FMPy's native logger proxy (it formats the variadic message) keeps ONE Python logger
 # for the whole process, so every instance logs through this dispatcher, which routes
 # on componentEnvironment; unknown environments (plain FMPy instances) print as FMPy does.
-_LOG_SINKS: dict[int, "deque[tuple[int, str, str]]"] = {}
+_LOG_SINKS: dict[int, deque[tuple[int, str, str]]] = {}
 _ENV_IDS = itertools.count(1)
 
 
@@ -266,7 +273,7 @@ class FMUComponent(Component):
         self._u_ptr = self._u.ctypes.data_as(_P_DOUBLE)
         self._y_ptr = self._y.ctypes.data_as(_P_DOUBLE)
         self._u_bound: np.ndarray | None = None
-        self._u_bound_ptr = None
+        self._u_bound_ptr: Any = None      # a ctypes pointer to the bound inputs
         # what get_outputs returns (own buffer, or the bound one)
         self._y_out = self._y if self.batchable else np.zeros(len(self.outputs))
         self._y_out_ptr = self._y_ptr
@@ -281,8 +288,9 @@ class FMUComponent(Component):
         for f in (self._set_real, self._get_real, self._do_step):
             f.argtypes = None
             f.restype = c_int
-        if not self.batchable:
-            self.set_inputs, self.get_outputs = self._set_inputs_typed, self._get_outputs_typed
+        if not self.batchable:   # typed ports: the other methods, chosen once
+            self.set_inputs = self._set_inputs_typed  # type: ignore[method-assign]
+            self.get_outputs = self._get_outputs_typed  # type: ignore[method-assign]
 
     # -- parameters ---------------------------------------------------------------------
     def _check_parameters(self, params: dict[str, Any]) -> dict[str, Any]:
@@ -412,7 +420,7 @@ class FMUComponent(Component):
         nothing; a listed one without a dependencies attribute depends on every input."""
         position = {id(v): j for j, v in enumerate(ins)}
         listed = {id(u.variable): u.dependencies for u in self.model_description.initialUnknowns}
-        deps = []
+        deps: list[tuple[int, ...]] = []
         for v in outs:
             if id(v) not in listed:
                 deps.append(())

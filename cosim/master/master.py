@@ -40,8 +40,16 @@ import numpy as np
 from .batch import BatchMemberError
 from .component import Component
 from .connections import Wiring
-from .errors import (ComponentError, ConfigurationError, CosimError, DiskFullError, FMUTerminated,
-                     InvariantViolation, NonFiniteOutputError, did_you_mean)
+from .errors import (
+    ComponentError,
+    ConfigurationError,
+    CosimError,
+    DiskFullError,
+    FMUTerminated,
+    InvariantViolation,
+    NonFiniteOutputError,
+    did_you_mean,
+)
 from .host import HostController, HostFunction, SignalView
 from .results import FLUSH_S, STATUS_RESERVE, ResultWriter, disk_full, read_results, versions, write_json
 from .signals import Terminated, deferred, terminate_raises
@@ -49,6 +57,7 @@ from .simtime import format_ns
 from .stepcontrol import StepControl
 
 ORDERS = ("jacobi", "gauss-seidel")
+_NEVER = 2**62   # a time no run reaches (ns): when there is no host
 _add_reduce = np.add.reduce
 
 
@@ -78,7 +87,10 @@ class RunResult:
     def data(self) -> dict[str, np.ndarray]:
         """The recorded arrays (as read_results returns them): from the run's results.h5
         when it had an output directory (read on each access), else kept in memory."""
-        return self._memory if self._memory is not None else read_results(self.out_dir)
+        if self._memory is not None:
+            return self._memory
+        assert self.out_dir is not None   # a run without an output directory keeps its rows in memory
+        return read_results(self.out_dir)
 
     @property
     def real_time_factor(self) -> float:
@@ -92,9 +104,9 @@ class MasterState:
 
     time_ns: int
     signals: np.ndarray
-    host_next_ns: int | None
+    host_next_ns: int
     host_last_ns: int | None
-    h_ns: int | None
+    h_ns: int
     components: list[Any]
 
 
@@ -158,7 +170,8 @@ class Master:
                 missing = [n for n in names if n not in gs]
                 raise ConfigurationError(
                     [f"gauss_seidel_order: unknown component '{n}'" + did_you_mean(n, names, "component") for n in bad]
-                    + ([f"gauss_seidel_order must list every component once; missing {missing}"] if missing or not bad else []))
+                    + ([f"gauss_seidel_order must list every component once; missing {missing}"]
+                       if missing or not bad else []))
             self._sequence = [names.index(n) for n in gs]
         else:
             self._sequence = list(range(len(self.components)))
@@ -170,7 +183,8 @@ class Master:
             if no_rollback:
                 raise ConfigurationError(f"step control needs get/set state, which {', '.join(no_rollback)} cannot do")
             if self._fixed_step:
-                raise ConfigurationError(f"step control varies the communication step, which {', '.join(self._fixed_step)}"
+                raise ConfigurationError(f"step control varies the communication step, which "
+                                         f"{', '.join(self._fixed_step)}"
                                          " cannot take (canHandleVariableCommunicationStepSize=\"false\"): run without "
                                          "step control")
             step_control.validate(self.wiring.output_index, step_ns)
@@ -201,14 +215,14 @@ class Master:
         self._ended: FMUTerminated | None = None
         self._t0 = 0
         self._t = 0
-        self._h_ctrl: int | None = None
-        self._host_next: int | None = None
+        self._h_ctrl = 0                  # the step control's next step
+        self._host_next = _NEVER          # when the host runs next
         self._host_last: int | None = None
         self._initialized = False
         self._saved: list[Any] | None = None
         self._saved_signals = np.empty_like(self._signals)
         self.steps = self.rejected_steps = self.component_steps = 0
-        self._rec_y = self._rec_u = None
+        self._rec_y = self._rec_u = np.empty(0, dtype=np.intp)   # the recorded outputs and inputs
 
     # -- introspection ------------------------------------------------------------------
     @property
@@ -265,8 +279,8 @@ class Master:
             self._initializing(i, start_time_ns, c.exit_initialization)
             self._initializing(i, start_time_ns, self._read_outputs, i)
         self._t0 = self._t = start_time_ns
-        self._h_ctrl = self.step_control.first_step_ns if self.step_control else None
-        self._host_next = start_time_ns if self._host is not None else None
+        self._h_ctrl = self.step_control.first_step_ns if self.step_control else 0
+        self._host_next = start_time_ns if self._host is not None else _NEVER
         self._host_last = None
         self._ended = None
         self.steps = self.rejected_steps = self.component_steps = 0
@@ -354,7 +368,7 @@ class Master:
             except Exception:
                 pass
 
-    def __enter__(self) -> "Master":
+    def __enter__(self) -> Master:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -411,7 +425,7 @@ class Master:
                 sig.take(self._src_all, out=self._U, mode="wrap")
                 if row is not None:
                     self._fill_row(row, outputs=True)
-                for i, set_inputs, step, get_outputs, u, y, _ in self._plan:
+                for i, set_inputs, step, get_outputs, u, y, _ in self._plan:  # noqa: B007 (i: see except)
                     set_inputs(u)
                     step(t, h)
                     out = get_outputs()
@@ -420,7 +434,7 @@ class Master:
             else:
                 if row is not None:
                     sig.take(self._rec_y, out=row[:len(self._rec_y)], mode="wrap")
-                for i, set_inputs, step, get_outputs, u, y, src in self._plan:
+                for i, set_inputs, step, get_outputs, u, y, src in self._plan:  # noqa: B007 (i: see except)
                     sig.take(src, out=u, mode="wrap")
                     set_inputs(u)
                     step(t, h)
@@ -462,7 +476,8 @@ class Master:
         lib = library()
         if lib is None:
             return plan
-        out, run = [], []
+        out: list = []
+        run: list = []
         empty = np.empty(0)
         empty_src = np.empty(0, dtype=np.intp)
 
@@ -505,7 +520,7 @@ class Master:
             raise ConfigurationError(f"stop time {stop_ns} ns is before the current time {self._t} ns")
         self._check_on_grid(stop_ns)
         if self.step_control is not None:
-            self._loop_controlled(stop_ns, writer, record_every, progress)
+            self._loop_controlled(self.step_control, stop_ns, writer, record_every, progress)
             return
         h, t0 = self.step_ns, self._t0
         host = self._host
@@ -540,9 +555,8 @@ class Master:
                 f"(canHandleVariableCommunicationStepSize=\"false\"): stop at {below / 1e9:.9g} s or "
                 f"{(below + h) / 1e9:.9g} s")
 
-    def _loop_controlled(self, stop_ns: int, writer: ResultWriter | None, record_every: int,
+    def _loop_controlled(self, sc: StepControl, stop_ns: int, writer: ResultWriter | None, record_every: int,
                          progress: Callable[[int], None] | None) -> None:
-        sc = self.step_control
         comps = self.components
         ncol = 0 if writer is None else len(writer.columns)
         rows = [np.empty(ncol), np.empty(ncol)]
@@ -552,7 +566,7 @@ class Master:
             t = self._t
             if self._host is not None and t >= self._host_next and t != self._host_last:
                 self._call_host(t)
-            end = stop_ns if self._host_next is None or self._host_period is None else min(stop_ns, self._host_next)
+            end = stop_ns if self._host_period is None else min(stop_ns, self._host_next)
             planned = self._h_ctrl
             h = sc.fit(planned, end - t)
             if h < 2:  # too short to halve: take it as it is
@@ -566,7 +580,7 @@ class Master:
             coarse, failure = None, None
             try:
                 self._step(t, h, None)
-                coarse = self._signals[sc._index]
+                coarse = self._signals[sc.signal_index]
             except ComponentError as e:
                 failure = e
             self._restore_saved()
@@ -585,7 +599,9 @@ class Master:
                     raise
                 failure = e
             # A failed coarse step counts as an infinite error; at h_min the halves stand.
-            err = sc.error(self._signals[sc._index], coarse) if failure is None else math.inf
+            # (no failure means the coarse step gave its outputs)
+            err = sc.error(self._signals[sc.signal_index], coarse) if failure is None and coarse is not None \
+                else math.inf
             accepted = err <= 1.0 or h <= sc.h_min_ns
             if accepted:
                 if writer is not None:
@@ -604,6 +620,7 @@ class Master:
             self._h_ctrl = sc.next_step(h, planned, err, accepted)
 
     def _restore_saved(self) -> None:
+        assert self._saved is not None   # the controlled loop saved every state before the step
         for c, s in zip(self.components, self._saved):
             c.set_state(s)
         np.copyto(self._signals, self._saved_signals)
@@ -621,6 +638,7 @@ class Master:
     def _call_host(self, t: int) -> None:
         self._host_last = t
         self._host_next = t + self._host_period if self._host_period is not None else t + 1
+        assert self._host is not None   # called only when there is a host
         try:
             setpoints = self._host(t, self.outputs)
         except CosimError:
@@ -753,7 +771,8 @@ class Master:
         the error propagates; a full disk raises DiskFullError.
         """
         if not isinstance(stop_time_ns, int) or stop_time_ns < start_time_ns:
-            raise ConfigurationError(f"stop time must be an integer number of ns >= the start time, got {stop_time_ns!r}")
+            raise ConfigurationError(f"stop time must be an integer number of ns >= the start time, "
+                                     f"got {stop_time_ns!r}")
         if not isinstance(record_every, int) or record_every < 1:
             raise ConfigurationError(f"record_every must be a positive integer, got {record_every!r}")
         columns, units = self.record_columns(record)
@@ -773,7 +792,8 @@ class Master:
                               csv_note=f"recorded every {step_s:g} s of simulated time")
         notify, bar, shown = self._progress(start_time_ns, stop_time_ns, progress, progress_interval_ns, tqdm)
         wall0 = time.perf_counter()
-        status, error = "failed", None
+        status = "failed"
+        error: BaseException | None = None
         try:
             with terminate_raises():
                 self.initialize(start_time_ns)
@@ -813,6 +833,7 @@ class Master:
         """An FMU asked to end in the step from t to t + h: the run ends at its last
         successful time (within the step), with its outputs read there; the others keep
         the outputs they last gave."""
+        assert ended.step_ns is not None   # _step sets it before it lets the exception through
         t, h = ended.step_ns
         t_end = t + h if ended.time_s is None else min(max(round(ended.time_s * 1e9), t), t + h)
         try:
@@ -857,7 +878,7 @@ class Master:
                     "component": getattr(error, "component", None),
                     "error_time_s": getattr(error, "time_s", None),
                     **({"ended_by": {"component": self._ended.component, "time_s": self._ended.time_s,
-                                     "reason": str(self._ended)}} if status == "terminated" else {}),
+                                     "reason": str(self._ended)}} if self._ended is not None else {}),
                     **({"invariant": error.as_dict()} if isinstance(error, InvariantViolation) else {}),
                     "time_s": format_ns(self._t), "last_row_s": None if last is None else format_ns(last),
                     "steps": self.steps, "rejected_steps": self.rejected_steps,

@@ -27,7 +27,6 @@ from __future__ import annotations
 import csv as _csv
 import errno
 import json
-import math
 import os
 import platform
 import sys
@@ -35,7 +34,7 @@ import time
 from collections.abc import Iterator, Mapping, Sequence
 from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 import numpy as np
 
@@ -95,18 +94,19 @@ class ResultWriter:
         self._memory: list[tuple[np.ndarray, np.ndarray]] = []
         self._last: tuple[int, np.ndarray] | None = None   # the last row flushed, for the CSV's end
         self._csv_last = -1                # index of the last row in the CSV
-        self._h5 = self._csv = None
+        self._h5: Any = None               # the h5py File while open
+        self._csv: TextIO | None = None
         self._closed = self._broken = False
         self._deadline = time.monotonic() + flush_s
         if self.out_dir is not None:
-            self._open(csv, csv_note)
+            self._open(self.out_dir, csv, csv_note)
 
-    def _open(self, csv: bool, note: str) -> None:
+    def _open(self, out_dir: Path, csv: bool, note: str) -> None:
         import h5py
 
-        self.out_dir.mkdir(parents=True, exist_ok=True)
+        out_dir.mkdir(parents=True, exist_ok=True)
         n = len(self.columns)
-        f = h5py.File(self.out_dir / H5_NAME, "w", libver="latest")
+        f = h5py.File(out_dir / H5_NAME, "w", libver="latest")
         chunk = max(1, min(len(self._t), (1 << 18) // max(8 * n, 1)))    # chunks of about 256 KiB
         self._ds_t = f.create_dataset("time_ns", (0,), maxshape=(None,), dtype="i8", chunks=(4096,))
         self._ds_s = f.create_dataset("time_s", (0,), maxshape=(None,), dtype="f8", chunks=(4096,))
@@ -117,14 +117,14 @@ class ResultWriter:
         f.swmr_mode = True                 # from here on the file stays readable, even cut off
         self._h5 = f
         if csv:
-            self._csv = open(self.out_dir / CSV_NAME, "w", newline="", encoding="ascii")
+            self._csv = out = open(out_dir / CSV_NAME, "w", newline="", encoding="ascii")
             every = "every recorded row" if self.csv_every == 1 else f"every {self.csv_every}th recorded row"
-            self._csv.write(f"# {every} of {H5_NAME} (and the last){'; ' + note if note else ''}\n")
-            self._csv.write(",".join(["time_s [s]", *(f"{c} [{u or '1'}]" for c, u in
-                                                      zip(self.columns, self.units))]) + "\n")
-            self._csv.flush()
-        elif (self.out_dir / CSV_NAME).exists():
-            (self.out_dir / CSV_NAME).unlink()  # never leave a stale file of another run
+            out.write(f"# {every} of {H5_NAME} (and the last){'; ' + note if note else ''}\n")
+            out.write(",".join(["time_s [s]", *(f"{c} [{u or '1'}]" for c, u in
+                                                zip(self.columns, self.units))]) + "\n")
+            out.flush()
+        elif (out_dir / CSV_NAME).exists():
+            (out_dir / CSV_NAME).unlink()  # never leave a stale file of another run
 
     # -- writing ------------------------------------------------------------------------
     def next_row(self) -> np.ndarray:
@@ -182,7 +182,7 @@ class ResultWriter:
             self._written = n1
             self._last = (int(t[-1]), v[-1].copy())
             if self._csv is not None:
-                self._write_csv(t, v, n0)
+                self._write_csv(self._csv, t, v, n0)
         except BaseException:
             self._broken = True            # a full disk: nothing more goes in
             raise
@@ -192,6 +192,7 @@ class ResultWriter:
         for the file's own bookkeeping: HDF5 must never see a write fail, because a file it
         could not write is left unclosable (and the library crashes at exit)."""
         need = rows * 8 * (len(self.columns) + 2) + SPACE_MARGIN
+        assert self.out_dir is not None   # only a writer with files checks the disk
         st = os.statvfs(self.out_dir)
         room = st.f_bavail * st.f_frsize
         limit = resource.getrlimit(resource.RLIMIT_FSIZE)[0] if resource is not None else -1
@@ -201,16 +202,16 @@ class ResultWriter:
             raise OSError(errno.ENOSPC, f"no space left for the results in {self.out_dir}: {room} bytes free, "
                                         f"{need} needed for the next {rows} rows")
 
-    def _write_csv(self, t: np.ndarray, v: np.ndarray, first: int) -> None:
+    def _write_csv(self, out: TextIO, t: np.ndarray, v: np.ndarray, first: int) -> None:
         idx = np.flatnonzero((np.arange(first, first + len(t)) % self.csv_every) == 0)
         if idx.size:
-            self._csv.write("".join(_csv_line(int(t[i]), v[i]) for i in idx))
+            out.write("".join(_csv_line(int(t[i]), v[i]) for i in idx))
             self._csv_last = first + int(idx[-1])
-        self._csv.flush()
+        out.flush()
 
     def data(self) -> dict[str, np.ndarray]:
         """Everything committed so far: time_ns, time_s and one array per column."""
-        if self._h5 is not None or self.out_dir is not None:
+        if self.out_dir is not None:
             self.flush()
             return read_results(self.out_dir / H5_NAME)
         parts = self._memory + ([(self._t[:self._pos], self._v[:self._pos])] if self._pos else [])

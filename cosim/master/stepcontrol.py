@@ -43,9 +43,9 @@ class StepControl:
     grow_max: float = 2.0
     shrink_min: float = 0.2
     atol_default: float = 1e-6
-    #: filled in by the master: indices into its signal vector and the tolerance arrays
-    _index: np.ndarray = field(default=None, init=False, repr=False)
-    _atol: np.ndarray = field(default=None, init=False, repr=False)
+    #: filled in by validate: indices into the master's signal vector and the tolerances
+    _index: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.intp), init=False, repr=False)
+    _atol: np.ndarray = field(default_factory=lambda: np.empty(0), init=False, repr=False)
     _h_start: int = field(default=0, init=False, repr=False)
 
     def validate(self, output_index: Mapping[str, int], step_ns: int) -> None:
@@ -86,6 +86,11 @@ class StepControl:
         if self.h_start_ns is not None and (not isinstance(self.h_start_ns, int) or self.h_start_ns <= 0):
             raise ConfigurationError(f"step control: h_start_ns must be a positive integer, got {self.h_start_ns!r}")
         self._h_start = self.clamp(step_ns if self.h_start_ns is None else self.h_start_ns)
+
+    @property
+    def signal_index(self) -> np.ndarray:
+        """Where the error-controlled outputs sit in the master's signal vector."""
+        return self._index
 
     @property
     def first_step_ns(self) -> int:

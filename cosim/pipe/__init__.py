@@ -18,9 +18,20 @@ Python API (SI units, radians; degrees only in names ending in _deg):
 
 Benchmark of the query: python -m cosim.pipe.bench
 """
-from .builders import (DEFAULT_DIAMETER, DEFAULT_INNER_WALL_RADIUS, DEFAULT_MU, GLOSSY_MU,
-                       default_bend_radius, elbow45, elbow90_h2v, elbow90_v2h, elbow_network,
-                       reducer_network, straight_pipe, straight_vertical)
+from .builders import (
+    DEFAULT_DIAMETER,
+    DEFAULT_INNER_WALL_RADIUS,
+    DEFAULT_MU,
+    GLOSSY_MU,
+    default_bend_radius,
+    elbow45,
+    elbow90_h2v,
+    elbow90_v2h,
+    elbow_network,
+    reducer_network,
+    straight_pipe,
+    straight_vertical,
+)
 from .errors import PipeSpecError
 from .network import DIAMETER_TOLERANCE, Bounds, Network, PlacedSegment
 from .segments import Cone, Elbow, Reducer, Segment, Straight

@@ -18,7 +18,7 @@ from .segments import Elbow, Straight
 
 def serpentine(turns: int = 50) -> Network:
     """A long network (2 * turns segments) where the warm-start window matters."""
-    segs = []
+    segs: list[Straight | Elbow] = []
     for i in range(turns):
         segs += [Straight(0.3, 0.075, 0.7), Elbow((-1) ** i * np.pi / 2, 0.1, 0.075, 0.7)]
     return Network(segs)

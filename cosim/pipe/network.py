@@ -8,8 +8,9 @@ arc length s (m) in, points/vectors as (..., 2) arrays out.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
-from typing import Iterator, NamedTuple, Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -211,6 +212,7 @@ class Network:
         for ps in self.placed:
             seg = ps.segment
             if isinstance(seg, Elbow):
+                assert ps.centre is not None   # every placed elbow has its centre
                 c = complex(*ps.centre)
                 a0 = math.atan2(ps.start[1] - c.imag, ps.start[0] - c.real)
                 a1 = a0 + seg.angle

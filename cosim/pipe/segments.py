@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import ClassVar, Union
+from typing import ClassVar
 
 from .errors import PipeSpecError
 
@@ -144,4 +144,4 @@ class Elbow(_ConstantDiameter):
         return self.bend_radius - self.diameter / 2
 
 
-Segment = Union[Straight, Cone, Elbow]
+Segment = Straight | Cone | Elbow

@@ -36,8 +36,9 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 from cosim.suggest import did_you_mean
 
@@ -115,6 +116,7 @@ def _segment(where: str, table: object, defaults: Mapping[str, float]) -> Segmen
         if "bend_radius" in values and "inner_wall_radius" in values:
             raise PipeSpecError(f"{where}: give either bend_radius (centre-line radius Rc) or "
                                 f"inner_wall_radius (Rc - D/2), not both")
+        required: tuple[str, ...]
         if "bend_radius" not in values and "inner_wall_radius" in values:
             required = ("angle_deg", "inner_wall_radius", "diameter", "mu")
         else:

@@ -21,7 +21,6 @@ at all of them.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -73,7 +72,7 @@ class WallQuery:
 class WallTables:
     """Per-segment constants of the three curves, laid out for gathering by index."""
 
-    def __init__(self, net: "Network") -> None:
+    def __init__(self, net: Network) -> None:
         m = len(net.segments)
         isarc, sgn, rc, length = net._isarc, net._sgn, net._rc, net._len
         t0 = np.exp(1j * net._th0)

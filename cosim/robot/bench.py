@@ -8,8 +8,6 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
-
 from cosim.design import RobotParams, vertical_design
 
 from .component import RobotComponent
@@ -60,7 +58,8 @@ def bench(kinds: str = "foldable", n: int = 3000, dyn: DynamicsParams | None = N
 
 def main() -> None:
     for kinds in ("foldable", "rigid"):
-        print(f"{kinds} modules ({'11 bodies, 13 DOF, 9' if kinds == 'foldable' else '5 bodies, 7 DOF, 3'} contacts x 2 walls), 1 ms steps:")
+        size = "11 bodies, 13 DOF, 9" if kinds == "foldable" else "5 bodies, 7 DOF, 3"
+        print(f"{kinds} modules ({size} contacts x 2 walls), 1 ms steps:")
         for k, v in bench(kinds).items():
             print(f"  {k:32s} {v['us_per_step']:7.2f} us/step   {v['real_time_factor']:7.1f} x real time")
 

@@ -58,9 +58,16 @@ class Layout:
 
     @classmethod
     def build(cls, kinds: object = "foldable", submodules: int = 3, rigid_contacts: int = 1,
-              substeps: int = 10, submodule_contacts: int = 1) -> "Layout":
+              substeps: int = 10, submodule_contacts: int = 1) -> Layout:
         ks = check_kinds(kinds)
-        names, bmod, jnames, jmod, cnames, cbody, cfrac, cmod = ([] for _ in range(8))
+        names: list[str] = []
+        jnames: list[str] = []
+        cnames: list[str] = []
+        bmod: list[int] = []
+        jmod: list[int] = []
+        cbody: list[int] = []
+        cmod: list[int] = []
+        cfrac: list[float] = []
         for i, kind in enumerate(ks):
             nb = submodules if kind == "foldable" else 1
             for s in range(nb):
@@ -89,7 +96,8 @@ class Layout:
                 jnames.append(f"J{2 * i + 2}")
                 jmod.append(-1)
         return cls(kinds=ks, submodules=int(submodules), rigid_contacts=int(rigid_contacts),
-                   submodule_contacts=int(submodule_contacts), substeps=int(substeps), body_names=tuple(names), body_module=tuple(bmod),
+                   submodule_contacts=int(submodule_contacts), substeps=int(substeps), body_names=tuple(names),
+                   body_module=tuple(bmod),
                    joint_names=tuple(jnames), joint_module=tuple(jmod),
                    contact_names=tuple(cnames), contact_body=tuple(cbody),
                    contact_frac=tuple(cfrac), contact_module=tuple(cmod))
@@ -247,7 +255,7 @@ def body_tables(layout: Layout, robot: RobotParams) -> dict[str, np.ndarray]:
     """Mass, length and central inertia of every body (Table I, see module docstring)."""
     d = robot.module_diameter
     mass, length, inertia = [], [], []
-    for b, m in enumerate(layout.body_module):
+    for m in layout.body_module:
         if m < 0:
             mb, lb = robot.link_mass, robot.link_length
             ib = mb * lb ** 2 / 12

@@ -19,6 +19,7 @@ import os
 import subprocess
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -135,7 +136,7 @@ class CompiledBlock(_Buffers):
         fn.restype = ctypes.c_int
         self._fn = fn
 
-        def ptr(a: np.ndarray) -> ctypes.POINTER:
+        def ptr(a: np.ndarray) -> Any:   # a ctypes pointer to the array's doubles
             return a.ctypes.data_as(dp)
 
         # Two argument sets with x and x_next swapped: a step toggles between them

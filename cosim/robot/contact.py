@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -42,13 +42,13 @@ class WallPrimitive:
         return np.array([*self.point, *self.normal, *self.tangent, self.kappa, self.mu])
 
 
-def clearance(centre: object, wall: object) -> tuple[object, object, object]:
+def clearance(centre: Any, wall: Any) -> tuple[Any, Any, Any]:
     """(g, normal, tangent) of a ball centre against a wall row [px py nx ny tx ty kappa mu].
 
     Works on floats/numpy and on casadi SX alike (only +, *, / and ** 0.5).
     """
-    cx, cy = centre[0], centre[1]                      # type: ignore[index]
-    px, py, nx, ny, tx, ty, kap = (wall[k] for k in range(7))  # type: ignore[index]
+    cx, cy = centre[0], centre[1]
+    px, py, nx, ny, tx, ty, kap = (wall[k] for k in range(7))
     rx, ry = cx - px, cy - py
     a = rx * nx + ry * ny
     b = rx * tx + ry * ty

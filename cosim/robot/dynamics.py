@@ -10,8 +10,9 @@ definite), so no linear-solver call remains in the generated code.
 
 Integrator: semi-implicit (symplectic) Euler with a fixed substep dt = h / substeps:
     forces at (q_n, v_n, z_n);  v_{n+1} = v_n + dt M^-1 (Q - h);  q_{n+1} = q_n + dt v_{n+1}
-The bristle deflection is advanced with the same dt inside the force law (below). Symplectic Euler is explicit (cheap), has bounded energy error for the
-stiff contact and bristle springs, and is stable for omega dt < 2; with the defaults the
+The bristle deflection is advanced with the same dt inside the force law (below).
+Symplectic Euler is explicit (cheap), has bounded energy error for the stiff contact and
+bristle springs, and is stable for omega dt < 2; with the defaults the
 stiffest mode (bristle on the effective tangential mass of a submodule, about 1100 rad/s)
 gives omega dt = 0.11 at dt = 1e-4 s.
 
@@ -51,6 +52,8 @@ kinematics (hinge angles and rates, clearances, spring angles and torques, refer
 point).
 """
 from __future__ import annotations
+
+from typing import Any
 
 import casadi as ca
 
@@ -123,8 +126,8 @@ def _hinge_plane(s: _Syms, layout: Layout, k: int, kin: dict) -> tuple:
 def _ldl_solve(M: list[list[ca.SX]], rhs: list[ca.SX]) -> list[ca.SX]:
     """Solve M x = rhs for symmetric positive definite M by an unrolled LDL^T."""
     n = len(rhs)
-    L = [[None] * n for _ in range(n)]
-    D = [None] * n
+    L: list[list[Any]] = [[None] * n for _ in range(n)]
+    D: list[Any] = [None] * n
     for j in range(n):
         dj = M[j][j]
         for k in range(j):
@@ -391,7 +394,7 @@ def output_function(layout: Layout) -> ca.Function:
                        ["x0", "x1", "acc", "u", "walls", "p", "h"], ["y", "centres"])
 
 
-def _state_symbols(layout: Layout) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, "_Syms"]:
+def _state_symbols(layout: Layout) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, _Syms]:
     """Symbols (x, u, walls, p) of a state-only function, with their named views."""
     x = ca.SX.sym("x", layout.nx)
     u = ca.SX.sym("u", layout.nu)

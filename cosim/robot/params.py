@@ -10,7 +10,8 @@ input of the compiled function, so changing it does not recompile.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, fields, replace
+from typing import Any
 
 import numpy as np
 
@@ -129,7 +130,7 @@ class DynamicsParams:
             raise RobotParameterError(
                 f"gravity_direction must be a unit 2-vector, got {self.gravity_direction!r}")
 
-    def with_(self, **changes: object) -> "DynamicsParams":
+    def with_(self, **changes: Any) -> DynamicsParams:
         return replace(self, **changes)
 
 
@@ -137,8 +138,8 @@ class DynamicsParams:
 class Springs:
     """Passive torsion springs J1..J4: tau_j = k_j (q0_j - q_j) (cosim.design convention)."""
 
-    stiffness: tuple[float, float, float, float]      # N m/rad
-    preload: tuple[float, float, float, float]        # relaxed angles q0, rad
+    stiffness: tuple[float, ...]      # N m/rad, J1..J4
+    preload: tuple[float, ...]        # relaxed angles q0, rad, J1..J4
 
     def __post_init__(self) -> None:
         k = np.asarray(self.stiffness, dtype=float).ravel()
@@ -158,7 +159,7 @@ class Springs:
         object.__setattr__(self, "preload", tuple(map(float, q0)))
 
     @classmethod
-    def from_design(cls, design: object) -> "Springs":
+    def from_design(cls, design: object) -> Springs:
         """From a cosim.design VerticalDesign (or anything with stiffness and preload)."""
         return cls(tuple(design.stiffness), tuple(design.preload))  # type: ignore[attr-defined]
 
@@ -176,14 +177,14 @@ def check_geometry(robot: RobotParams) -> None:
             "span the pipe, no zig-zag posture exists")
 
 
-def check_kinds(kinds: object) -> tuple[str, str, str]:
+def check_kinds(kinds: Any) -> tuple[str, str, str]:
     if isinstance(kinds, str):
         kinds = (kinds,) * 3
-    ks = tuple(kinds)  # type: ignore[arg-type]
+    ks = tuple(kinds)
     if len(ks) != 3 or any(k not in MODULE_KINDS for k in ks):
         raise RobotParameterError(
             f"module kinds must be 3 of {MODULE_KINDS} (or one for all), got {kinds!r}")
-    return ks  # type: ignore[return-value]
+    return ks[0], ks[1], ks[2]
 
 
 DYNAMICS_FIELDS = tuple(f.name for f in fields(DynamicsParams))

@@ -11,7 +11,7 @@ import dataclasses
 import numpy as np
 
 from cosim.design import Posture
-from cosim.pipe import Network
+from cosim.pipe import Network, WallQuery
 
 from .bodies import WALL_FIELDS
 from .errors import RobotParameterError
@@ -44,11 +44,12 @@ class NetworkWalls:
     def __init__(self, net: Network):
         self.net = net
         self._points: np.ndarray | None = None
-        self._q = None
-        self._rows: tuple[np.ndarray, np.ndarray] | None = None  # (left, right), (N, WALL_FIELDS)
+        self._q: WallQuery | None = None
+        empty = np.empty((0, len(WALL_FIELDS)))
+        self._rows: tuple[np.ndarray, np.ndarray] = (empty, empty)  # (left, right), (N, WALL_FIELDS)
         self._s_guess: np.ndarray | None = None
 
-    def _query(self, points: np.ndarray):
+    def _query(self, points: np.ndarray) -> None:
         if self._points is None or self._points.shape != points.shape or not np.array_equal(self._points, points):
             guess = self._s_guess if self._s_guess is not None and len(self._s_guess) == len(points) else None
             q = self._q = self.net.query(points, guess)
@@ -60,7 +61,6 @@ class NetworkWalls:
                 r[:, 0:2], r[:, 2:4], r[:, 4:6], r[:, 6], r[:, 7] = w.point, w.normal, w.tangent, kappa, w.mu
                 rows.append(r)
             self._rows = (rows[0], rows[1])
-        return self._q
 
     def local_walls(self, points: np.ndarray, sides: np.ndarray) -> np.ndarray:
         self._query(np.asarray(points, dtype=float))

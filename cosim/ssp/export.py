@@ -79,7 +79,7 @@ def system_of(scn: Scenario, build_dir: Path = BUILD) -> tuple[list[Element], li
     return elements, conns
 
 
-def _own_parameters(comp: FMUComponent) -> dict[str, float]:
+def _own_parameters(comp: FMUComponent) -> dict[str, float | int | bool | str]:
     """The parameters an exported model carries, at their values (the scenario's)."""
     return {v.name: float(v.start) for v in comp.model_description.modelVariables
             if v.causality == "parameter" and v.name != "solver_max_step"}
@@ -110,7 +110,7 @@ def _units(root: ET.Element, elements: list[Element]) -> None:
     for name in used:
         u = ET.SubElement(units, _q("ssc:Unit"), {"name": name})
         try:
-            factor, exps = U.base_exponents(name)
+            factor, exps = U.base_exponents(name) or (1.0, {})
         except U.UnitError:
             factor, exps = 1.0, {}
         attrs = {b: str(x) for b, x in exps.items()}

@@ -63,9 +63,10 @@ def _experiment(path: Path) -> tuple[float, float | None, float | None]:
     de = root.find("ssd:DefaultExperiment", NS)
     if de is None:
         return 0.0, None, None
-    step = de.find("ssd:Annotations/ssc:Annotation/osp:Algorithm/osp:FixedStepAlgorithm", NS)
-    return (float(de.get("startTime", 0.0)), float(de.get("stopTime")) if de.get("stopTime") else None,
-            float(step.get("baseStepSize")) if step is not None else None)
+    algorithm = de.find("ssd:Annotations/ssc:Annotation/osp:Algorithm/osp:FixedStepAlgorithm", NS)
+    stop = de.get("stopTime")
+    step = algorithm.get("baseStepSize") if algorithm is not None else None
+    return (float(de.get("startTime", 0.0)), float(stop) if stop else None, float(step) if step else None)
 
 
 def load_ssp(path: Path | str, workdir: Path | str) -> SspSystem:

@@ -73,6 +73,7 @@ def gait_model(asm: Assembly) -> DiscreteModel:
     from the robot's travel s; updated every host period, held in between."""
     check_straight(asm)
     g = asm.gait
+    assert g is not None   # build() gives every assembly its gait
     period = HOST_PERIOD_NS * 1e-9
     names = ("speed", "ramp", "t_start", "stops", "stop_after", "s0", "roll_align", "roll_at", "roll_start",
              "r", "period")

@@ -35,7 +35,7 @@ class Gearmotor:
     torque_gain: float  # d(torque on the rotor)/d tau_b
 
     @classmethod
-    def at(cls, p: Mapping[str, float], w: float, tau_b: float) -> "Gearmotor":
+    def at(cls, p: Mapping[str, float], w: float, tau_b: float) -> Gearmotor:
         N, eta = p["ratio"], p["eta"]
         sech2 = lambda z: 1.0 / math.cosh(z) ** 2   # noqa: E731
         # Coulomb friction tau_c tanh(w/w_c) and gear loss (1/eta - 1)|tau_b|/N tanh(w/w_eps):
@@ -141,7 +141,8 @@ def analytic_loop(actuator: str, loop: str, p: Mapping[str, float], w_motor: flo
             return AnalyticLoop(-_join([mech] + cut, ["v"], ["v_ret"]), _join([mech] + closed, ["i_ref"], ["i"]))
         if loop == "velocity":
             cur = _current_loop(p, "v")
-            return AnalyticLoop(-_join([mech] + cur + _velocity_loop(p, "w_ref", "i_ref_ret"), ["i_ref"], ["i_ref_ret"]),
+            return AnalyticLoop(-_join([mech] + cur + _velocity_loop(p, "w_ref", "i_ref_ret"),
+                                       ["i_ref"], ["i_ref_ret"]),
                                 _join([mech] + cur + _velocity_loop(p, "w_ref", "i_ref"), ["w_ref"], ["w_out"]))
         if key == ("RollMotor", "position"):
             inner = [mech] + _current_loop(p, "v") + _velocity_loop(p, "w_cmd", "i_ref")

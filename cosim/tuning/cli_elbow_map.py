@@ -71,8 +71,8 @@ def report(doc: dict, res, png: Path) -> str:
         lines.append(f"{p['direction']:>9} {p['Rc_m']:7.4f} {p['spring_ratio']:6.2f} {p['mu']:5.2f} "
                      f"{p['dynamic']:>8} {p['quasi_static']:>12} {need:>10}{mark}")
     agree = "-" if doc["agreement"] is None else f"{doc['agreement']:.2f}"
-    lines.append(f"\n{doc['valid_points']} valid points ({doc['invalid_points']} invalid, {doc['failed_points']} failed "
-                 f"to run); the two models agree on {agree} of the valid points; {res.ran} run now, {res.skipped} "
-                 f"from the journal, {res.elapsed_s:.0f} s")
+    lines.append(f"\n{doc['valid_points']} valid points ({doc['invalid_points']} invalid, "
+                 f"{doc['failed_points']} failed to run); the two models agree on {agree} of the valid points; "
+                 f"{res.ran} run now, {res.skipped} from the journal, {res.elapsed_s:.0f} s")
     lines.append(f"map: {png}\ntable: {res.out_dir / 'results.csv'}")
     return "\n".join(lines)

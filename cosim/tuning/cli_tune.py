@@ -33,7 +33,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Linearize the actuator FMUs at their operating points, cut each drive loop at its "
                     "controller output and report margins, bandwidth, step figures and the requirements "
                     "derived from the design. Writes DIR/loops.md, DIR/loops.json and PNG plots.")
-    p.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR", help=f"output directory (default {DEFAULT_OUT})")
+    p.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR",
+                   help=f"output directory (default {DEFAULT_OUT})")
     p.add_argument("--json", action="store_true", help="also print the JSON document on stdout")
     p.add_argument("--loop", action="append", metavar="NAME", dest="loops",
                    help="analyse only this loop (repeatable): " + ", ".join(loop_names()))

@@ -20,9 +20,12 @@ import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 from cosim.tuning.study import STUDY_DIR, Study, StudyError, load
+
+if TYPE_CHECKING:
+    import numpy as np
 
 QUICK_STUDY = STUDY_DIR / "elbow_map_quick.toml"
 FULL_STUDY = STUDY_DIR / "elbow_map.toml"
@@ -55,7 +58,8 @@ def _elbow_direction(heading_in: float, turn: float) -> str:
     a, b = axis(heading_in), axis(heading_in + turn)
     if abs(abs(turn) - math.pi / 2) > 1e-6 or a is None or b is None:
         raise StudyError("the elbow map needs a 90 deg elbow between a vertical and a horizontal leg; "
-                         f"this one turns {math.degrees(turn):g} deg from a heading of {math.degrees(heading_in):g} deg")
+                         f"this one turns {math.degrees(turn):g} deg from a heading of "
+                         f"{math.degrees(heading_in):g} deg")
     return f"h2v-{b}" if a == "h" else f"v2h-{a}"
 
 
@@ -70,7 +74,7 @@ def elbow_case(scn: Any) -> ElbowCase:
     elbow = next((p for p in net if isinstance(p.segment, Elbow)), None)
     if elbow is None:
         raise StudyError("the elbow map needs a scenario with an elbow segment ([[pipe.segment]] type = \"elbow\")")
-    seg = elbow.segment
+    seg = cast(Elbow, elbow.segment)
     zig = scn["robot"]["zigzag_side"]
     left_turn = seg.angle > 0
     inner = zig == "inner" or (zig == "left") == left_turn
@@ -92,14 +96,14 @@ def quasi_static(case: ElbowCase, stiffness: tuple[float, ...], preload: tuple[f
     params = dataclasses.replace(RobotParams(), pipe_diameter=case.diameter)
     ep = elbow_passage(params, case.mu, case.bend_radius, direction=case.direction, side=case.side,
                        step=QS_STEP, springs=(stiffness, preload), design=False)
-    need = ep.mu_needed_springs
+    need, holds = cast("np.ndarray", ep.mu_needed_springs), cast("np.ndarray", ep.holds)     # springs given
     worst = int(need.argmax())
     station = centre_line_station(params, case.bend_radius, float(ep.s[worst]), case.side) - LEG
     return {"quasi_static": "pass" if ep.passes() else "stall",
             "qs_mu_needed": float(need[worst]) if math.isfinite(need[worst]) else None,
             "qs_worst_s_m": case.elbow_start + station,
             "qs_worst_folds_deg": [math.degrees(v) for v in ep.hinge_angles[worst]],
-            "qs_positions_held": float(ep.holds.mean())}
+            "qs_positions_held": float(holds.mean())}
 
 
 # A submodule this far off its wall does not touch it (the contacts' static sink is 0.1 mm).
@@ -175,7 +179,8 @@ def points(rows: list[dict[str, Any]], study: Study) -> dict[str, Any]:
         if r.get("status") != "ok":
             out.append({"point": r["point"], "scenario": r["scenario"], "error": r.get("error", "")})
             continue
-        out.append({"Rc_m": r.get("Rc_m", r.get(rc_path)), "spring_ratio": r.get(RATIO_PATH, 1.0),
+        out.append({"Rc_m": r.get("Rc_m", r.get(rc_path)),  # type: ignore[arg-type]  # None: no such key
+                    "spring_ratio": r.get(RATIO_PATH, 1.0),
                     "mu": r.get("pipe.mu"), "direction": r["direction"], "dynamic": r["dynamic"],
                     "quasi_static": r["quasi_static"], "distance_m": r.get("distance_m"),
                     "required_m": r["required_m"], "qs_mu_needed": r.get("qs_mu_needed"),

@@ -17,6 +17,7 @@ from collections.abc import Callable, Mapping, Sequence
 from ctypes import POINTER, c_double
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TypeAlias, cast
 
 import control
 import numpy as np
@@ -28,6 +29,7 @@ from cosim.suggest import did_you_mean
 
 ACTUATORS = ("DriveMotor", "HingeSEA", "RollMotor")
 _P_DOUBLE = POINTER(c_double)
+Vector: TypeAlias = "Sequence[float] | np.ndarray"   # states or inputs, in the FMU's order
 
 
 class TuningError(ValueError):
@@ -125,6 +127,11 @@ class FmuModel:
         me.setTime(0.0)
         self._me = me
 
+    @property
+    def _fmu(self) -> FMU2Model:
+        """The Model Exchange instance (set from _start until close)."""
+        return cast(FMU2Model, self._me)
+
     def close(self) -> None:
         if self._me is not None:
             self._me.terminate()
@@ -132,7 +139,7 @@ class FmuModel:
             self._me = None
         shutil.rmtree(self._tmp, ignore_errors=True)
 
-    def __enter__(self) -> "FmuModel":
+    def __enter__(self) -> FmuModel:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -155,35 +162,35 @@ class FmuModel:
             return float(self.parameters[name])
         v = self.var[name]
         if v.type == "Boolean":
-            return float(self._me.getBoolean([v.valueReference])[0])
-        return float(self._me.getReal([self.vr(name)])[0])
+            return float(self._fmu.getBoolean([v.valueReference])[0])
+        return float(self._fmu.getReal([self.vr(name)])[0])
 
-    def set_point(self, x: Sequence[float], u: Sequence[float]) -> None:
+    def set_point(self, x: Vector, u: Vector) -> None:
         self._x[:] = x
-        self._me.setContinuousStates(self._x.ctypes.data_as(_P_DOUBLE), len(self._x))
+        self._fmu.setContinuousStates(self._x.ctypes.data_as(_P_DOUBLE), len(self._x))
         if self._vr_u:
-            self._me.setReal(self._vr_u, [float(v) for v in u])
+            self._fmu.setReal(self._vr_u, [float(v) for v in u])
 
-    def derivatives(self, x: Sequence[float], u: Sequence[float]) -> np.ndarray:
+    def derivatives(self, x: Vector, u: Vector) -> np.ndarray:
         self.set_point(x, u)
-        self._me.getDerivatives(self._dx.ctypes.data_as(_P_DOUBLE), len(self._dx))
+        self._fmu.getDerivatives(self._dx.ctypes.data_as(_P_DOUBLE), len(self._dx))
         return self._dx.copy()
 
-    def values(self, names: Sequence[str], x: Sequence[float], u: Sequence[float]) -> np.ndarray:
+    def values(self, names: Sequence[str], x: Vector, u: Vector) -> np.ndarray:
         vrs = [self.vr(n) for n in names]
         self.set_point(x, u)
-        return np.array(self._me.getReal(vrs)) if vrs else np.zeros(0)
+        return np.array(self._fmu.getReal(vrs)) if vrs else np.zeros(0)
 
-    def jacobian(self, unknowns: Sequence[int], x: Sequence[float], u: Sequence[float]) -> np.ndarray:
+    def jacobian(self, unknowns: Sequence[int], x: Vector, u: Vector) -> np.ndarray:
         """d(unknowns)/d[x, u] from fmi2GetDirectionalDerivative, one seed per known."""
         self.set_point(x, u)
         knowns = self._vr_x + self._vr_u
         J = np.zeros((len(unknowns), len(knowns)))
         for j, k in enumerate(knowns):
-            J[:, j] = self._me.getDirectionalDerivative(list(unknowns), [k], [1.0])
+            J[:, j] = self._fmu.getDirectionalDerivative(list(unknowns), [k], [1.0])
         return J
 
-    def settle(self, u: Sequence[float], duration: float, x0: Mapping[str, float] | None = None) -> np.ndarray:
+    def settle(self, u: Vector, duration: float, x0: Mapping[str, float] | None = None) -> np.ndarray:
         """States after a Co-Simulation run of `duration` with the inputs held at u."""
         cs = FMU2Slave(guid=self.md.guid, unzipDirectory=str(self._tmp),
                        modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self.name + "-settle")
@@ -203,7 +210,7 @@ class FmuModel:
             cs.terminate()
             cs.freeInstance()
 
-    def simulate(self, x0: Sequence[float], inputs: Callable[[float], Sequence[float]], duration: float,
+    def simulate(self, x0: Vector, inputs: Callable[[float], Sequence[float]], duration: float,
                  dt: float, record: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
         """Co-Simulation from the states x0 with inputs(t) held over each step of dt:
         (times, values of `record` at each step start)."""
@@ -234,7 +241,8 @@ class FmuModel:
     def input_vector(self, inputs: Mapping[str, float]) -> np.ndarray:
         unknown = [k for k in inputs if k not in self.inputs]
         if unknown:
-            raise TuningError(f"{self.name}: unknown input '{unknown[0]}'" + did_you_mean(unknown[0], self.inputs, "input"))
+            raise TuningError(f"{self.name}: unknown input '{unknown[0]}'"
+                              + did_you_mean(unknown[0], self.inputs, "input"))
         return np.array([float(inputs.get(n, float(self.var[n].start or 0.0))) for n in self.inputs])
 
 
@@ -340,7 +348,8 @@ def linearize(model: FmuModel, x: np.ndarray, u: np.ndarray, outputs: Sequence[s
     elif method == "fd":
         J = _finite_differences(model, x, u, outputs, rel_step)
     else:
-        raise TuningError(f"unknown linearization method '{method}'" + did_you_mean(method, ("directional", "fd"), "method"))
+        raise TuningError(f"unknown linearization method '{method}'"
+                          + did_you_mean(method, ("directional", "fd"), "method"))
     y0 = model.values(outputs, x, u)
     return LinearModel(model.name, J[:nx, :nx], J[:nx, nx:], J[nx:, :nx], J[nx:, nx:],
                        tuple(model.states), tuple(model.inputs), tuple(outputs),

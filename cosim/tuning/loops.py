@@ -29,8 +29,20 @@ from cosim.suggest import did_you_mean
 
 from .analytic import AnalyticLoop, analytic_loop
 from .design_point import DesignPoint
-from .linearize import (FmuModel, HingeLoad, LinearModel, SaturatedError, TuningError, check_parameters,
-                        close_hinge, fmu_path, hinge_steady_state, linearize, open_loop, steady_state)
+from .linearize import (
+    FmuModel,
+    HingeLoad,
+    LinearModel,
+    SaturatedError,
+    TuningError,
+    check_parameters,
+    close_hinge,
+    fmu_path,
+    hinge_steady_state,
+    linearize,
+    open_loop,
+    steady_state,
+)
 from .margins import ClosedLoop, Margins, closed_loop, frequency_response, margins
 
 # HINGE_SEA_COSIM: the robot carries the hinge end stop, and the position loop is stiffer
@@ -147,8 +159,11 @@ class FmuLoop:
         return -self.operating_point["tau_load"]
 
 
+HINGE_LOAD = HingeLoad()      # the default hinge (frozen: safe to share)
+
+
 def fmu_loop(spec: LoopSpec, dp: DesignPoint, overrides: Mapping[str, float | bool] | None = None, *,
-             fmu_dir: Path | None = None, load: HingeLoad = HingeLoad()) -> FmuLoop:
+             fmu_dir: Path | None = None, load: HingeLoad = HINGE_LOAD) -> FmuLoop:
     """The loop's L and T from the FMU's linearization (directional derivatives)."""
     params = {**spec.parameters, **(overrides or {})}
     path = fmu_path(spec.actuator, fmu_dir)
@@ -185,7 +200,7 @@ def fmu_loop(spec: LoopSpec, dp: DesignPoint, overrides: Mapping[str, float | bo
     return FmuLoop(spec, path, params, values, lin, L, T, op)
 
 
-def analytic(fl: FmuLoop, load: HingeLoad = HingeLoad()) -> AnalyticLoop:
+def analytic(fl: FmuLoop, load: HingeLoad = HINGE_LOAD) -> AnalyticLoop:
     """The same loop built by hand (analytic.py) at the FMU loop's parameters and operating point."""
     return analytic_loop(fl.spec.actuator, fl.spec.loop, fl.parameters, fl.w_motor, fl.tau_b, load)
 

@@ -10,6 +10,7 @@ edge: names end in _deg), gains as ratios and dB.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import asdict, dataclass
 
 import control
@@ -58,7 +59,7 @@ class Margins:
         return asdict(self)
 
 
-def _refine(f, w: np.ndarray, idx: np.ndarray) -> list[float]:
+def _refine(f, w: np.ndarray, idx: Iterable[int | np.integer]) -> list[float]:
     """Roots of f(log w) inside the grid cells [w[i], w[i+1]] that change sign."""
     out = []
     for i in idx:

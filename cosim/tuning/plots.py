@@ -18,7 +18,8 @@ from .margins import frequency_response  # noqa: E402
 
 def _span(r: LoopResult) -> np.ndarray:
     """Two decades either side of the crossovers (and the closed loop's bandwidth)."""
-    marks = [w for w in (*r.margins.crossovers, r.closed.bandwidth, r.margins.phase_crossover) if np.isfinite(w) and w > 0]
+    marks = [w for w in (*r.margins.crossovers, r.closed.bandwidth, r.margins.phase_crossover)
+             if np.isfinite(w) and w > 0]
     lo, hi = (min(marks), max(marks)) if marks else (1.0, 1e3)
     return np.logspace(math.log10(lo) - 2, math.log10(hi) + 2, 800)
 
@@ -78,7 +79,8 @@ def step(r: LoopResult, path: Path, check: StepCheck | None = None) -> Path:
     ax.plot(t * scale, y, color="tab:green", label="linear closed loop T")
     if check is not None:
         ax.plot(check.time * scale, check.fmu / check.step, color="k", lw=0.9, ls="--",
-                label=f"FMU, step of {check.step:g} {check.unit} (max diff {100 * check.relative_error:.3f} % of final)")
+                label=f"FMU, step of {check.step:g} {check.unit} "
+                      f"(max diff {100 * check.relative_error:.3f} % of final)")
     ax.axhspan(0.98 * dc, 1.02 * dc, color="0.85", label="2 % band")
     ax.axvline(cl.settling_time * scale, color="tab:red", lw=0.8, ls=":",
                label=f"settling {cl.settling_time * scale:.3g} {unit}, overshoot {cl.overshoot_pct:.1f} %")

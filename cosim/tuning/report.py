@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -80,18 +81,18 @@ def loop_record(r: LoopResult, check: StepCheck | None, images: list[str]) -> di
 
 
 def _poles(r: LoopResult) -> list[list[float]]:
-    p = np.linalg.eigvals(np.asarray(r.fmu.T.A, float)) if r.fmu.T.nstates else []
+    p: np.ndarray | list[complex] = np.linalg.eigvals(np.asarray(r.fmu.T.A, float)) if r.fmu.T.nstates else []
     return [[float(z.real), float(z.imag)] for z in sorted(p, key=lambda z: (z.real, z.imag))]
 
 
 def to_json(dp: DesignPoint, results: Sequence[LoopResult], checks: Mapping[str, StepCheck],
             reqs: Sequence[Requirement], images: Mapping[str, list[str]]) -> dict:
-    return _clean({
+    return cast(dict, _clean({
         "design_point": dp.to_dict(),
         "loops": [loop_record(r, checks.get(r.key), images.get(r.key, [])) for r in results],
         "requirements": [q.to_dict() for q in reqs],
         "all_requirements_passed": all(q.passed for q in reqs),
-    })
+    }))
 
 
 # -- markdown --------------------------------------------------------------------------------
@@ -158,7 +159,8 @@ def markdown(dp: DesignPoint, results: Sequence[LoopResult], checks: Mapping[str
                              for k, v in r.fmu.applied.items()) or "FMU defaults"
             lines.append(f"- **{s.loop}**: {s.summary}; reference `{s.reference}` -> `{s.output}`; "
                          f"operating point: {s.operating_point}; parameters set: {set_}."
-                         + (f" Plots: " + ", ".join(f"[{n}]({n})" for n in images.get(r.key, [])) if images.get(r.key) else ""))
+                         + (" Plots: " + ", ".join(f"[{n}]({n})" for n in images.get(r.key, []))
+                            if images.get(r.key) else ""))
         lines.append("")
     if reqs:
         lines += ["## Requirements", ""]

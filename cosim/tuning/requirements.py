@@ -129,7 +129,8 @@ def sea_requirements(r: LoopResult, dp: DesignPoint) -> list[Requirement]:
                     f"limit: tau_max = {p['tau_max']:g} N m (HingeSEA torque setpoint and current limit)"),
         Requirement("sea_hinge_angle_under_wall_moment", math.degrees(reach[h]), math.degrees(p["q_max"]), "<=", "deg",
                     r.key,
-                    f"value: hinge {_hinge_name(h, len(reach))}: fold angle {math.degrees(abs(dp.hinge_angles[h])):.2f} deg "
+                    f"value: hinge {_hinge_name(h, len(reach))}: "
+                    f"fold angle {math.degrees(abs(dp.hinge_angles[h])):.2f} deg "
                     f"({dp.sources['hinge_angles']}) + static compliance {abs(c):.4f} rad/(N m) of the closed "
                     f"position loop (linear model, DC gain wall moment -> hinge angle) x its torque "
                     f"{dp.hinge_torques[h]:.3f} N m; the largest over the 6 hinges. limit: q_max (HingeSEA; "

@@ -42,9 +42,10 @@ import json
 import math
 import re
 import tomllib
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, cast
 
 from cosim import scenario as S
 from cosim.suggest import did_you_mean
@@ -92,20 +93,22 @@ class Param:
     def grid(self) -> list[Any]:
         if self.values is not None:
             return list(self.values)
-        u = [k / (self.count - 1) for k in range(self.count)]
+        count = cast(int, self.count)       # a range without values has a count on a grid
+        u = [k / (count - 1) for k in range(count)]
         return [self.from_unit(x) for x in u]
 
     def from_unit(self, u: float) -> Any:
         """The value at u in [0, 1] of the range (log scale: evenly spaced in log)."""
+        lo, hi = cast(float, self.lo), cast(float, self.hi)     # set when values is None
         if self.scale == "log":
-            x = math.exp(math.log(self.lo) + u * (math.log(self.hi) - math.log(self.lo)))
+            x = math.exp(math.log(lo) + u * (math.log(hi) - math.log(lo)))
         else:
-            x = self.lo + u * (self.hi - self.lo)
-        x = min(max(x, self.lo), self.hi)  # no rounding past the ends
+            x = lo + u * (hi - lo)
+        x = min(max(x, lo), hi)  # no rounding past the ends
         return int(round(x)) if self.target.kind == "int" else float(x)
 
     def spec(self) -> dict[str, Any]:
-        d = {"path": self.path, "scale": self.scale}
+        d: dict[str, Any] = {"path": self.path, "scale": self.scale}
         if self.values is not None:
             d["values"] = list(self.values)
         else:
@@ -146,13 +149,14 @@ class Study:
                     for combo in itertools.product(*(p.grid() for p in self.params))]
         import numpy as np
         d = len(self.params)
+        samples = cast(int, self.samples)       # the random samplers require it
         if self.sampler == "lhs":
             from scipy.stats import qmc
-            u = qmc.LatinHypercube(d=d, rng=self.seed).random(self.samples)
+            u = qmc.LatinHypercube(d=d, rng=self.seed).random(samples)
         else:
-            u = np.random.default_rng(self.seed).random((self.samples, d))
+            u = np.random.default_rng(self.seed).random((samples, d))
         return [{p.path: p.from_unit(float(u[i, j])) for j, p in enumerate(self.params)}
-                for i in range(self.samples)]
+                for i in range(samples)]
 
     def manifest(self) -> dict[str, Any]:
         """What determines the results: a sweep directory belongs to one manifest."""
@@ -174,10 +178,11 @@ _TOKEN = re.compile(r"^([A-Za-z_]\w*)(?:\[(\d+)\])?$")
 def _kind(spec: S.Key) -> str:
     if spec.kind is S.NUM:
         return "float"
-    return {int: "int", bool: "bool", str: "str", list: "list"}.get(spec.kind, "str")
+    kinds: dict[object, str] = {int: "int", bool: "bool", str: "str", list: "list"}
+    return kinds.get(spec.kind, "str")
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def actuator_parameters(typ: str) -> tuple[dict[str, str], dict[str, str]]:
     """(settable Real parameters, calculated parameters) of an actuator FMU: name -> description."""
     from cosim.master.fmu import load_model_description
@@ -329,7 +334,7 @@ def _assign(doc: dict[str, Any], target: Target, value: Any, path: Path | None) 
             node = node.setdefault(step, {})
         else:  # the list one entry of which is set: the scenario's, else its default
             if node.get(step) is None:
-                node[step] = _default_list(doc, head[0], step, path)
+                node[step] = _default_list(doc, cast(str, head[0]), step, path)    # a section name
             node[step] = list(node[step])
             node = node[step]
     node[last] = value
@@ -379,8 +384,9 @@ def _scenario_ref(name: Any, study_path: Path | None) -> ScenarioRef:
         p = found
     scn = S.load(p if p.suffix else name)  # validates the scenario (did-you-mean for names)
     S.path_name(scn.name, f"scenario {name!r}: its name (a run directory's)")
-    text = Path(scn.path).read_text()
-    return ScenarioRef(scn.name, Path(scn.path), tomllib.loads(text), hashlib.sha256(text.encode()).hexdigest()[:16])
+    file = cast(Path, scn.path)            # load() records the file
+    text = Path(file).read_text()
+    return ScenarioRef(scn.name, Path(file), tomllib.loads(text), hashlib.sha256(text.encode()).hexdigest()[:16])
 
 
 def _number(where: str, key: str, v: Any) -> float:
@@ -438,7 +444,8 @@ def _param(where: str, raw: Any, sampler: str, scenarios: Sequence[ScenarioRef])
     elif "count" in raw:
         raise StudyError(f"{where}: count is for sampler = \"grid\"; '{sampler}' draws [study] samples points")
     if target.kind == "int" and count and count > int(math.floor(hi) - math.ceil(lo)) + 1:
-        raise StudyError(f"{where}: {target.path} is a whole number: count = {count} repeats values in [{lo:g}, {hi:g}]")
+        raise StudyError(f"{where}: {target.path} is a whole number: "
+                         f"count = {count} repeats values in [{lo:g}, {hi:g}]")
     return Param(target, None, lo, hi, count, scale, label)
 
 
@@ -448,7 +455,8 @@ def parse(data: dict[str, Any], path: Path | None = None) -> Study:
     where = str(path) if path else "study"
     for k in data:
         if k not in TOP_KEYS:
-            hint = " (a swept parameter is a [[param]] table)" if k == "params" else did_you_mean(k, TOP_KEYS, "table", n=1)
+            hint = (" (a swept parameter is a [[param]] table)" if k == "params"
+                    else did_you_mean(k, TOP_KEYS, "table", n=1))
             raise StudyError(f"{where}: unknown table [{k}]{hint}")
     st = data.get("study")
     if not isinstance(st, dict):
@@ -474,9 +482,11 @@ def parse(data: dict[str, Any], path: Path | None = None) -> Study:
         raise StudyError(f"{where}: [study] sampler = {sampler!r} is not one of {', '.join(SAMPLERS)}")
     samples = st.get("samples")
     if sampler == "grid" and samples is not None:
-        raise StudyError(f"{where}: [study] samples is for sampler = \"random\" or \"lhs\"; a grid runs every combination")
+        raise StudyError(f"{where}: [study] samples is for sampler = \"random\" or \"lhs\"; "
+                         "a grid runs every combination")
     if sampler != "grid" and (isinstance(samples, bool) or not isinstance(samples, int) or samples < 1):
-        raise StudyError(f"{where}: [study] sampler = \"{sampler}\" needs samples = a whole number >= 1, got {samples!r}")
+        raise StudyError(f"{where}: [study] sampler = \"{sampler}\" needs samples = a whole number >= 1, "
+                         f"got {samples!r}")
     seed = st.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise StudyError(f"{where}: [study] seed must be a whole number >= 0, got {seed!r}")

@@ -31,8 +31,8 @@ from typing import Any
 
 from cosim.command import OutputError, check_output_dir
 from cosim.master.results import write_json
-from cosim.workers import default_workers, execute
 from cosim.tuning.study import ScenarioRef, Study, StudyError, Target, scenario_with
+from cosim.workers import default_workers, execute
 
 JOURNAL = "journal.jsonl"
 MANIFEST = "sweep.json"
@@ -107,7 +107,8 @@ def tasks(study: Study, out_dir: Path | None = None, *, keep_runs: bool = False,
     overrides = {t.path: v for t, v in study.overrides}
     targets = {p.path: p.target for p in study.params}
     models = models_fingerprint() if models is None else models
-    out, seen = [], {}
+    out: list[Task] = []
+    seen: dict[str, int] = {}
     for k, point in enumerate(study.points()):
         assign = tuple(study.overrides) + tuple((targets[p], v) for p, v in point.items())
         for ref in study.scenarios:

@@ -86,7 +86,9 @@ def _scatter(ax, cells: dict[tuple[float, float], list[dict]], cmap, logx: bool,
         if not ok:
             failed.append((x, y))
             continue
-        xs.append(x), ys.append(y), frac.append(sum(bool(r.get("all_passed")) for r in ok) / len(ok))
+        xs.append(x)
+        ys.append(y)
+        frac.append(sum(bool(r.get("all_passed")) for r in ok) / len(ok))
     sc = ax.scatter(xs, ys, c=frac, cmap=cmap, vmin=0, vmax=1, s=45, edgecolors="k", lw=0.4)
     if failed:
         ax.scatter(*zip(*failed), marker="x", c="k", s=40, label="run failed (status error)")
@@ -164,7 +166,8 @@ def pareto(rows: list[dict[str, Any]], study: Study, out: Path) -> Path | str:
         passed = [p for p in pts if p[2].get("all_passed")]
         failed = [p for p in pts if not p[2].get("all_passed")]
         if passed:
-            ax.scatter([p[0] for p in passed], [p[1] for p in passed], color=c, s=28, label=f"{ref.label}: every check passes")
+            ax.scatter([p[0] for p in passed], [p[1] for p in passed], color=c, s=28,
+                       label=f"{ref.label}: every check passes")
         if failed:
             ax.scatter([p[0] for p in failed], [p[1] for p in failed], facecolors="none", edgecolors=c, s=28,
                        label=f"{ref.label}: some check fails")
@@ -290,7 +293,8 @@ def plot_elbow_map(doc: dict[str, Any], path: Path) -> Path:
         ax.text(0.5, 0.5, "no run finished", ha="center", va="center")
         ax.axis("off")
     else:
-        fig, axes = plt.subplots(len(directions), len(ratios), figsize=(3.2 * len(ratios) + 1, 3.0 * len(directions) + 1),
+        fig, axes = plt.subplots(len(directions), len(ratios),
+                                 figsize=(3.2 * len(ratios) + 1, 3.0 * len(directions) + 1),
                                  squeeze=False, sharex=True, sharey=True)
         for i, d in enumerate(directions):
             for j, r in enumerate(ratios):
@@ -315,7 +319,8 @@ def plot_elbow_map(doc: dict[str, Any], path: Path) -> Path:
         fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
         agree = doc.get("agreement")
         fig.suptitle("Through a 90 deg elbow: dynamic co-simulation vs quasi-static passage"
-                     + ("" if agree is None else f" (agree on {agree:.0%} of {doc['valid_points']} points)"), fontsize=10)
+                     + ("" if agree is None else f" (agree on {agree:.0%} of {doc['valid_points']} points)"),
+                     fontsize=10)
         fig.tight_layout(rect=(0, 0.06, 1, 0.95))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)

@@ -1,30 +1,26 @@
-"""Regenerate the shipped example log can_bus/examples/horizontal_0p5s.log.
+"""Regenerate the shipped example log can_bus/examples/horizontal_0p5s.log
+(`python -m cosim.example_log`).
 
 It is the traffic of the first 0.5 s of the 'horizontal' scenario with [can] enabled
 (start-up: boot-up, NMT start, mode SDOs, enable sequence; then the gait's first ramp),
 recorded by the co-simulation itself, so `make replay` reproduces it bit for bit:
 
-    .venv/bin/python can_bus/examples/make_example_log.py
-    .venv/bin/python -m can_bus replay can_bus/examples/horizontal_0p5s.log --scenario horizontal
+    .venv/bin/python -m cosim.example_log
+    .venv/bin/python -m cosim replay can_bus/examples/horizontal_0p5s.log --scenario horizontal
 """
 from __future__ import annotations
 
 import copy
 import shutil
-import sys
 import tempfile
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
-
-from cosim import scenario as S  # noqa: E402
-from cosim.run import run_scenario  # noqa: E402
+from cosim import scenario as S
+from cosim.run import run_scenario
 
 SCENARIO = "horizontal"
 DURATION_S = 0.5
-LOG = Path(__file__).resolve().parent / "horizontal_0p5s.log"
+LOG = Path(__file__).resolve().parents[1] / "can_bus" / "examples" / "horizontal_0p5s.log"
 
 
 def make(path: Path = LOG, scenario: str = SCENARIO, duration_s: float = DURATION_S) -> Path:
