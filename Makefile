@@ -7,7 +7,7 @@ STAMP    := $(VENV)/.installed
 COMPILER ?= pymoca
 WORKERS  ?= $(shell nproc 2>/dev/null || echo 1)
 
-.PHONY: setup fmus test lint cosim reproduce bench tune elbow-map replay clean
+.PHONY: setup fmus test test-fast lint cosim reproduce bench tune elbow-map replay clean
 
 setup: $(STAMP)
 
@@ -24,6 +24,10 @@ fmus: $(STAMP)
 
 test: $(STAMP) fmus
 	$(PY) -m pytest -q
+
+# The edit loop: every test but those marked slow (4 s or more each)
+test-fast: $(STAMP) fmus
+	$(PY) -m pytest -q -m "not slow"
 
 # ruff (pycodestyle, pyflakes, bugbear, import order, pyupgrade) and mypy on the packages,
 # as configured in pyproject.toml

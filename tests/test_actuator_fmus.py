@@ -82,7 +82,12 @@ def test_actuator_matches_independent_integration_in_saturation(fmu, name: str) 
     inputs, t_end = SATURATING[name]
     dt = 1e-3
     outs = L.names("output")
-    ref = simulate_reference(MO, f"COCrIP.Actuators.{name}", t_end, inputs=inputs, outputs=outs, dt_out=dt)
+    # The SEA's end stop makes IDAS slow at rtol 1e-10; at 1e-8 its reference moves by at most
+    # 7e-8 of an output's span (measured), 3000x below the 2e-4 asked of the FMU and below
+    # the substep halving's effect, in a tenth of the time. The motors keep 1e-10: their
+    # halving test needs it.
+    tol = {"rtol": 1e-8, "atol": 1e-10} if name == "HingeSEA" else {}
+    ref = simulate_reference(MO, f"COCrIP.Actuators.{name}", t_end, inputs=inputs, outputs=outs, dt_out=dt, **tol)
     errs = {}
     for h in (1e-4, 5e-5):
         got = run_cs(L, t_end, dt, inputs, outputs=outs, max_step=h)

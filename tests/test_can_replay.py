@@ -138,6 +138,7 @@ def test_cli_replays_the_shipped_example(tmp_path: Path) -> None:
     assert '"identical": true' in (tmp_path / "replay.json").read_text()
 
 
+@pytest.mark.slow
 def test_bad_inputs_give_clear_errors(recorded, tmp_path: Path) -> None:
     _scn, out = recorded
     lines = _lines(out / "can.log")

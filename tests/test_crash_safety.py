@@ -121,6 +121,7 @@ def test_a_real_full_disk_ends_the_run_as_disk_full(tmp_path: Path) -> None:
         subprocess.run(["umount", str(disk)], capture_output=True)
 
 
+@pytest.mark.slow
 def test_a_rerun_into_the_same_directory_keeps_nothing_of_the_old_run(tmp_path: Path) -> None:
     out = tmp_path / "out"
     subprocess.run([sys.executable, "-m", "cosim", "run", str(_scenario(tmp_path, 0.5)), "--out", str(out)],

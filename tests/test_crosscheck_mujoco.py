@@ -119,6 +119,7 @@ def elbow_runs() -> list[dict]:
     return [mc.elbow_v2h(rc, mu) for rc, mu in mc.ELBOW_CASES]
 
 
+@pytest.mark.slow
 def test_elbow_runs_give_a_pass_or_stall_answer(elbow_runs):
     for e in elbow_runs:
         assert e["outcome"] in ("passed", "stalled"), e

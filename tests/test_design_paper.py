@@ -72,6 +72,7 @@ def test_paper_stiffness_implies_the_documented_deflections():
     assert all(k > 0 for k in d.stiffness)      # the preload pushes the needed way
 
 
+@pytest.mark.slow
 def test_report_has_every_paper_number_and_is_deterministic():
     s = Settings(steps=24)
     text = build_report(s)

@@ -58,6 +58,7 @@ def test_agreement_counts_valid_points_only():
     assert doc["invalid_points"] == 1 and doc["failed_points"] == 1
 
 
+@pytest.mark.slow
 def test_small_map_runs_through_the_sweep(tmp_path, capsys):
     study = tmp_path / "tiny.toml"
     study.write_text('''
@@ -112,6 +113,7 @@ def test_submodules_can_touch_along_a_contact_line():
         S.parse({**doc, "robot": {**doc["robot"], "submodule_contacts": 4}}, path)
 
 
+@pytest.mark.slow
 def test_a_contact_line_per_submodule_does_not_get_the_robot_through(tmp_path):
     # The contact-line explanation of the elbow90_v2h stall, tested directly: with three
     # contacts along every submodule the robot still stalls at mu 0.7 (and passes at 0.9).

@@ -27,6 +27,7 @@ def _rows(out: Path) -> dict[str, dict]:
             for d in sorted(out.iterdir())}
 
 
+@pytest.mark.slow
 def test_scenarios_in_workers_come_out_as_one_after_the_other(tmp_path: Path) -> None:
     """The same summaries (checks, distance, bus statistics) and the same exit code and
     table rows with 2 worker processes as in this process; an invalid run among them."""

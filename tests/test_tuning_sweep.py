@@ -320,6 +320,7 @@ values = [0.4, 0.7]
 """
 
 
+@pytest.mark.slow
 def test_same_table_serially_in_processes_and_on_dask(tmp_path: Path) -> None:
     from distributed import LocalCluster
 

@@ -43,6 +43,7 @@ def test_a_robot_sliding_out_of_the_bottom_is_invalid(tmp_path: Path) -> None:
     assert abs(tail) < 2e-3
 
 
+@pytest.mark.slow
 def test_a_robot_climbing_past_the_top_is_invalid(tmp_path: Path) -> None:
     from cosim.run import run_scenario
 
@@ -182,6 +183,7 @@ def test_a_descent_is_allowed_when_the_scenario_says_so(tmp_path: Path) -> None:
 
 # -- exit codes ----------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_a_result_that_contradicts_expect_exits_1(tmp_path: Path) -> None:
     proc = cosim("run", "vertical_acrylic", "--out", str(tmp_path / "g"), "--no-plots")
     assert proc.returncode == 0, proc.stdout + proc.stderr
