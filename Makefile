@@ -7,7 +7,7 @@ STAMP    := $(VENV)/.installed
 COMPILER ?= pymoca
 WORKERS  ?= $(shell nproc 2>/dev/null || echo 1)
 
-.PHONY: setup fmus test test-fast lint cosim reproduce bench tune elbow-map replay clean
+.PHONY: setup lock fmus test test-fast lint cosim reproduce bench tune elbow-map replay clean
 
 setup: $(STAMP)
 
@@ -17,6 +17,14 @@ $(STAMP): requirements.txt pyproject.toml
 	$(PY) -m pip install --quiet -r requirements.txt
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
 	touch $(STAMP)
+
+# requirements.txt, the lock: every package pinned, resolved from pyproject.toml's
+# dependencies with pip-tools (pins already there are kept; LOCK_FLAGS=--upgrade moves them)
+lock:
+	$(PYTHON) -m venv $(VENV)-lock
+	$(VENV)-lock/bin/pip install --quiet pip-tools==7.7.0
+	$(VENV)-lock/bin/pip-compile --quiet --no-header --no-annotate --no-emit-find-links --allow-unsafe \
+		--strip-extras --extra dev $(LOCK_FLAGS) --output-file requirements.txt pyproject.toml
 
 # Builds every actuator FMU into fmus/build/; rebuilds only those whose sources changed.
 fmus: $(STAMP)
