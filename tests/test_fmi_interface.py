@@ -269,3 +269,50 @@ def test_model_structure_dependencies_cover_the_jacobian(fixture_fmu: Path, load
     L = load(fixture_fmu)
     deps = {u.variable.name: sorted(d.name for d in u.dependencies) for u in L.md.derivatives + L.md.outputs}
     assert deps == {"der(x)": ["v"], "der(v)": ["F", "v", "x"], "x": ["x"], "a": ["F", "v", "x"]}
+
+
+def test_instantiate_frees_what_it_allocated_when_memory_runs_out(fixture_fmu: Path, load) -> None:
+    from fmpy.fmi2 import (
+        FMU2Slave,
+        fmi2CallbackAllocateMemoryTYPE,
+        fmi2CallbackFreeMemoryTYPE,
+        fmi2CallbackFunctions,
+        fmi2CallbackLoggerTYPE,
+    )
+
+    libc = ctypes.CDLL(None)
+    libc.calloc.restype, libc.calloc.argtypes = ctypes.c_void_p, [ctypes.c_size_t, ctypes.c_size_t]
+    libc.free.argtypes = [ctypes.c_void_p]
+    L = load(fixture_fmu)
+    for fail_at in range(1, 14):   # the instance, its name, its work arrays: each one in turn
+        live, calls = set(), [0]
+
+        def alloc(n, size):
+            calls[0] += 1
+            if calls[0] == fail_at:
+                return None
+            p = libc.calloc(n, size)
+            live.add(p)
+            return p
+
+        def free(p):
+            if p:
+                live.discard(p)
+                libc.free(p)
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(lambda *a: None)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(alloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        s = FMU2Slave(guid=L.md.guid, unzipDirectory=L.dir, modelIdentifier=L.md.coSimulation.modelIdentifier,
+                      instanceName="oom")
+        try:
+            s.instantiate(callbacks=cb)
+        except Exception:
+            assert not live, f"allocation {fail_at} failed and {len(live)} blocks were not freed"
+        else:
+            assert calls[0] < fail_at   # every allocation succeeded
+            s.freeInstance()
+            assert not live
+        finally:
+            s.freeLibrary()

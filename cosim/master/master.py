@@ -33,7 +33,7 @@ import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -63,6 +63,19 @@ _add_reduce = np.add.reduce
 
 def _noop(_values) -> None:
     pass
+
+
+class PlanEntry(NamedTuple):
+    """One component's part of a step (or a batch of FMUs, under its first one's index):
+    what the stepping loop calls and the buffers it uses, unpacked as a tuple there."""
+
+    comp_index: int                 # the component's index in the master
+    set_inputs: Callable[[np.ndarray], None]
+    step: Callable[[int, int], None]
+    get_outputs: Callable[[], np.ndarray]
+    u: np.ndarray
+    y: np.ndarray
+    src: np.ndarray
 ProgressCallback = Callable[[int, int], None]
 
 
@@ -205,9 +218,9 @@ class Master:
         self._src = [np.ascontiguousarray(w.source_index[sl]) for sl in w.in_slices]
         self._own_slots = np.arange(w.n_outputs, w.n_outputs + w.n_inputs, dtype=np.intp)
         self.outputs = SignalView(self._signals, self.components, w.out_slices, w.output_index)
-        # The hot loop walks these tuples: bound methods and buffers, nothing looked up.
-        self._plan = [(i, self.components[i].set_inputs, self.components[i].step,
-                       self.components[i].get_outputs, self._u_views[i], self._y_views[i], self._src[i])
+        # The hot loop walks these entries: bound methods and buffers, nothing looked up.
+        self._plan = [PlanEntry(i, self.components[i].set_inputs, self.components[i].step,
+                                self.components[i].get_outputs, self._u_views[i], self._y_views[i], self._src[i])
                       for i in self._sequence]
         if batch_fmus:
             self._plan = self._batched(self._plan)
@@ -465,7 +478,7 @@ class Master:
             if not -math.inf < s < math.inf:
                 self._check_outputs(t, h)
 
-    def _batched(self, plan: list) -> list:
+    def _batched(self, plan: list[PlanEntry]) -> list[PlanEntry]:
         """Consecutive FMU components of the plan stepped by one C call (batch.py).
 
         The batch entry gathers, sets, steps and gets inside C, so its own set/get slots
@@ -476,8 +489,8 @@ class Master:
         lib = library()
         if lib is None:
             return plan
-        out: list = []
-        run: list = []
+        out: list[PlanEntry] = []
+        run: list[PlanEntry] = []
         empty = np.empty(0)
         empty_src = np.empty(0, dtype=np.intp)
 
@@ -485,13 +498,14 @@ class Master:
             if len(run) < 2:
                 out.extend(run)
             else:
-                members = [(e[0], self.components[e[0]], e[4], e[5], None if self._jacobi else e[6]) for e in run]
+                members = [(e.comp_index, self.components[e.comp_index], e.u, e.y, None if self._jacobi else e.src)
+                           for e in run]
                 batch = FMUBatch(lib, members, self._signals)
-                out.append((run[0][0], _noop, batch.step, lambda: empty, empty, empty, empty_src))
+                out.append(PlanEntry(run[0].comp_index, _noop, batch.step, lambda: empty, empty, empty, empty_src))
             run.clear()
 
         for entry in plan:
-            comp = self.components[entry[0]]
+            comp = self.components[entry.comp_index]
             if type(comp) is FMUComponent and comp.batchable:
                 run.append(entry)
             else:
@@ -507,7 +521,7 @@ class Master:
         self._U.take(self._rec_u, out=row[ny:], mode="wrap")
         if failed_at is not None:
             # Gauss-Seidel: components after the failing one were never given inputs.
-            pos = [i for i, *_ in self._plan]
+            pos = [e.comp_index for e in self._plan]
             unreached = pos[pos.index(failed_at) + 1:] if failed_at in pos else []
             idx = np.concatenate([np.arange(self.wiring.n_inputs)[self.wiring.in_slices[i]] for i in unreached]
                                  ) if unreached else np.empty(0, dtype=np.intp)

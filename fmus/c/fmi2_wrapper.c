@@ -69,6 +69,50 @@ typedef struct {
 } SavedState;
 #define SAVED_SIZE (sizeof(SavedState) + (NR - 1) * sizeof(double))
 
+/* The modes in which each function may be called (FMI 2.0, sections 4.2.4 and 3.2.3):
+ * one table, checked by CHECK_MODE at the top of each function. */
+#define MASK_fmi2SetDebugLogging                M_ANY_BUT_FATAL
+#define MASK_fmi2SetupExperiment                M_INSTANTIATED
+#define MASK_fmi2EnterInitializationMode        M_INSTANTIATED
+#define MASK_fmi2ExitInitializationMode         M_INIT
+#define MASK_fmi2Terminate                      (M_RUNNING | M_ERROR)
+#define MASK_fmi2Reset                          M_ANY_BUT_FATAL
+#define MASK_fmi2GetReal                        (M_INIT | M_RUNNING | M_TERMINATED | M_ERROR)
+#define MASK_fmi2SetReal                        (M_INSTANTIATED | M_INIT | M_RUNNING)
+#define MASK_fmi2GetInteger                     (M_INIT | M_RUNNING | M_TERMINATED | M_ERROR)
+#define MASK_fmi2SetInteger                     (M_INSTANTIATED | M_INIT | M_RUNNING)
+#define MASK_fmi2GetBoolean                     (M_INIT | M_RUNNING | M_TERMINATED | M_ERROR)
+#define MASK_fmi2SetBoolean                     (M_INSTANTIATED | M_INIT | M_RUNNING)
+#define MASK_fmi2GetString                      (M_INIT | M_RUNNING | M_TERMINATED | M_ERROR)
+#define MASK_fmi2SetString                      (M_INSTANTIATED | M_INIT | M_RUNNING)
+#define MASK_fmi2GetFMUstate                    M_ANY_BUT_FATAL
+#define MASK_fmi2SetFMUstate                    M_ANY_BUT_FATAL
+#define MASK_fmi2FreeFMUstate                   M_ANY_BUT_FATAL
+#define MASK_fmi2SerializedFMUstateSize         M_ANY_BUT_FATAL
+#define MASK_fmi2SerializeFMUstate              M_ANY_BUT_FATAL
+#define MASK_fmi2DeSerializeFMUstate            M_ANY_BUT_FATAL
+#define MASK_fmi2GetDirectionalDerivative       (M_INIT | M_RUNNING | M_TERMINATED)
+#define MASK_fmi2SetRealInputDerivatives        (M_INSTANTIATED | M_INIT | M_STEP)
+#define MASK_fmi2GetRealOutputDerivatives       (M_STEP | M_TERMINATED | M_ERROR)
+#define MASK_fmi2DoStep                         M_STEP
+#define MASK_fmi2CancelStep                     M_STEP
+#define MASK_fmi2GetStatus                      (M_STEP | M_TERMINATED | M_ERROR)
+#define MASK_fmi2GetRealStatus                  (M_STEP | M_TERMINATED | M_ERROR)
+#define MASK_fmi2GetIntegerStatus               (M_STEP | M_TERMINATED | M_ERROR)
+#define MASK_fmi2GetBooleanStatus               (M_STEP | M_TERMINATED | M_ERROR)
+#define MASK_fmi2GetStringStatus                (M_STEP | M_TERMINATED | M_ERROR)
+#define MASK_fmi2EnterEventMode                 (M_EVENT | M_CONT)
+#define MASK_fmi2NewDiscreteStates              M_EVENT
+#define MASK_fmi2EnterContinuousTimeMode        M_EVENT
+#define MASK_fmi2CompletedIntegratorStep        M_CONT
+#define MASK_fmi2SetTime                        (M_EVENT | M_CONT)
+#define MASK_fmi2SetContinuousStates            M_CONT
+#define MASK_fmi2GetDerivatives                 (M_EVENT | M_CONT | M_TERMINATED | M_ERROR)
+#define MASK_fmi2GetEventIndicators             (M_INIT | M_EVENT | M_CONT | M_TERMINATED | M_ERROR)
+#define MASK_fmi2GetContinuousStates            (M_INIT | M_EVENT | M_CONT | M_TERMINATED | M_ERROR)
+#define MASK_fmi2GetNominalsOfContinuousStates  M_ANY_BUT_FATAL
+#define CHECK_MODE(c, F) bad_mode((c), "fmi2" #F, MASK_fmi2##F)
+
 static const char *CATEGORIES[] = {"logEvents", "logStatusWarning", "logStatusError", "logAll"};
 #define N_CATEGORIES 4
 
@@ -163,7 +207,7 @@ fmi2Status fmi2SetDebugLogging(fmi2Component comp, fmi2Boolean loggingOn, size_t
     Instance *c = (Instance *)comp;
     size_t i;
     int j, ok;
-    if (bad_mode(c, "fmi2SetDebugLogging", M_ANY_BUT_FATAL)) return fmi2Error;
+    if (CHECK_MODE(c, SetDebugLogging)) return fmi2Error;
     for (i = 0; i < n; i++) {
         ok = 0;
         for (j = 0; j < N_CATEGORIES; j++)
@@ -241,6 +285,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     c->jac = (double *)c_alloc(c, (size_t)(NJROW * NJCOL + 1), sizeof(double));
     if (!c->name || !c->arg || !c->res || !c->iw || !c->w || !c->r || !c->k || !c->xs || !c->jac) {
         logmsg(c, fmi2Error, "logStatusError", "fmi2Instantiate: out of memory");
+        fmi2FreeInstance(c); /* frees what was allocated */
         return NULL;
     }
     reset_values(c);
@@ -268,7 +313,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean tolDefined, fmi2R
     Instance *c = (Instance *)comp;
     (void)tolDefined;
     (void)tol;
-    if (bad_mode(c, "fmi2SetupExperiment", M_INSTANTIATED)) return fmi2Error;
+    if (CHECK_MODE(c, SetupExperiment)) return fmi2Error;
     if (stopDefined && stopTime < startTime)
         return ERR(c, "fmi2SetupExperiment: stopTime %g is before startTime %g", stopTime, startTime);
     c->time = startTime;
@@ -278,7 +323,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean tolDefined, fmi2R
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component comp) {
     Instance *c = (Instance *)comp;
-    if (bad_mode(c, "fmi2EnterInitializationMode", M_INSTANTIATED)) return fmi2Error;
+    if (CHECK_MODE(c, EnterInitializationMode)) return fmi2Error;
     c->mode = M_INIT;
     return fmi2OK;
 }
@@ -286,7 +331,7 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component comp) {
 fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
     Instance *c = (Instance *)comp;
     int i;
-    if (bad_mode(c, "fmi2ExitInitializationMode", M_INIT)) return fmi2Error;
+    if (CHECK_MODE(c, ExitInitializationMode)) return fmi2Error;
     update_outputs(c);
     for (i = 0; i < NR; i++)
         if (!isfinite(c->r[i]))
@@ -297,14 +342,14 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
 
 fmi2Status fmi2Terminate(fmi2Component comp) {
     Instance *c = (Instance *)comp;
-    if (bad_mode(c, "fmi2Terminate", M_RUNNING | M_ERROR)) return fmi2Error;
+    if (CHECK_MODE(c, Terminate)) return fmi2Error;
     c->mode = M_TERMINATED;
     return fmi2OK;
 }
 
 fmi2Status fmi2Reset(fmi2Component comp) {
     Instance *c = (Instance *)comp;
-    if (bad_mode(c, "fmi2Reset", M_ANY_BUT_FATAL)) return fmi2Error;
+    if (CHECK_MODE(c, Reset)) return fmi2Error;
     reset_values(c);
     c->mode = M_INSTANTIATED;
     return fmi2OK;
@@ -337,7 +382,7 @@ static int real_vr_ok(Instance *c, const char *fn, fmi2ValueReference vr) {
 fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t n, fmi2Real value[]) {
     Instance *c = (Instance *)comp;
     size_t i;
-    if (bad_mode(c, "fmi2GetReal", M_INIT | M_RUNNING | M_TERMINATED | M_ERROR)) return fmi2Error;
+    if (CHECK_MODE(c, GetReal)) return fmi2Error;
     if (n && (!vr || !value)) return ERR(c, "fmi2GetReal: NULL array");
     update_outputs(c);
     for (i = 0; i < n; i++) {
@@ -387,7 +432,7 @@ static fmi2Status set_one(Instance *c, const char *fn, int idx, double v) {
 fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t n, const fmi2Real value[]) {
     Instance *c = (Instance *)comp;
     size_t i;
-    if (bad_mode(c, "fmi2SetReal", M_INSTANTIATED | M_INIT | M_RUNNING)) return fmi2Error;
+    if (CHECK_MODE(c, SetReal)) return fmi2Error;
     if (n && (!vr || !value)) return ERR(c, "fmi2SetReal: NULL array");
     for (i = 0; i < n; i++) {
         if (!real_vr_ok(c, "fmi2SetReal", vr[i])) return fmi2Error;
@@ -409,7 +454,7 @@ fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], siz
     Instance *c = (Instance *)comp;
     size_t i;
     int idx;
-    if (bad_mode(c, "fmi2GetInteger", M_INIT | M_RUNNING | M_TERMINATED | M_ERROR)) return fmi2Error;
+    if (CHECK_MODE(c, GetInteger)) return fmi2Error;
     if (n && (!vr || !value)) return ERR(c, "fmi2GetInteger: NULL array");
     for (i = 0; i < n; i++) {
         if ((idx = param_vr(c, "fmi2GetInteger", vr[i], MDL_N_INT, MDL_INT_P)) < 0) return fmi2Error;
@@ -422,7 +467,7 @@ fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], siz
     Instance *c = (Instance *)comp;
     size_t i;
     int idx;
-    if (bad_mode(c, "fmi2SetInteger", M_INSTANTIATED | M_INIT | M_RUNNING)) return fmi2Error;
+    if (CHECK_MODE(c, SetInteger)) return fmi2Error;
     if (n && (!vr || !value)) return ERR(c, "fmi2SetInteger: NULL array");
     for (i = 0; i < n; i++) {
         if ((idx = param_vr(c, "fmi2SetInteger", vr[i], MDL_N_INT, MDL_INT_P)) < 0) return fmi2Error;
@@ -435,7 +480,7 @@ fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], siz
     Instance *c = (Instance *)comp;
     size_t i;
     int idx;
-    if (bad_mode(c, "fmi2GetBoolean", M_INIT | M_RUNNING | M_TERMINATED | M_ERROR)) return fmi2Error;
+    if (CHECK_MODE(c, GetBoolean)) return fmi2Error;
     if (n && (!vr || !value)) return ERR(c, "fmi2GetBoolean: NULL array");
     for (i = 0; i < n; i++) {
         if ((idx = param_vr(c, "fmi2GetBoolean", vr[i], MDL_N_BOOL, MDL_BOOL_P)) < 0) return fmi2Error;
@@ -448,7 +493,7 @@ fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], siz
     Instance *c = (Instance *)comp;
     size_t i;
     int idx;
-    if (bad_mode(c, "fmi2SetBoolean", M_INSTANTIATED | M_INIT | M_RUNNING)) return fmi2Error;
+    if (CHECK_MODE(c, SetBoolean)) return fmi2Error;
     if (n && (!vr || !value)) return ERR(c, "fmi2SetBoolean: NULL array");
     for (i = 0; i < n; i++) {
         if ((idx = param_vr(c, "fmi2SetBoolean", vr[i], MDL_N_BOOL, MDL_BOOL_P)) < 0) return fmi2Error;
@@ -461,7 +506,7 @@ fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size
     Instance *c = (Instance *)comp;
     (void)vr;
     (void)value;
-    if (bad_mode(c, "fmi2GetString", M_INIT | M_RUNNING | M_TERMINATED | M_ERROR)) return fmi2Error;
+    if (CHECK_MODE(c, GetString)) return fmi2Error;
     if (n > 0) return ERR(c, "fmi2GetString: this FMU has no String variables");
     return fmi2OK;
 }
@@ -470,7 +515,7 @@ fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size
     Instance *c = (Instance *)comp;
     (void)vr;
     (void)value;
-    if (bad_mode(c, "fmi2SetString", M_INSTANTIATED | M_INIT | M_RUNNING)) return fmi2Error;
+    if (CHECK_MODE(c, SetString)) return fmi2Error;
     if (n > 0) return ERR(c, "fmi2SetString: this FMU has no String variables");
     return fmi2OK;
 }
@@ -480,7 +525,7 @@ fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size
 fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *state) {
     Instance *c = (Instance *)comp;
     SavedState *s;
-    if (bad_mode(c, "fmi2GetFMUstate", M_ANY_BUT_FATAL)) return fmi2Error;
+    if (CHECK_MODE(c, GetFMUstate)) return fmi2Error;
     if (!state) return ERR(c, "fmi2GetFMUstate: NULL state pointer");
     s = (SavedState *)*state;
     if (!s) {
@@ -513,13 +558,13 @@ static fmi2Status restore(Instance *c, const SavedState *s, const char *fn) {
 
 fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate state) {
     Instance *c = (Instance *)comp;
-    if (bad_mode(c, "fmi2SetFMUstate", M_ANY_BUT_FATAL)) return fmi2Error;
+    if (CHECK_MODE(c, SetFMUstate)) return fmi2Error;
     return restore(c, (const SavedState *)state, "fmi2SetFMUstate");
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component comp, fmi2FMUstate *state) {
     Instance *c = (Instance *)comp;
-    if (bad_mode(c, "fmi2FreeFMUstate", M_ANY_BUT_FATAL)) return fmi2Error;
+    if (CHECK_MODE(c, FreeFMUstate)) return fmi2Error;
     if (!state) return fmi2OK;
     c_free(c, *state);
     *state = NULL;
@@ -529,7 +574,7 @@ fmi2Status fmi2FreeFMUstate(fmi2Component comp, fmi2FMUstate *state) {
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component comp, fmi2FMUstate state, size_t *size) {
     Instance *c = (Instance *)comp;
     (void)state;
-    if (bad_mode(c, "fmi2SerializedFMUstateSize", M_ANY_BUT_FATAL)) return fmi2Error;
+    if (CHECK_MODE(c, SerializedFMUstateSize)) return fmi2Error;
     if (!size) return ERR(c, "fmi2SerializedFMUstateSize: NULL size pointer");
     *size = SAVED_SIZE;
     return fmi2OK;
@@ -538,7 +583,7 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component comp, fmi2FMUstate state, si
 fmi2Status fmi2SerializeFMUstate(fmi2Component comp, fmi2FMUstate state, fmi2Byte bytes[], size_t size) {
     Instance *c = (Instance *)comp;
     const SavedState *s = (const SavedState *)state;
-    if (bad_mode(c, "fmi2SerializeFMUstate", M_ANY_BUT_FATAL)) return fmi2Error;
+    if (CHECK_MODE(c, SerializeFMUstate)) return fmi2Error;
     if (!s || s->magic != STATE_MAGIC) return ERR(c, "fmi2SerializeFMUstate: not an FMU state of this model");
     if (size < SAVED_SIZE) return ERR(c, "fmi2SerializeFMUstate: buffer of %zu bytes is smaller than %zu", size, (size_t)SAVED_SIZE);
     memcpy(bytes, s, SAVED_SIZE);
@@ -548,7 +593,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component comp, fmi2FMUstate state, fmi2Byt
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state) {
     Instance *c = (Instance *)comp;
     SavedState *s;
-    if (bad_mode(c, "fmi2DeSerializeFMUstate", M_ANY_BUT_FATAL)) return fmi2Error;
+    if (CHECK_MODE(c, DeSerializeFMUstate)) return fmi2Error;
     if (!bytes || !state) return ERR(c, "fmi2DeSerializeFMUstate: NULL argument");
     if (size != SAVED_SIZE || ((const SavedState *)bytes)->magic != STATE_MAGIC || ((const SavedState *)bytes)->nr != NR)
         return ERR(c, "fmi2DeSerializeFMUstate: %zu bytes are not a serialized state of this model", size);
@@ -570,7 +615,7 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component comp, const fmi2ValueRefer
     Instance *c = (Instance *)comp;
     size_t i, j;
     int row, col;
-    if (bad_mode(c, "fmi2GetDirectionalDerivative", M_INIT | M_RUNNING | M_TERMINATED)) return fmi2Error;
+    if (CHECK_MODE(c, GetDirectionalDerivative)) return fmi2Error;
 #ifdef MDL_DISCRETE
     return ERR(c, "fmi2GetDirectionalDerivative: not provided by this discrete-time model "
                   "(providesDirectionalDerivative=false)");
@@ -607,7 +652,7 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component comp, const fmi2ValueRefere
     (void)vr;
     (void)order;
     (void)value;
-    if (bad_mode(c, "fmi2SetRealInputDerivatives", M_INSTANTIATED | M_INIT | M_STEP)) return fmi2Error;
+    if (CHECK_MODE(c, SetRealInputDerivatives)) return fmi2Error;
     if (n == 0) return fmi2OK;
     return ERR(c, "fmi2SetRealInputDerivatives: not supported (canInterpolateInputs=false; inputs are held over a step)");
 }
@@ -618,7 +663,7 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component comp, const fmi2ValueRefer
     (void)vr;
     (void)order;
     (void)value;
-    if (bad_mode(c, "fmi2GetRealOutputDerivatives", M_STEP | M_TERMINATED | M_ERROR)) return fmi2Error;
+    if (CHECK_MODE(c, GetRealOutputDerivatives)) return fmi2Error;
     if (n == 0) return fmi2OK;
     return ERR(c, "fmi2GetRealOutputDerivatives: not supported (maxOutputDerivativeOrder=0)");
 }
@@ -666,7 +711,7 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean no
     double dt, tol;
     long n, i;
     (void)noSetFMUStatePriorToCurrentPoint;
-    if (bad_mode(c, "fmi2DoStep", M_STEP)) return fmi2Error;
+    if (CHECK_MODE(c, DoStep)) return fmi2Error;
     if (c->type != fmi2CoSimulation) return ERR(c, "fmi2DoStep: instance was not instantiated for Co-Simulation");
     if (!(h > 0.0)) return ERR(c, "fmi2DoStep: communicationStepSize must be > 0 (got %g)", h);
     tol = 1e-9 * (fabs(c->time) > 1.0 ? fabs(c->time) : 1.0);
@@ -692,13 +737,13 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean no
 
 fmi2Status fmi2CancelStep(fmi2Component comp) {
     Instance *c = (Instance *)comp;
-    if (bad_mode(c, "fmi2CancelStep", M_STEP)) return fmi2Error;
+    if (CHECK_MODE(c, CancelStep)) return fmi2Error;
     return ERR(c, "fmi2CancelStep: doStep never runs asynchronously in this FMU");
 }
 
 fmi2Status fmi2GetStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Status *value) {
     Instance *c = (Instance *)comp;
-    if (bad_mode(c, "fmi2GetStatus", M_STEP | M_TERMINATED | M_ERROR)) return fmi2Error;
+    if (CHECK_MODE(c, GetStatus)) return fmi2Error;
     if (s == fmi2DoStepStatus && value) {
         *value = fmi2OK;
         return fmi2OK;
@@ -708,7 +753,7 @@ fmi2Status fmi2GetStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Status 
 
 fmi2Status fmi2GetRealStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Real *value) {
     Instance *c = (Instance *)comp;
-    if (bad_mode(c, "fmi2GetRealStatus", M_STEP | M_TERMINATED | M_ERROR)) return fmi2Error;
+    if (CHECK_MODE(c, GetRealStatus)) return fmi2Error;
     if (s == fmi2LastSuccessfulTime && value) {
         *value = c->time;
         return fmi2OK;
@@ -720,13 +765,13 @@ fmi2Status fmi2GetIntegerStatus(fmi2Component comp, const fmi2StatusKind s, fmi2
     Instance *c = (Instance *)comp;
     (void)s;
     (void)value;
-    if (bad_mode(c, "fmi2GetIntegerStatus", M_STEP | M_TERMINATED | M_ERROR)) return fmi2Error;
+    if (CHECK_MODE(c, GetIntegerStatus)) return fmi2Error;
     return fmi2Discard;
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Boolean *value) {
     Instance *c = (Instance *)comp;
-    if (bad_mode(c, "fmi2GetBooleanStatus", M_STEP | M_TERMINATED | M_ERROR)) return fmi2Error;
+    if (CHECK_MODE(c, GetBooleanStatus)) return fmi2Error;
     if (s == fmi2Terminated && value) {
         *value = fmi2False;
         return fmi2OK;
@@ -738,7 +783,7 @@ fmi2Status fmi2GetStringStatus(fmi2Component comp, const fmi2StatusKind s, fmi2S
     Instance *c = (Instance *)comp;
     (void)s;
     (void)value;
-    if (bad_mode(c, "fmi2GetStringStatus", M_STEP | M_TERMINATED | M_ERROR)) return fmi2Error;
+    if (CHECK_MODE(c, GetStringStatus)) return fmi2Error;
     return fmi2Discard;
 }
 
@@ -753,14 +798,14 @@ static int me_only(Instance *c, const char *fn) {
 
 fmi2Status fmi2EnterEventMode(fmi2Component comp) {
     Instance *c = (Instance *)comp;
-    if (bad_mode(c, "fmi2EnterEventMode", M_EVENT | M_CONT) || me_only(c, "fmi2EnterEventMode")) return fmi2Error;
+    if (CHECK_MODE(c, EnterEventMode) || me_only(c, "fmi2EnterEventMode")) return fmi2Error;
     c->mode = M_EVENT;
     return fmi2OK;
 }
 
 fmi2Status fmi2NewDiscreteStates(fmi2Component comp, fmi2EventInfo *info) {
     Instance *c = (Instance *)comp;
-    if (bad_mode(c, "fmi2NewDiscreteStates", M_EVENT) || me_only(c, "fmi2NewDiscreteStates")) return fmi2Error;
+    if (CHECK_MODE(c, NewDiscreteStates) || me_only(c, "fmi2NewDiscreteStates")) return fmi2Error;
     if (!info) return ERR(c, "fmi2NewDiscreteStates: NULL eventInfo");
     info->newDiscreteStatesNeeded = fmi2False;
     info->terminateSimulation = fmi2False;
@@ -773,7 +818,7 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component comp, fmi2EventInfo *info) {
 
 fmi2Status fmi2EnterContinuousTimeMode(fmi2Component comp) {
     Instance *c = (Instance *)comp;
-    if (bad_mode(c, "fmi2EnterContinuousTimeMode", M_EVENT) || me_only(c, "fmi2EnterContinuousTimeMode")) return fmi2Error;
+    if (CHECK_MODE(c, EnterContinuousTimeMode) || me_only(c, "fmi2EnterContinuousTimeMode")) return fmi2Error;
     c->mode = M_CONT;
     return fmi2OK;
 }
@@ -782,7 +827,7 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component comp, fmi2Boolean noSetPrio
                                        fmi2Boolean *terminate) {
     Instance *c = (Instance *)comp;
     (void)noSetPrior;
-    if (bad_mode(c, "fmi2CompletedIntegratorStep", M_CONT) || me_only(c, "fmi2CompletedIntegratorStep")) return fmi2Error;
+    if (CHECK_MODE(c, CompletedIntegratorStep) || me_only(c, "fmi2CompletedIntegratorStep")) return fmi2Error;
     if (!enterEventMode || !terminate) return ERR(c, "fmi2CompletedIntegratorStep: NULL argument");
     *enterEventMode = fmi2False;
     *terminate = fmi2False;
@@ -791,7 +836,7 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component comp, fmi2Boolean noSetPrio
 
 fmi2Status fmi2SetTime(fmi2Component comp, fmi2Real time) {
     Instance *c = (Instance *)comp;
-    if (bad_mode(c, "fmi2SetTime", M_EVENT | M_CONT) || me_only(c, "fmi2SetTime")) return fmi2Error;
+    if (CHECK_MODE(c, SetTime) || me_only(c, "fmi2SetTime")) return fmi2Error;
     c->time = time;
     c->dirty_z = 1;
     return fmi2OK;
@@ -799,7 +844,7 @@ fmi2Status fmi2SetTime(fmi2Component comp, fmi2Real time) {
 
 fmi2Status fmi2SetContinuousStates(fmi2Component comp, const fmi2Real x[], size_t nx) {
     Instance *c = (Instance *)comp;
-    if (bad_mode(c, "fmi2SetContinuousStates", M_CONT) || me_only(c, "fmi2SetContinuousStates")) return fmi2Error;
+    if (CHECK_MODE(c, SetContinuousStates) || me_only(c, "fmi2SetContinuousStates")) return fmi2Error;
     if (nx != (size_t)MDL_NX) return ERR(c, "fmi2SetContinuousStates: nx=%zu, but the model has %d states", nx, MDL_NX);
     if (nx && !x) return ERR(c, "fmi2SetContinuousStates: NULL array");
     if (nx) memcpy(c->r + OFF_X, x, nx * sizeof(double));
@@ -809,7 +854,7 @@ fmi2Status fmi2SetContinuousStates(fmi2Component comp, const fmi2Real x[], size_
 
 fmi2Status fmi2GetDerivatives(fmi2Component comp, fmi2Real dx[], size_t nx) {
     Instance *c = (Instance *)comp;
-    if (bad_mode(c, "fmi2GetDerivatives", M_EVENT | M_CONT | M_TERMINATED | M_ERROR) || me_only(c, "fmi2GetDerivatives"))
+    if (CHECK_MODE(c, GetDerivatives) || me_only(c, "fmi2GetDerivatives"))
         return fmi2Error;
     if (nx != (size_t)MDL_NX) return ERR(c, "fmi2GetDerivatives: nx=%zu, but the model has %d states", nx, MDL_NX);
     if (nx && !dx) return ERR(c, "fmi2GetDerivatives: NULL array");
@@ -821,7 +866,7 @@ fmi2Status fmi2GetDerivatives(fmi2Component comp, fmi2Real dx[], size_t nx) {
 fmi2Status fmi2GetEventIndicators(fmi2Component comp, fmi2Real ind[], size_t ni) {
     Instance *c = (Instance *)comp;
     (void)ind;
-    if (bad_mode(c, "fmi2GetEventIndicators", M_INIT | M_EVENT | M_CONT | M_TERMINATED | M_ERROR) ||
+    if (CHECK_MODE(c, GetEventIndicators) ||
         me_only(c, "fmi2GetEventIndicators"))
         return fmi2Error;
     if (ni != 0) return ERR(c, "fmi2GetEventIndicators: ni=%zu, but the model has no event indicators", ni);
@@ -830,7 +875,7 @@ fmi2Status fmi2GetEventIndicators(fmi2Component comp, fmi2Real ind[], size_t ni)
 
 fmi2Status fmi2GetContinuousStates(fmi2Component comp, fmi2Real x[], size_t nx) {
     Instance *c = (Instance *)comp;
-    if (bad_mode(c, "fmi2GetContinuousStates", M_INIT | M_EVENT | M_CONT | M_TERMINATED | M_ERROR) ||
+    if (CHECK_MODE(c, GetContinuousStates) ||
         me_only(c, "fmi2GetContinuousStates"))
         return fmi2Error;
     if (nx != (size_t)MDL_NX) return ERR(c, "fmi2GetContinuousStates: nx=%zu, but the model has %d states", nx, MDL_NX);
@@ -843,7 +888,7 @@ fmi2Status fmi2GetContinuousStates(fmi2Component comp, fmi2Real x[], size_t nx) 
 fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component comp, fmi2Real nominals[], size_t nx) {
     Instance *c = (Instance *)comp;
     size_t i;
-    if (bad_mode(c, "fmi2GetNominalsOfContinuousStates", M_ANY_BUT_FATAL) || me_only(c, "fmi2GetNominalsOfContinuousStates"))
+    if (CHECK_MODE(c, GetNominalsOfContinuousStates) || me_only(c, "fmi2GetNominalsOfContinuousStates"))
         return fmi2Error;
     if (nx != (size_t)MDL_NX) return ERR(c, "fmi2GetNominalsOfContinuousStates: nx=%zu, but the model has %d states", nx, MDL_NX);
     if (nx && !nominals) return ERR(c, "fmi2GetNominalsOfContinuousStates: NULL array");
