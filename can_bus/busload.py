@@ -24,6 +24,7 @@ from can_bus import dbc
 from can_bus.cia402_words import STATUSWORD_NAMES
 from can_bus.drives import DEFAULT_NODES, Drive, DriveKind, drives
 from can_bus.protocol import HEARTBEAT_BASE, RPDO1_BASE, SYNC_ID, TPDO1_BASE, NMTState
+from cosim.numbers import is_number, whole_in
 
 WARN_LIMIT = 0.70   # above: warning (headroom for EMCY/SDO bursts and retransmissions)
 ERROR_LIMIT = 1.00  # above: the configuration cannot run
@@ -108,15 +109,13 @@ class BusConfig:
     bus_of: Mapping[str, int] | None = None  # drive -> bus 1|2; default alternates by node ID
 
     def __post_init__(self) -> None:
-        if isinstance(self.bitrate, bool) or not isinstance(self.bitrate, int) \
-                or not 0 < self.bitrate <= CLASSIC_CAN_MAX_BITRATE:
+        if not whole_in(self.bitrate, 1, CLASSIC_CAN_MAX_BITRATE):
             raise ConfigError(f"bitrate must be an integer in 1..{CLASSIC_CAN_MAX_BITRATE} bit/s, got {self.bitrate!r}")
         if self.buses not in (1, 2) or isinstance(self.buses, bool):
             raise ConfigError(f"buses must be 1 or 2, got {self.buses!r}")
-        if not self.rates_hz or any(isinstance(r, bool) or not isinstance(r, (int, float)) or not r > 0
-                                    or not math.isfinite(r) for r in self.rates_hz):
+        if not self.rates_hz or any(not is_number(r) or not r > 0 or not math.isfinite(r) for r in self.rates_hz):
             raise ConfigError(f"control rates must be positive numbers in Hz, got {list(self.rates_hz)!r}")
-        if isinstance(self.heartbeat_s, bool) or not isinstance(self.heartbeat_s, (int, float)) or self.heartbeat_s < 0:
+        if not is_number(self.heartbeat_s) or self.heartbeat_s < 0:
             raise ConfigError(f"heartbeat period must be >= 0 s (0: no heartbeat), got {self.heartbeat_s!r}")
         try:
             ds = drives(self.nodes)
@@ -183,7 +182,7 @@ def load_config(path: Path | str) -> BusConfig:
         kw["rates_hz"] = tuple(r) if isinstance(r, list) else (r,)
     if "heartbeat_ms" in table:
         hb = table["heartbeat_ms"]
-        if isinstance(hb, bool) or not isinstance(hb, (int, float)):
+        if not is_number(hb):
             raise ConfigError(f"{path}: heartbeat_ms must be a number, got {hb!r}")
         kw["heartbeat_s"] = hb / 1000.0
     for key in ("nodes", "bus_of"):

@@ -9,6 +9,8 @@ import enum
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+from cosim.numbers import whole_in
+
 
 class DriveKind(enum.Enum):
     CRAWLER = "crawler"  # track drive, cyclic synchronous velocity on the sprocket
@@ -54,7 +56,7 @@ def drives(nodes: Mapping[str, int] | None = None) -> list[Drive]:
     seen: dict[int, str] = {}
     for name, nid in nodes.items():
         kind = kind_of(name)
-        if isinstance(nid, bool) or not isinstance(nid, int) or not NODE_ID_MIN <= nid <= NODE_ID_MAX:
+        if not whole_in(nid, NODE_ID_MIN, NODE_ID_MAX):
             raise ValueError(f"drive {name}: node ID {nid!r} is not an integer in {NODE_ID_MIN}..{NODE_ID_MAX}")
         if nid in seen:
             raise ValueError(f"drives {seen[nid]} and {name} share node ID {nid}")

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from cosim.numbers import is_finite, is_whole, whole_in
 from cosim.suggest import did_you_mean
 
 FAULT_KINDS = ("drop", "delay", "corrupt", "silent", "bus_off")
@@ -91,18 +92,14 @@ class Fault:
         return d
 
 
-def _num(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-
 def check(f: Fault) -> None:
     """Field-level validation (names are resolved against a database by resolve_ids)."""
     if f.kind not in FAULT_KINDS:
         raise FaultSpecError(f"kind = {f.kind!r} is not a fault kind"
                              f"{did_you_mean(str(f.kind), FAULT_KINDS, 'kind', n=1)}")
-    if not _num(f.start_s) or f.start_s < 0:
+    if not is_finite(f.start_s) or f.start_s < 0:
         raise FaultSpecError(f"start_s must be a number >= 0, got {f.start_s!r}")
-    if not (_num(f.stop_s) or f.stop_s == math.inf):
+    if not (is_finite(f.stop_s) or f.stop_s == math.inf):
         raise FaultSpecError(f"stop_s must be a number, got {f.stop_s!r}")
     if f.stop_s <= f.start_s:
         raise FaultSpecError(f"stop_s = {f.stop_s:g} is not after start_s = {f.start_s:g} "
@@ -113,19 +110,19 @@ def check(f: Fault) -> None:
         for i in f.ids:
             if isinstance(i, bool) or not isinstance(i, (int, str)) or (isinstance(i, int) and not 0 <= i <= 0x7FF):
                 raise FaultSpecError(f"ids: {i!r} is neither an 11-bit COB-ID (0..0x7FF) nor a message name")
-        if isinstance(f.every, bool) or not isinstance(f.every, int) or f.every < 1:
+        if not is_whole(f.every) or f.every < 1:
             raise FaultSpecError(f"every must be a whole number >= 1 (1: every frame), got {f.every!r}")
-    if f.kind == "delay" and (not _num(f.delay_us) or f.delay_us <= 0):
+    if f.kind == "delay" and (not is_finite(f.delay_us) or f.delay_us <= 0):
         raise FaultSpecError(f"a delay fault needs delay_us > 0 (extra delivery delay in us), got {f.delay_us!r}")
     if f.kind == "silent" and (not isinstance(f.node, str) or not f.node):
         raise FaultSpecError("a silent fault needs node (the drive that stops sending, e.g. 'M2L')")
-    if f.bus is not None and (isinstance(f.bus, bool) or not isinstance(f.bus, int) or f.bus < 1):
+    if f.bus is not None and (not is_whole(f.bus) or f.bus < 1):
         raise FaultSpecError(f"bus must be a bus number >= 1, got {f.bus!r}")
     if f.kind == "corrupt":
         if f.corrupt not in CORRUPT_MODES:
             raise FaultSpecError(f"corrupt = {f.corrupt!r} is not one of {', '.join(CORRUPT_MODES)}"
                                  f"{did_you_mean(str(f.corrupt), CORRUPT_MODES, 'mode', n=1, list_when_none=False)}")
-        if isinstance(f.bits, bool) or not isinstance(f.bits, int) or not 1 <= f.bits <= 64:
+        if not whole_in(f.bits, 1, 64):
             raise FaultSpecError(f"bits must be a whole number in 1..64, got {f.bits!r}")
 
 
@@ -153,7 +150,7 @@ def parse_fault(table: Mapping[str, Any]) -> Fault:
             raise FaultSpecError(f"ids must be a list of COB-IDs or message names, got {ids!r}")
         kw["ids"] = tuple(ids)
     for k in ("start_s", "stop_s", "delay_us"):
-        if k in kw and _num(kw[k]):
+        if k in kw and is_finite(kw[k]):
             kw[k] = float(kw[k])
     if kw.get("stop_s", 0.0) is None:
         kw.pop("stop_s")

@@ -24,6 +24,7 @@ from can_bus import dbc, sdo
 from can_bus.cia402 import DriveNode, drive_nodes
 from can_bus.cia402_words import CONTROLWORD_NAMES, State, state_of_statusword
 from can_bus.protocol import NMT_ID, RPDO1_BASE, RPDO2_BASE, SYNC_ID, NMTCommand, NMTState
+from cosim.numbers import is_whole
 
 _CW = list(CONTROLWORD_NAMES) + [0x000B, 0x000D, 0x0080, 0x008F, 0x000F]
 _NEXT_CW = {State.SWITCH_ON_DISABLED: 0x06, State.READY_TO_SWITCH_ON: 0x07, State.SWITCHED_ON: 0x0F,
@@ -105,7 +106,7 @@ def _check(node: DriveNode) -> str | None:
 def fuzz(frames: int = 5000, seed: int = 0, max_failures: int = 10) -> FuzzResult:
     """Feed `frames` (>= 1) random frames into the 15 default drive nodes; seed >= 0."""
     for name, v, lo in (("frames", frames, 1), ("seed", seed, 0)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
+        if not is_whole(v) or v < lo:
             raise ValueError(f"fuzz: {name} must be a whole number >= {lo}, got {v!r}")
     rng = np.random.default_rng(seed)
     db = dbc.build_database()

@@ -13,6 +13,8 @@ import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
+from cosim.numbers import is_number
+
 # CiA 301 SDO abort codes used here.
 ABORT_NO_OBJECT = 0x06020000
 ABORT_NO_SUBINDEX = 0x06090011
@@ -109,7 +111,7 @@ class ObjectDictionary:
         e = self._entry(index, sub)
         if e.access == "ro":
             raise SDOAbort(ABORT_READ_ONLY, index, sub, f"{e.name} is read-only")
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or (e.integer and value != int(value)):
+        if not is_number(value) or (e.integer and value != int(value)):
             raise SDOAbort(ABORT_TYPE, index, sub,
                            f"{e.name}: {value!r} is not {'an integer' if e.integer else 'a number'}")
         value = int(value) if e.integer else float(value)

@@ -14,11 +14,13 @@ a write gets the CiA 301 abort 0x06010002.
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import cast
 
 from can_bus.drives import DriveKind
+from cosim.numbers import is_finite, whole_in
 
 
 @dataclass(frozen=True)
@@ -156,7 +158,7 @@ class ParameterBridge:
 
 def _check(p: Parameter) -> Callable[[float], str | None]:
     def check(value: float) -> str | None:
-        if value != value or abs(value) == float("inf"):
+        if not math.isfinite(value):
             return "must be finite"
         if p.fmu_var in _STRICTLY_POSITIVE and value <= 0:
             return f"must be > 0 (the FMU's {p.fmu_var})"
@@ -212,13 +214,13 @@ def parse_sdo_writes(tables: Sequence[Mapping]) -> tuple[SdoWrite, ...]:
                                f"index = 0x6072, sub = 0, value = 0.5)")
         at, value = t["at_s"], t["value"]
         for key, v in (("at_s", at), ("value", value)):
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or v != v or abs(v) == float("inf"):
+            if not is_finite(v):
                 raise SdoSpecError(f"{where}: {key} must be a finite number, got {v!r}")
         if at < 0:
             raise SdoSpecError(f"{where}: at_s must be >= 0, got {at!r}")
         index, sub = t["index"], t.get("sub", 0)
         for key, v, hi in (("index", index, 0xFFFF), ("sub", sub, 0xFF)):
-            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= hi:
+            if not whole_in(v, 0, hi):
                 raise SdoSpecError(f"{where}: {key} must be an integer in [0, 0x{hi:X}], got {v!r}")
         if not isinstance(t["drive"], str) or not t["drive"]:
             raise SdoSpecError(f"{where}: drive must be a drive name or pattern such as \"M1L\" or \"M?L\"")

@@ -8,13 +8,13 @@ docs/scenarios.md is generated from SCHEMA and those tables (cosim.scenario_docs
 """
 from __future__ import annotations
 
-import math
 import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from cosim.numbers import is_finite, is_number, whole_in
 from cosim.suggest import did_you_mean
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
@@ -191,7 +191,7 @@ def _check(path: Path | None, section: str, key: str, value: Any, spec: Key) -> 
     if spec.kind is bool and not isinstance(value, bool):
         raise ScenarioError(f"{where} must be true or false, got {value!r}")
     if spec.kind is NUM:
-        if isinstance(value, bool) or not isinstance(value, NUM) or not math.isfinite(value):
+        if not is_finite(value):
             raise ScenarioError(f"{where} must be a number, got {value!r}" + (f" ({spec.help})" if spec.help else ""))
         if (spec.lo is not None and value < spec.lo) or (spec.hi is not None and value > spec.hi):
             raise ScenarioError(f"{where} = {value!r} is outside the allowed range [{spec.lo:g}, {spec.hi:g}]"
@@ -199,7 +199,7 @@ def _check(path: Path | None, section: str, key: str, value: Any, spec: Key) -> 
         return float(value)
     if spec.kind is int:
         assert spec.lo is not None and spec.hi is not None   # every whole-number key has its range
-        if isinstance(value, bool) or not isinstance(value, int) or not (spec.lo <= value <= spec.hi):
+        if not whole_in(value, spec.lo, spec.hi):
             raise ScenarioError(f"{where} must be a whole number in [{spec.lo:g}, {spec.hi:g}], got {value!r}"
                                 + (f" ({spec.help})" if spec.help else ""))
         return value
@@ -215,7 +215,7 @@ def _check(path: Path | None, section: str, key: str, value: Any, spec: Key) -> 
         raise ScenarioError(f"{where} = {value!r} is not one of {', '.join(spec.choices)}")
     if spec.kind is list:
         if not (isinstance(value, list) and len(value) == 4
-                and all(isinstance(v, NUM) and not isinstance(v, bool) and math.isfinite(v) for v in value)):
+                and all(is_finite(v) for v in value)):
             raise ScenarioError(f"{where} must be a list of 4 numbers (J1..J4), got {value!r}")
         bad = [v for v in value if (spec.lo is not None and v < spec.lo) or (spec.hi is not None and v > spec.hi)]
         if bad:
@@ -269,7 +269,7 @@ def parse(data: dict[str, Any], path: Path | None = None, name: str | None = Non
         if typ not in ACTUATOR_TYPES:
             raise ScenarioError(f"{_where(path, 'actuators.' + typ)}: unknown actuator{_suggest(typ, ACTUATOR_TYPES)}")
         for k, v in params.items():
-            if isinstance(v, bool) or not isinstance(v, NUM):
+            if not is_number(v):
                 raise ScenarioError(f"{_where(path, 'actuators.' + typ, k)} must be a number, got {v!r}")
         actuators[typ] = {k: float(v) for k, v in params.items()}
     nm = sections["scenario"]["name"] or name or (path.stem if path else "scenario")

@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from cosim.numbers import is_number, is_whole
 from cosim.suggest import did_you_mean
 
 from .errors import ConfigError, DesignError
@@ -84,7 +85,7 @@ def _convert(label: str, kind: str, value: object) -> object:
         return ConfigError(f"{label} must be {expected}, got {value!r}")
 
     def number(v: object) -> float:
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
+        if not is_number(v):
             raise bad("a number")
         return float(v)
 
@@ -93,8 +94,7 @@ def _convert(label: str, kind: str, value: object) -> object:
     if kind == "deg":
         return math.radians(number(value))
     if kind == "int":
-        if isinstance(value, bool) or not (isinstance(value, int) or (
-                isinstance(value, float) and value.is_integer())):
+        if not (is_whole(value) or (isinstance(value, float) and value.is_integer())):
             raise bad("an integer")
         return int(value)
     if kind in ("deg2", "deg4"):

@@ -34,6 +34,8 @@ from typing import Any
 
 import numpy as np
 
+from cosim.numbers import is_finite, is_number
+
 #: The FMI 2.0 types a port may have (String ports are not exchanged: see fmu.py).
 PORT_TYPES = ("Real", "Integer", "Enumeration", "Boolean")
 _INT32 = (-2**31, 2**31 - 1)
@@ -61,7 +63,7 @@ def check_value(port: Port, value: Any) -> float:
     """`value` as a port of this type carries it (a float64), or TypeError/ValueError
     saying what the type allows."""
     if port.type == "Real":
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        if not is_number(value):
             raise TypeError(f"expected a number [{port.unit or '1'}], got {value!r}")
         if not math.isfinite(float(value)):
             raise ValueError(f"must be a finite number [{port.unit or '1'}], got {value!r}")
@@ -70,8 +72,7 @@ def check_value(port: Port, value: Any) -> float:
         if not isinstance(value, (bool, np.bool_)) and value not in (0, 1):
             raise TypeError(f"expected true or false (a Boolean), got {value!r}")
         return float(bool(value))
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.floating, np.integer)) \
-            or not math.isfinite(float(value)) or int(value) != value:
+    if not is_finite(value) or int(value) != value:
         raise TypeError(f"expected an integer (an {port.type_text()}), got {value!r}")
     if not _INT32[0] <= int(value) <= _INT32[1]:
         raise ValueError(f"{int(value)} does not fit an {port.type} (32-bit)")

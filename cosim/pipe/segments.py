@@ -10,6 +10,8 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
+from cosim.numbers import is_finite
+
 from .errors import PipeSpecError
 
 MU_MAX = 2.0          # above this a "friction coefficient" is almost surely a typo
@@ -17,7 +19,7 @@ ANGLE_MAX = 2 * math.pi
 
 
 def _number(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+    if not is_finite(value):
         raise PipeSpecError(f"{name} must be a finite number, got {value!r}")
     return float(value)
 

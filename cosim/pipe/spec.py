@@ -40,6 +40,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from cosim.numbers import is_finite
 from cosim.suggest import did_you_mean
 
 from .errors import PipeSpecError
@@ -78,7 +79,7 @@ def _did_you_mean(key: str, known: list[str]) -> str:
 
 
 def _number(where: str, key: str, value: object, what: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+    if not is_finite(value):
         raise PipeSpecError(f"{where}: {key} must be a finite number ({what}), got {value!r}")
     return float(value)
 
@@ -169,8 +170,7 @@ def network_from_dict(data: Mapping[str, Any], source: str = "pipe",
             raise _unknown_key(source, key, known)
     start = data.get("start", [0.0, 0.0])
     if (not isinstance(start, (list, tuple)) or len(start) != 2
-            or any(isinstance(v, bool) or not isinstance(v, (int, float))
-                   or not math.isfinite(v) for v in start)):
+            or not all(is_finite(v) for v in start)):
         raise PipeSpecError(f"{source}: start must be [x, y], two finite numbers in m, "
                             f"got {start!r}")
     direction = _number(source, "direction_deg", data.get("direction_deg", 90.0),

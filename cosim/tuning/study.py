@@ -48,6 +48,7 @@ from pathlib import Path
 from typing import Any, cast
 
 from cosim import scenario as S
+from cosim.numbers import is_finite, is_whole
 from cosim.suggest import did_you_mean
 
 STUDY_DIR = Path(__file__).resolve().parent / "studies"
@@ -390,7 +391,7 @@ def _scenario_ref(name: Any, study_path: Path | None) -> ScenarioRef:
 
 
 def _number(where: str, key: str, v: Any) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+    if not is_finite(v):
         raise StudyError(f"{where}: {key} must be a finite number, got {v!r}")
     return float(v)
 
@@ -439,7 +440,7 @@ def _param(where: str, raw: Any, sampler: str, scenarios: Sequence[ScenarioRef])
     count = None
     if sampler == "grid":
         count = raw["count"]
-        if isinstance(count, bool) or not isinstance(count, int) or count < 2:
+        if not is_whole(count) or count < 2:
             raise StudyError(f"{where}: count must be a whole number >= 2 (points from min to max), got {count!r}")
     elif "count" in raw:
         raise StudyError(f"{where}: count is for sampler = \"grid\"; '{sampler}' draws [study] samples points")
@@ -484,11 +485,11 @@ def parse(data: dict[str, Any], path: Path | None = None) -> Study:
     if sampler == "grid" and samples is not None:
         raise StudyError(f"{where}: [study] samples is for sampler = \"random\" or \"lhs\"; "
                          "a grid runs every combination")
-    if sampler != "grid" and (isinstance(samples, bool) or not isinstance(samples, int) or samples < 1):
+    if sampler != "grid" and (not is_whole(samples) or samples < 1):
         raise StudyError(f"{where}: [study] sampler = \"{sampler}\" needs samples = a whole number >= 1, "
                          f"got {samples!r}")
     seed = st.get("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+    if not is_whole(seed) or seed < 0:
         raise StudyError(f"{where}: [study] seed must be a whole number >= 0, got {seed!r}")
 
     raw_over = data.get("overrides", {})

@@ -18,6 +18,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from cosim.numbers import is_finite  # noqa: E402
 from cosim.tuning.study import Study  # noqa: E402
 
 TRACKING = "velocity_tracking.value"
@@ -28,7 +29,7 @@ COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
 
 
 def _num(v: Any) -> float | None:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+    if not is_finite(v):
         return None
     return float(v)
 
