@@ -44,8 +44,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def main(ns: argparse.Namespace) -> int:
     from can_bus.replay import ReplayError, format_report
 
+    from .command import check_output_dir
     from .replay import replay
 
+    if ns.out is not None:
+        check_output_dir(ns.out)   # an unwritable --out is refused before the run (exit 2)
     try:
         result = replay(ns.log, ns.scenario, out_dir=ns.out, tolerance=ns.tolerance,
                         duration_s=ns.duration, offset_s=ns.offset)

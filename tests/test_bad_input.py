@@ -125,6 +125,13 @@ def test_can_bus_commands_refuse_unbounded_input(args, needle) -> None:
     one_line_exit_2(command(*args, module="can_bus"), needle)
 
 
+def test_a_replay_into_an_unwritable_directory_is_refused_before_it_runs(tmp_path: Path) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    one_line_exit_2(command("replay", "can_bus/examples/horizontal_0p5s.log", "--scenario", "horizontal",
+                            "--out", str(blocker)), f"--out {blocker} is a file, not a directory")
+
+
 def test_a_replay_of_unbounded_duration_is_refused() -> None:
     one_line_exit_2(command("replay", "can_bus/examples/horizontal_0p5s.log", "--scenario", "horizontal",
                             "--duration", "1e9"),
