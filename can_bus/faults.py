@@ -2,7 +2,8 @@
 time window, a node that goes silent, a bus-off period.
 
 A fault spec is a table (a scenario's `[[can.fault]]`, or a dict in code) with the fields
-of FIELD_HELP below; _ALLOWED says which fields each kind reads.
+of Fault below, each declared once as a cosim.schema Spec (FAULT_SPECS; docs/scenarios.md
+is generated from them) but `ids`; _ALLOWED says which fields each kind reads.
 
 Windows are half-open, [start_s, stop_s). Silent and bus-off act when a frame is queued,
 corruption too (the wire carries the corrupted frame for its real length), drops and
@@ -10,6 +11,7 @@ delays when the frame leaves the wire. Everything random comes from the network'
 """
 from __future__ import annotations
 
+import dataclasses
 import fnmatch
 import math
 from collections import Counter
@@ -19,26 +21,15 @@ from typing import Any
 
 import numpy as np
 
-from cosim.numbers import is_finite, is_whole, whole_in
+from cosim.schema import REQUIRED, Spec, choice, number, specs, text, unknown_keys, values, whole
 from cosim.suggest import did_you_mean
 
 FAULT_KINDS = ("drop", "delay", "corrupt", "silent", "bus_off")
 CORRUPT_MODES = ("bits", "dlc")
-# Every field and what it is, as the module's docstring says (docs/scenarios.md is generated from this).
-FIELD_HELP = {
-    "kind": "\"drop\" | \"delay\" | \"corrupt\" | \"silent\" | \"bus_off\" (required)",
-    "ids": "frames it applies to (drop, delay, corrupt; required there): COB-IDs (0x201 or 513) or DBC message "
-           "names (\"RPDO1_M1L\", \"SYNC\", \"NMT\"; shell patterns such as \"RPDO1_M?L\")",
-    "node": "silent: the drive that goes silent (\"M2L\"; required there)",
-    "start_s": "window start [s] (default 0)",
-    "stop_s": "window end [s] (default: the end of the run)",
-    "every": "drop, delay, corrupt: the every-th matching frame in the window (default 1: all)",
-    "delay_us": "delay: extra delivery delay [us] (required there, > 0)",
-    "bus": "1-based bus it applies to (default: every bus); bus_off: the bus that carries nothing (default 1)",
-    "corrupt": "corrupt: \"bits\" (flip payload bits, default) or \"dlc\" (wrong length)",
-    "bits": "corrupt: number of flipped bits (default 1)",
-}
-FIELDS = tuple(FIELD_HELP)
+# `ids` takes integers and names, one or a list: no Spec kind fits, so parse_fault and
+# check() validate it by hand.
+IDS_HELP = ("frames it applies to (drop, delay, corrupt; required there): COB-IDs (0x201 or 513) or DBC message "
+            "names (\"RPDO1_M1L\", \"SYNC\", \"NMT\"; shell patterns such as \"RPDO1_M?L\"), one or a list")
 _NEEDS_IDS = ("drop", "delay", "corrupt")
 # Which fields each kind reads (others are refused, so a misplaced one is not silently ignored).
 _ALLOWED: dict[str, frozenset[str]] = {
@@ -58,16 +49,18 @@ class FaultSpecError(ValueError):
 class Fault:
     """One injected fault (see the module docstring); ids are names or COB-IDs as given."""
 
-    kind: str
+    kind: str = choice(REQUIRED, FAULT_KINDS, help="what happens: frames dropped, delayed or corrupted, a drive "
+                                                   "that goes silent, a bus that carries nothing")
     ids: tuple[int | str, ...] = ()
-    node: str | None = None
-    start_s: float = 0.0
-    stop_s: float = math.inf
-    every: int = 1
-    delay_us: float = 0.0
-    bus: int | None = None
-    corrupt: str = "bits"
-    bits: int = 1
+    node: str | None = text(None, help="silent: the drive that goes silent, e.g. \"M2L\"; required there")
+    start_s: float = number(0.0, 0.0, unit="s", help="window start")
+    stop_s: float = number(math.inf, 0.0, unit="s", lo_open=True, help="window end; inf is the end of the run")
+    every: int = whole(1, 1, help="the every-th matching frame in the window; 1: all")
+    delay_us: float = number(0.0, 0.0, unit="us", help="delay: extra delivery delay, > 0; required there")
+    bus: int | None = whole(None, 1, help="1-based bus it applies to, by default every bus; bus_off: the bus "
+                                          "that carries nothing, by default 1")
+    corrupt: str = choice("bits", CORRUPT_MODES, help="corrupt: bits flips payload bits, dlc sends a wrong length")
+    bits: int = whole(1, 1, 64, help="corrupt: number of flipped bits")
 
     def __post_init__(self) -> None:
         check(self)
@@ -92,15 +85,38 @@ class Fault:
         return d
 
 
+FAULT_SPECS: dict[str, Spec] = specs(Fault)
+FIELDS = tuple(f.name for f in dataclasses.fields(Fault))
+
+
+def _key(key: str) -> str:
+    return key   # the place a message names: the field (parse_faults adds which fault)
+
+
+def _declared(kind: str) -> dict[str, Spec]:
+    """The Specs of the fields a kind reads, in their order."""
+    return {k: s for k, s in FAULT_SPECS.items() if k in _ALLOWED[kind]}
+
+
+def _at_default(value: Any, spec: Spec) -> bool:
+    """A field left at its default (same value and type; None and stop_s's inf mean 'not
+    set'), which is valid by declaration."""
+    return type(value) is type(spec.default) and value == spec.default
+
+
 def check(f: Fault) -> None:
-    """Field-level validation (names are resolved against a database by resolve_ids)."""
-    if f.kind not in FAULT_KINDS:
-        raise FaultSpecError(f"kind = {f.kind!r} is not a fault kind"
-                             f"{did_you_mean(str(f.kind), FAULT_KINDS, 'kind', n=1)}")
-    if not is_finite(f.start_s) or f.start_s < 0:
-        raise FaultSpecError(f"start_s must be a number >= 0, got {f.start_s!r}")
-    if not (is_finite(f.stop_s) or f.stop_s == math.inf):
-        raise FaultSpecError(f"stop_s must be a number, got {f.stop_s!r}")
+    """The fields its kind reads against their Specs, then the rules across fields that
+    no Spec states (names are resolved against a database by resolve_ids)."""
+    FAULT_SPECS["kind"].check(f.kind, "kind", FaultSpecError)
+    for name, spec in _declared(f.kind).items():
+        if not _at_default(getattr(f, name), spec):
+            spec.check(getattr(f, name), name, FaultSpecError)
+    _check_across(f)
+
+
+def _check_across(f: Fault) -> None:
+    """What no Spec can say: the window's order, ids (numbers or names), and the fields
+    a kind needs although each has a default."""
     if f.stop_s <= f.start_s:
         raise FaultSpecError(f"stop_s = {f.stop_s:g} is not after start_s = {f.start_s:g} "
                              "(the window is [start_s, stop_s))")
@@ -110,51 +126,37 @@ def check(f: Fault) -> None:
         for i in f.ids:
             if isinstance(i, bool) or not isinstance(i, (int, str)) or (isinstance(i, int) and not 0 <= i <= 0x7FF):
                 raise FaultSpecError(f"ids: {i!r} is neither an 11-bit COB-ID (0..0x7FF) nor a message name")
-        if not is_whole(f.every) or f.every < 1:
-            raise FaultSpecError(f"every must be a whole number >= 1 (1: every frame), got {f.every!r}")
-    if f.kind == "delay" and (not is_finite(f.delay_us) or f.delay_us <= 0):
+    if f.kind == "delay" and not f.delay_us > 0:
         raise FaultSpecError(f"a delay fault needs delay_us > 0 (extra delivery delay in us), got {f.delay_us!r}")
-    if f.kind == "silent" and (not isinstance(f.node, str) or not f.node):
+    if f.kind == "silent" and not f.node:
         raise FaultSpecError("a silent fault needs node (the drive that stops sending, e.g. 'M2L')")
-    if f.bus is not None and (not is_whole(f.bus) or f.bus < 1):
-        raise FaultSpecError(f"bus must be a bus number >= 1, got {f.bus!r}")
-    if f.kind == "corrupt":
-        if f.corrupt not in CORRUPT_MODES:
-            raise FaultSpecError(f"corrupt = {f.corrupt!r} is not one of {', '.join(CORRUPT_MODES)}"
-                                 f"{did_you_mean(str(f.corrupt), CORRUPT_MODES, 'mode', n=1, list_when_none=False)}")
-        if not whole_in(f.bits, 1, 64):
-            raise FaultSpecError(f"bits must be a whole number in 1..64, got {f.bits!r}")
+
+
+def _ids(ids: Any) -> tuple[int | str, ...]:
+    """The ids as a tuple (a single name or COB-ID counts as a list of one)."""
+    if isinstance(ids, (str, int)) and not isinstance(ids, bool):
+        ids = [ids]
+    if not isinstance(ids, (list, tuple)):
+        raise FaultSpecError(f"ids must be a list of COB-IDs or message names, got {ids!r}")
+    return tuple(ids)
 
 
 def parse_fault(table: Mapping[str, Any]) -> Fault:
     """A Fault from a spec table; FaultSpecError names what is wrong."""
     if not isinstance(table, Mapping):
         raise FaultSpecError(f"a fault must be a table, got {table!r}")
-    if "kind" not in table:
-        raise FaultSpecError(f"kind is required (one of {', '.join(FAULT_KINDS)})")
-    kind = table["kind"]
-    if kind not in FAULT_KINDS:
-        raise FaultSpecError(f"kind = {kind!r} is not a fault kind{did_you_mean(str(kind), FAULT_KINDS, 'kind', n=1)}")
+    kind = values(table, {"kind": FAULT_SPECS["kind"]}, _key, FaultSpecError)["kind"]
+    unknown_keys(table, FIELDS, _key, FaultSpecError, what="field")
     for key in table:
-        if key not in FIELDS:
-            raise FaultSpecError(f"{key}: unknown field{did_you_mean(str(key), FIELDS, 'field', n=1)}")
         if key not in _ALLOWED[kind]:
             raise FaultSpecError(f"{key}: not a field of a {kind} fault "
                                  f"(its fields: {', '.join(sorted(_ALLOWED[kind]))})")
-    kw = dict(table)
-    if "ids" in kw:
-        ids = kw["ids"]
-        if isinstance(ids, (str, int)) and not isinstance(ids, bool):
-            ids = [ids]
-        if not isinstance(ids, (list, tuple)):
-            raise FaultSpecError(f"ids must be a list of COB-IDs or message names, got {ids!r}")
-        kw["ids"] = tuple(ids)
-    for k in ("start_s", "stop_s", "delay_us"):
-        if k in kw and is_finite(kw[k]):
-            kw[k] = float(kw[k])
-    if kw.get("stop_s", 0.0) is None:
-        kw.pop("stop_s")
-    if kind == "bus_off" and kw.get("bus") is None:
+    # as_dict writes an open window as stop_s = None
+    given = {k: v for k, v in table.items() if not (k == "stop_s" and v is None)}
+    kw = values(given, _declared(kind), _key, FaultSpecError)
+    if "ids" in table:
+        kw["ids"] = _ids(table["ids"])
+    if kind == "bus_off" and kw["bus"] is None:
         kw["bus"] = 1
     return Fault(**kw)
 

@@ -208,33 +208,11 @@ class CanNetwork(Component):
         cfg = config if config is not None else CanConfig()
         self.config = cfg
         self.period_ns = cfg.period_ns
-        if step_ns is not None and self.period_ns % step_ns:
-            raise ConfigError(f"control period {self.period_ns} ns is not a multiple of the master step {step_ns} ns")
-        if cfg.transport not in TRANSPORTS:
-            raise ConfigError(f"transport {cfg.transport!r}: one of {', '.join(TRANSPORTS)}")
-        if cfg.latency_s < 0 or cfg.heartbeat_s < 0:
-            raise ConfigError("latency_s and heartbeat_s must be >= 0")
-        if cfg.rpdo_timeout_ns < 0 or cfg.rpdo_timeout_ns > 0xFFFF * 1_000_000 or cfg.heartbeat_consumer_ns < 0:
-            raise ConfigError("rpdo_timeout_s must be in [0, 65.535] s and heartbeat_consumer_s >= 0")
         bcfg = cfg.bus_config()
-        self.predicted = busload.bus_loads(bcfg)
-        self.warnings = busload.check(self.predicted)  # raises BusOverload above 100 %
-        for w in self.warnings:
-            warnings.warn(w, BusLoadWarning, stacklevel=2)
-
-        function, host_inputs = host, None
-        if host is not None and hasattr(host, "function") and hasattr(host, "inputs"):  # a HostController
-            function, host_inputs = host.function, list(host.inputs)
-            if getattr(host, "period_ns", None) not in (None, self.period_ns):
-                raise ConfigError(f"the host runs every {host.period_ns} ns, the bus's control period is "
-                                  f"{self.period_ns} ns")
-        if function is None:
-            function = _hold
-        setpoints = list(setpoints if setpoints is not None else host_inputs or [])
-
+        self._check_config(bcfg, step_ns)
+        function, setpoints = self._host_function(host, setpoints)
         self.db = dbc.build_database(cfg.nodes)
-        per_bus = bcfg.drives_per_bus()
-        bus_index = {d.name: b for b, ds in enumerate(per_bus) for d in ds}
+        bus_index = {d.name: b for b, ds in enumerate(bcfg.drives_per_bus()) for d in ds}
         self.links: list[DriveLink] = []
         for d in drives(cfg.nodes):
             mode = Mode(cfg.modes.get(d.kind, DEFAULT_MODES[d.kind]))
@@ -245,46 +223,12 @@ class CanNetwork(Component):
         self.host.sdo_plan = resolve_sdo_writes(sdo_writes, self.links)  # raises SdoSpecError
         self._param_access = parameter_access
         self.params = ParameterBridge([], None)   # bound to the drive nodes in setup()
-
-        start = dict(input_start or {})
-        ins: list[Port] = []
-        for lk in self.links:
-            for _sig, key, unit, _kw in lk.feedback:
-                ins.append(Port(key, unit, start.pop(key, 0.0), f"{lk.fmu}: actual value, sent in its TPDO"))
-            for key, unit, _kw in lk.internal:
-                ins.append(Port(key, unit, start.pop(key, 0.0), f"{lk.fmu}: read by the drive, not sent"))
-        for p in sensor_ports:
-            ins.append(Port(p.name, p.unit, start.pop(p.name, p.start),
-                            p.description or "host sensor: read by the host directly, not over the bus"))
-        if start:
-            raise ConfigError(f"input_start names no input: {sorted(start)}")
-        outs = [Port(lk.setpoint_port, lk.setpoint_unit, 0.0, f"{lk.fmu}: setpoint the drive applies")
-                for lk in self.links]
-        outs += [Port(f"enabled.{lk.fmu}", "", 0.0, f"{lk.fmu}: 1 in Operation enabled") for lk in self.links]
+        ins, outs = self._ports(sensor_ports, dict(input_start or {}))
         super().__init__(name, ins, outs)
-        names = [p.name for p in ins]
-        if len(set(names)) != len(names):
-            raise ConfigError(f"duplicate input names: {sorted({n for n in names if names.count(n) > 1})}")
-
-        index = {p.name: i for i, p in enumerate(ins)}
-        # per drive: (keyword, input index) of every actual value it reads at SYNC
-        self._actuals = [tuple((kw, index[key]) for _s, key, _u, kw in lk.feedback)
-                         + tuple((kw, index[key]) for key, _u, kw in lk.internal) for lk in self.links]
-        self._pos_in = [next((j for kw, j in a if kw == "position"), -1) for a in self._actuals]
-        self._sensor_in = np.array([index[p.name] for p in sensor_ports], dtype=np.intp)
-        n = len(self.links)
-        # frames the drives side takes: bus -> identifier -> drive indices
-        self._drive_rx: list[dict[int, tuple[int, ...]]] = [{} for _ in range(cfg.buses)]
-        for b in range(cfg.buses):
-            on_bus = tuple(i for i, lk in enumerate(self.links) if lk.bus == b)
-            self._drive_rx[b][NMT_ID] = on_bus
-            self._drive_rx[b][SYNC_ID] = on_bus
-            for i in on_bus:
-                nid = self.links[i].drive.node_id
-                for fid in (RPDO1_BASE + nid, RPDO2_BASE + nid, sdo.SDO_RX_BASE + nid):
-                    self._drive_rx[b][fid] = (i,)
+        self._index_inputs(ins, sensor_ports)
+        self._route_drive_frames()
         self._u = np.array([p.start for p in ins], dtype=float)
-        self._y = np.zeros(2 * n)
+        self._y = np.zeros(2 * len(self.links))
         self._uid = next(_channels)
         self._host_bus: list[can.BusABC] = []
         self._drive_bus: list[can.BusABC] = []
@@ -300,6 +244,77 @@ class CanNetwork(Component):
         self.lost: list[tuple[int, int, int]] = []  # (t ns, bus, identifier)
         self._t0 = self._now = 0
         self._ready = False
+
+    # -- construction -------------------------------------------------------------------
+    def _check_config(self, bcfg: busload.BusConfig, step_ns: int | None) -> None:
+        """The configuration's ranges, the control period against the master step, and
+        the predicted bus load (BusOverload above 100 %, a warning above 70 %)."""
+        cfg = self.config
+        if step_ns is not None and self.period_ns % step_ns:
+            raise ConfigError(f"control period {self.period_ns} ns is not a multiple of the master step {step_ns} ns")
+        if cfg.transport not in TRANSPORTS:
+            raise ConfigError(f"transport {cfg.transport!r}: one of {', '.join(TRANSPORTS)}")
+        if cfg.latency_s < 0 or cfg.heartbeat_s < 0:
+            raise ConfigError("latency_s and heartbeat_s must be >= 0")
+        if cfg.rpdo_timeout_ns < 0 or cfg.rpdo_timeout_ns > 0xFFFF * 1_000_000 or cfg.heartbeat_consumer_ns < 0:
+            raise ConfigError("rpdo_timeout_s must be in [0, 65.535] s and heartbeat_consumer_s >= 0")
+        self.predicted = busload.bus_loads(bcfg)
+        self.warnings = busload.check(self.predicted)  # raises BusOverload above 100 %
+        for w in self.warnings:
+            warnings.warn(w, BusLoadWarning, stacklevel=3)   # at the caller of CanNetwork()
+
+    def _host_function(self, host: Any, setpoints: Sequence[str] | None) -> tuple[Any, list[str]]:
+        """The host's function and the setpoints it writes (a HostController's inputs by default)."""
+        function, host_inputs = host, None
+        if host is not None and hasattr(host, "function") and hasattr(host, "inputs"):  # a HostController
+            function, host_inputs = host.function, list(host.inputs)
+            if getattr(host, "period_ns", None) not in (None, self.period_ns):
+                raise ConfigError(f"the host runs every {host.period_ns} ns, the bus's control period is "
+                                  f"{self.period_ns} ns")
+        return (function if function is not None else _hold), list(setpoints if setpoints is not None
+                                                                  else host_inputs or [])
+
+    def _ports(self, sensor_ports: list[Port], start: dict[str, float]) -> tuple[list[Port], list[Port]]:
+        """Inputs: every drive's actual values (sent or only read), then the host's
+        sensors; outputs: the setpoints the drives apply and their enabled flags."""
+        ins: list[Port] = []
+        for lk in self.links:
+            for _sig, key, unit, _kw in lk.feedback:
+                ins.append(Port(key, unit, start.pop(key, 0.0), f"{lk.fmu}: actual value, sent in its TPDO"))
+            for key, unit, _kw in lk.internal:
+                ins.append(Port(key, unit, start.pop(key, 0.0), f"{lk.fmu}: read by the drive, not sent"))
+        for p in sensor_ports:
+            ins.append(Port(p.name, p.unit, start.pop(p.name, p.start),
+                            p.description or "host sensor: read by the host directly, not over the bus"))
+        if start:
+            raise ConfigError(f"input_start names no input: {sorted(start)}")
+        names = [p.name for p in ins]
+        if len(set(names)) != len(names):
+            raise ConfigError(f"duplicate input names: {sorted({n for n in names if names.count(n) > 1})}")
+        outs = [Port(lk.setpoint_port, lk.setpoint_unit, 0.0, f"{lk.fmu}: setpoint the drive applies")
+                for lk in self.links]
+        outs += [Port(f"enabled.{lk.fmu}", "", 0.0, f"{lk.fmu}: 1 in Operation enabled") for lk in self.links]
+        return ins, outs
+
+    def _index_inputs(self, ins: list[Port], sensor_ports: list[Port]) -> None:
+        index = {p.name: i for i, p in enumerate(ins)}
+        # per drive: (keyword, input index) of every actual value it reads at SYNC
+        self._actuals = [tuple((kw, index[key]) for _s, key, _u, kw in lk.feedback)
+                         + tuple((kw, index[key]) for key, _u, kw in lk.internal) for lk in self.links]
+        self._pos_in = [next((j for kw, j in a if kw == "position"), -1) for a in self._actuals]
+        self._sensor_in = np.array([index[p.name] for p in sensor_ports], dtype=np.intp)
+
+    def _route_drive_frames(self) -> None:
+        """The frames the drives' side takes: bus -> identifier -> drive indices."""
+        self._drive_rx: list[dict[int, tuple[int, ...]]] = [{} for _ in range(self.config.buses)]
+        for b in range(self.config.buses):
+            on_bus = tuple(i for i, lk in enumerate(self.links) if lk.bus == b)
+            self._drive_rx[b][NMT_ID] = on_bus
+            self._drive_rx[b][SYNC_ID] = on_bus
+            for i in on_bus:
+                nid = self.links[i].drive.node_id
+                for fid in (RPDO1_BASE + nid, RPDO2_BASE + nid, sdo.SDO_RX_BASE + nid):
+                    self._drive_rx[b][fid] = (i,)
 
     # -- life cycle ---------------------------------------------------------------------
     def bind(self, inputs: np.ndarray, outputs: np.ndarray) -> None:

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from typing import cast
 
 from can_bus.drives import DriveKind
-from cosim.numbers import is_finite, whole_in
+from cosim.schema import REQUIRED, Range, Spec, Where, unknown_keys, values
 
 
 @dataclass(frozen=True)
@@ -186,45 +186,34 @@ class SdoWrite:
     value: float
 
 
-# [[can.sdo]] keys and what each is (docs/scenarios.md is generated from this).
-SDO_KEY_HELP = {
-    "at_s": "time of the write [s], >= 0 and before the end of the run (required)",
-    "drive": "drive name (\"M1L\") or shell pattern (\"M?L\", \"*\") (required)",
-    "index": "object index, e.g. 0x6072 (max torque), in [0, 0xFFFF] (required)",
-    "sub": "sub-index in [0, 0xFF] (default 0)",
-    "value": "value in SI units, within the object's range (required)",
+# The [[can.sdo]] keys, each declared once (docs/scenarios.md is generated from these).
+SDO_SPECS: dict[str, Spec] = {
+    "at_s": Spec("number", REQUIRED, Range(0.0), unit="s", help="time of the write, before the end of the run"),
+    "drive": Spec("text", REQUIRED, help="drive name such as \"M1L\", or a shell pattern: \"M?L\", \"*\""),
+    "index": Spec("whole", REQUIRED, Range(0, 0xFFFF), help="object index, e.g. 0x6072, the max torque"),
+    "sub": Spec("whole", 0, Range(0, 0xFF), help="sub-index"),
+    "value": Spec("number", REQUIRED, help="value in SI units, within the object's range"),
 }
-_SDO_KEYS = tuple(SDO_KEY_HELP)
+
+
+def _at(place: str) -> Where:
+    return lambda key: f"{place}: {key}"
 
 
 def parse_sdo_writes(tables: Sequence[Mapping]) -> tuple[SdoWrite, ...]:
     """[[can.sdo]] tables -> SdoWrite, each checked for its fields (1-based in errors)."""
     out = []
     for k, t in enumerate(tables, 1):
-        where = f"sdo write #{k}"
+        place = f"sdo write #{k}"
         if not isinstance(t, Mapping):
-            raise SdoSpecError(f"{where}: must be a table with {', '.join(_SDO_KEYS)}")
-        unknown = [key for key in t if key not in _SDO_KEYS]
-        if unknown:
-            from cosim.suggest import did_you_mean
-            raise SdoSpecError(f"{where}: unknown key {unknown[0]!r}{did_you_mean(unknown[0], _SDO_KEYS, 'key')}")
-        missing = [key for key in ("at_s", "drive", "index", "value") if key not in t]
-        if missing:
-            raise SdoSpecError(f"{where}: {', '.join(missing)} required (e.g. at_s = 1.0, drive = \"M1L\", "
-                               f"index = 0x6072, sub = 0, value = 0.5)")
-        at, value = t["at_s"], t["value"]
-        for key, v in (("at_s", at), ("value", value)):
-            if not is_finite(v):
-                raise SdoSpecError(f"{where}: {key} must be a finite number, got {v!r}")
-        if at < 0:
-            raise SdoSpecError(f"{where}: at_s must be >= 0, got {at!r}")
-        index, sub = t["index"], t.get("sub", 0)
-        for key, v, hi in (("index", index, 0xFFFF), ("sub", sub, 0xFF)):
-            if not whole_in(v, 0, hi):
-                raise SdoSpecError(f"{where}: {key} must be an integer in [0, 0x{hi:X}], got {v!r}")
-        if not isinstance(t["drive"], str) or not t["drive"]:
-            raise SdoSpecError(f"{where}: drive must be a drive name or pattern such as \"M1L\" or \"M?L\"")
-        out.append(SdoWrite(int(round(at * 1e9)), t["drive"], index, sub, float(value)))
+            raise SdoSpecError(f"{place}: must be a table with {', '.join(SDO_SPECS)}")
+        where = _at(place)
+        unknown_keys(t, SDO_SPECS, where, SdoSpecError)
+        v = values(t, SDO_SPECS, where, SdoSpecError)
+        if not v["drive"]:
+            # a text Spec allows "", which names no drive
+            raise SdoSpecError(f"{where('drive')} must be a drive name or pattern such as \"M1L\" or \"M?L\"")
+        out.append(SdoWrite(int(round(v["at_s"] * 1e9)), v["drive"], v["index"], v["sub"], v["value"]))
     return tuple(out)
 
 

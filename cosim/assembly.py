@@ -8,7 +8,7 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -149,7 +149,7 @@ def mirrored_pipe(pipe: dict) -> dict:
 
 
 def wants_mirror(scn: Scenario) -> bool:
-    side = scn["robot"]["zigzag_side"]
+    side = scn.robot.zigzag_side
     if side == "inner":
         turns = [float(seg["angle_deg"]) for seg in scn.pipe.get("segment", []) if "angle_deg" in seg]
         return bool(turns) and turns[0] < 0
@@ -169,15 +169,15 @@ def straight_length(p: RobotParams) -> float:
 def check_travel(scn: Scenario, net: Network, params: RobotParams) -> None:
     """Refuse a stop_after_m that would carry the robot past an end of the pipe: M1's
     leading end beyond the far end, or (descending) M3's trailing end before the start."""
-    g, s0 = scn["gait"], scn["robot"]["start_s"]
-    if g["stop_after_m"] is None:
+    g, s0 = scn.gait, scn.robot.start_s
+    if g.stop_after_m is None:
         return
-    ramp = abs(g["speed_m_s"]) * g["ramp_s"] / 2            # covered while the speed ramps down
-    room = s0 - straight_length(params) if g["descend"] else net.total_length - s0
-    if g["stop_after_m"] + ramp > room:
-        end = "start (s = 0)" if g["descend"] else f"end (s = {net.total_length:g} m)"
+    ramp = abs(g.speed_m_s) * g.ramp_s / 2            # covered while the speed ramps down
+    room = s0 - straight_length(params) if g.descend else net.total_length - s0
+    if g.stop_after_m + ramp > room:
+        end = "start (s = 0)" if g.descend else f"end (s = {net.total_length:g} m)"
         allowed = f"stop_after_m <= {room - ramp:.4g} m" if room > ramp else "no travel fits"
-        raise ScenarioError(f"{scn.where('gait', 'stop_after_m')} = {g['stop_after_m']:g} m carries the robot past "
+        raise ScenarioError(f"{scn.where('gait', 'stop_after_m')} = {g.stop_after_m:g} m carries the robot past "
                             f"the pipe's {end}: from [robot] start_s = {s0:g} m there are {room:.4g} m, and the stop "
                             f"ramp adds {ramp:.4g} m; allowed: {allowed}")
 
@@ -205,32 +205,32 @@ def build(scn: Scenario) -> Assembly:
     """Components, connections and the gait for one scenario."""
     mirror = wants_mirror(scn)
     net = network_from_dict(mirrored_pipe(scn.pipe) if mirror else scn.pipe, source=str(scn.path or "pipe"))
-    s0 = scn["robot"]["start_s"]
+    s0 = scn.robot.start_s
     if s0 > net.total_length:
         raise ScenarioError(f"{scn.where('robot', 'start_s')} = {s0:g} m is beyond the pipe's end: allowed "
                             f"[0, {net.total_length:g}] m")
     D0 = float(net.diameter(s0))
-    foldable = scn["robot"]["modules"] == "foldable"
+    foldable = scn.robot.modules == "foldable"
     params = dataclasses.replace(RobotParams(), pipe_diameter=D0)
     check_travel(scn, net, params)
     check_actuator_parameters(scn)
-    sp = scn["springs"]
-    design_params = dataclasses.replace(params, pipe_diameter=sp["design_diameter"] or D0)
-    design = _vertical_design(design_params, mu=sp["design_mu"] or DEFAULT_DESIGN_MU, sharing=sp["sharing"])
-    if sp["stiffness_Nm_per_deg"] is not None:
-        k = tuple(float(v) * 180.0 / math.pi for v in sp["stiffness_Nm_per_deg"])
-        q0 = tuple(math.radians(v) for v in sp["preload_deg"]) if sp["preload_deg"] else design.preload
+    sp = scn.springs
+    design_params = dataclasses.replace(params, pipe_diameter=sp.design_diameter or D0)
+    design = _vertical_design(design_params, mu=sp.design_mu or DEFAULT_DESIGN_MU, sharing=sp.sharing)
+    if sp.stiffness_Nm_per_deg is not None:
+        k = tuple(float(v) * 180.0 / math.pi for v in sp.stiffness_Nm_per_deg)
+        q0 = tuple(math.radians(v) for v in sp.preload_deg) if sp.preload_deg else design.preload
         springs = Springs(k, q0)
     else:
         springs = Springs.from_design(design)
-    if sp["moment_ratio"] != 1.0:
-        r = sp["moment_ratio"]
+    if sp.moment_ratio != 1.0:
+        r = sp.moment_ratio
         k1, k2, k3, k4 = springs.stiffness
         springs = Springs((k1, k2 * r, k3 * r, k4), springs.preload)
-    dyn_kw = {"rigid_contacts": scn["robot"]["rigid_contacts"],
-              "submodule_contacts": scn["robot"]["submodule_contacts"]}
-    if scn["robot"]["joint_damping"] is not None:
-        dyn_kw["joint_damping"] = scn["robot"]["joint_damping"]
+    rob = scn.robot
+    dyn_kw: dict[str, Any] = {"rigid_contacts": rob.rigid_contacts, "submodule_contacts": rob.submodule_contacts}
+    if rob.joint_damping is not None:
+        dyn_kw["joint_damping"] = rob.joint_damping
     # The hinge end stop is the chassis' stopper: the robot model carries it (inside its
     # substeps), so the SEA FMU's own end stop is switched off here.
     # Position mode holds each hinge at the gait's target; K_p_pos = 10 N m/rad keeps the
@@ -272,7 +272,7 @@ def build(scn: Scenario) -> Assembly:
                 fixed[f"{n}.tau_ref"] = 0.0
                 seas.append(n)
         n = f"roll_{m}"
-        roll0 = {"phi_start": math.radians(scn["robot"]["roll_start_deg"]), "solver_max_step": FMU_SUBSTEP_S}
+        roll0 = {"phi_start": math.radians(scn.robot.roll_start_deg), "solver_max_step": FMU_SUBSTEP_S}
         fmus.append(FMUComponent(n, _fmu("RollMotor"), {**roll0, **scn.actuators.get("RollMotor", {})}))
         conns += [(f"{n}.phi", f"robot.{m}.roll.phi"), (f"{n}.w", f"robot.{m}.roll.w"),
                   (f"robot.{m}.roll.tau_load", f"{n}.tau_load")]
@@ -284,7 +284,7 @@ def build(scn: Scenario) -> Assembly:
                           period_ns=max(HOST_PERIOD_NS // scn.step_ns, 1) * scn.step_ns)
     asm = Assembly(scn, net, params, design, springs, rip, fmus, conns, fixed, host, s0, drives, seas, rolls,
                    mirrored=mirror, gait=gait)
-    if scn["can"]["enabled"]:
+    if scn.can.enabled:
         _add_can(asm)
     if scn.connections:
         _declared_connections(asm)
@@ -317,15 +317,15 @@ def _add_can(asm: Assembly) -> None:
     from can_bus.network import CanConfig, CanNetwork
     from can_bus.parameters import ParameterAccess, SdoSpecError, parse_sdo_writes
 
-    c = asm.scenario["can"]
+    c = asm.scenario.can
     ms = lambda v: None if v is None else v * 1e-3  # noqa: E731
-    cfg = CanConfig.for_fmus([f.name for f in asm.fmus], bitrate=int(c["bitrate"]), rate_hz=c["rate_hz"],
-                             buses=int(c["buses"]), latency_s=c["latency_us"] * 1e-6,
-                             faults=parse_faults(c.get("fault", [])), seed=int(c.get("seed", 0)),
-                             rpdo_timeout_s=ms(c.get("rpdo_timeout_ms")),
-                             heartbeat_consumer_s=ms(c.get("heartbeat_consumer_ms")),
-                             interpolate=bool(c["interpolate"]), transport=c["transport"])
-    roll0 = math.radians(asm.scenario["robot"]["roll_start_deg"])
+    cfg = CanConfig.for_fmus([f.name for f in asm.fmus], bitrate=c.bitrate, rate_hz=c.rate_hz,
+                             buses=c.buses, latency_s=c.latency_us * 1e-6,
+                             faults=parse_faults(c.fault), seed=c.seed,
+                             rpdo_timeout_s=ms(c.rpdo_timeout_ms),
+                             heartbeat_consumer_s=ms(c.heartbeat_consumer_ms),
+                             interpolate=c.interpolate, transport=c.transport)
+    roll0 = math.radians(asm.scenario.robot.roll_start_deg)
     fmus = {f.name: f for f in asm.fmus}
     access = ParameterAccess(lambda fmu, names: fmus[fmu].get_reals(names),
                              lambda fmu, values: fmus[fmu].set_tunable(values))
@@ -333,7 +333,7 @@ def _add_can(asm: Assembly) -> None:
     try:
         net = CanNetwork(cfg, asm.host, sensors=[Port("robot.ref.s", "m")],
                          input_start={f"{r}.phi": roll0 for r in asm.roll_names}, step_ns=asm.scenario.step_ns,
-                         parameter_access=access, sdo_writes=parse_sdo_writes(c.get("sdo", [])))
+                         parameter_access=access, sdo_writes=parse_sdo_writes(c.sdo))
     except FaultSpecError as exc:  # a frame or drive this build does not have (e.g. hinges of rigid modules)
         raise ScenarioError(f"{where}[[can.fault]]: {exc}") from None
     except SdoSpecError as exc:
@@ -368,12 +368,12 @@ class Gait:
 
     def __init__(self, scn: Scenario, params: RobotParams, net: Network, drives: list[str],
                  seas: list[str], rolls: list[str]):
-        g = scn["gait"]
-        self.speed, self.ramp, self.t_start = g["speed_m_s"], g["ramp_s"], g["start_s"]
-        self.stop_after = g["stop_after_m"]
-        self.roll = math.radians(g["roll_align_deg"])
-        self.roll_at = g["roll_at_s"] if g["roll_at_s"] is not None else 0.0
-        self.roll_start = math.radians(scn["robot"]["roll_start_deg"])
+        g = scn.gait
+        self.speed, self.ramp, self.t_start = g.speed_m_s, g.ramp_s, g.start_s
+        self.stop_after = g.stop_after_m
+        self.roll = math.radians(g.roll_align_deg)
+        self.roll_at = g.roll_at_s if g.roll_at_s is not None else 0.0
+        self.roll_start = math.radians(scn.robot.roll_start_deg)
         self.r = params.sprocket_radius
         self.n_drives, self.n_rolls = len(drives), len(rolls)
         self.net = net

@@ -10,7 +10,6 @@ recorded by the co-simulation itself, so `make replay` reproduces it bit for bit
 """
 from __future__ import annotations
 
-import copy
 import shutil
 import tempfile
 from pathlib import Path
@@ -26,10 +25,7 @@ LOG = Path(__file__).resolve().parents[1] / "can_bus" / "examples" / "horizontal
 def make(path: Path = LOG, scenario: str = SCENARIO, duration_s: float = DURATION_S) -> Path:
     """Run `scenario` for duration_s with CAN enabled and copy its can.log to path."""
     scn = S.load(scenario)
-    sections = copy.deepcopy(scn.sections)
-    sections["scenario"]["duration_s"] = duration_s
-    sections["can"]["enabled"] = True
-    scn = S.Scenario(scn.name, scn.path, sections, scn.pipe, scn.actuators)
+    scn = scn.replace("scenario", duration_s=duration_s).replace("can", enabled=True)
     with tempfile.TemporaryDirectory() as tmp:
         run_scenario(scn, Path(tmp), tqdm=False, plots=False)
         shutil.copyfile(Path(tmp) / "can.log", path)

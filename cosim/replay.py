@@ -7,8 +7,6 @@ placed in time and compared).
 """
 from __future__ import annotations
 
-import copy
-import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -46,9 +44,7 @@ def _with_can(scenario: Scenario | str | Path) -> Scenario:
         scn = scenario if isinstance(scenario, Scenario) else load(scenario)
     except ScenarioError as exc:
         raise ReplayError(str(exc)) from None
-    sections = copy.deepcopy(scn.sections)
-    sections["can"]["enabled"] = True
-    return dataclasses.replace(scn, sections=sections)
+    return scn.replace("can", enabled=True)
 
 
 def replay(log: str | Path, scenario: Scenario | str | Path, *, out_dir: str | Path | None = None,
@@ -72,14 +68,14 @@ def replay(log: str | Path, scenario: Scenario | str | Path, *, out_dir: str | P
     p = can_replay.plan(log, stamped, net, scn.name, scn.step_ns, int(round(scn.duration_s * 1e9)),
                         duration_s, offset_s)
     out = Path(out_dir) if out_dir is not None else None
-    gauss_seidel = scn["scenario"]["order"] == "gauss-seidel"
+    gauss_seidel = scn.scenario.order == "gauss-seidel"
     try:
-        master = Master(asm.components, asm.connections, step_ns=scn.step_ns, order=scn["scenario"]["order"],
+        master = Master(asm.components, asm.connections, step_ns=scn.step_ns, order=scn.scenario.order,
                         fixed_inputs=asm.fixed_inputs, host=asm.host,
                         gauss_seidel_order=asm.order if gauss_seidel else None)
         with master:
             res = master.run(p.stop_ns, out_dir=out, csv_every=CSV_EVERY, tqdm=False,
-                             config={"scenario": scn.sections, "replay_of": str(log)})
+                             config={"scenario": scn.tables(), "replay_of": str(log)})
     except ConfigError as exc:
         raise ReplayError(f"scenario {scn.name}: {exc}") from None
     report = can_replay.report(p, net, scn.name, tolerance)

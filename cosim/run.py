@@ -103,22 +103,22 @@ def run_scenario(scn: Scenario | str, out_dir: Path | None = None, *, tqdm: bool
     out = prepare_run_dir(Path(out_dir) if out_dir is not None else RESULTS / scn.name)
     snapshots = _Snapshots(asm.robot.robot)
     snapshots(0)
-    gauss_seidel = scn["scenario"]["order"] == "gauss-seidel"
-    master = Master(asm.components, asm.connections, step_ns=scn.step_ns, order=scn["scenario"]["order"],
+    gauss_seidel = scn.scenario.order == "gauss-seidel"
+    master = Master(asm.components, asm.connections, step_ns=scn.step_ns, order=scn.scenario.order,
                     fixed_inputs=asm.fixed_inputs, host=asm.host,
                     gauss_seidel_order=asm.order if gauss_seidel else None)
     stop_ns = int(round(scn.duration_s * 1e9))
     setup_s = time.perf_counter() - t_setup
     invalid = None
     if asm.can is not None:
-        asm.can.stream_log(*(out / f"can.{ext}" for ext in ["log", *(scn["can"]["logs"] or [])]))
+        asm.can.stream_log(*(out / f"can.{ext}" for ext in ["log", *(scn.can.logs or [])]))
     try:
         with master:
             wall0 = time.perf_counter()
             try:
                 res = master.run(stop_ns, out_dir=out, csv_every=CSV_EVERY, tqdm=tqdm, progress=snapshots,
                                  progress_interval_ns=int(SNAPSHOT_INTERVAL_S * 1e9),
-                                 config={"scenario": scn.sections, "pipe": scn.pipe, "actuators": scn.actuators,
+                                 config={"scenario": scn.tables(), "pipe": scn.pipe, "actuators": scn.actuators,
                                          "connections": [f"{a} -> {b}" for a, b in asm.connections],
                                          "springs_stiffness_Nm_per_rad": list(asm.springs.stiffness),
                                          "springs_preload_rad": list(asm.springs.preload)})
@@ -151,9 +151,8 @@ def _design_contacts(asm: Assembly) -> int:
     rigid module's wall contacts, else the foldable module's submodules times their
     contacts (n submodules with c contacts each touch where n c equal submodules would; the
     paper's one omniball per module leaves the fixed-spring forces over-determined)."""
-    rob = asm.scenario["robot"]
-    contacts = (rob["rigid_contacts"] if rob["modules"] == "rigid"
-                else asm.params.submodules * rob["submodule_contacts"])
+    rob = asm.scenario.robot
+    contacts = (rob.rigid_contacts if rob.modules == "rigid" else asm.params.submodules * rob.submodule_contacts)
     return contacts if contacts > 1 else asm.params.submodules
 
 
@@ -239,12 +238,12 @@ def summarize(asm: Assembly, out: Path, wall_time_s: float, invalid: InvariantVi
     result, (first, last) = run_checks(asm, out, names, stats, checks_too=invalid is None)
     sim_time = last[0] - first[0]
     summary = {
-        "scenario": scn.name, "description": scn["scenario"]["description"],
+        "scenario": scn.name, "description": scn.scenario.description,
         "status": "invalid" if invalid is not None else "completed",
         "sim_time_s": sim_time, "wall_time_s": wall_time_s,
         "real_time_factor": sim_time / wall_time_s if wall_time_s > 0 else math.inf,
         "distance_m": last[1] - first[1],
-        "springs": {"design_mu": scn["springs"]["design_mu"] or DEFAULT_DESIGN_MU,
+        "springs": {"design_mu": scn.springs.design_mu or DEFAULT_DESIGN_MU,
                     "stiffness_Nm_per_deg": [k * math.pi / 180 for k in asm.springs.stiffness],
                     "preload_deg": [math.degrees(q) for q in asm.springs.preload]},
     }
@@ -253,8 +252,7 @@ def summarize(asm: Assembly, out: Path, wall_time_s: float, invalid: InvariantVi
     if invalid is not None:
         return {**summary, "verdict": "invalid", "invalid": invalid.as_dict(), "checks": {}, "as_expected": {},
                 "unexpected": []}
-    expect = scn["expect"]
-    as_expected = {k: bool(v["passed"] == expect[k]) for k, v in result.items()}
+    as_expected = {k: bool(v["passed"] == getattr(scn.expect, k)) for k, v in result.items()}
     unexpected = [k for k, ok in as_expected.items() if not ok]
     return {**summary, "verdict": "unexpected" if unexpected else "as expected", "checks": result,
             "as_expected": as_expected, "unexpected": unexpected}
@@ -273,21 +271,21 @@ def run_checks(asm: Assembly, out: Path, names: list[str], stats: dict[str, Any]
     """Every check of a completed run (cosim.checks), by name, in one pass over its
     results in blocks; and the (time, arc length) of its first and last rows."""
     scn = asm.scenario
-    g, c = scn["gait"], scn["checks"]
+    g, c = scn.gait, scn.checks
     w_ref = f"{asm.drive_names[0]}.w_ref"
-    torque = checks.DriveTorque(names, _parameter(asm, asm.drive_names[0], "tau_max"), c["saturation_max_s"])
-    slip = checks.NoSlip(names, g["start_s"])
-    hinge = checks.HingeLimits(names, math.radians(c["hinge_limit_deg"]))
+    torque = checks.DriveTorque(names, _parameter(asm, asm.drive_names[0], "tau_max"), c.saturation_max_s)
+    slip = checks.NoSlip(names, g.start_s)
+    hinge = checks.HingeLimits(names, math.radians(c.hinge_limit_deg))
     weight_share = asm.params.total_mass * asm.params.gravity / 3
-    forces = checks.ContactForces(names, weight_share, c["contact_force_tolerance"])
-    speed = checks.VelocityTracking(c["velocity_tolerance_m_s"])
+    forces = checks.ContactForces(names, weight_share, c.contact_force_tolerance)
+    speed = checks.VelocityTracking(c.velocity_tolerance_m_s)
     streams: list[Any] = [torque, slip, hinge, forces, speed] if checks_too else []
     faults = None
     if checks_too and asm.can is not None and asm.can.faults is not None:
-        faults = checks.FaultChecks(asm.can, names, c["hold_drift_m"])
+        faults = checks.FaultChecks(asm.can, names, c.hold_drift_m)
         streams.append(faults)
     columns = sorted({"robot.ref.s", "robot.ref.v", w_ref, *(k for x in streams for k in x.columns)})
-    steady = checks.SteadyWindow(g["speed_m_s"])
+    steady = checks.SteadyWindow(g.speed_m_s)
     commanded, prev, first, last = 0.0, None, None, (0.0, 0.0)
     for blk in iter_results(out, columns, rows=CHECK_BLOCK_ROWS):
         t, s = blk["time_s"], blk["robot.ref.s"]
@@ -303,20 +301,20 @@ def run_checks(asm: Assembly, out: Path, names: list[str], stats: dict[str, Any]
         if not streams:
             continue
         window = steady(t, v_cmd) & checks.straight_window(asm.net, s, robot_span(asm.params))
-        if c["steady_after_s"] is not None:
-            window &= t >= c["steady_after_s"]
+        if c.steady_after_s is not None:
+            window &= t >= c.steady_after_s
         b = checks.Block(blk, t, (blk["next_time_ns"] - blk["time_ns"]) / 1e9, window, quasi_static(asm, s, window))
         for x in streams:
             x.update(b)
     first = first or (0.0, 0.0)
     if not checks_too:
         return {}, (first, last)
-    wanted = math.copysign(g["stop_after_m"], g["speed_m_s"] or 1.0) if g["stop_after_m"] is not None else commanded
+    wanted = math.copysign(g.stop_after_m, g.speed_m_s or 1.0) if g.stop_after_m is not None else commanded
     travel = max(abs(wanted), straight_length(asm.params))
     result = {
         "drive_torque_within_saturation": torque.result(),
-        "no_slip": {**slip.result(c["slip_tolerance"] * travel,
-                                  f"[checks] slip_tolerance = {c['slip_tolerance']:g} m/m x {travel:.4g} m "
+        "no_slip": {**slip.result(c.slip_tolerance * travel,
+                                  f"[checks] slip_tolerance = {c.slip_tolerance:g} m/m x {travel:.4g} m "
                                   "(the commanded travel, at least the robot's length)"),
                     "quasi_static": quasi_static_slip(asm)},
         "hinge_within_limits": hinge.result(),

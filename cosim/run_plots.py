@@ -33,16 +33,19 @@ def _robot(ax, pose: dict, color: str | tuple[float, ...], alpha: float) -> None
 def plot_run(asm, data: dict[str, np.ndarray], snapshots: list[tuple[float, dict]], out: Path,
              invalid: dict | None = None) -> list[Path]:
     """The run's plots into out; `invalid` (an InvariantViolation's as_dict) marks every title."""
-    t = data["time_s"]
-    written = []
     name = asm.scenario.name + ("" if invalid is None else
                                 f" (INVALID: {invalid['invariant']}, {invalid['body']} at {invalid['time_s']:.3g} s)")
-    # 1. robot in the pipe
-    fig, ax = plt.subplots(figsize=(7, 7))
-    draw_pipe(ax, asm.net)
     picks = snapshots[:: max(1, len(snapshots) // 6)]
     if picks[-1][0] != snapshots[-1][0]:
         picks.append(snapshots[-1])
+    return [_robot_in_pipe(asm, picks, name, out), _snapshots(asm, picks, name, out),
+            _position_speed(asm, data, name, out), _contact_forces(asm, data, name, out),
+            _actuators(asm, data, name, out)]
+
+
+def _robot_in_pipe(asm, picks: list[tuple[float, dict]], name: str, out: Path) -> Path:
+    fig, ax = plt.subplots(figsize=(7, 7))
+    draw_pipe(ax, asm.net)
     cmap = plt.get_cmap("viridis")
     for k, (ts, pose) in enumerate(picks):
         _robot(ax, pose, cmap(k / max(1, len(picks) - 1)), 0.9)
@@ -56,9 +59,11 @@ def plot_run(asm, data: dict[str, np.ndarray], snapshots: list[tuple[float, dict
     ax.set_ylabel("y [m]")
     ax.set_aspect("equal")
     ax.xaxis.set_major_locator(plt.MaxNLocator(4))
-    written.append(_save(fig, out / "robot_in_pipe.png"))
+    return _save(fig, out / "robot_in_pipe.png")
 
-    # 1b. the same instants side by side, each zoomed on the robot
+
+def _snapshots(asm, picks: list[tuple[float, dict]], name: str, out: Path) -> Path:
+    """The instants side by side, each zoomed on the robot."""
     n = min(6, len(picks))
     sel = [picks[k] for k in sorted({round(k * (len(picks) - 1) / max(1, n - 1)) for k in range(n)})]
     n = len(sel)
@@ -79,9 +84,11 @@ def plot_run(asm, data: dict[str, np.ndarray], snapshots: list[tuple[float, dict
         ax.set_xlabel("x [m]", fontsize=8)
     axes[0][0].set_ylabel("y [m]")
     fig.suptitle(f"{name}: the robot at {n} instants (zoomed)")
-    written.append(_save(fig, out / "robot_snapshots.png"))
+    return _save(fig, out / "robot_snapshots.png")
 
-    # 2. position and speed
+
+def _position_speed(asm, data: dict[str, np.ndarray], name: str, out: Path) -> Path:
+    t = data["time_s"]
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     a1.plot(t, data["robot.ref.s"] - data["robot.ref.s"][0], label="distance along the pipe")
     a1.set_ylabel("distance [m]")
@@ -94,9 +101,12 @@ def plot_run(asm, data: dict[str, np.ndarray], snapshots: list[tuple[float, dict
         a.grid(alpha=0.3)
         a.legend(fontsize=8)
     fig.suptitle(f"{name}: position and speed")
-    written.append(_save(fig, out / "position_speed.png"))
+    return _save(fig, out / "position_speed.png")
 
-    # 3. contact forces with the friction cone
+
+def _contact_forces(asm, data: dict[str, np.ndarray], name: str, out: Path) -> Path:
+    """Normal and traction force per contact, with the friction limit mu N."""
+    t = data["time_s"]
     contacts = sorted({c[len("robot."):-len(".own.N")] for c in data if c.endswith(".own.N")})
     n = len(contacts)
     cols = 3
@@ -122,9 +132,13 @@ def plot_run(asm, data: dict[str, np.ndarray], snapshots: list[tuple[float, dict
     for ax in axes[:, 0]:
         ax.set_ylabel("force [N]")
     fig.suptitle(f"{name}: normal and friction force per contact")
-    written.append(_save(fig, out / "contact_forces.png"))
+    return _save(fig, out / "contact_forces.png")
 
-    # 4. drive torques and hinges
+
+def _actuators(asm, data: dict[str, np.ndarray], name: str, out: Path) -> Path:
+    """Drive torques against their saturation; hinge angles against the checks' limit
+    and the SEA torques (foldable modules), or the passive joint torques (rigid ones)."""
+    t = data["time_s"]
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     for d in asm.drive_names:
         a1.plot(t, data[f"{d}.tau_out"], lw=0.9, label=d.replace("drive_", ""))
@@ -138,9 +152,11 @@ def plot_run(asm, data: dict[str, np.ndarray], snapshots: list[tuple[float, dict
         for s in asm.sea_names:
             m, h = s[4:6], s[6:]
             a2.plot(t, np.degrees(data[f"robot.{m}.{h}.q"]), lw=0.9, label=f"{m}.{h} angle")
-        a2.axhline(35, color="r", ls="--", lw=1)
-        a2.axhline(-35, color="r", ls="--", lw=1)
+        limit = asm.scenario.checks.hinge_limit_deg
+        for sgn in (1, -1):
+            a2.axhline(sgn * limit, color="r", ls="--", lw=1)
         a2.set_ylabel("hinge angle [deg]")
+        a2.set_title(f"fold hinges (red: the limit, [checks] hinge_limit_deg = {limit:g})")
         ax3 = a2.twinx()
         for s in asm.sea_names:
             ax3.plot(t, data[f"{s}.tau_hinge"], ":", lw=0.8)
@@ -156,8 +172,7 @@ def plot_run(asm, data: dict[str, np.ndarray], snapshots: list[tuple[float, dict
     for a in (a1, a2):
         a.grid(alpha=0.3)
     fig.suptitle(f"{name}: actuators")
-    written.append(_save(fig, out / "actuators.png"))
-    return written
+    return _save(fig, out / "actuators.png")
 
 
 def _save(fig, path: Path) -> Path:

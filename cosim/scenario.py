@@ -8,13 +8,16 @@ docs/scenarios.md is generated from SCHEMA and those tables (cosim.scenario_docs
 """
 from __future__ import annotations
 
+import dataclasses
 import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from cosim.numbers import is_finite, is_number, whole_in
+from cosim.numbers import is_number
+from cosim.schema import REQUIRED, Spec, as_dict, choice, flag, names, number, numbers, specs, text, whole
+from cosim.schema import parse as parse_table
 from cosim.suggest import did_you_mean
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
@@ -24,144 +27,187 @@ class ScenarioError(ValueError):
     """A scenario file that cannot be run; the message says where and how to fix it."""
 
 
-@dataclass(frozen=True)
-class Key:
-    kind: type | tuple[type, ...]
-    default: Any
-    lo: float | None = None
-    hi: float | None = None
-    choices: tuple[str, ...] | None = None
-    help: str = ""
-    unit: str = ""       # SI unless the key's name says otherwise (_deg, _ms, _us); "" for a pure number
+@dataclass(frozen=True, kw_only=True)
+class ScenarioTable:
+    """The run: its name, length and communication step."""
+
+    name: str | None = text(None, help="scenario name (defaults to the file stem)")
+    description: str = text("", help="one line for the summary table")
+    duration_s: float = number(REQUIRED, 1e-3, 600.0, unit="s", help="simulated time")
+    step_ms: float = number(1.0, 0.01, 20.0, unit="ms", help="communication step")
+    order: str = choice("gauss-seidel", ("gauss-seidel", "jacobi"),
+                        help="components in a step: each sees the outputs of those stepped before it "
+                             "(gauss-seidel), or all see the previous step's (jacobi)")
 
 
-NUM = (int, float)
-SCHEMA: dict[str, dict[str, Key]] = {
-    "scenario": {
-        "name": Key(str, None, help="scenario name (defaults to the file stem)"),
-        "description": Key(str, "", help="one line for the summary table"),
-        "duration_s": Key(NUM, None, 1e-3, 600.0, help="simulated time", unit="s"),
-        "step_ms": Key(NUM, 1.0, 0.01, 20.0, help="communication step", unit="ms"),
-        "order": Key(str, "gauss-seidel", choices=("gauss-seidel", "jacobi"),
-                     help="components in a step: each sees the outputs of those stepped before it "
-                          "(gauss-seidel), or all see the previous step's (jacobi)"),
-    },
-    "robot": {
-        "modules": Key(str, "foldable", choices=("rigid", "foldable"), help="module build"),
-        "start_s": Key(NUM, 0.3, 0.0, 1e3, help="arc length of M1's leading end along the pipe", unit="m"),
-        "joint_damping": Key(NUM, None, 0.0, 10.0, help="passive joint damping", unit="N.m.s/rad"),
-        "zigzag_side": Key(str, "left", choices=("left", "right", "inner"),
-                           help="wall of M1 and M3 seen in the travel direction; 'inner': the inner wall of the "
-                                "first elbow (the paper's minimum-energy posture, reached by rolling the robot "
-                                "about the pipe axis)"),
-        "rigid_contacts": Key(int, 1, 1, 5,
-                              help="wall contacts along a rigid module (1: the paper's omniball at its middle)"),
-        "submodule_contacts": Key(int, 1, 1, 3, help="wall contacts along each submodule of a foldable module "
-                                                     "(1: one omniball at its middle; 2-3: a contact line)"),
-        "roll_start_deg": Key(NUM, 0.0, -180.0, 180.0,
-                              help="initial roll of every module (0: hinges fold in the bend plane)", unit="deg"),
-    },
-    "springs": {
-        "design_mu": Key(NUM, None, 0.05, 2.0,
-                         help="mu the springs are designed for (default: the pipe's at the start)"),
-        "design_diameter": Key(NUM, None, 0.05, 0.2, help="pipe diameter the springs are designed for", unit="m"),
-        "sharing": Key(str, "equal", choices=("equal", "optimal"),
-                       help="traction split the design assumes: 'equal' (what identical velocity-controlled "
-                            "drives make) or 'optimal' (the paper's LP)"),
-        "stiffness_Nm_per_deg": Key(list, None, 0.0, help="explicit k1..k4 instead of the design (a torsion spring "
-                                                          "has k >= 0)", unit="N.m/deg"),
-        "preload_deg": Key(list, None, -180.0, 180.0, help="relaxed angles q0 of J1..J4", unit="deg"),
-        "moment_ratio": Key(NUM, 1.0, 0.01, 100.0,
-                            help="J2 and J3 stiffness times this, J1 and J4 as they are: the spring moment "
-                                 "ratio (J2,3 : J1,4) of the springs, scaled"),
-    },
-    "gait": {
-        "speed_m_s": Key(NUM, 0.5, -1.0, 1.0,
-                         help="crawl speed command along the pipe (negative: towards its start, needs "
-                              "descend = true)", unit="m/s"),
-        "descend": Key(bool, False, help="the robot travels towards the pipe's start (speed_m_s < 0)"),
-        "ramp_s": Key(NUM, 0.2, 0.0, 10.0, help="speed ramp time", unit="s"),
-        "start_s": Key(NUM, 0.1, 0.0, 60.0, help="time at which crawling starts", unit="s"),
-        "stop_after_m": Key(NUM, None, 0.0, 100.0, help="stop once this distance is covered", unit="m"),
-        "roll_align_deg": Key(NUM, 0.0, -180.0, 180.0, help="roll target (0: hinge plane = bend plane)", unit="deg"),
-        "roll_at_s": Key(NUM, None, 0.0, 600.0, help="time of the roll command", unit="s"),
-        "fold_torque_Nm": Key(NUM, 0.3, 0.0, 1.0, help="SEA torque that folds a module into a bend", unit="N.m"),
-    },
-    "checks": {
-        "velocity_tolerance_m_s": Key(NUM, 0.05, 0.0, 1.0, help="allowed steady crawl speed error", unit="m/s"),
-        "contact_force_tolerance": Key(NUM, 0.15, 0.0, 10.0,
-                                       help="relative, module normal and traction forces vs the quasi-static model"),
-        "slip_tolerance": Key(NUM, 0.005, 0.0, 1.0,
-                              help="gross slip of a track allowed per metre travelled (0.005: 5 mm per metre; "
-                                   "a run shorter than the robot counts as one robot length)", unit="m/m"),
-        "saturation_max_s": Key(NUM, 0.1, 0.0, 600.0,
-                                help="longest time a crawler drive may hold its current limit at a stretch", unit="s"),
-        "hinge_limit_deg": Key(NUM, 35.0, 1.0, 90.0, help="SEA hinge angle limit", unit="deg"),
-        "steady_after_s": Key(NUM, None, 0.0, 600.0, help="start of the steady window", unit="s"),
-        "hold_drift_m": Key(NUM, 0.005, 0.0, 1.0,
-                            help="CAN faults: largest slide back along the pipe while the drives are stopped",
-                            unit="m"),
-    },
-    "can": {
-        "enabled": Key(bool, True, help="carry every setpoint and feedback over the emulated CAN bus (false: the "
-                                        "host writes the FMU inputs directly)"),
-        "rate_hz": Key(NUM, 100.0, 1.0, 1000.0, help="CiA 402 control cycle (SYNC rate)", unit="Hz"),
-        "buses": Key(int, 1, 1, 2, help="number of 1 Mbit/s buses"),
-        "bitrate": Key(int, 1_000_000, 10_000, 1_000_000, help="bit/s", unit="bit/s"),
-        "latency_us": Key(NUM, 0.0, 0.0, 10_000.0, help="transport latency on top of the wire time", unit="us"),
-        "rpdo_timeout_ms": Key(NUM, None, 0.0, 65_535.0,
-                               help="drives' setpoint watchdog, RPDO event timer 0x1400:5 (default: 3 control "
-                                    "periods; 0: off)", unit="ms"),
-        "heartbeat_consumer_ms": Key(NUM, None, 0.0, 65_535.0,
-                                     help="host's consumer heartbeat time 0x1016 (default: 1.5 heartbeat periods)",
-                                     unit="ms"),
-        "seed": Key(int, 0, 0, 2**31 - 1, help="seed of the random parts of fault injection"),
-        "logs": Key(list, None, choices=("asc", "blf"), help="more traffic logs beside can.log (Vector ASC, BLF)"),
-        "interpolate": Key(bool, False, help="drives ramp to each new setpoint over one control period (CiA 402 "
-                                             "interpolation, 0x60C2) instead of stepping to it"),
-        "transport": Key(str, "direct", choices=("direct", "virtual"),
-                         help="how a frame reaches its receivers: handed over directly, or through a python-can "
-                              "virtual bus (the same frames, slower)"),
-        # [[can.fault]] tables are validated by _faults (can_bus.faults)
-    },
-    "expect": {
-        "no_slip": Key(bool, True), "drive_torque_within_saturation": Key(bool, True),
-        "hinge_within_limits": Key(bool, True), "contact_forces_match_design": Key(bool, True),
-        "velocity_tracking": Key(bool, True), "climbs": Key(bool, True), "can_bus_within_design": Key(bool, True),
-        # CAN runs with [[can.fault]] tables (cosim.checks.fault_checks)
-        "watchdog_stopped_drives": Key(bool, True), "robot_holds_on_springs": Key(bool, True),
-        "host_saw_missing_heartbeat": Key(bool, True), "bad_frames_rejected": Key(bool, True),
-    },
-}
+@dataclass(frozen=True, kw_only=True)
+class RobotTable:
+    """The robot's build and where it starts."""
+
+    modules: str = choice("foldable", ("rigid", "foldable"), help="module build")
+    start_s: float = number(0.3, 0.0, 1e3, unit="m", help="arc length of M1's leading end along the pipe")
+    joint_damping: float | None = number(None, 0.0, 10.0, unit="N.m.s/rad", help="passive joint damping")
+    zigzag_side: str = choice("left", ("left", "right", "inner"),
+                              help="wall of M1 and M3 seen in the travel direction; 'inner': the inner wall of "
+                                   "the first elbow (the paper's minimum-energy posture, reached by rolling the "
+                                   "robot about the pipe axis)")
+    rigid_contacts: int = whole(1, 1, 5, help="wall contacts along a rigid module (1: the paper's omniball at its "
+                                              "middle)")
+    submodule_contacts: int = whole(1, 1, 3, help="wall contacts along each submodule of a foldable module "
+                                                  "(1: one omniball at its middle; 2-3: a contact line)")
+    roll_start_deg: float = number(0.0, -180.0, 180.0, unit="deg",
+                                   help="initial roll of every module (0: hinges fold in the bend plane)")
+
+
+@dataclass(frozen=True, kw_only=True)
+class SpringsTable:
+    """The fold-hinge springs: from the quasi-static design (paper Section IV) unless given."""
+
+    design_mu: float | None = number(None, 0.05, 2.0,
+                                     help="mu the springs are designed for (default: the pipe's at the start)")
+    design_diameter: float | None = number(None, 0.05, 0.2, unit="m",
+                                           help="pipe diameter the springs are designed for")
+    sharing: str = choice("equal", ("equal", "optimal"),
+                          help="traction split the design assumes: 'equal' (what identical velocity-controlled "
+                               "drives make) or 'optimal' (the paper's LP)")
+    stiffness_Nm_per_deg: list[float] | None = numbers(None, 0.0, size=4, items="J1..J4", unit="N.m/deg",
+                                                       help="explicit k1..k4 instead of the design (a torsion "
+                                                            "spring has k >= 0)")
+    preload_deg: list[float] | None = numbers(None, -180.0, 180.0, size=4, items="J1..J4", unit="deg",
+                                              help="relaxed angles q0 of J1..J4")
+    moment_ratio: float = number(1.0, 0.01, 100.0,
+                                 help="J2 and J3 stiffness times this, J1 and J4 as they are: the spring moment "
+                                      "ratio (J2,3 : J1,4) of the springs, scaled")
+
+
+@dataclass(frozen=True, kw_only=True)
+class GaitTable:
+    """What the host commands: crawl speed, ramps, the roll."""
+
+    speed_m_s: float = number(0.5, -1.0, 1.0, unit="m/s",
+                              help="crawl speed command along the pipe (negative: towards its start, needs "
+                                   "descend = true)")
+    descend: bool = flag(False, help="the robot travels towards the pipe's start (speed_m_s < 0)")
+    ramp_s: float = number(0.2, 0.0, 10.0, unit="s", help="speed ramp time")
+    start_s: float = number(0.1, 0.0, 60.0, unit="s", help="time at which crawling starts")
+    stop_after_m: float | None = number(None, 0.0, 100.0, unit="m", help="stop once this distance is covered")
+    roll_align_deg: float = number(0.0, -180.0, 180.0, unit="deg", help="roll target (0: hinge plane = bend plane)")
+    roll_at_s: float | None = number(None, 0.0, 600.0, unit="s", help="time of the roll command")
+    fold_torque_Nm: float = number(0.3, 0.0, 1.0, unit="N.m", help="SEA torque that folds a module into a bend")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ChecksTable:
+    """The limits of the checks (docs/cosim.md says what each check measures)."""
+
+    velocity_tolerance_m_s: float = number(0.05, 0.0, 1.0, unit="m/s", help="allowed steady crawl speed error")
+    contact_force_tolerance: float = number(0.15, 0.0, 10.0, help="relative, module normal and traction forces "
+                                                                  "vs the quasi-static model")
+    slip_tolerance: float = number(0.005, 0.0, 1.0, unit="m/m",
+                                   help="gross slip of a track allowed per metre travelled (0.005: 5 mm per "
+                                        "metre; a run shorter than the robot counts as one robot length)")
+    saturation_max_s: float = number(0.1, 0.0, 600.0, unit="s",
+                                     help="longest time a crawler drive may hold its current limit at a stretch")
+    hinge_limit_deg: float = number(35.0, 1.0, 90.0, unit="deg", help="SEA hinge angle limit")
+    steady_after_s: float | None = number(None, 0.0, 600.0, unit="s", help="start of the steady window")
+    hold_drift_m: float = number(0.005, 0.0, 1.0, unit="m",
+                                 help="CAN faults: largest slide back along the pipe while the drives are stopped")
+
+
+@dataclass(frozen=True, kw_only=True)
+class CanTable:
+    """The emulated CAN bus between the host and the drives."""
+
+    enabled: bool = flag(True, help="carry every setpoint and feedback over the emulated CAN bus (false: the "
+                                    "host writes the FMU inputs directly)")
+    rate_hz: float = number(100.0, 1.0, 1000.0, unit="Hz", help="CiA 402 control cycle (SYNC rate)")
+    buses: int = whole(1, 1, 2, help="number of 1 Mbit/s buses")
+    bitrate: int = whole(1_000_000, 10_000, 1_000_000, unit="bit/s", help="bit/s")
+    latency_us: float = number(0.0, 0.0, 10_000.0, unit="us", help="transport latency on top of the wire time")
+    rpdo_timeout_ms: float | None = number(None, 0.0, 65_535.0, unit="ms",
+                                           help="drives' setpoint watchdog, RPDO event timer 0x1400:5 (default: "
+                                                "3 control periods; 0: off)")
+    heartbeat_consumer_ms: float | None = number(None, 0.0, 65_535.0, unit="ms",
+                                                 help="host's consumer heartbeat time 0x1016 (default: 1.5 "
+                                                      "heartbeat periods)")
+    seed: int = whole(0, 0, 2**31 - 1, help="seed of the random parts of fault injection")
+    logs: list[str] | None = names(None, ("asc", "blf"), help="more traffic logs beside can.log (Vector ASC, BLF)")
+    interpolate: bool = flag(False, help="drives ramp to each new setpoint over one control period (CiA 402 "
+                                         "interpolation, 0x60C2) instead of stepping to it")
+    transport: str = choice("direct", ("direct", "virtual"),
+                            help="how a frame reaches its receivers: handed over directly, or through a python-can "
+                                 "virtual bus (the same frames, slower)")
+    # the [[can.fault]] and [[can.sdo]] tables, validated by can_bus.faults and can_bus.parameters
+    fault: list[dict[str, Any]] = field(default_factory=list)
+    sdo: list[dict[str, Any]] = field(default_factory=list)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ExpectTable:
+    """The verdict each check is expected to come out with; `make cosim` fails on any other."""
+
+    no_slip: bool = flag(True)
+    drive_torque_within_saturation: bool = flag(True)
+    hinge_within_limits: bool = flag(True)
+    contact_forces_match_design: bool = flag(True)
+    velocity_tracking: bool = flag(True)
+    climbs: bool = flag(True)
+    can_bus_within_design: bool = flag(True)
+    # CAN runs with [[can.fault]] tables (cosim.checks.fault_checks)
+    watchdog_stopped_drives: bool = flag(True)
+    robot_holds_on_springs: bool = flag(True)
+    host_saw_missing_heartbeat: bool = flag(True)
+    bad_frames_rejected: bool = flag(True)
+
+
+# TOML table -> its declaration, in the order of the docs.
+TABLES: dict[str, type] = {"scenario": ScenarioTable, "robot": RobotTable, "springs": SpringsTable,
+                           "gait": GaitTable, "checks": ChecksTable, "can": CanTable, "expect": ExpectTable}
+SCHEMA: dict[str, dict[str, Spec]] = {name: specs(cls) for name, cls in TABLES.items()}
 ACTUATOR_TYPES = ("DriveMotor", "HingeSEA", "RollMotor")
 # Keys of earlier versions of the format, and what took their place.
 RENAMED = {("checks", "spring_torque_tolerance"): "contact_force_tolerance",
            ("expect", "spring_torques_match_design"): "contact_forces_match_design"}
 
 
-@dataclass
+@dataclass(frozen=True)
 class Scenario:
+    """A validated scenario: one typed table per TOML table, the pipe (validated by
+    cosim.pipe when the assembly builds it) and the actuator parameter overrides."""
+
     name: str
     path: Path | None
-    sections: dict[str, dict[str, Any]]
+    scenario: ScenarioTable
+    robot: RobotTable
+    springs: SpringsTable
+    gait: GaitTable
+    checks: ChecksTable
+    can: CanTable
+    expect: ExpectTable
     pipe: dict[str, Any]
     actuators: dict[str, dict[str, float]] = field(default_factory=dict)
     connections: tuple[str, ...] = ()   # 'comp.output -> comp.input', on top of the assembly's
 
-    def __getitem__(self, section: str) -> dict[str, Any]:
-        return self.sections[section]
+    def tables(self) -> dict[str, dict[str, Any]]:
+        """The typed tables as plain dicts (what config.json records)."""
+        return {name: as_dict(getattr(self, name)) for name in TABLES}
 
     def where(self, section: str, key: str | None = None) -> str:
         """'file: [section] key', the place an error message names."""
         return _where(self.path, section, key)
 
+    def replace(self, section: str, **values: Any) -> Scenario:
+        """This scenario with keys of one table set (checked as in a file)."""
+        checked = {k: SCHEMA[section][k].check(v, self.where(section, k), ScenarioError) for k, v in values.items()}
+        return dataclasses.replace(self, **{section: dataclasses.replace(getattr(self, section), **checked)})
+
     @property
     def duration_s(self) -> float:
-        return float(self.sections["scenario"]["duration_s"])
+        return self.scenario.duration_s
 
     @property
     def step_ns(self) -> int:
-        return int(round(self.sections["scenario"]["step_ms"] * 1e6))
+        return int(round(self.scenario.step_ms * 1e6))
 
 
 _PATH_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,127}")
@@ -186,84 +232,30 @@ def _suggest(word: str, options) -> str:
     return did_you_mean(word, options, "key", n=1)
 
 
-def _check(path: Path | None, section: str, key: str, value: Any, spec: Key) -> Any:
-    where = _where(path, section, key)
-    if spec.kind is bool and not isinstance(value, bool):
-        raise ScenarioError(f"{where} must be true or false, got {value!r}")
-    if spec.kind is NUM:
-        if not is_finite(value):
-            raise ScenarioError(f"{where} must be a number, got {value!r}" + (f" ({spec.help})" if spec.help else ""))
-        if (spec.lo is not None and value < spec.lo) or (spec.hi is not None and value > spec.hi):
-            raise ScenarioError(f"{where} = {value!r} is outside the allowed range [{spec.lo:g}, {spec.hi:g}]"
-                                + (f" {spec.unit}" if spec.unit else "") + (f" ({spec.help})" if spec.help else ""))
-        return float(value)
-    if spec.kind is int:
-        assert spec.lo is not None and spec.hi is not None   # every whole-number key has its range
-        if not whole_in(value, spec.lo, spec.hi):
-            raise ScenarioError(f"{where} must be a whole number in [{spec.lo:g}, {spec.hi:g}], got {value!r}"
-                                + (f" ({spec.help})" if spec.help else ""))
-        return value
-    if spec.kind is str and not isinstance(value, str):
-        raise ScenarioError(f"{where} must be a string, got {value!r}")
-    if spec.kind is list and spec.choices:  # a list of names
-        bad = [v for v in value if v not in spec.choices] if isinstance(value, list) else [value]
-        if bad:
-            raise ScenarioError(f"{where}: {bad[0]!r} is not one of {', '.join(spec.choices)} (a list, e.g. "
-                                f"[\"{spec.choices[0]}\"])")
-        return value
-    if spec.choices and value not in spec.choices:
-        raise ScenarioError(f"{where} = {value!r} is not one of {', '.join(spec.choices)}")
-    if spec.kind is list:
-        if not (isinstance(value, list) and len(value) == 4
-                and all(is_finite(v) for v in value)):
-            raise ScenarioError(f"{where} must be a list of 4 numbers (J1..J4), got {value!r}")
-        bad = [v for v in value if (spec.lo is not None and v < spec.lo) or (spec.hi is not None and v > spec.hi)]
-        if bad:
-            raise ScenarioError(f"{where}: {bad[0]!r} is outside the allowed range {_range(spec)}"
-                                + (f" ({spec.help})" if spec.help else ""))
-    return value
-
-
-def _range(spec: Key) -> str:
-    lo = "(-inf" if spec.lo is None else f"[{spec.lo:g}"
-    hi = "inf)" if spec.hi is None else f"{spec.hi:g}]"
-    return f"{lo}, {hi}"
-
-
 def parse(data: dict[str, Any], path: Path | None = None, name: str | None = None) -> Scenario:
     """Validate a parsed TOML document; fill defaults."""
     allowed = set(SCHEMA) | {"pipe", "actuators", "connections"}
     for section in data:
         if section not in allowed:
             raise ScenarioError(f"{path or 'scenario'}: unknown section [{section}]{_suggest(section, allowed)}")
-    sections: dict[str, dict[str, Any]] = {}
     connections = _connections(path, data.get("connections", []))
-    for section, keys in SCHEMA.items():
+    tables: dict[str, Any] = {}
+    for section, cls in TABLES.items():
         given = data.get(section, {})
-        if not isinstance(given, dict):
-            raise ScenarioError(f"{_where(path, section)} must be a table")
-        if section == "can":
-            given = {k: v for k, v in given.items() if k not in ("fault", "sdo")}
-        for key in given:
+        where = lambda key, s=section: _where(path, s, key)  # noqa: E731
+        for key in given if isinstance(given, dict) else ():
             if (section, key) in RENAMED:
-                raise ScenarioError(f"{_where(path, section, key)}: this key is now "
-                                    f"'{RENAMED[section, key]}' (see docs/cosim.md, the checks)")
-            if key not in keys:
-                raise ScenarioError(f"{_where(path, section, key)}: unknown key{_suggest(key, keys)}")
-        out = {}
-        for key, spec in keys.items():
-            if key in given:
-                out[key] = _check(path, section, key, given[key], spec)
-            else:
-                out[key] = spec.default
-        sections[section] = out
-    sections["can"]["fault"] = _faults(path, data.get("can", {}), sections["can"]["enabled"])
-    sections["can"]["sdo"] = _sdo_writes(path, data.get("can", {}), sections["can"]["enabled"])
-    if sections["scenario"]["duration_s"] is None:
-        raise ScenarioError(f"{_where(path, 'scenario', 'duration_s')} is required (simulated time in s)")
+                raise ScenarioError(f"{where(key)}: this key is now '{RENAMED[section, key]}' (see docs/cosim.md, "
+                                    "the checks)")
+        if section == "can" and isinstance(given, dict):
+            given = {k: v for k, v in given.items() if k not in ("fault", "sdo")}
+        tables[section] = parse_table(cls, given, where, ScenarioError)
+    can = data.get("can", {})
+    tables["can"] = dataclasses.replace(tables["can"], fault=_faults(path, can, tables["can"].enabled),
+                                        sdo=_sdo_writes(path, can, tables["can"].enabled))
     if "pipe" not in data:
         raise ScenarioError(f"{path or 'scenario'}: the [pipe] table is required")
-    _check_consistency(path, sections)
+    _check_consistency(path, tables)
     actuators: dict[str, dict[str, float]] = {}
     for typ, params in data.get("actuators", {}).items():
         if typ not in ACTUATOR_TYPES:
@@ -272,26 +264,26 @@ def parse(data: dict[str, Any], path: Path | None = None, name: str | None = Non
             if not is_number(v):
                 raise ScenarioError(f"{_where(path, 'actuators.' + typ, k)} must be a number, got {v!r}")
         actuators[typ] = {k: float(v) for k, v in params.items()}
-    nm = sections["scenario"]["name"] or name or (path.stem if path else "scenario")
-    if sections["scenario"]["name"] is not None:
+    given_name = tables["scenario"].name
+    nm = given_name or name or (path.stem if path else "scenario")
+    if given_name is not None:
         path_name(nm, _where(path, "scenario", "name"))
-    return Scenario(name=nm, path=path, sections=sections, pipe=data["pipe"], actuators=actuators,
-                    connections=connections)
+    return Scenario(name=nm, path=path, **tables, pipe=data["pipe"], actuators=actuators, connections=connections)
 
 
-def _check_consistency(path: Path | None, sections: dict[str, dict[str, Any]]) -> None:
+def _check_consistency(path: Path | None, t: dict[str, Any]) -> None:
     """Rules across keys: the direction of travel; faults and parameter writes that start
     inside the run (a fault may last beyond its end)."""
-    g = sections["gait"]
-    if g["speed_m_s"] < 0 and not g["descend"]:
-        raise ScenarioError(f"{_where(path, 'gait', 'speed_m_s')} = {g['speed_m_s']:g} runs the robot towards the "
+    g: GaitTable = t["gait"]
+    if g.speed_m_s < 0 and not g.descend:
+        raise ScenarioError(f"{_where(path, 'gait', 'speed_m_s')} = {g.speed_m_s:g} runs the robot towards the "
                             "pipe's start: allowed are speeds >= 0, or < 0 with [gait] descend = true")
-    if g["descend"] and g["speed_m_s"] > 0:
-        raise ScenarioError(f"{_where(path, 'gait', 'speed_m_s')} = {g['speed_m_s']:g} with [gait] descend = true: "
+    if g.descend and g.speed_m_s > 0:
+        raise ScenarioError(f"{_where(path, 'gait', 'speed_m_s')} = {g.speed_m_s:g} with [gait] descend = true: "
                             "a descent needs a speed < 0 (towards the pipe's start)")
-    end = sections["scenario"]["duration_s"]
-    times = [("can", f"fault #{k} start_s", f["start_s"]) for k, f in enumerate(sections["can"]["fault"], 1)]
-    times += [("can", f"sdo #{k} at_s", float(w["at_s"])) for k, w in enumerate(sections["can"]["sdo"], 1)]
+    end = t["scenario"].duration_s
+    times = [("can", f"fault #{k} start_s", f["start_s"]) for k, f in enumerate(t["can"].fault, 1)]
+    times += [("can", f"sdo #{k} at_s", float(w["at_s"])) for k, w in enumerate(t["can"].sdo, 1)]
     for section, key, value in times:
         if value >= end:
             raise ScenarioError(f"{_where(path, section, key)} = {value:g} s is not inside the run: it would never "

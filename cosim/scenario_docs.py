@@ -1,5 +1,5 @@
 """docs/scenarios.md, the scenario format, generated from the definitions the loader checks
-against: cosim.scenario.SCHEMA, the pipe's keys (cosim.pipe.spec), the fault and SDO
+against: the typed tables of cosim.scenario, the pipe's keys (cosim.pipe.spec), the fault and SDO
 tables (can_bus.faults, can_bus.parameters) and the actuator FMUs' parameters (their
 modelDescription, with the min/max the FMUs enforce).
 
@@ -7,86 +7,44 @@ modelDescription, with the min/max the FMUs enforce).
 """
 from __future__ import annotations
 
-import argparse
-import math
-import sys
+import inspect
 from pathlib import Path
-from typing import Any
 
 from cosim import scenario as S
+from cosim.schema import specs
+from cosim.schema_docs import cell, spec_table, write_or_check
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "scenarios.md"
 FMU_DIR = ROOT / "fmus" / "build"
 EXAMPLE = "vertical_acrylic"
-_TYPE = {bool: "true / false", int: "integer", str: "string", list: "list"}
-SECTIONS = {
-    "scenario": "The run: its name, length and communication step.",
-    "robot": "The robot's build and where it starts.",
-    "springs": "The fold-hinge springs: from the quasi-static design (paper Section IV) unless given.",
-    "gait": "What the host commands: crawl speed, ramps, the roll.",
-    "checks": "The limits of the checks (docs/cosim.md says what each check measures).",
-    "can": "The emulated CAN bus between the host and the drives.",
-    "expect": "The verdict each check is expected to come out with; `make cosim` fails on any other.",
-}
-
-
-def _type(k: S.Key) -> str:
-    if k.kind is S.NUM:
-        return "number"
-    if k.kind is list:
-        return "list of names" if k.choices else "list of 4 numbers (J1..J4)"
-    return _TYPE.get(k.kind, str(k.kind)) if isinstance(k.kind, type) else str(k.kind)
-
-
-def _num(x: Any) -> str:
-    if isinstance(x, bool):
-        return "true" if x else "false"
-    if isinstance(x, float):
-        return "inf" if x == math.inf else "-inf" if x == -math.inf else f"{x:g}"
-    return f'"{x}"' if isinstance(x, str) else str(x)
-
-
-def _allowed(k: S.Key) -> str:
-    if k.kind is bool:
-        return "-"
-    if k.choices:
-        return ", ".join(f"`{c}`" for c in k.choices)
-    if k.kind is S.NUM or k.kind is int or k.kind is list:
-        if k.lo is None and k.hi is None:
-            return "any finite"
-        lo = "(-inf" if k.lo is None else f"[{_num(k.lo)}"
-        hi = "inf)" if k.hi is None else f"{_num(k.hi)}]"
-        return ("each in " if k.kind is list else "") + f"{lo}, {hi}"
-    return "any"
-
-
-def _cell(text: str) -> str:
-    return text.replace("|", "\\|").replace("\n", " ")
 
 
 def schema_tables() -> list[str]:
     out = []
-    for section, keys in S.SCHEMA.items():
-        out += ["", f"## [{section}]", "", SECTIONS.get(section, ""), "",
-                "| key | type | unit | default | allowed | what it is |", "| --- | --- | --- | --- | --- | --- |"]
-        for name, k in keys.items():
-            default = "-" if k.default is None else f"`{_num(k.default)}`"
-            out.append(f"| `{name}` | {_type(k)} | {k.unit or '-'} | {default} | {_allowed(k)} | {_cell(k.help)} |")
+    for section, cls in S.TABLES.items():
+        out += ["", f"## [{section}]", "", inspect.getdoc(cls) or "", "", *spec_table(specs(cls))]
     return out
 
 
 def pipe_tables() -> list[str]:
-    from cosim.pipe.spec import COMMON_KEYS, PIPE_KEYS, SEGMENT_KEYS
+    from cosim.pipe.spec import _DEFAULTED, COMMON_KEYS, PIPE_KEYS, SEGMENT_KEYS
 
+    # `segment` is an array of tables, no Spec kind: its row is written here.
     out = ["", "## [pipe]", "", "The pipe's centre-line and walls, segment after segment (cosim.pipe).", "",
-           "| key | what it is |", "| --- | --- |"]
-    out += [f"| `{k}` | {_cell(v)} |" for k, v in PIPE_KEYS.items()]
-    out += ["", "### [[pipe.segment]]", "", "Every segment has "
-            + ", ".join(f"`{k}` ({v})" for k, v in COMMON_KEYS.items()) + "; by type:", "",
-            "| type | key | what it is |", "| --- | --- | --- |"]
+           *spec_table(PIPE_KEYS),
+           "| `segment` | array of tables | - | required | - | the segments, [[pipe.segment]] below |",
+           "", "### [[pipe.segment]]", "", "Every segment has these keys, and those of its type below:", "",
+           *spec_table(COMMON_KEYS)]
     for typ, keys in SEGMENT_KEYS.items():
-        out += [f"| `{typ}` | `{k}` | {_cell(v)} |" for k, v in keys.items()]
+        if typ == "cone":
+            continue        # an alias of reducer, named in its heading
+        alias = " (alias `cone`)" if typ == "reducer" else ""
+        out += ["", f"#### type = \"{typ}\"{alias}", ""]
+        if any(k in keys for k in _DEFAULTED):
+            out += [", ".join(f"`{k}`" for k in _DEFAULTED if k in keys)
+                    + " may be left out where [pipe] gives a default.", ""]
+        out += spec_table(keys)
     return out
 
 
@@ -108,24 +66,26 @@ def actuator_tables(fmu_dir: Path = FMU_DIR) -> list[str]:
                 continue
             lo = "-" if v.min is None else v.min
             hi = "-" if v.max is None else v.max
-            out.append(f"| `{v.name}` | {v.unit or '-'} | {v.start} | {lo} | {hi} | {_cell(v.description or '')} |")
+            out.append(f"| `{v.name}` | {v.unit or '-'} | {v.start} | {lo} | {hi} | {cell(v.description or '')} |")
         out.append("")
     return out
 
 
 def can_tables() -> list[str]:
-    from can_bus.faults import _ALLOWED, FIELD_HELP
-    from can_bus.parameters import SDO_KEY_HELP
+    from can_bus.faults import _ALLOWED, FAULT_SPECS, FIELDS, IDS_HELP
+    from can_bus.parameters import SDO_SPECS
 
+    fields = spec_table(FAULT_SPECS)
+    # `ids` (numbers or names, one or a list) is no Spec kind: its row is written here, after `kind`'s.
+    fields.insert(3, "| `ids` | list of integers or names | - | - | COB-IDs in [0, 0x7FF], DBC message names or "
+                     f"patterns | {cell(IDS_HELP)} |")
     out = ["", "## [[can.fault]]", "", "Faults injected on the bus (with `[can] enabled = true`); each kind reads "
-           "only its own keys, any other is refused. Windows are half-open, [start_s, stop_s).", "",
-           "| key | read by | what it is |", "| --- | --- | --- |"]
-    for k, v in FIELD_HELP.items():
-        kinds = ", ".join(kind for kind, fields in _ALLOWED.items() if k in fields)
-        out.append(f"| `{k}` | {kinds} | {_cell(v)} |")
+           "only its own keys (the second table), any other is refused. Windows are half-open, "
+           "[start_s, stop_s).", "", *fields, "", "| kind | reads |", "| --- | --- |"]
+    out += [f"| `{kind}` | " + ", ".join(f"`{k}`" for k in FIELDS if k in keys and k != "kind") + " |"
+            for kind, keys in _ALLOWED.items()]
     out += ["", "## [[can.sdo]]", "", "Parameter writes the host makes over SDO during the run.", "",
-            "| key | what it is |", "| --- | --- |"]
-    out += [f"| `{k}` | {_cell(v)} |" for k, v in SDO_KEY_HELP.items()]
+            *spec_table(SDO_SPECS)]
     return out
 
 
@@ -157,19 +117,7 @@ def markdown(fmu_dir: Path = FMU_DIR) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m cosim.scenario_docs", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--check", action="store_true", help="only compare docs/scenarios.md with the definitions")
-    ns = ap.parse_args(argv)
-    text = markdown()
-    if ns.check:
-        if not OUT.exists() or OUT.read_text() != text:
-            print(f"{OUT} is not what the definitions give: run python -m cosim.scenario_docs", file=sys.stderr)
-            return 1
-        return 0
-    OUT.write_text(text)
-    print(f"written: {OUT}")
-    return 0
+    return write_or_check("python -m cosim.scenario_docs", __doc__, OUT, lambda _old: markdown(), argv)
 
 
 if __name__ == "__main__":

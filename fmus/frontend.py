@@ -24,6 +24,7 @@ from pymoca.tree import flatten as pm_flatten
 
 from . import units
 from .errors import ModelicaSyntaxError, UnknownClass, UnsupportedConstruct
+from .flat_repairs import add_package_constants, nodes, restore_declarations
 
 # Operators that need events, clocks or memory: the explicit-ODE pipeline has none.
 _DISCRETE_OPERATORS = {
@@ -190,13 +191,7 @@ def lookup_class(tree: ast.Tree, class_name: str) -> ast.Class:
 
 def _scan_unsupported(node, class_name: str) -> None:
     """Walk the flattened class and reject event/discrete constructs by name."""
-    stack = [node]
-    seen: set[int] = set()
-    while stack:
-        n = stack.pop()
-        if id(n) in seen:
-            continue
-        seen.add(id(n))
+    for n in nodes(node):
         if isinstance(n, (ast.WhenEquation, ast.WhenStatement)):
             raise UnsupportedConstruct(f"'when' clause in class '{class_name}' is not supported: {_ADVICE}")
         if isinstance(n, ast.Expression):
@@ -204,10 +199,6 @@ def _scan_unsupported(node, class_name: str) -> None:
             if op in _DISCRETE_OPERATORS:
                 raise UnsupportedConstruct(
                     f"'{op}()' ({_DISCRETE_OPERATORS[op]}) in class '{class_name}' is not supported: {_ADVICE}")
-        if isinstance(n, list):
-            stack.extend(n)
-        elif isinstance(n, ast.Node) and not isinstance(n, ast.Class):
-            stack.extend(v for k, v in vars(n).items() if k not in ("parent", "scope", "type"))
 
 
 class _Generator(pmgen.Generator):
@@ -285,7 +276,46 @@ def _meta(sym: ast.Symbol | None) -> tuple[str | None, str]:
 def flatten_class(tree: ast.Tree, class_name: str, sources: list[Source] | None = None) -> FlatModel:
     """Flatten `class_name` to a scalar SX residual form with metadata."""
     cls = lookup_class(tree, class_name)
-    options = _merge_default_options({})
+    flat = _pymoca_flat(tree, class_name, sources)
+    model = _casadi_model(flat, class_name)
+    meta = flat.classes[class_name].symbols
+    sx = _Scalar(model, class_name)
+
+    def make(vs, key: str, with_start: bool = True) -> list[Variable]:
+        out = []
+        for k, v in enumerate(vs):
+            name = v.symbol.name()
+            unit, desc = _meta(meta.get(name))
+            out.append(Variable(
+                name=name, sym=sx.syms[key][k], unit=unit, description=desc,
+                start=sx.start_of(v) if with_start else None, python_type=v.python_type,
+                min=_finite(v.min), max=_finite(v.max), nominal=_positive(v.nominal),
+                is_output="output" in getattr(v, "prefixes", [])))
+        return out
+
+    states = make(model.states, "x")
+    derivs = make(model.der_states, "dx", with_start=False)
+    for d, s in zip(derivs, states):
+        d.unit = units.per_second(s.unit)
+        d.description = f"der({s.name})"
+    algs = make(model.alg_states, "z")
+    inputs = make(model.inputs, "u")
+    params = make(model.parameters, "p", with_start=False)
+    for pv, v in zip(params, model.parameters):
+        pv.start = sx.parameter_value(pv.name, v)
+    outputs = set(model.outputs)
+    for v in states + algs:
+        v.is_output = v.name in outputs
+    return FlatModel(
+        class_name=class_name, description=(cls.comment or "").strip(), t=sx.syms["t"],
+        states=states, derivatives=derivs, algebraics=algs, inputs=inputs, parameters=params,
+        residuals=sx.residuals, initial_residuals=sx.initial_residuals,
+        equation_text=[str(e) for e in model.equations], sources=sources or [], experiment=experiment_of(cls))
+
+
+def _pymoca_flat(tree: ast.Tree, class_name: str, sources: list[Source] | None) -> ast.Tree:
+    """pymoca's flattened tree of the class; what it cannot flatten, and the constructs
+    the compiler does not support, refused naming the source line."""
     try:
         flat = pm_flatten(tree, ast.ComponentRef.from_string(class_name))
     except ModelicaSemanticError as exc:  # an unknown type, a missing component, ...
@@ -298,12 +328,19 @@ def flatten_class(tree: ast.Tree, class_name: str, sources: list[Source] | None 
     flat_cls = flat.classes[class_name]
     _scan_unsupported([flat_cls.equations, flat_cls.initial_equations,
                        [s.value for s in flat_cls.symbols.values()]], class_name)
+    add_package_constants(tree, flat_cls)
+    restore_declarations(lookup_class(tree, class_name), flat_cls)
     if flat_cls.statements or flat_cls.initial_statements:
         where = _locate(sources, r"^\s*(initial\s+)?algorithm\b")
         raise UnsupportedConstruct(
             f"{where}'algorithm' section in class "
             f"'{class_name}' is not supported (algorithms are allowed inside functions only): {_ADVICE}")
-    gen = _Generator(flat, class_name, options)
+    return flat
+
+
+def _casadi_model(flat: ast.Tree, class_name: str):
+    """pymoca's CasADi model of the flat tree (vectors expanded to scalars)."""
+    gen = _Generator(flat, class_name, _merge_default_options({}))
     try:
         pmgen.GeneratorWalker().walk(gen, flat)
     except Exception as exc:  # pymoca raises bare Exceptions for unknown functions etc.
@@ -319,88 +356,70 @@ def flatten_class(tree: ast.Tree, class_name: str, sources: list[Source] | None 
     if model.string_parameters or model.string_constants:
         names = [str(v) for v in model.string_parameters + model.string_constants]
         raise UnsupportedConstruct(f"String parameters/constants in class '{class_name}' are not supported: {names}")
-
-    meta = flat_cls.symbols
     if any(v.symbol.numel() != 1 for v in model.states + model.alg_states + model.inputs + model.parameters):
         model.simplify({"expand_vectors": True})
+    return model
 
-    # MX -> scalar SX: one Function of all symbol groups, expanded.
-    groups = {
-        "x": model.states, "dx": model.der_states, "z": model.alg_states,
-        "u": model.inputs, "p": model.parameters, "c": model.constants,
-    }
-    mx_in = [model.time] + [ca.vertcat(*[v.symbol for v in vs]) if vs else ca.MX(0, 1) for vs in groups.values()]
-    sx_syms = {"t": ca.SX.sym("time")}
-    for key, vs in groups.items():
-        sx_syms[key] = ca.vertcat(*[ca.SX.sym(v.symbol.name()) for v in vs]) if vs else ca.SX(0, 1)
-    sx_in = [sx_syms["t"]] + [sx_syms[k] for k in groups]
 
-    def to_sx(exprs: list) -> ca.SX:
+class _Scalar:
+    """The model's MX expressions as scalar SX over one symbol per variable (time, x,
+    dx, z, u, p); constants become numbers, parameters stay symbolic (tunable in the FMU)."""
+
+    GROUPS = ("x", "dx", "z", "u", "p", "c")
+
+    def __init__(self, model, class_name: str):
+        self.class_name = class_name
+        groups = dict(zip(self.GROUPS, (model.states, model.der_states, model.alg_states, model.inputs,
+                                        model.parameters, model.constants)))
+        self._mx_in = [model.time] + [ca.vertcat(*[v.symbol for v in vs]) if vs else ca.MX(0, 1)
+                                      for vs in groups.values()]
+        self.syms: dict[str, ca.SX] = {"t": ca.SX.sym("time")}
+        for key, vs in groups.items():
+            self.syms[key] = ca.vertcat(*[ca.SX.sym(v.symbol.name()) for v in vs]) if vs else ca.SX(0, 1)
+        self._sx_in = [self.syms["t"]] + [self.syms[k] for k in groups]
+        self._const = []
+        for c in model.constants:
+            num = _number(c.value)
+            if num is None:
+                raise UnsupportedConstruct(f"constant '{c.symbol.name()}' in class '{class_name}' has no numeric "
+                                           "value")
+            self._const.append(num)
+        self.residuals = self.sx(model.equations)
+        self.initial_residuals = self.sx(model.initial_equations)
+
+    def sx(self, exprs: list) -> ca.SX:
+        """The expressions, expanded to SX, with the constants' values in."""
         exprs = [ca.MX(e) for e in exprs]
         if not exprs:
-            return ca.SX(0, 1)
-        f = ca.Function("f", mx_in, [ca.vertcat(*exprs)], {"allow_free": False})
-        return f.expand()(*sx_in)
+            out = ca.SX(0, 1)
+        else:
+            f = ca.Function("f", self._mx_in, [ca.vertcat(*exprs)], {"allow_free": False})
+            out = f.expand()(*self._sx_in)
+        c = self.syms["c"]
+        return ca.substitute(out, c, ca.DM(self._const)) if c.numel() else out
 
-    # Constants become numbers now; parameters stay symbolic (tunable in the FMU).
-    const_vals = []
-    for c in model.constants:
-        num = _number(c.value)
-        if num is None:
-            raise UnsupportedConstruct(f"constant '{c.symbol.name()}' in class '{class_name}' has no numeric value")
-        const_vals.append(num)
-    c_sx = sx_syms["c"]
+    def value(self, expr: ca.MX) -> float | ca.SX:
+        """An expression's value: a number when it depends on constants only (a parameter
+        bound to 2*pi*f stays independent, settable), else the SX expression."""
+        e = self.sx([expr])
+        return float(ca.DM(e)) if e.is_constant() else e
 
-    def sub_c(e: ca.SX) -> ca.SX:
-        return ca.substitute(e, c_sx, ca.DM(const_vals)) if c_sx.numel() else e
-
-    residuals = sub_c(to_sx(model.equations))
-    initial_residuals = sub_c(to_sx(model.initial_equations))
-
-    def start_of(v) -> float | ca.SX | None:
+    def start_of(self, v) -> float | ca.SX | None:
         n = _number(v.start)
         if n is not None or not isinstance(v.start, ca.MX):
             return n
-        return sub_c(to_sx([v.start]))
+        return self.value(v.start)
 
-    def make(vs, syms, with_start=True) -> list[Variable]:
-        out = []
-        for k, v in enumerate(vs):
-            name = v.symbol.name()
-            unit, desc = _meta(meta.get(name))
-            out.append(Variable(
-                name=name, sym=syms[k], unit=unit, description=desc,
-                start=start_of(v) if with_start else None, python_type=v.python_type,
-                min=_finite(v.min), max=_finite(v.max), nominal=_positive(v.nominal),
-                is_output="output" in getattr(v, "prefixes", [])))
-        return out
-
-    states = make(model.states, sx_syms["x"])
-    derivs = make(model.der_states, sx_syms["dx"], with_start=False)
-    for d, s in zip(derivs, states):
-        d.unit = units.per_second(s.unit)
-        d.description = f"der({s.name})"
-    algs = make(model.alg_states, sx_syms["z"])
-    inputs = make(model.inputs, sx_syms["u"])
-    params = make(model.parameters, sx_syms["p"], with_start=False)
-    for pv, v in zip(params, model.parameters):
+    def parameter_value(self, name: str, v) -> float | ca.SX:
+        """A parameter's binding: a number (independent) or an expression (calculated)."""
         n = _number(v.value)
         if n is not None:
-            pv.start = n
-        elif isinstance(v.value, ca.MX):
-            pv.start = sub_c(to_sx([v.value]))
-        else:
-            raise UnsupportedConstruct(
-                f"parameter '{pv.name}' in class '{class_name}' has no value: give it a default "
-                "(parameter Real k = ...) so the FMU has a start value")
-    outputs = set(model.outputs)
-    for v in states + algs:
-        v.is_output = v.name in outputs
-    return FlatModel(
-        class_name=class_name, description=(cls.comment or "").strip(), t=sx_syms["t"],
-        states=states, derivatives=derivs, algebraics=algs, inputs=inputs, parameters=params,
-        residuals=residuals, initial_residuals=initial_residuals,
-        equation_text=[str(e) for e in model.equations], sources=sources or [], experiment=experiment_of(cls))
+            return n
+        if isinstance(v.value, ca.MX):
+            return self.value(v.value)
+        raise UnsupportedConstruct(
+            f"parameter '{name}' in class '{self.class_name}' has no value: give it a default "
+            "(parameter Real k = ...) so the FMU has a start value")
 
 
 def load_class(paths: Iterable[Path | str], class_name: str) -> FlatModel:

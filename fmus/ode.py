@@ -123,12 +123,34 @@ def _order_blocks(sp: ca.Sparsity, n: int):
     return [blocks[k] for k in order]
 
 
+def _vec(syms: list) -> ca.SX:
+    return ca.vertcat(*syms) if syms else ca.SX(0, 1)
+
+
 def make_explicit(flat: FlatModel) -> ExplicitModel:
-    x = ca.vertcat(*[v.sym for v in flat.states]) if flat.states else ca.SX(0, 1)
-    dx = ca.vertcat(*[v.sym for v in flat.derivatives]) if flat.derivatives else ca.SX(0, 1)
-    z = ca.vertcat(*[v.sym for v in flat.algebraics]) if flat.algebraics else ca.SX(0, 1)
-    u = ca.vertcat(*[v.sym for v in flat.inputs]) if flat.inputs else ca.SX(0, 1)
-    w = ca.vertcat(dx, z)
+    """The explicit ODE of a flat model: derivatives and algebraic variables solved block
+    by block, parameters ordered independent first, start values of the states."""
+    x, u = _vec([v.sym for v in flat.states]), _vec([v.sym for v in flat.inputs])
+    w = ca.vertcat(_vec([v.sym for v in flat.derivatives]), _vec([v.sym for v in flat.algebraics]))
+    wv = _solve_unknowns(flat, w)
+    xdot, zval = wv[: x.numel()], wv[x.numel():]
+    indep, calc, calc_vals = _parameters(flat)
+    p = ca.vertcat(_vec([v.sym for v in indep]), _vec([v.sym for v in calc]))
+    x0, x0_calc = _state_starts(flat, x, u, w)
+    for name, expr in (("derivatives", xdot), ("algebraic variables", zval)):
+        stray = [s.name() for s in ca.symvar(expr)
+                 if not any(ca.depends_on(s, g) for g in (x, u, p, flat.t) if g.numel())]
+        if stray:
+            raise StructuralError(f"class '{flat.class_name}': {name} depend on unsolved symbols {stray}")
+    return ExplicitModel(
+        flat=flat, x=x, u=u, p=p, n_p_independent=len(indep), xdot=xdot, z=zval,
+        p_calc=calc_vals, x0=x0, x0_calculated=x0_calc, parameters=indep + calc)
+
+
+def _solve_unknowns(flat: FlatModel, w: ca.SX) -> ca.SX:
+    """The unknowns w (derivatives, then algebraic variables) as expressions of states,
+    inputs, parameters and time: the residuals' blocks in dependency order, each linear
+    in its own unknowns."""
     w_names = [f"der({v.name})" for v in flat.states] + [v.name for v in flat.algebraics]
     res = flat.residuals
     n = w.numel()
@@ -141,7 +163,6 @@ def make_explicit(flat: FlatModel) -> ExplicitModel:
                 else "is structurally singular")
         raise StructuralError(f"class '{flat.class_name}' {head}:\n"
                               + _structural_diagnosis(flat, res, w, w_names))
-
     solved_syms: list[ca.SX] = []
     solved_vals: list[ca.SX] = []
     values: list[ca.SX | None] = [None] * n
@@ -160,44 +181,51 @@ def make_explicit(flat: FlatModel) -> ExplicitModel:
                 "relation explicit, or break the loop with a state (e.g. a fast first-order "
                 "lag or a compliance)")
         r0 = ca.substitute(r_b, w_b, ca.SX.zeros(w_b.shape))
-        if len(cols) == 1:
-            sol = -r0 / J_b
-        else:
-            sol = ca.solve(J_b, -r0)
+        sol = -r0 / J_b if len(cols) == 1 else ca.solve(J_b, -r0)
         for k, c in enumerate(cols):
             values[c] = sol[k]
             solved_syms.append(w[c])
             solved_vals.append(sol[k])
-    wv = ca.vertcat(*values)
-    xdot = wv[: x.numel()]
-    zval = wv[x.numel():]
+    return ca.vertcat(*values)
 
-    # Parameters: independent (numeric value) first, calculated (expression) after.
+
+def _parameters(flat: FlatModel) -> tuple[list, list, ca.SX]:
+    """(independent parameters (a numeric value), calculated ones (an expression), the
+    calculated ones' values in independent parameters only); cyclic bindings refused."""
     indep = [v for v in flat.parameters if not isinstance(v.start, ca.SX)]
     calc = [v for v in flat.parameters if isinstance(v.start, ca.SX)]
-    p_ind = ca.vertcat(*[v.sym for v in indep]) if indep else ca.SX(0, 1)
-    calc_syms = ca.vertcat(*[v.sym for v in calc]) if calc else ca.SX(0, 1)
-    calc_vals = ca.vertcat(*[v.start for v in calc]) if calc else ca.SX(0, 1)
+    for v in calc:
+        if ca.depends_on(v.start, v.sym):
+            raise StructuralError(_self_binding(flat.class_name, v.name))
+    calc_syms = _vec([v.sym for v in calc])
+    calc_vals = _vec([v.start for v in calc])
     for _ in range(len(calc) + 1):
         if not calc or not ca.depends_on(calc_vals, calc_syms):
-            break
+            return indep, calc, calc_vals
         calc_vals = ca.substitute(calc_vals, calc_syms, calc_vals)
-    else:
-        raise StructuralError(
-            f"class '{flat.class_name}': parameter bindings are cyclic among "
-            f"{[v.name for v in calc]}")
-    p = ca.vertcat(p_ind, calc_syms)
+    raise StructuralError(
+        f"class '{flat.class_name}': parameter bindings are cyclic among "
+        f"{[v.name for v in calc]}")
 
-    # State start values: numbers, parameter expressions, or 'state = expr' initial equations.
+
+def _self_binding(class_name: str, name: str) -> str:
+    comp, _, key = name.rpartition(".")
+    if not comp:
+        return f"class '{class_name}': parameter '{name}' is bound to itself"
+    return (f"class '{class_name}': parameter '{name}' is bound to itself. A modification {comp}({key} = {key}) "
+            f"means the enclosing class's {key} in Modelica (MLS 7.2.4), but pymoca 0.12 looks the right-hand "
+            f"side up inside '{comp}' first: give the enclosing parameter another name than {comp}'s")
+
+
+def _state_starts(flat: FlatModel, x: ca.SX, u: ca.SX, w: ca.SX) -> tuple[ca.SX, list[bool]]:
+    """State start values: numbers, parameter expressions, or 'state = expr' initial
+    equations; and which of them are calculated."""
     x0_list: list[ca.SX] = []
     x0_calc: list[bool] = []
     for v in flat.states:
-        if isinstance(v.start, ca.SX):
-            x0_list.append(v.start)
-            x0_calc.append(True)
-        else:
-            x0_list.append(ca.SX(v.start if v.start is not None else 0.0))
-            x0_calc.append(False)
+        calculated = isinstance(v.start, ca.SX)
+        x0_list.append(v.start if calculated else ca.SX(v.start if v.start is not None else 0.0))
+        x0_calc.append(calculated)
     ir = flat.initial_residuals
     for k in range(ir.numel()):
         eq = ir[k]
@@ -212,12 +240,4 @@ def make_explicit(flat: FlatModel) -> ExplicitModel:
         i = hit[0]
         x0_list[i] = ca.substitute(-(eq - coeff * x[i]) / coeff, x, ca.SX.zeros(x.shape))
         x0_calc[i] = True
-    x0 = ca.vertcat(*x0_list) if x0_list else ca.SX(0, 1)
-    for name, expr in (("derivatives", xdot), ("algebraic variables", zval)):
-        stray = [s.name() for s in ca.symvar(expr)
-                 if not any(ca.depends_on(s, g) for g in (x, u, p, flat.t) if g.numel())]
-        if stray:
-            raise StructuralError(f"class '{flat.class_name}': {name} depend on unsolved symbols {stray}")
-    return ExplicitModel(
-        flat=flat, x=x, u=u, p=p, n_p_independent=len(indep), xdot=xdot, z=zval,
-        p_calc=calc_vals, x0=x0, x0_calculated=x0_calc, parameters=indep + calc)
+    return _vec(x0_list), x0_calc

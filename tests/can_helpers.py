@@ -17,7 +17,7 @@ def short_can_run(name: str, duration_s: float) -> Assembly:
     doc["can"] = {"enabled": True}
     scn = S.parse(doc, Path(f"{name}.toml"))
     asm = build(scn)
-    master = Master(asm.components, asm.connections, step_ns=scn.step_ns, order=scn["scenario"]["order"],
+    master = Master(asm.components, asm.connections, step_ns=scn.step_ns, order=scn.scenario.order,
                     fixed_inputs=asm.fixed_inputs, host=asm.host)
     with master:
         master.run(int(round(duration_s * 1e9)))

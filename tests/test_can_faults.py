@@ -144,7 +144,8 @@ def _bad(faults, **can) -> str:
 
 
 def test_fault_spec_validation_errors() -> None:
-    assert "x.toml: [can] fault: fault #1: kind = 'dorp' is not a fault kind (did you mean 'drop'?)" == \
+    assert "x.toml: [can] fault: fault #1: kind = 'dorp' is not one of drop, delay, corrupt, silent, bus_off " \
+        "(did you mean 'drop'?)" == \
         _bad([{"kind": "dorp", "ids": [0x201]}])
     assert "a drop fault needs ids" in _bad([{"kind": "drop"}])
     assert "stop_s = 1 is not after start_s = 1.5" in _bad([{"kind": "drop", "ids": [0x201], "start_s": 1.5,
@@ -165,7 +166,7 @@ def test_fault_spec_validation_errors() -> None:
         S.parse(doc, Path("x.toml"))
     # parsed faults are kept normalised in the scenario
     scn = S.parse(_doc([{"kind": "bus_off", "start_s": 1.0, "stop_s": 1.2}]), Path("x.toml"))
-    assert scn["can"]["fault"] == [{"kind": "bus_off", "start_s": 1.0, "stop_s": 1.2, "bus": 1}]
+    assert scn.can.fault == [{"kind": "bus_off", "start_s": 1.0, "stop_s": 1.2, "bus": 1}]
 
 
 # The fault checks; the robot's own checks (slip during the speed ramps as in

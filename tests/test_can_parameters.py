@@ -84,8 +84,8 @@ def test_drive_node_refuses_bad_parameter_values() -> None:
     ({"at_s": 0.1, "drive": "M9L", "index": 0x6072, "value": 0.5}, "no drive 'M9L' on this network"),
     ({"at_s": 0.1, "drive": "M1L", "index": 0x6073, "sub": 3, "value": 0.5},
      "has no parameter 0x6073:3; its parameters: 0x6072:0 Max torque"),
-    ({"at_s": 0.1, "drive": "M1L", "idx": 0x6072, "value": 0.5}, "unknown key 'idx' (did you mean 'index'?)"),
-    ({"at_s": -1, "drive": "M1L", "index": 0x6072, "value": 0.5}, "at_s must be >= 0"),
+    ({"at_s": 0.1, "drive": "M1L", "idx": 0x6072, "value": 0.5}, "idx: unknown key (did you mean 'index'?)"),
+    ({"at_s": -1, "drive": "M1L", "index": 0x6072, "value": 0.5}, "at_s = -1 is outside the allowed range [0, inf) s"),
 ])
 def test_bad_sdo_tables_are_rejected_with_the_reason(table: dict, message: str) -> None:
     doc = copy.deepcopy(BASE)
@@ -105,5 +105,5 @@ def test_sdo_writes_need_the_bus() -> None:
 def test_parse_sdo_writes_converts_to_ns() -> None:
     (w,) = parse_sdo_writes([{"at_s": 0.25, "drive": "M1L", "index": 0x6072, "value": 1}])
     assert (w.t_ns, w.index, w.sub, w.value) == (250_000_000, 0x6072, 0, 1.0)
-    with pytest.raises(SdoSpecError, match="value must be a finite number"):
+    with pytest.raises(SdoSpecError, match="value must be a number, got 'high'"):
         parse_sdo_writes([{"at_s": 0.25, "drive": "M1L", "index": 0x6072, "value": "high"}])

@@ -1,7 +1,7 @@
 """The packages depend one way: fmus (the compiler) on neither of the others; can_bus on
 cosim's core only (the component protocol in cosim.master, did-you-mean, the command-line
-shell, the number predicates), never on its orchestration (assemblies, runs, scenarios,
-checks, design, tuning).
+shell, the number predicates, the typed-table declarations), never on its orchestration
+(assemblies, runs, scenarios, checks, design, tuning).
 Every import counts, those inside functions too."""
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-CORE = ("cosim.master", "cosim.suggest", "cosim.command", "cosim.numbers")
+CORE = ("cosim.master", "cosim.suggest", "cosim.command", "cosim.numbers", "cosim.schema")
 
 
 def imports(package: str, root: Path = ROOT) -> list[tuple[str, int, str]]:

@@ -84,9 +84,9 @@ def test_toml_config_and_command_line_precedence(capsys, tmp_path):
 
 @pytest.mark.parametrize("text, needle", [
     ("[robot\npipe_diameter = 0.09\n", "malformed TOML"),
-    ("[design]\nmuu = 0.5\n", "unknown key 'muu' (did you mean 'mu'?)"),
-    ("[robots]\nmodule_mass = 1\n", "unknown key 'robots'"),
-    ("[robot]\nmodule_mass = 'heavy'\n", "robot.module_mass must be a number"),
+    ("[design]\nmuu = 0.5\n", "[design] muu: unknown key (did you mean 'mu'?)"),
+    ("[robots]\nmodule_mass = 1\n", "[robots]: unknown table (did you mean 'robot'?)"),
+    ("[robot]\nmodule_mass = 'heavy'\n", "[robot] module_mass must be a number, got 'heavy'"),
 ])
 def test_bad_config_file(capsys, tmp_path, text, needle):
     cfg = tmp_path / "bad.toml"

@@ -51,11 +51,25 @@ def test_config_errors_name_the_file(tmp_path):
         read_toml(tmp_path / "nope.toml")
     f = tmp_path / "a.toml"
     f.write_text("[design]\nselect_phi_deg = [0, 150, 200]\n")
-    with pytest.raises(ConfigError, match=r"a\.toml: design\.select_phi_deg must be a list of 2"):
+    with pytest.raises(ConfigError, match=r"a\.toml: \[design\] select_phi_deg must be a list of 2 numbers "
+                                          r"\(lo, hi\), got \[0, 150, 200\]"):
         read_toml(f)
     f.write_text("[robot]\nmodule_mass = -1.0\n")
     with pytest.raises(ParameterError, match=r"module_mass must be a finite number > 0"):
         build_settings(read_toml(f), source=str(f))
+
+
+def test_config_keys_are_checked_against_their_declarations(tmp_path):
+    f = tmp_path / "k.toml"
+    f.write_text("[design]\nsteps = 90.0\n")   # an integer-valued float reads as the integer
+    steps = read_toml(f)["design"]["steps"]
+    assert steps == 90 and isinstance(steps, int)
+    f.write_text("[design]\nsteps = 1\n")
+    with pytest.raises(ConfigError, match=r"k\.toml: \[design\] steps = 1 is outside the allowed range \[2, inf\)"):
+        read_toml(f)
+    f.write_text("[design]\nsteps = 90.5\n")
+    with pytest.raises(ConfigError, match=r"k\.toml: \[design\] steps must be a whole number in \[2, inf\), got 90\.5"):
+        read_toml(f)
 
 
 def test_config_units_are_converted(tmp_path):

@@ -40,6 +40,10 @@ CASES = {
                          UnsupportedConstruct, ["'frobnicate'", "'A'"]),
     "unbalanced": ("model A Real x(start=0); Real y; equation der(x) = 1; end A;", "A",
                    StructuralError, ["no equation determines: y"]),
+    # pymoca 0.12 looks the right-hand side of sub(k = k) up inside sub: a self-binding
+    "self_binding": ("package P model Sub parameter Real k = 1; Real x(start=0); equation der(x) = k; end Sub; "
+                     "model A parameter Real k = 3; Sub sub(k = k); end A; end P;", "P.A", StructuralError,
+                     ["'sub.k' is bound to itself", r"sub\(k = k\)", "another name"]),
 }
 
 

@@ -104,50 +104,52 @@ def _with(index: int, **changes) -> dict:
 
 def test_unknown_segment_type_suggests_the_right_one():
     msg = error(_with(2, type="elbw"))
-    assert "pipe.segment[2]" in msg and "unknown segment type 'elbw'" in msg
-    assert "did you mean 'elbow'" in msg and "allowed types: cone, elbow, reducer, straight" in msg
+    assert "pipe.segment[2]" in msg and "type = 'elbw' is not one of cone, elbow, reducer, straight" in msg
+    assert "did you mean 'elbow'" in msg
 
 
 def test_missing_type_and_missing_key():
-    assert "pipe.segment[0]: missing key 'type'" in error(_with(0, type=None))
+    assert "pipe.segment[0]: type is required" in error(_with(0, type=None))
     msg = error(_with(1, diameter_out=None))
-    assert "pipe.segment[1] (reducer): missing key 'diameter_out'" in msg and "> 0" in msg
+    assert ("pipe.segment[1] (reducer): diameter_out is required: a number in (0, inf) m "
+            "(inner diameter at the end)") in msg
     msg = error(_with(2, bend_radius=None))
-    assert "pipe.segment[2] (elbow): missing key 'bend_radius'" in msg
+    assert "pipe.segment[2] (elbow): bend_radius is required" in msg
     # mu missing on a segment and no [pipe] default: say where it may come from.
     d = doc()
     del d["pipe"]["mu"]
     msg = error(d)
-    assert "pipe.segment[0] (straight): missing key 'mu'" in msg and "[pipe] as a default" in msg
+    assert "pipe.segment[0] (straight): mu is required" in msg and "[pipe] as a default" in msg
 
 
 def test_unknown_key_with_did_you_mean():
     d = _with(0, lenght=1.0)
     msg = error(d)
-    assert "pipe.segment[0] (straight): unknown key 'lenght'" in msg
-    assert "did you mean 'length'" in msg and "allowed keys:" in msg
-    # A key of another segment type says whose it is.
+    assert "pipe.segment[0] (straight): lenght: unknown key" in msg
+    assert "did you mean 'length'" in msg
+    # A key of another segment type says whose it is; with no close match the valid keys are listed.
     msg = error(_with(0, angle_deg=30))
-    assert "unknown key 'angle_deg'" in msg and "belongs to elbow segments" in msg
+    assert "angle_deg: unknown key" in msg and "belongs to elbow segments" in msg
+    assert "valid keys: 'diameter', 'length', 'mu', 'name', 'type'" in msg
     d = doc()
     d["pipe"]["diamter"] = 0.1
     msg = error(d)
-    assert "pipe: unknown key 'diamter'" in msg and "did you mean 'diameter'" in msg
+    assert "pipe: diamter: unknown key" in msg and "did you mean 'diameter'" in msg
 
 
 @pytest.mark.parametrize("index, key, value, expect", [
-    (0, "length", 0.0, "length = 0 m is out of range; allowed: length > 0 m"),
-    (0, "length", -1.0, "length = -1 m is out of range; allowed: length > 0 m"),
-    (0, "diameter", -0.1, "diameter = -0.1 m is out of range; allowed: diameter > 0 m"),
-    (1, "diameter_out", 0.0, "diameter_out = 0 m is out of range; allowed: diameter_out > 0"),
-    (2, "bend_radius", 0.0, "bend_radius = 0 m is out of range; allowed: bend_radius > 0"),
-    (3, "mu", 0.0, "mu = 0 is out of range; allowed: 0 < mu <= 2"),
-    (3, "mu", -0.3, "mu = -0.3 is out of range; allowed: 0 < mu <= 2"),
-    (3, "mu", 2.5, "mu = 2.5 is out of range; allowed: 0 < mu <= 2"),
-    (2, "angle_deg", 0, "angle_deg = 0 is out of range; allowed: 0 < |angle_deg| < 360"),
-    (2, "angle_deg", 400, "angle_deg = 400 is out of range"),
-    (0, "length", "1 m", "length must be a finite number"),
-    (0, "length", True, "length must be a finite number"),
+    (0, "length", 0.0, "length = 0.0 is outside the allowed range (0, inf) m"),
+    (0, "length", -1.0, "length = -1.0 is outside the allowed range (0, inf) m"),
+    (0, "diameter", -0.1, "diameter = -0.1 is outside the allowed range (0, inf) m"),
+    (1, "diameter_out", 0.0, "diameter_out = 0.0 is outside the allowed range (0, inf) m"),
+    (2, "bend_radius", 0.0, "bend_radius = 0.0 is outside the allowed range (0, inf) m"),
+    (3, "mu", 0.0, "mu = 0.0 is outside the allowed range (0, 2]"),
+    (3, "mu", -0.3, "mu = -0.3 is outside the allowed range (0, 2]"),
+    (3, "mu", 2.5, "mu = 2.5 is outside the allowed range (0, 2]"),
+    (2, "angle_deg", 0, "angle_deg = 0 is not allowed: an elbow must turn (allowed: (-360, 360) deg except 0)"),
+    (2, "angle_deg", 400, "angle_deg = 400 is outside the allowed range (-360, 360) deg"),
+    (0, "length", "1 m", "length must be a number in (0, inf) m, got '1 m'"),
+    (0, "length", True, "length must be a number in (0, inf) m, got True"),
 ])
 def test_out_of_range_values_name_key_segment_and_range(index, key, value, expect):
     msg = error(_with(index, **{key: value}))
@@ -178,10 +180,10 @@ def test_diameter_step_needs_a_reducer():
 def test_pipe_level_errors():
     d = doc()
     d["pipe"]["start"] = [0.0]
-    assert "pipe: start must be [x, y]" in error(d)
+    assert "pipe: start must be a list of 2 numbers (x, y), got [0.0]" in error(d)
     d = doc()
     d["pipe"]["direction_deg"] = "up"
-    assert "pipe: direction_deg must be a finite number" in error(d)
+    assert "pipe: direction_deg must be a number, got 'up'" in error(d)
     d = doc()
     del d["pipe"]["segment"]
     assert "no segments" in error(d)
@@ -190,7 +192,7 @@ def test_pipe_level_errors():
     assert "non-empty array of tables" in error(d)
     d = doc()
     d["pipe"]["mu"] = 3.0
-    assert "pipe: mu = 3 is out of range; allowed: 0 < mu <= 2" in error(d)
+    assert "pipe: mu = 3.0 is outside the allowed range (0, 2]" in error(d)
 
 
 def test_self_overlapping_network_is_rejected():

@@ -147,10 +147,9 @@ def test_an_imported_ssp_with_an_unknown_parameter_is_refused(ssp: Path, tmp_pat
 def test_the_gait_fmu_commands_what_the_hosts_gait_does(ramp_s: float) -> None:
     """Each 10 ms the FMU samples the travel it was given over the step before (Jacobi); the
     host's gait, given the same travel at the same times, commands the same speeds."""
-    import dataclasses
 
     scn = load(SCENARIO)
-    scn = dataclasses.replace(scn, sections={**scn.sections, "gait": {**scn["gait"], "ramp_s": ramp_s}})
+    scn = scn.replace("gait", ramp_s=ramp_s)
     elements, _ = system_of(scn)
     gait_fmu = elements[1].component
     s0 = dict(elements[1].values)["s0"]
@@ -162,4 +161,4 @@ def test_the_gait_fmu_commands_what_the_hosts_gait_does(ramp_s: float) -> None:
     rows = np.flatnonzero(d["time_ns"] % 10_000_000 == 0)
     ours = [gait.command(t * 1e-9, travel(max(t - 1_000_000, 0) * 1e-9)) / gait.r for t in d["time_ns"][rows]]
     np.testing.assert_allclose(d["gait.w_ref"][rows], ours, rtol=0, atol=1e-12)
-    assert max(ours) == pytest.approx(scn["gait"]["speed_m_s"] / gait.r) and ours[-1] == 0.0
+    assert max(ours) == pytest.approx(scn.gait.speed_m_s / gait.r) and ours[-1] == 0.0

@@ -20,7 +20,7 @@ from cosim.tuning.sweep_plots import plot_sweep
 def stub(scn, out_dir: Path) -> dict:
     """A run without the co-simulation: figures that follow mu and the drive crossover.
     Writes one line per call to the file named in [scenario] description (if any)."""
-    log = scn["scenario"]["description"]
+    log = scn.scenario.description
     if log.endswith(".log"):
         with open(log, "a") as f:
             f.write(f"{scn.name} {scn.pipe['mu']} {scn.actuators.get('DriveMotor', {})}\n")
@@ -100,11 +100,11 @@ BAD = [
     ('path = "springs.stiffness_Nm_per_deg[4]"\nvalues = [0.01]', "index 4 is out of range"),
     ('path = "pipe.mu"\nmin = 0.5\nmax = 0.5\ncount = 3', "empty range: min = 0.5 must be below max = 0.5"),
     ('path = "pipe.mu"\nmin = 0.7\nmax = 0.4\ncount = 3', "empty range"),
-    ('path = "pipe.mu"\nvalues = []', "values = [] is empty"),
-    ('path = "pipe.mu"\nmin = 0.4\nmax = 0.7\ncount = 0', "count must be a whole number >= 2"),
-    ('path = "pipe.mu"\nmin = 0.4\nmax = 0.7\ncount = -2', "count must be a whole number >= 2"),
+    ('path = "pipe.mu"\nvalues = []', "[[param]] #1 values must be a non-empty list, got []"),
+    ('path = "pipe.mu"\nmin = 0.4\nmax = 0.7\ncount = 0', "#1 count = 0 is outside the allowed range [2, inf)"),
+    ('path = "pipe.mu"\nmin = 0.4\nmax = 0.7\ncount = -2', "#1 count = -2 is outside the allowed range [2, inf)"),
     ('path = "pipe.mu"\nmin = 0.4\nmax = 0.7', "missing count"),
-    ('path = "pipe.mu"\nvalue = [0.4]', "unknown key 'value' (did you mean 'values'?)"),
+    ('path = "pipe.mu"\nvalue = [0.4]', "[[param]] #1 value: unknown key (did you mean 'values'?)"),
     ('path = "pipe.mu"\nvalues = [0.4, 0.4]', "values repeat"),
     ('path = "pipe.mu"\nmin = 0.0\nmax = 0.7\ncount = 3\nscale = "log"', "needs min > 0"),
 ]
@@ -122,19 +122,19 @@ def test_bad_parameters_are_rejected_naming_the_file(tmp_path: Path, param: str,
     ('[study]\nscenarios = ["vertical_acrylc"]',
      "scenario 'vertical_acrylc' not found (did you mean 'vertical_acrylic'?)"),
     ('[study]\nscenarios = ["nowhere.toml"]', "scenario file 'nowhere.toml' not found"),
-    ('[study]\nscenarios = []', "scenarios must list at least one scenario"),
+    ('[study]\nscenarios = []', "[study] scenarios must be a non-empty list of strings, got []"),
     ('[study]\nscenarios = ["horizontal"]\nsampler = "lhs"\n[[param]]\npath = "pipe.mu"\nmin = 0.4\nmax = 0.7',
      'sampler = "lhs" needs samples'),
     ('[study]\nscenarios = ["horizontal"]\nsampler = "random"\nsamples = 0\n'
      '[[param]]\npath = "pipe.mu"\nmin = 0.4\nmax = 0.7',
-     "samples = a whole number >= 1, got 0"),
+     "[study] samples = 0 is outside the allowed range [1, inf)"),
     ('[study]\nscenarios = ["horizontal"]\nsamplr = "grid"', "unknown key (did you mean 'sampler'?)"),
     ('[study]\nscenarios = ["horizontal"]\n[overrides]\n"gait.speed_m_s" = 3.0', "outside the allowed range"),
     ('[study]\nscenarios = ["horizontal"]\n[overrides]\n"gait.sped_m_s" = 0.3', "did you mean 'gait.speed_m_s'"),
     ('[study]\nscenarios = ["reducer_100_65"]\n[[param]]\npath = "pipe.diameter"\nvalues = [0.07]',
      "sweep 'pipe.segment[0].diameter' instead"),
     ('[study]\nscenarios = ["horizontal"]\n[param]\npath = "pipe.mu"\nvalues = [0.3]\n[params]',
-     "unknown table [params]"),
+     "[params]: unknown table (did you mean 'param'?)"),
     ("[study\nscenarios = 1", "not valid TOML"),
 ])
 def test_bad_study_files_are_rejected_naming_the_file(tmp_path: Path, study: str, message: str) -> None:
@@ -148,8 +148,16 @@ def test_cli_reports_a_bad_study_and_exits_2(tmp_path: Path, capsys) -> None:
     p = write(tmp_path, '[study]\nscenarios = ["vertical_acrylic"]\n[[param]]\npath = "pipe.mu"\nvalues = []\n')
     assert cli(["sweep", str(p), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
-    assert f"error: {p}: [[param]] #1 (pipe.mu): values = [] is empty" in err
+    assert f"error: {p}: [[param]] #1 values must be a non-empty list, got []" in err
     assert not (tmp_path / "out").exists()
+
+
+def test_docs_list_the_declared_study_keys() -> None:
+    """docs/tuning.md's key tables are what StudyTable and ParamTable declare."""
+    from cosim.tuning import study_docs
+
+    text = study_docs.DOC.read_text()
+    assert study_docs.updated(text) == text, "run: python -m cosim.tuning.study_docs"
 
 
 def test_grid_random_and_latin_hypercube_points(tmp_path: Path) -> None:
@@ -176,8 +184,8 @@ def test_one_spring_of_four_keeps_the_design_for_the_others() -> None:
     k_deg, q0_deg = T.design_springs_deg(T.scenario_with(ref, []))
     target = T.resolve("springs.stiffness_Nm_per_deg[1]", [ref])
     scn = T.scenario_with(ref, [(target, 0.02)])
-    assert scn["springs"]["stiffness_Nm_per_deg"] == [k_deg[0], 0.02, k_deg[2], k_deg[3]]
-    assert scn["springs"]["preload_deg"] is None  # the design's preload, as without a sweep
+    assert scn.springs.stiffness_Nm_per_deg == [k_deg[0], 0.02, k_deg[2], k_deg[3]]
+    assert scn.springs.preload_deg is None  # the design's preload, as without a sweep
     assert ref.doc.get("springs") is None  # the scenario document itself is untouched
 
 

@@ -18,29 +18,22 @@ import numpy as np
 
 from cosim.command import check_output_file
 
-from .config import Settings, build_settings, read_toml
+from .config import ROBOT_KEYS, Settings, build_settings, read_toml
 from .errors import DesignError, InfeasibleError
 
 if TYPE_CHECKING:
     from .sweep import RcPoint
 
-# (flag, TOML key of [robot], type, help); absent options stay absent (SUPPRESS) so
-# that the TOML file and the defaults show through.
-_ROBOT_OPTIONS = [
-    ("--module-mass", "module_mass", float, "module mass m_m [kg] (0.150)"),
-    ("--link-mass", "link_mass", float, "link mass m_l [kg] (0.020)"),
-    ("--module-length", "module_length", float, "module length l [m] (0.14)"),
-    ("--module-diameter", "module_diameter", float, "module diameter d [m] (0.050)"),
-    ("--link-length", "link_length", float, "link length L [m] (0.060)"),
-    ("--pipe-diameter", "pipe_diameter", float, "pipe diameter D [m] (0.075)"),
-    ("--drive-torque-max", "drive_torque_max", float,
-     "drive motor saturation torque tau_max [N m] (1.0)"),
-    ("--drives-per-module", "drives_per_module", int, "drive motors per module (2)"),
-    ("--drive-radius", "drive_radius", float, "drive sprocket radius [m] (d/2)"),
-    ("--hinge-limit-deg", "hinge_limit_deg", float, "fold-hinge limit [deg] (35)"),
-    ("--submodules", "submodules", int, "submodules per foldable module (3)"),
-    ("--gravity", "gravity", float, "gravitational acceleration [m/s^2] (9.81)"),
-]
+
+def _robot_options() -> list[tuple[str, str, type, str]]:
+    """(flag, TOML key of [robot], type, help) of every [robot] key, from its declaration."""
+    out: list[tuple[str, str, type, str]] = []
+    for key, spec in ROBOT_KEYS.items():
+        unit = f" [{spec.unit}]" if spec.unit else ""
+        default = "" if spec.default is None else f" ({spec.default:g})"
+        out.append(("--" + key.replace("_", "-"), key, int if spec.kind == "whole" else float,
+                    spec.help + unit + default))
+    return out
 
 
 def _deg(x: float) -> float:
@@ -54,8 +47,9 @@ def _common_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--mu", type=float, default=argparse.SUPPRESS,
                    help="wall friction coefficient (0.7, acrylic)")
+    # absent options stay absent (SUPPRESS) so that the TOML file and the defaults show through
     g = p.add_argument_group("robot (paper Table I)")
-    for flag, key, typ, text in _ROBOT_OPTIONS:
+    for flag, key, typ, text in _robot_options():
         g.add_argument(flag, dest="robot:" + key, type=typ, default=argparse.SUPPRESS,
                        metavar="X", help=text)
     return p

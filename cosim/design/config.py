@@ -1,6 +1,10 @@
 """Settings of the design commands: defaults, TOML file, command line (in that order).
 
-TOML layout (every key optional; SI units, angles in keys ending in _deg):
+A settings file has a [robot] and a [design] table, every key optional. Each key is
+declared once, in ROBOT_KEYS and DESIGN_KEYS (cosim.schema: kind, default, unit, range,
+what it is), and a file is checked against the declarations. SI units; angles in keys
+ending in _deg, which are degrees in the file and radians in Settings and RobotParams,
+under the name without _deg. Every key, at its default:
 
     [robot]                      # RobotParams, paper Table I
     module_mass = 0.150          # kg
@@ -11,7 +15,7 @@ TOML layout (every key optional; SI units, angles in keys ending in _deg):
     pipe_diameter = 0.075
     drive_torque_max = 1.0       # N m
     drives_per_module = 2
-    drive_radius = 0.025         # m, sprocket; default d/2
+    drive_radius = 0.025         # m, sprocket; unset: d/2
     hinge_limit_deg = 35.0
     submodules = 3
     gravity = 9.81               # m/s^2
@@ -30,38 +34,15 @@ from __future__ import annotations
 
 import math
 import tomllib
-from collections.abc import Collection
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from cosim.numbers import is_number, is_whole
-from cosim.suggest import did_you_mean
+from cosim.schema import POSITIVE, Range, Spec, unknown_keys
 
 from .errors import ConfigError, DesignError
 from .params import DEFAULT_BEND_RADIUS, DEFAULT_MU, DEFAULT_MU_CAP, DEFAULT_SELECT_PHI, DEFAULT_STEPS, RobotParams
 from .springs import PAPER_PRELOAD
-
-# TOML key -> (RobotParams field, kind of value)
-ROBOT_KEYS = {
-    "module_mass": ("module_mass", "float"),
-    "link_mass": ("link_mass", "float"),
-    "module_length": ("module_length", "float"),
-    "module_diameter": ("module_diameter", "float"),
-    "link_length": ("link_length", "float"),
-    "pipe_diameter": ("pipe_diameter", "float"),
-    "drive_torque_max": ("drive_torque_max", "float"),
-    "drives_per_module": ("drives_per_module", "int"),
-    "drive_radius": ("drive_radius", "float"),
-    "hinge_limit_deg": ("hinge_limit", "deg"),
-    "submodules": ("submodules", "int"),
-    "gravity": ("gravity", "float"),
-}
-DESIGN_KEYS = {
-    "mu": "float", "mu_cap": "float", "contacts": "int", "inclination_deg": "deg",
-    "bend_radius": "float", "steps": "int", "select_phi_deg": "deg2",
-    "preload_deg": "deg4",
-}
 
 
 @dataclass(frozen=True)
@@ -79,63 +60,101 @@ class Settings:
     preload: tuple[float, ...] = PAPER_PRELOAD
 
 
-def _convert(label: str, kind: str, value: object) -> object:
-    """TOML value -> SI value of the given kind; ConfigError naming `label` (file: key)."""
-    def bad(expected: str) -> ConfigError:
-        return ConfigError(f"{label} must be {expected}, got {value!r}")
+_ROBOT, _DESIGN = RobotParams(), Settings()
 
-    def number(v: object) -> float:
-        if not is_number(v):
-            raise bad("a number")
-        return float(v)
+# [robot]: the fields of RobotParams, which checks their physics (sizes > 0, the hinge
+# limit in (0, 90) deg, D > d, ...); a range here would only say it twice.
+ROBOT_KEYS: dict[str, Spec] = {
+    "module_mass": Spec("number", _ROBOT.module_mass, unit="kg", help="module mass m_m"),
+    "link_mass": Spec("number", _ROBOT.link_mass, unit="kg", help="link mass m_l"),
+    "module_length": Spec("number", _ROBOT.module_length, unit="m", help="module length l"),
+    "module_diameter": Spec("number", _ROBOT.module_diameter, unit="m", help="module diameter d"),
+    "link_length": Spec("number", _ROBOT.link_length, unit="m", help="link length L"),
+    "pipe_diameter": Spec("number", _ROBOT.pipe_diameter, unit="m", help="pipe diameter D"),
+    "drive_torque_max": Spec("number", _ROBOT.drive_torque_max, unit="N.m",
+                             help="drive motor saturation torque tau_max"),
+    "drives_per_module": Spec("whole", _ROBOT.drives_per_module, help="drive motors per module"),
+    "drive_radius": Spec("number", _ROBOT.drive_radius, unit="m", help="drive sprocket radius, d/2 unless set"),
+    "hinge_limit_deg": Spec("number", math.degrees(_ROBOT.hinge_limit), unit="deg", help="fold-hinge limit"),
+    "submodules": Spec("whole", _ROBOT.submodules, help="submodules per foldable module"),
+    "gravity": Spec("number", _ROBOT.gravity, unit="m/s^2", help="gravitational acceleration"),
+}
+# [design]: the other fields of Settings, with the ranges the design functions need (which
+# check them again, for callers of the API).
+DESIGN_KEYS: dict[str, Spec] = {
+    "mu": Spec("number", _DESIGN.mu, POSITIVE, help="wall friction coefficient"),
+    "mu_cap": Spec("number", _DESIGN.mu_cap, POSITIVE, help="friction bound of the paper's mu_lim problem, "
+                                                             "F <= mu_cap N"),
+    "contacts": Spec("whole", _DESIGN.contacts, Range(1), help="contacts per module in the vertical design"),
+    "inclination_deg": Spec("number", math.degrees(_DESIGN.inclination), unit="deg",
+                            help="straight pipe inclination: 90 vertical climb, 0 horizontal"),
+    "bend_radius": Spec("number", _DESIGN.bend_radius, POSITIVE, unit="m",
+                        help="inner-wall radius Rc of the circular pipe"),
+    "steps": Spec("whole", _DESIGN.steps, Range(2), help="positions phi around the circular pipe"),
+    "select_phi_deg": Spec("numbers", [math.degrees(a) for a in _DESIGN.select_phi], Range(0.0, 360.0), size=2,
+                           items="lo, hi", unit="deg", help="phi range of the paper's spring selection"),
+    "preload_deg": Spec("numbers", [math.degrees(q) for q in _DESIGN.preload], Range(-180.0, 180.0), size=4,
+                        items="J1..J4", unit="deg", help="relaxed spring angles"),
+}
+SECTIONS = {"robot": ROBOT_KEYS, "design": DESIGN_KEYS}
 
-    if kind == "float":
-        return number(value)
-    if kind == "deg":
-        return math.radians(number(value))
-    if kind == "int":
-        if not (is_whole(value) or (isinstance(value, float) and value.is_integer())):
-            raise bad("an integer")
+
+def field_name(key: str) -> str:
+    """The Settings or RobotParams field of a key: a key ending in _deg holds radians
+    under the name without it."""
+    return key.removesuffix("_deg")
+
+
+def _integral(spec: Spec, value: object) -> object:
+    """An integer-valued float as an int for an integer key. The design tool has always
+    read `steps = 360.0` as 360, where cosim.schema's `whole` refuses 3.0 (as scenario
+    files do): settings files written for the older reading keep working."""
+    if spec.kind == "whole" and isinstance(value, float) and value.is_integer():
         return int(value)
-    if kind in ("deg2", "deg4"):
-        size = int(kind[-1])
-        if not isinstance(value, (list, tuple)) or len(value) != size:
-            raise bad(f"a list of {size} angles in degrees")
-        return tuple(math.radians(number(v)) for v in value)
-    raise AssertionError(kind)
+    return value
 
 
-def _unknown(where: str, key: str, known: Collection[str]) -> ConfigError:
-    hint = did_you_mean(key, list(known), n=1, list_when_none=False)
-    return ConfigError(f"{where}: unknown key {key!r}{hint}; known keys: "
-                       + ", ".join(sorted(known)))
+def _si(key: str, value: Any) -> object:
+    """A checked value in SI units: degrees (keys ending in _deg) in radians, lists as the
+    tuples Settings holds."""
+    if not key.endswith("_deg"):
+        return value
+    return tuple(math.radians(v) for v in value) if isinstance(value, list) else math.radians(value)
 
 
-def read_toml(path: str | Path) -> dict[str, dict[str, object]]:
-    """Parse a settings file into {"robot": {...}, "design": {...}} of SI values."""
-    path = Path(path)
+def _table(path: Path, section: str, table: object) -> dict[str, object]:
+    """The keys one table of the file sets, checked against their declarations, in SI
+    units (the rest keep their defaults: build_settings merges them)."""
+    if not isinstance(table, dict):
+        raise ConfigError(f"{path}: [{section}] must be a table, got {table!r}")
+    declared = SECTIONS[section]
+
+    def where(key: str) -> str:
+        return f"{path}: [{section}] {key}"
+
+    unknown_keys(table, declared, where, ConfigError)
+    return {key: _si(key, declared[key].check(_integral(declared[key], value), where(key), ConfigError))
+            for key, value in table.items()}
+
+
+def _load(path: Path) -> dict[str, Any]:
     try:
         with path.open("rb") as fh:
-            data = tomllib.load(fh)
+            return tomllib.load(fh)
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such config file") from None
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read config file ({exc.strerror})") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: malformed TOML: {exc}") from None
-    out: dict[str, dict[str, object]] = {"robot": {}, "design": {}}
-    for section, table in data.items():
-        if section not in out:
-            raise _unknown(str(path), section, ("robot", "design"))
-        if not isinstance(table, dict):
-            raise ConfigError(f"{path}: [{section}] must be a table of keys")
-        known = ROBOT_KEYS if section == "robot" else DESIGN_KEYS
-        for key, value in table.items():
-            if key not in known:
-                raise _unknown(f"{path}: [{section}]", key, known)
-            kind = ROBOT_KEYS[key][1] if section == "robot" else DESIGN_KEYS[key]
-            out[section][key] = _convert(f"{path}: {section}.{key}", kind, value)
-    return out
+
+
+def read_toml(path: str | Path) -> dict[str, dict[str, object]]:
+    """Parse a settings file into {"robot": {...}, "design": {...}} of SI values."""
+    path = Path(path)
+    data = _load(path)
+    unknown_keys(data, SECTIONS, lambda section: f"{path}: [{section}]", ConfigError, what="table")
+    return {section: _table(path, section, data.get(section, {})) for section in SECTIONS}
 
 
 def build_settings(file_values: dict[str, dict[str, object]] | None = None,
@@ -150,12 +169,10 @@ def build_settings(file_values: dict[str, dict[str, object]] | None = None,
     for layer in (file_values or {}, cli_values or {}):
         robot.update(layer.get("robot", {}))
         design.update(layer.get("design", {}))
-    kwargs: dict[str, Any] = {ROBOT_KEYS[k][0]: v for k, v in robot.items()}
+    kwargs: dict[str, Any] = {field_name(k): v for k, v in robot.items()}
     try:
         params = RobotParams(**kwargs)
     except DesignError as exc:
         raise type(exc)(f"{source}: {exc}") from None
-    rename = {"inclination_deg": "inclination", "select_phi_deg": "select_phi",
-              "preload_deg": "preload"}
-    values: dict[str, Any] = {rename.get(k, k): v for k, v in design.items()}
+    values: dict[str, Any] = {field_name(k): v for k, v in design.items()}
     return Settings(robot=params, **values)

@@ -88,8 +88,18 @@ class Wiring:
         self._check_components(problems)
         if problems:
             raise ConfigurationError(problems)
-
         self.by_name = {c.name: c for c in self.components}
+        self._lay_out()
+        self._connect(connections, problems)
+        self._fix(fixed_inputs or {}, problems)
+        self._host(host_inputs or (), problems)
+        if problems:
+            raise ConfigurationError(problems)
+        self._index_sources()
+
+    # -- the stages ---------------------------------------------------------------------
+    def _lay_out(self) -> None:
+        """Each component's outputs and inputs get their slots, in component order."""
         self.out_slices: list[slice] = []
         self.in_slices: list[slice] = []
         self.output_ports: dict[str, Port] = {}
@@ -111,6 +121,7 @@ class Wiring:
         self.n_outputs, self.n_inputs = n_out, n_in
         self.slot_index = {name: n_out + j for name, j in self.input_index.items()}
 
+    def _connect(self, connections: Iterable, problems: list[str]) -> None:
         self.connections: list[Connection] = []
         self.driven_by: dict[str, str] = {}
         for spec in connections:
@@ -123,25 +134,31 @@ class Wiring:
             dst = self._resolve(conn.target, "target", conn, problems)
             if src is None or dst is None:
                 continue
-            sp, tp = self.output_ports[conn.source], self.input_ports[conn.target]
-            su, tu = _unit(sp), _unit(tp)
-            if (sp.type, sp.declared_type) != (tp.type, tp.declared_type):
-                problems.append(f"type mismatch in '{conn}': {conn.source} is {sp.type_text()} but {conn.target} "
-                                f"is {tp.type_text()} (a connection joins variables of the same type)")
-                continue
-            if su != tu:
-                problems.append(f"unit mismatch in '{conn}': {conn.source} is in [{su or 'no unit'}] "
-                                f"but {conn.target} expects [{tu or 'no unit'}]")
-                continue
-            if conn.target in self.driven_by:
-                problems.append(f"input '{conn.target}' is connected twice: from '{self.driven_by[conn.target]}' "
-                                f"and from '{conn.source}'")
+            problem = self._mismatch(conn)
+            if problem:
+                problems.append(problem)
                 continue
             self.driven_by[conn.target] = conn.source
             self.connections.append(conn)
 
+    def _mismatch(self, conn: Connection) -> str | None:
+        """Why the two (resolved) ends cannot be joined: type, unit, an input fed twice."""
+        sp, tp = self.output_ports[conn.source], self.input_ports[conn.target]
+        su, tu = _unit(sp), _unit(tp)
+        if (sp.type, sp.declared_type) != (tp.type, tp.declared_type):
+            return (f"type mismatch in '{conn}': {conn.source} is {sp.type_text()} but {conn.target} "
+                    f"is {tp.type_text()} (a connection joins variables of the same type)")
+        if su != tu:
+            return (f"unit mismatch in '{conn}': {conn.source} is in [{su or 'no unit'}] "
+                    f"but {conn.target} expects [{tu or 'no unit'}]")
+        if conn.target in self.driven_by:
+            return (f"input '{conn.target}' is connected twice: from '{self.driven_by[conn.target]}' "
+                    f"and from '{conn.source}'")
+        return None
+
+    def _fix(self, fixed_inputs: Mapping[str, float], problems: list[str]) -> None:
         self.fixed_inputs: dict[str, float] = {}
-        for name, value in (fixed_inputs or {}).items():
+        for name, value in fixed_inputs.items():
             if self._check_input_name(name, "fixed input", problems):
                 if name in self.driven_by:
                     problems.append(f"fixed input '{name}' is also connected from '{self.driven_by[name]}'")
@@ -151,8 +168,9 @@ class Wiring:
                     except (TypeError, ValueError) as e:
                         problems.append(f"fixed input '{name}': {e}")
 
+    def _host(self, host_inputs: Sequence[str], problems: list[str]) -> None:
         self.host_inputs: list[str] = []
-        for name in host_inputs or ():
+        for name in host_inputs:
             if self._check_input_name(name, "host input", problems):
                 if name in self.driven_by:
                     problems.append(f"host input '{name}' is also connected from '{self.driven_by[name]}'")
@@ -160,11 +178,13 @@ class Wiring:
                     problems.append(f"host input '{name}' is listed twice")
                 else:
                     self.host_inputs.append(name)
-        if problems:
-            raise ConfigurationError(problems)
 
-        self.source_index = np.empty(n_in, dtype=np.intp)
-        self.initial_signals = np.zeros(n_out + n_in)
+    def _index_sources(self) -> None:
+        """Where every input reads from: its source's output slot, else its own slot
+        (holding the fixed value or the start value)."""
+        n_out = self.n_outputs
+        self.source_index = np.empty(self.n_inputs, dtype=np.intp)
+        self.initial_signals = np.zeros(n_out + self.n_inputs)
         for name, j in self.input_index.items():
             if name in self.driven_by:
                 self.source_index[j] = self.output_index[self.driven_by[name]]
@@ -174,7 +194,7 @@ class Wiring:
         self.unconnected = [n for n in self.input_index
                             if n not in self.driven_by and n not in self.host_inputs]
 
-    # -- helpers ------------------------------------------------------------------------
+    # -- checks --------------------------------------------------------------------------
     def _check_components(self, problems: list[str]) -> None:
         seen: set[str] = set()
         for c in self.components:

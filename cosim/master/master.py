@@ -51,6 +51,7 @@ from .errors import (
     did_you_mean,
 )
 from .host import HostController, HostFunction, SignalView
+from .progress import ProgressCallback, progress_notifier
 from .results import FLUSH_S, STATUS_RESERVE, ResultWriter, disk_full, read_results, versions, write_json
 from .signals import Terminated, deferred, terminate_raises
 from .simtime import format_ns
@@ -59,6 +60,18 @@ from .stepcontrol import StepControl
 ORDERS = ("jacobi", "gauss-seidel")
 _NEVER = 2**62   # a time no run reaches (ns): when there is no host
 _add_reduce = np.add.reduce
+
+
+def _ending(exc: BaseException) -> tuple[str, BaseException]:
+    """How a run that raised `exc` ended (results.STATUSES), and the error it ends with:
+    a full disk becomes DiskFullError."""
+    if isinstance(exc, CosimError):
+        return exc.status, exc
+    if isinstance(exc, (KeyboardInterrupt, Terminated)):
+        return "interrupted", exc
+    if isinstance(exc, OSError) and disk_full(exc):
+        return "disk_full", DiskFullError(f"the disk is full (writing the results): {exc}")
+    return "failed", exc
 
 
 def _noop(_values) -> None:
@@ -76,7 +89,6 @@ class PlanEntry(NamedTuple):
     u: np.ndarray
     y: np.ndarray
     src: np.ndarray
-ProgressCallback = Callable[[int, int], None]
 
 
 @dataclass
@@ -571,11 +583,10 @@ class Master:
 
     def _loop_controlled(self, sc: StepControl, stop_ns: int, writer: ResultWriter | None, record_every: int,
                          progress: Callable[[int], None] | None) -> None:
-        comps = self.components
         ncol = 0 if writer is None else len(writer.columns)
         rows = [np.empty(ncol), np.empty(ncol)]
         if self._saved is None:
-            self._saved = [None] * len(comps)
+            self._saved = [None] * len(self.components)
         while self._t < stop_ns:
             t = self._t
             if self._host is not None and t >= self._host_next and t != self._host_last:
@@ -588,50 +599,62 @@ class Master:
                 self._t = t + h
                 self.steps += 1
                 continue
-            for j, c in enumerate(comps):
-                self._saved[j] = c.get_state(self._saved[j])
-            np.copyto(self._saved_signals, self._signals)
-            coarse, failure = None, None
-            try:
-                self._step(t, h, None)
-                coarse = self._signals[sc.signal_index]
-            except ComponentError as e:
-                failure = e
-            self._restore_saved()
-            h1 = h // 2
-            done = 0
-            try:
-                self._step(t, h1, rows[0] if writer is not None else None)
-                done = 1
-                self._step(t + h1, h - h1, rows[1] if writer is not None else None)
-                done = 2
-            except ComponentError as e:
-                if h <= sc.h_min_ns:
-                    if writer is not None:
-                        for r, tr in zip(rows[:done + 1], (t, t + h1)):
-                            writer.append(tr, r)
-                    raise
-                failure = e
-            # A failed coarse step counts as an infinite error; at h_min the halves stand.
-            # (no failure means the coarse step gave its outputs)
-            err = sc.error(self._signals[sc.signal_index], coarse) if failure is None and coarse is not None \
-                else math.inf
+            err = self._step_doubled(sc, t, h, writer, rows)
             accepted = err <= 1.0 or h <= sc.h_min_ns
             if accepted:
-                if writer is not None:
-                    for r, tr in ((rows[0], t), (rows[1], t + h1)):
-                        if self.steps % record_every == 0:
-                            writer.append(tr, r)
-                        self.steps += 1
-                else:
-                    self.steps += 2
-                self._t = t + h
+                self._accept_halves(t, h, writer, rows, record_every)
                 if progress is not None:
                     progress(self._t)
             else:
                 self.rejected_steps += 1
                 self._restore_saved()
             self._h_ctrl = sc.next_step(h, planned, err, accepted)
+
+    def _step_doubled(self, sc: StepControl, t: int, h: int, writer: ResultWriter | None,
+                      rows: list[np.ndarray]) -> float:
+        """One step of h, then (from the saved states) two of h/2; the error estimate of
+        the controlled outputs, infinite when the coarse or a half step failed. A failure
+        of the halves at h_min fails the run, with their rows written."""
+        assert self._saved is not None
+        for j, c in enumerate(self.components):
+            self._saved[j] = c.get_state(self._saved[j])
+        np.copyto(self._saved_signals, self._signals)
+        coarse, failure = None, None
+        try:
+            self._step(t, h, None)
+            coarse = self._signals[sc.signal_index]
+        except ComponentError as e:
+            failure = e
+        self._restore_saved()
+        h1 = h // 2
+        done = 0
+        try:
+            self._step(t, h1, rows[0] if writer is not None else None)
+            done = 1
+            self._step(t + h1, h - h1, rows[1] if writer is not None else None)
+            done = 2
+        except ComponentError as e:
+            if h <= sc.h_min_ns:
+                if writer is not None:
+                    for r, tr in zip(rows[:done + 1], (t, t + h1)):
+                        writer.append(tr, r)
+                raise
+            failure = e
+        # no failure means the coarse step gave its outputs
+        return sc.error(self._signals[sc.signal_index], coarse) if failure is None and coarse is not None \
+            else math.inf
+
+    def _accept_halves(self, t: int, h: int, writer: ResultWriter | None, rows: list[np.ndarray],
+                       record_every: int) -> None:
+        h1 = h // 2
+        if writer is not None:
+            for r, tr in ((rows[0], t), (rows[1], t + h1)):
+                if self.steps % record_every == 0:
+                    writer.append(tr, r)
+                self.steps += 1
+        else:
+            self.steps += 2
+        self._t = t + h
 
     def _restore_saved(self) -> None:
         assert self._saved is not None   # the controlled loop saved every state before the step
@@ -792,45 +815,23 @@ class Master:
         columns, units = self.record_columns(record)
         out = Path(out_dir) if out_dir is not None else None
         if out is not None:
-            out.mkdir(parents=True, exist_ok=True)
-            write_json(out / "config.json", {
-                "master": self.describe(), "start_ns": start_time_ns, "stop_ns": stop_time_ns,
-                "start_s": format_ns(start_time_ns), "stop_s": format_ns(stop_time_ns),
-                "record_every": record_every, "csv_every": csv_every if csv else None,
-                "columns": [{"name": n, "unit": u} for n, u in zip(columns, units)],
-                "scenario": dict(config) if config is not None else None})
-            write_json(out / "versions.json", versions(self.components))
-            write_json(out / "status.json", {"status": "running"}, reserve=STATUS_RESERVE)
+            self._open_results(out, start_time_ns, stop_time_ns, record_every, csv_every if csv else None,
+                               columns, units, config)
         step_s = self.step_ns * record_every / 1e9
         writer = ResultWriter(columns, units, out, csv=csv, csv_every=csv_every, flush_s=flush_s,
                               csv_note=f"recorded every {step_s:g} s of simulated time")
-        notify, bar, shown = self._progress(start_time_ns, stop_time_ns, progress, progress_interval_ns, tqdm)
+        notify, bar, shown = progress_notifier(start_time_ns, stop_time_ns, progress, progress_interval_ns, tqdm)
         wall0 = time.perf_counter()
         status = "failed"
         error: BaseException | None = None
         try:
             with terminate_raises():
-                self.initialize(start_time_ns)
-                try:
-                    self._loop(stop_time_ns, writer, record_every, notify)
-                except FMUTerminated as e:
-                    self._end_early(e)
-                self._final_row(writer)
+                self._simulate(start_time_ns, stop_time_ns, writer, record_every, notify)
             status = "completed" if self._ended is None else "terminated"
-        except CosimError as e:
-            status, error = e.status, e
-            raise
-        except (KeyboardInterrupt, Terminated) as e:
-            status, error = "interrupted", e
-            raise
-        except OSError as e:
-            if not disk_full(e):
-                error = e
-                raise
-            status, error = "disk_full", DiskFullError(f"the disk is full (writing the results): {e}")
-            raise error from e
-        except Exception as e:
-            error = e
+        except BaseException as e:
+            status, error = _ending(e)
+            if error is not e:
+                raise error from e
             raise
         finally:
             # a second Ctrl-C waits until the files are complete (and is dropped: the run stops anyway)
@@ -842,6 +843,30 @@ class Master:
         return RunResult(status, start_time_ns, stop_time_ns, self._t, self.steps, self.rejected_steps,
                          self.component_steps, wall, out, columns, self.unconnected_inputs,
                          _memory=None if out is not None else writer.data())
+
+    def _open_results(self, out: Path, start_ns: int, stop_ns: int, record_every: int, csv_every: int | None,
+                      columns: list[str], units: list[str], config: Mapping[str, Any] | None) -> None:
+        """config.json (what runs), versions.json and a status.json that says 'running'."""
+        out.mkdir(parents=True, exist_ok=True)
+        write_json(out / "config.json", {
+            "master": self.describe(), "start_ns": start_ns, "stop_ns": stop_ns,
+            "start_s": format_ns(start_ns), "stop_s": format_ns(stop_ns),
+            "record_every": record_every, "csv_every": csv_every,
+            "columns": [{"name": n, "unit": u} for n, u in zip(columns, units)],
+            "scenario": dict(config) if config is not None else None})
+        write_json(out / "versions.json", versions(self.components))
+        write_json(out / "status.json", {"status": "running"}, reserve=STATUS_RESERVE)
+
+    def _simulate(self, start_ns: int, stop_ns: int, writer: ResultWriter, record_every: int,
+                  notify: Callable[[int], None] | None) -> None:
+        """Initialize and step to the stop time (or to where an FMU asked to end), then
+        the last row."""
+        self.initialize(start_ns)
+        try:
+            self._loop(stop_ns, writer, record_every, notify)
+        except FMUTerminated as e:
+            self._end_early(e)
+        self._final_row(writer)
 
     def _end_early(self, ended: FMUTerminated) -> None:
         """An FMU asked to end in the step from t to t + h: the run ends at its last
@@ -910,26 +935,3 @@ class Master:
         self._signals.take(self._rec_y, out=row[:ny], mode="wrap")
         self._U.take(self._rec_u, out=row[ny:], mode="wrap")
         writer.commit(self._t)
-
-    def _progress(self, start: int, stop: int, progress, interval, use_tqdm):
-        if progress is None and not use_tqdm:
-            return None, None, {}
-        bar = None
-        if use_tqdm:
-            from tqdm import tqdm as _tqdm
-            bar = _tqdm(total=(stop - start) / 1e9, unit="s", unit_scale=False,
-                        bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s [{elapsed}<{remaining}]")
-        step = interval if interval is not None else max(1, (stop - start) // 200)
-        state = {"next": start + step}
-
-        def notify(t: int) -> None:
-            if t < state["next"]:
-                return
-            state["next"] = t + step
-            state["last"] = t
-            if progress is not None:
-                progress(t, stop)
-            if bar is not None:
-                bar.n = (t - start) / 1e9  # absolute, so float increments never overshoot
-                bar.update(0)
-        return notify, bar, state

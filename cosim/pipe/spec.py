@@ -1,4 +1,7 @@
-"""Pipe network from a TOML-style dict, with validation that names key, segment and range.
+"""Pipe network from a TOML-style dict. Every key is declared once as a cosim.schema Spec
+(PIPE_KEYS, SEGMENT_KEYS by segment type, COMMON_KEYS), which validates it; a message
+names the key, the segment and the allowed range. docs/scenarios.md is generated from
+these declarations.
 
 Layout (SI units; angles only in keys ending in _deg):
 
@@ -34,124 +37,118 @@ third [[pipe.segment]] table.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from cosim.numbers import is_finite
-from cosim.suggest import did_you_mean
+from cosim.schema import POSITIVE, REQUIRED, Range, Spec, Where, unknown_keys, values
 
 from .errors import PipeSpecError
 from .network import DIAMETER_TOLERANCE, Network
 from .segments import MU_MAX, Cone, Elbow, Segment, Straight
 
-PIPE_KEYS = {
-    "start": "[x, y] centre-line start point in m",
-    "direction_deg": "start direction in deg (0 = +x, 90 = vertically up)",
-    "diameter": "default inner diameter of the segments in m (> 0)",
-    "mu": f"default wall friction of the segments (0 < mu <= {MU_MAX:g})",
-    "segment": "the segments, an array of [[pipe.segment]] tables",
+
+def _length(help: str, default: Any = REQUIRED) -> Spec:
+    """A length or diameter in m, > 0."""
+    return Spec("number", default, POSITIVE, unit="m", help=help)
+
+
+def _mu(help: str, default: Any = REQUIRED) -> Spec:
+    return Spec("number", default, Range(0.0, MU_MAX, lo_open=True), help=help)
+
+
+# The [pipe] keys; `segment`, the array of [[pipe.segment]] tables, is no Spec kind and
+# is read by network_from_dict.
+PIPE_KEYS: dict[str, Spec] = {
+    "start": Spec("numbers", [0.0, 0.0], size=2, items="x, y", unit="m", help="centre-line start point"),
+    "direction_deg": Spec("number", 90.0, unit="deg", help="start direction; 0: +x, 90: vertically up"),
+    "diameter": _length("default inner diameter of the segments that give none", None),
+    "mu": _mu("default wall friction of the segments that give none", None),
 }
-_DIAM = "inner diameter in m (> 0)"
-_MU = f"wall friction coefficient (0 < mu <= {MU_MAX:g})"
-# type -> {key: what it is and its range}; 'type' and 'name' are common to all.
-SEGMENT_KEYS: dict[str, dict[str, str]] = {
-    "straight": {"length": "length in m (> 0)", "diameter": _DIAM, "mu": _MU},
-    "reducer": {"length": "length of the conical transition in m (> 0)",
-                "diameter_in": "inner diameter at the start in m (> 0)",
-                "diameter_out": "inner diameter at the end in m (> 0)", "mu": _MU},
-    "elbow": {"angle_deg": "signed bend angle in deg (> 0 turns left; 0 < |angle_deg| < 360)",
-              "bend_radius": "centre-line bend radius Rc in m (>= diameter/2)",
-              "inner_wall_radius": "inner-wall radius Rc - D/2 in m (>= 0), instead of "
-                                   "bend_radius",
-              "diameter": _DIAM, "mu": _MU},
-}
-SEGMENT_KEYS["cone"] = SEGMENT_KEYS["reducer"]
-COMMON_KEYS = {"type": "segment type", "name": "optional label"}
 # Keys a segment may take from the [pipe] defaults.
 _DEFAULTED = ("diameter", "mu")
+_DIAMETER = _length("inner diameter, here or in [pipe] as a default")
+_SEGMENT_MU = _mu("wall friction coefficient, here or in [pipe] as a default")
+# type -> its keys; COMMON_KEYS ('type' and 'name') are every type's.
+SEGMENT_KEYS: dict[str, dict[str, Spec]] = {
+    "straight": {"length": _length("length along the centre-line"), "diameter": _DIAMETER, "mu": _SEGMENT_MU},
+    "reducer": {"length": _length("length of the conical transition"),
+                "diameter_in": _length("inner diameter at the start"),
+                "diameter_out": _length("inner diameter at the end"), "mu": _SEGMENT_MU},
+    "elbow": {"angle_deg": Spec("number", REQUIRED, Range(-360.0, 360.0, lo_open=True, hi_open=True), unit="deg",
+                                help="signed bend angle, not 0; > 0 turns left"),
+              "bend_radius": _length("centre-line bend radius Rc, >= diameter/2; or give inner_wall_radius"),
+              "inner_wall_radius": Spec("number", None, Range(0.0), unit="m",
+                                        help="inner-wall radius Rc - D/2, instead of bend_radius"),
+              "diameter": _DIAMETER, "mu": _SEGMENT_MU},
+}
+SEGMENT_KEYS["cone"] = SEGMENT_KEYS["reducer"]
+COMMON_KEYS: dict[str, Spec] = {
+    "type": Spec("choice", REQUIRED, choices=tuple(sorted(SEGMENT_KEYS)), help="segment type"),
+    "name": Spec("text", "", help="optional label"),
+}
 
 
-def _did_you_mean(key: str, known: list[str]) -> str:
-    return did_you_mean(key, known, n=1, list_when_none=False)
+def _place(place: str) -> Where:
+    return lambda key: f"{place}: {key}"
 
 
-def _number(where: str, key: str, value: object, what: str) -> float:
-    if not is_finite(value):
-        raise PipeSpecError(f"{where}: {key} must be a finite number ({what}), got {value!r}")
-    return float(value)
-
-
-def _unknown_key(where: str, key: str, known: list[str], kind: str | None = None) -> PipeSpecError:
-    other = ""
-    if kind is not None:
-        owners = sorted(t for t, keys in SEGMENT_KEYS.items() if key in keys and t != "cone")
-        if owners:
-            other = f"; {key!r} belongs to {' and '.join(owners)} segments"
-    return PipeSpecError(f"{where}: unknown key {key!r}{_did_you_mean(key, known)}{other}; "
-                         f"allowed keys: {', '.join(sorted(known))}")
-
-
-def _segment(where: str, table: object, defaults: Mapping[str, float]) -> Segment:
-    if not isinstance(table, Mapping):
-        raise PipeSpecError(f"{where} must be a table of keys, got {table!r}")
-    kind = table.get("type")
-    types = sorted(SEGMENT_KEYS)
-    if kind is None:
-        raise PipeSpecError(f"{where}: missing key 'type'; allowed types: {', '.join(types)}")
-    if kind not in SEGMENT_KEYS:
-        hint = _did_you_mean(str(kind), types)
-        raise PipeSpecError(f"{where}: unknown segment type {kind!r}{hint}; "
-                            f"allowed types: {', '.join(types)}")
-    keys = SEGMENT_KEYS[kind]
-    where = f"{where} ({kind})"
-    known = sorted(set(keys) | set(COMMON_KEYS))
-    for key in table:
-        if key not in known:
-            raise _unknown_key(where, key, known, kind)
-    values: dict[str, Any] = {k: defaults[k] for k in _DEFAULTED if k in keys and k in defaults}
-    values.update({k: v for k, v in table.items() if k not in COMMON_KEYS})
-    if kind == "elbow":
-        if "bend_radius" in values and "inner_wall_radius" in values:
-            raise PipeSpecError(f"{where}: give either bend_radius (centre-line radius Rc) or "
-                                f"inner_wall_radius (Rc - D/2), not both")
-        required: tuple[str, ...]
-        if "bend_radius" not in values and "inner_wall_radius" in values:
-            required = ("angle_deg", "inner_wall_radius", "diameter", "mu")
-        else:
-            required = ("angle_deg", "bend_radius", "diameter", "mu")
-    else:
-        required = tuple(keys)
-    for key in required:
-        if key not in values:
-            also = " (or in [pipe] as a default)" if key in _DEFAULTED else ""
-            raise PipeSpecError(f"{where}: missing key {key!r}: {keys[key]}{also}")
-    num = {k: _number(where, k, values[k], keys[k]) for k in required}
-    name = table.get("name", "")
-    if not isinstance(name, str):
-        raise PipeSpecError(f"{where}: name must be a string, got {name!r}")
+def _refuse_unknown(table: Mapping[str, Any], known: Mapping[str, Any] | tuple[str, ...], where: Where) -> None:
+    """unknown_keys, and for a key of another segment type, whose it is."""
     try:
-        if kind == "straight":
-            return Straight(num["length"], num["diameter"], num["mu"], name)
-        if kind in ("reducer", "cone"):
-            return Cone(num["length"], num["diameter_in"], num["diameter_out"], num["mu"], name)
-        angle = num["angle_deg"]
-        if not 0 < abs(angle) < 360:
-            raise PipeSpecError(f"angle_deg = {angle:g} is out of range; "
-                                f"allowed: 0 < |angle_deg| < 360")
-        if "inner_wall_radius" in num:
-            r_in = num["inner_wall_radius"]
-            if r_in < 0:
-                raise PipeSpecError(f"inner_wall_radius = {r_in:g} m is out of range; "
-                                    f"allowed: inner_wall_radius >= 0 m")
-            rc = r_in + num["diameter"] / 2
-        else:
-            rc = num["bend_radius"]
-        return Elbow(math.radians(angle), rc, num["diameter"], num["mu"], name)
+        unknown_keys(table, known, where, PipeSpecError)
     except PipeSpecError as exc:
-        raise PipeSpecError(f"{where}: {exc}") from None
+        key = next(k for k in table if k not in known)
+        owners = sorted(t for t, keys in SEGMENT_KEYS.items() if key in keys and t != "cone")
+        hint = f"; {key!r} belongs to {' and '.join(owners)} segments" if owners else ""
+        raise PipeSpecError(f"{exc}{hint}") from None
+
+
+def _declared(kind: str, table: Mapping[str, Any], defaults: Mapping[str, float], place: str) -> dict[str, Spec]:
+    """A segment's keys with the [pipe] defaults as their defaults; bend_radius is not
+    required where inner_wall_radius stands in for it."""
+    out = {k: dataclasses.replace(s, default=defaults[k]) if k in defaults else s
+           for k, s in SEGMENT_KEYS[kind].items()}
+    if kind == "elbow" and "inner_wall_radius" in table:
+        if "bend_radius" in table:
+            raise PipeSpecError(f"{place}: give either bend_radius (centre-line radius Rc) or inner_wall_radius "
+                                "(Rc - D/2), not both")
+        out["bend_radius"] = dataclasses.replace(out["bend_radius"], default=None)
+    return {**COMMON_KEYS, **out}
+
+
+def _elbow(v: Mapping[str, Any]) -> Elbow:
+    if v["angle_deg"] == 0:
+        # The Spec's range cannot leave out one point: zero, no bend at all, is refused here.
+        raise PipeSpecError(f"angle_deg = {v['angle_deg']:g} is not allowed: an elbow must turn "
+                            f"(allowed: {SEGMENT_KEYS['elbow']['angle_deg'].range} deg except 0)")
+    rc = v["bend_radius"] if v["inner_wall_radius"] is None else v["inner_wall_radius"] + v["diameter"] / 2
+    return Elbow(math.radians(v["angle_deg"]), rc, v["diameter"], v["mu"], v["name"])
+
+
+_BUILD: dict[str, Callable[[Mapping[str, Any]], Segment]] = {
+    "straight": lambda v: Straight(v["length"], v["diameter"], v["mu"], v["name"]),
+    "reducer": lambda v: Cone(v["length"], v["diameter_in"], v["diameter_out"], v["mu"], v["name"]),
+    "elbow": _elbow,
+}
+_BUILD["cone"] = _BUILD["reducer"]
+
+
+def _segment(place: str, table: object, defaults: Mapping[str, float]) -> Segment:
+    if not isinstance(table, Mapping):
+        raise PipeSpecError(f"{place} must be a table of keys, got {table!r}")
+    kind = values(table, {"type": COMMON_KEYS["type"]}, _place(place), PipeSpecError)["type"]
+    place = f"{place} ({kind})"
+    where = _place(place)
+    _refuse_unknown(table, {**COMMON_KEYS, **SEGMENT_KEYS[kind]}, where)
+    checked = values(table, _declared(kind, table, defaults, place), where, PipeSpecError)
+    try:
+        return _BUILD[kind](checked)
+    except PipeSpecError as exc:   # the rules across keys (in Straight, Cone, Elbow) name no segment
+        raise PipeSpecError(f"{place}: {exc}") from None
 
 
 def network_from_dict(data: Mapping[str, Any], source: str = "pipe",
@@ -164,30 +161,10 @@ def network_from_dict(data: Mapping[str, Any], source: str = "pipe",
         data = data["pipe"]
     elif "pipe" in data:
         raise PipeSpecError(f"{source}: [pipe] must be a table of keys")
-    known = sorted(PIPE_KEYS)
-    for key in data:
-        if key not in PIPE_KEYS:
-            raise _unknown_key(source, key, known)
-    start = data.get("start", [0.0, 0.0])
-    if (not isinstance(start, (list, tuple)) or len(start) != 2
-            or not all(is_finite(v) for v in start)):
-        raise PipeSpecError(f"{source}: start must be [x, y], two finite numbers in m, "
-                            f"got {start!r}")
-    direction = _number(source, "direction_deg", data.get("direction_deg", 90.0),
-                        PIPE_KEYS["direction_deg"])
-    defaults: dict[str, float] = {}
-    if "diameter" in data:
-        d = _number(source, "diameter", data["diameter"], PIPE_KEYS["diameter"])
-        if not d > 0:
-            raise PipeSpecError(f"{source}: diameter = {d:g} m is out of range; "
-                                f"allowed: diameter > 0 m")
-        defaults["diameter"] = d
-    if "mu" in data:
-        mu = _number(source, "mu", data["mu"], PIPE_KEYS["mu"])
-        if not 0 < mu <= MU_MAX:
-            raise PipeSpecError(f"{source}: mu = {mu:g} is out of range; "
-                                f"allowed: 0 < mu <= {MU_MAX:g}")
-        defaults["mu"] = mu
+    where = _place(source)
+    _refuse_unknown(data, (*PIPE_KEYS, "segment"), where)
+    pipe = values(data, PIPE_KEYS, where, PipeSpecError)
+    defaults = {k: pipe[k] for k in _DEFAULTED if pipe[k] is not None}
     tables = data.get("segment")
     if tables is None:
         raise PipeSpecError(f"{source}: no segments; add at least one [[{source}.segment]] table")
@@ -196,8 +173,8 @@ def network_from_dict(data: Mapping[str, Any], source: str = "pipe",
                             f"([[{source}.segment]]), got {tables!r}")
     segments = [_segment(f"{source}.segment[{i}]", t, defaults) for i, t in enumerate(tables)]
     try:
-        return Network(segments, start=(float(start[0]), float(start[1])),
-                       direction=math.radians(direction), diameter_tolerance=diameter_tolerance)
+        return Network(segments, start=tuple(pipe["start"]), direction=math.radians(pipe["direction_deg"]),
+                       diameter_tolerance=diameter_tolerance)
     except PipeSpecError as exc:
         msg = str(exc).replace("segment[", f"{source}.segment[")
         if not str(exc).startswith("segment["):

@@ -59,10 +59,10 @@ class Element:
 
 def system_of(scn: Scenario, build_dir: Path = BUILD) -> tuple[list[Element], list[tuple[str, str]]]:
     """The elements and connections of a scenario's SSP (its gait in place of the bus)."""
-    if scn["can"]["fault"] or scn["can"]["sdo"]:
+    if scn.can.fault or scn.can.sdo:
         raise ScenarioError(f"{scn.where('can')}: faults and SDO writes act on the bus, which the SSP system has "
                             "not: export a scenario without [[can.fault]] and [[can.sdo]]")
-    no_bus = dataclasses.replace(scn, sections={**scn.sections, "can": {**scn["can"], "enabled": False}})
+    no_bus = scn.replace("can", enabled=False)
     asm = build(no_bus)
     where = build_dir / scn.name
     robot = FMUComponent("robot", build_discrete(robot_model(asm), where / "RobotInPipe.fmu").fmu)
@@ -121,7 +121,7 @@ def _units(root: ET.Element, elements: list[Element]) -> None:
 
 def ssd_xml(scn: Scenario, elements: list[Element], conns: list[tuple[str, str]]) -> bytes:
     root = ET.Element(_q("ssd:SystemStructureDescription"), {"name": scn.name, "version": "1.0"})
-    system = ET.SubElement(root, _q("ssd:System"), {"name": scn.name, "description": scn["scenario"]["description"]})
+    system = ET.SubElement(root, _q("ssd:System"), {"name": scn.name, "description": scn.scenario.description})
     els = ET.SubElement(system, _q("ssd:Elements"))
     for e in elements:
         c = ET.SubElement(els, _q("ssd:Component"), {"name": e.name, "type": FMU_TYPE, "source": e.resource})

@@ -13,7 +13,7 @@ import numpy as np
 from cosim.assembly import DEFAULT_DESIGN_MU, HOST_PERIOD_NS
 from cosim.design import RobotParams, bend_sweep, vertical_design
 from cosim.design.params import DEFAULT_BEND_RADIUS
-from cosim.scenario import SCHEMA
+from cosim.scenario import GaitTable
 
 
 @dataclass(frozen=True)
@@ -58,15 +58,15 @@ def design_point(pipe_diameter: float | None = None, mu: float | None = None,
     straight = np.abs(vertical_design(params, mu, contacts=params.submodules).hinge_torques)
     bend = bend_sweep(params, mu, bend_radius, steps=bend_steps, check=False)
     hinge = np.maximum(straight, np.abs(bend.hinge_torques).max(axis=0))
-    gait = SCHEMA["gait"]
-    v = float(gait["speed_m_s"].default)
+    gait = GaitTable()   # the scenario defaults
+    v = gait.speed_m_s
     l_sub = params.module_length / params.submodules
     D, R = params.pipe_diameter, bend_radius
     return DesignPoint(
         pipe_diameter=D, mu=mu, bend_radius=R,
         drive_torque=float(abs(vd.drive_torque[k])), drive_module=f"M{k + 1}",
         hinge_torques=tuple(map(float, hinge)), hinge_angles=tuple(map(float, bend.hinge_angles)),
-        crawl_speed=v, ramp_time=float(gait["ramp_s"].default), fold_time=l_sub / v,
+        crawl_speed=v, ramp_time=gait.ramp_s, fold_time=l_sub / v,
         host_period=HOST_PERIOD_NS * 1e-9,
         sources={
             "drive_torque": f"cosim.design.vertical_design(D = {D:g} m, mu = {mu:g}).drive_torque, "

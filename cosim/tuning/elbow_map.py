@@ -75,12 +75,12 @@ def elbow_case(scn: Any) -> ElbowCase:
     if elbow is None:
         raise StudyError("the elbow map needs a scenario with an elbow segment ([[pipe.segment]] type = \"elbow\")")
     seg = cast(Elbow, elbow.segment)
-    zig = scn["robot"]["zigzag_side"]
+    zig = scn.robot.zigzag_side
     left_turn = seg.angle > 0
     inner = zig == "inner" or (zig == "left") == left_turn
     D = float(seg.diameter)
     params = dataclasses.replace(RobotParams(), pipe_diameter=D)
-    required = elbow.s_end - scn["robot"]["start_s"] + straight_length(params)
+    required = elbow.s_end - scn.robot.start_s + straight_length(params)
     # Rc to the picometre: the network stores the centre-line radius, Rc + D/2.
     return ElbowCase(bend_radius=round(float(seg.bend_radius - D / 2), 12), side="inner" if inner else "outer",
                      direction=_elbow_direction(elbow.direction_start, seg.angle), required=float(required),
@@ -148,7 +148,7 @@ def elbow_runner(scn: Any, out_dir: Path) -> dict[str, Any]:
         dynamic = "pass" if summary["distance_m"] >= case.required else "stall"
     figures = {"dynamic": dynamic, "direction": case.direction, "side": case.side, "Rc_m": case.bend_radius,
                "required_m": case.required, **quasi_static(case, k, q0)}
-    if summary["distance_m"] >= figures["qs_worst_s_m"] - scn["robot"]["start_s"]:
+    if summary["distance_m"] >= figures["qs_worst_s_m"] - scn.robot.start_s:
         figures.update(dynamic_at(out_dir, figures["qs_worst_s_m"]))
     return {**summary, "figures": figures}
 

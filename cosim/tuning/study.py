@@ -31,6 +31,11 @@ Paths, in the scenario files' units (SI; angles only in keys ending _deg):
     actuators.<Type>.<parameter>      a settable parameter of fmus/build/<Type>.fmu
 A parameter value the scenario rejects (out of range) fails that point only; an unknown
 path fails the whole study at load time, with a did-you-mean.
+
+The keys of [study] and [[param]] are declared once, in StudyTable and ParamTable
+(cosim.schema: kind, default, range, what it is), and checked against the declarations;
+the rules between keys (values or a range, what each sampler needs) are checked here.
+docs/tuning.md's key tables are generated from them (cosim.tuning.study_docs).
 """
 from __future__ import annotations
 
@@ -48,21 +53,52 @@ from pathlib import Path
 from typing import Any, cast
 
 from cosim import scenario as S
-from cosim.numbers import is_finite, is_whole
+from cosim.schema import REQUIRED, choice, entries, number, strings, text, unknown_keys, whole
+from cosim.schema import parse as parse_table
 from cosim.suggest import did_you_mean
 
 STUDY_DIR = Path(__file__).resolve().parent / "studies"
 SAMPLERS = ("grid", "random", "lhs")
 SCALES = ("linear", "log")
 TOP_KEYS = ("study", "overrides", "param")
-STUDY_KEYS = ("name", "description", "scenarios", "sampler", "samples", "seed")
-PARAM_KEYS = ("path", "values", "min", "max", "count", "scale", "label")
 # Scenario lists that a single index may address, and their lengths.
 LISTS = {("springs", "stiffness_Nm_per_deg"): 4, ("springs", "preload_deg"): 4, ("pipe", "start"): 2}
 
 
 class StudyError(ValueError):
     """A study that cannot run; the message names the file, the entry and how to fix it."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class StudyTable:
+    """The study: its name, the scenarios every point runs on and how the points are drawn."""
+
+    name: str | None = text(None, help="the study's name, that of its sweep directory; default: the file stem")
+    description: str = text("", help="one line: what the study asks")
+    scenarios: list[str] = strings(help="what every point runs on: names in cosim/scenarios, or .toml "
+                                                     "paths, relative to the study file")
+    sampler: str = choice("grid", SAMPLERS, help="grid: every combination of the parameters' values; random: "
+                                                 "uniform draws, lhs: a Latin hypercube, both in the box min..max")
+    samples: int | None = whole(None, 1, help="random, lhs: the number of points; not for grid")
+    seed: int = whole(0, 0, help="random, lhs: seed of the draws")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ParamTable:
+    """One swept parameter: a scenario path and its values, given or as a range."""
+
+    path: str = text(REQUIRED, help='the scenario value it sets: a path such as "pipe.mu"')
+    values: list[Any] | None = entries(None, help="grid: the values, in the scenario's units; or min, max, count")
+    min: float | None = number(None, help="lower end of the range, in the scenario's units")
+    max: float | None = number(None, help="upper end of the range")
+    count: int | None = whole(None, 2, help="grid: points from min to max, both ends included")
+    scale: str = choice("linear", SCALES,
+                        help="spacing of the range: linear, or log: evenly spaced in log, needs min > 0")
+    label: str | None = text(None, help="axis label of the plots; default: the path")
+
+
+# TOML table -> its declaration, in the order of the docs.
+TABLES: dict[str, type] = {"study": StudyTable, "param": ParamTable}
 
 
 @dataclass(frozen=True)
@@ -176,11 +212,8 @@ class Study:
 _TOKEN = re.compile(r"^([A-Za-z_]\w*)(?:\[(\d+)\])?$")
 
 
-def _kind(spec: S.Key) -> str:
-    if spec.kind is S.NUM:
-        return "float"
-    kinds: dict[object, str] = {int: "int", bool: "bool", str: "str", list: "list"}
-    return kinds.get(spec.kind, "str")
+_KINDS = {"number": "float", "whole": "int", "flag": "bool", "text": "str", "choice": "str", "numbers": "list",
+          "names": "list"}
 
 
 @functools.cache
@@ -306,7 +339,7 @@ def resolve(path: Any, scenarios: Sequence[ScenarioRef]) -> Target:
     _index(path, head, key, idx)
     if idx is not None:
         return Target(path, (head, key, idx), "float")
-    return Target(path, (head, key), _kind(keys[key]))
+    return Target(path, (head, key), _KINDS[keys[key].kind])
 
 
 # -- applying values -----------------------------------------------------------------
@@ -386,89 +419,86 @@ def _scenario_ref(name: Any, study_path: Path | None) -> ScenarioRef:
     scn = S.load(p if p.suffix else name)  # validates the scenario (did-you-mean for names)
     S.path_name(scn.name, f"scenario {name!r}: its name (a run directory's)")
     file = cast(Path, scn.path)            # load() records the file
-    text = Path(file).read_text()
-    return ScenarioRef(scn.name, Path(file), tomllib.loads(text), hashlib.sha256(text.encode()).hexdigest()[:16])
-
-
-def _number(where: str, key: str, v: Any) -> float:
-    if not is_finite(v):
-        raise StudyError(f"{where}: {key} must be a finite number, got {v!r}")
-    return float(v)
+    source = Path(file).read_text()
+    return ScenarioRef(scn.name, Path(file), tomllib.loads(source), hashlib.sha256(source.encode()).hexdigest()[:16])
 
 
 def _param(where: str, raw: Any, sampler: str, scenarios: Sequence[ScenarioRef]) -> Param:
-    if not isinstance(raw, dict):
-        raise StudyError(f"{where} must be a table with path = ... and values or min/max")
-    for k in raw:
-        if k not in PARAM_KEYS:
-            raise StudyError(f"{where}: unknown key '{k}'{did_you_mean(k, PARAM_KEYS, 'key', n=1)}")
-    if "path" not in raw:
-        raise StudyError(f"{where}: path is required, e.g. path = \"pipe.mu\"")
+    """One [[param]] table: its keys checked against ParamTable, its path resolved against
+    the scenarios, then its values or its range."""
+    t: ParamTable = parse_table(ParamTable, raw, lambda key: f"{where} {key}", StudyError)
     try:
-        target = resolve(raw["path"], scenarios)
+        target = resolve(t.path, scenarios)
     except ValueError as exc:
         raise StudyError(f"{where}: {exc}") from None
     where = f"{where} ({target.path})"
-    scale = raw.get("scale", "linear")
-    if scale not in SCALES:
-        raise StudyError(f"{where}: scale = {scale!r} is not one of {', '.join(SCALES)}")
-    label = str(raw.get("label", target.path))
-    if "values" in raw:
-        vals = raw["values"]
-        if any(k in raw for k in ("min", "max", "count")):
-            raise StudyError(f"{where}: give either values or min/max/count, not both")
-        if sampler != "grid":
-            raise StudyError(f"{where}: sampler '{sampler}' draws from a range: give min and max instead of values")
-        if not isinstance(vals, list) or not vals:
-            raise StudyError(f"{where}: values = {vals!r} is empty: give at least one value")
-        seen = [json.dumps(v, sort_keys=True) for v in vals]
-        if len(set(seen)) != len(seen):
-            raise StudyError(f"{where}: values repeat ({vals!r}): each point would run twice")
-        return Param(target, tuple(vals), scale=scale, label=label)
-    missing = [k for k in ("min", "max") + (("count",) if sampler == "grid" else ()) if k not in raw]
+    label = target.path if t.label is None else t.label
+    if t.values is not None:
+        return Param(target, _given_values(where, t, sampler), scale=t.scale, label=label)
+    lo, hi = _range(where, t, sampler, target)
+    return Param(target, None, lo, hi, t.count, t.scale, label)
+
+
+def _given_values(where: str, t: ParamTable, sampler: str) -> tuple[Any, ...]:
+    """values = [...]: on a grid only, instead of a range, each value once."""
+    vals = cast(list, t.values)
+    if any(v is not None for v in (t.min, t.max, t.count)):
+        raise StudyError(f"{where}: give either values or min/max/count, not both")
+    if sampler != "grid":
+        raise StudyError(f"{where}: sampler '{sampler}' draws from a range: give min and max instead of values")
+    seen = [json.dumps(v, sort_keys=True, default=repr) for v in vals]   # TOML dates are not JSON
+    if len(set(seen)) != len(seen):
+        raise StudyError(f"{where}: values repeat ({vals!r}): each point would run twice")
+    return tuple(vals)
+
+
+def _range(where: str, t: ParamTable, sampler: str, target: Target) -> tuple[float, float]:
+    """min and max (and count, which a grid needs and the random samplers refuse) of a
+    numeric target; a whole-number target has no more grid points than whole numbers."""
+    grid = sampler == "grid"
+    given = {"min": t.min, "max": t.max} | ({"count": t.count} if grid else {})
+    missing = [k for k, v in given.items() if v is None]
     if missing:
-        raise StudyError(f"{where}: give values = [...] or min, max" + (", count" if sampler == "grid" else "")
+        raise StudyError(f"{where}: give values = [...] or min, max" + (", count" if grid else "")
                          + f" (missing {', '.join(missing)})")
     if not target.numeric:
         raise StudyError(f"{where}: {target.path} is not a number ({target.kind}): list its values = [...]")
-    lo, hi = _number(where, "min", raw["min"]), _number(where, "max", raw["max"])
+    lo, hi = cast(float, t.min), cast(float, t.max)     # not missing
     if not hi > lo:
         raise StudyError(f"{where}: empty range: min = {lo:g} must be below max = {hi:g} "
                          "(for a single value use values = [x])")
-    if scale == "log" and lo <= 0:
+    if t.scale == "log" and lo <= 0:
         raise StudyError(f"{where}: scale = \"log\" needs min > 0, got {lo:g}")
-    count = None
-    if sampler == "grid":
-        count = raw["count"]
-        if not is_whole(count) or count < 2:
-            raise StudyError(f"{where}: count must be a whole number >= 2 (points from min to max), got {count!r}")
-    elif "count" in raw:
+    if not grid and t.count is not None:
         raise StudyError(f"{where}: count is for sampler = \"grid\"; '{sampler}' draws [study] samples points")
-    if target.kind == "int" and count and count > int(math.floor(hi) - math.ceil(lo)) + 1:
+    if target.kind == "int" and t.count and t.count > int(math.floor(hi) - math.ceil(lo)) + 1:
         raise StudyError(f"{where}: {target.path} is a whole number: "
-                         f"count = {count} repeats values in [{lo:g}, {hi:g}]")
-    return Param(target, None, lo, hi, count, scale, label)
+                         f"count = {t.count} repeats values in [{lo:g}, {hi:g}]")
+    return lo, hi
 
 
-def parse(data: dict[str, Any], path: Path | None = None) -> Study:
-    """Validate a parsed study file: keys, scenarios, override and parameter paths, ranges,
-    and the overrides' values on every scenario."""
-    where = str(path) if path else "study"
-    for k in data:
-        if k not in TOP_KEYS:
-            hint = (" (a swept parameter is a [[param]] table)" if k == "params"
-                    else did_you_mean(k, TOP_KEYS, "table", n=1))
-            raise StudyError(f"{where}: unknown table [{k}]{hint}")
-    st = data.get("study")
-    if not isinstance(st, dict):
+def _study_table(where: str, data: dict[str, Any], path: Path | None) -> tuple[StudyTable, str]:
+    """The [study] table, checked against StudyTable and its sampler's needs, and the
+    study's name (a directory name)."""
+    if "study" not in data:
         raise StudyError(f"{where}: the [study] table is required (with scenarios = [...])")
-    for k in st:
-        if k not in STUDY_KEYS:
-            raise StudyError(f"{where}: [study] {k}: unknown key{did_you_mean(k, STUDY_KEYS, 'key', n=1)}")
-    names = st.get("scenarios")
-    if not isinstance(names, list) or not names:
-        raise StudyError(f"{where}: [study] scenarios must list at least one scenario, e.g. "
-                         f"scenarios = [\"vertical_acrylic\"] (known: {', '.join(S.all_scenarios())})")
+    t: StudyTable = parse_table(StudyTable, data["study"], lambda key: f"{where}: [study] {key}", StudyError)
+    if t.sampler == "grid" and t.samples is not None:
+        raise StudyError(f"{where}: [study] samples is for sampler = \"random\" or \"lhs\"; "
+                         "a grid runs every combination")
+    if t.sampler != "grid" and t.samples is None:
+        raise StudyError(f"{where}: [study] sampler = \"{t.sampler}\" needs samples = a whole number >= 1 "
+                         "(the number of points it draws)")
+    name = t.name or (path.stem if path else "study")
+    try:
+        S.path_name(name, f"{where}: [study] name")
+    except S.ScenarioError as exc:
+        raise StudyError(str(exc)) from None
+    return t, name
+
+
+def _scenario_refs(where: str, names: list[str], path: Path | None) -> list[ScenarioRef]:
+    """The scenarios of [study] scenarios, loaded (and so validated), each once."""
     refs = []
     for name in names:
         try:
@@ -478,54 +508,64 @@ def parse(data: dict[str, Any], path: Path | None = None) -> Study:
     labels = [r.label for r in refs]
     if len(set(labels)) != len(labels):
         raise StudyError(f"{where}: [study] scenarios: a scenario is listed twice ({', '.join(labels)})")
-    sampler = st.get("sampler", "grid")
-    if sampler not in SAMPLERS:
-        raise StudyError(f"{where}: [study] sampler = {sampler!r} is not one of {', '.join(SAMPLERS)}")
-    samples = st.get("samples")
-    if sampler == "grid" and samples is not None:
-        raise StudyError(f"{where}: [study] samples is for sampler = \"random\" or \"lhs\"; "
-                         "a grid runs every combination")
-    if sampler != "grid" and (not is_whole(samples) or samples < 1):
-        raise StudyError(f"{where}: [study] sampler = \"{sampler}\" needs samples = a whole number >= 1, "
-                         f"got {samples!r}")
-    seed = st.get("seed", 0)
-    if not is_whole(seed) or seed < 0:
-        raise StudyError(f"{where}: [study] seed must be a whole number >= 0, got {seed!r}")
+    return refs
 
-    raw_over = data.get("overrides", {})
-    if not isinstance(raw_over, dict):
+
+def _overrides(where: str, raw: Any, refs: Sequence[ScenarioRef]) -> list[tuple[Target, Any]]:
+    """[overrides]: path = value (dotted keys flattened), each path resolved."""
+    if not isinstance(raw, dict):
         raise StudyError(f"{where}: [overrides] must be a table of path = value")
-    overrides = []
-    for p, v in _flatten(raw_over).items():
+    out = []
+    for p, v in _flatten(raw).items():
         try:
-            overrides.append((resolve(p, refs), v))
+            out.append((resolve(p, refs), v))
         except ValueError as exc:
             raise StudyError(f"{where}: [overrides] {exc}") from None
-    raw_params = data.get("param", [])
-    if isinstance(raw_params, dict):
-        raw_params = [raw_params]
-    params = [_param(f"{where}: [[param]] #{i + 1}", raw, sampler, refs) for i, raw in enumerate(raw_params)]
-    dup = [p.path for p in params if [q.path for q in params].count(p.path) > 1]
+    return out
+
+
+def _params(where: str, raw: Any, sampler: str, refs: Sequence[ScenarioRef],
+            overrides: Sequence[tuple[Target, Any]]) -> list[Param]:
+    """The [[param]] tables (a single [param] table counts as a list of one), each path
+    swept once and not overridden too."""
+    tables = raw if isinstance(raw, list) else [raw]   # `param = 5` is one table that is not one
+    params = [_param(f"{where}: [[param]] #{i + 1}", t, sampler, refs) for i, t in enumerate(tables)]
+    paths = [p.path for p in params]
+    dup = [p for p in paths if paths.count(p) > 1]
     if dup:
         raise StudyError(f"{where}: [[param]] {dup[0]} is swept twice: merge its values into one table")
-    clash = [p.path for p in params if p.path in {t.path for t, _ in overrides}]
+    clash = [p for p in paths if p in {t.path for t, _ in overrides}]
     if clash:
         raise StudyError(f"{where}: {clash[0]} is both in [overrides] and swept: drop one")
     if sampler != "grid" and not params:
         raise StudyError(f"{where}: sampler = \"{sampler}\" needs at least one [[param]] to draw")
-    for ref in refs:  # a bad override would fail every point: refuse it now
+    return params
+
+
+def _check_overrides(where: str, refs: Sequence[ScenarioRef], overrides: Sequence[tuple[Target, Any]]) -> None:
+    """A bad override would fail every point: refuse it now, on every scenario."""
+    from cosim.pipe import network_from_dict
+
+    for ref in refs:
         try:
             scn = scenario_with(ref, overrides)
-            from cosim.pipe import network_from_dict
             network_from_dict(scn.pipe, source=str(ref.path))
         except ValueError as exc:
             raise StudyError(f"{where}: [overrides] on scenario {ref.label}: {exc}") from None
-    name = st.get("name") or (path.stem if path else "study")
-    try:
-        S.path_name(name, f"{where}: [study] name")
-    except S.ScenarioError as exc:
-        raise StudyError(str(exc)) from None
-    return Study(path, str(name), str(st.get("description", "")), refs, overrides, params, sampler, samples, seed)
+
+
+def parse(data: dict[str, Any], path: Path | None = None) -> Study:
+    """Validate a parsed study file: tables and keys (against their declarations),
+    scenarios, override and parameter paths, ranges, and the overrides' values on every
+    scenario."""
+    where = str(path) if path else "study"
+    unknown_keys(data, TOP_KEYS, lambda key: f"{where}: [{key}]", StudyError, what="table")
+    st, name = _study_table(where, data, path)
+    refs = _scenario_refs(where, st.scenarios, path)
+    overrides = _overrides(where, data.get("overrides", {}), refs)
+    params = _params(where, data.get("param", []), st.sampler, refs, overrides)
+    _check_overrides(where, refs, overrides)
+    return Study(path, name, st.description, refs, overrides, params, st.sampler, st.samples, st.seed)
 
 
 def load(name_or_path: str | Path) -> Study:
