@@ -33,10 +33,10 @@ SIDES = ("left", "right")
 # 10 % below the glossy paper's 0.55, the lowest friction the robot must climb on, so the
 # minimum-torque springs keep a margin there (at their design mu they have none).
 DEFAULT_DESIGN_MU = 0.5
-# The SEA settings of the co-simulation (see build): the chassis carries the end stop, and
-# position gains that keep the clamping moments from folding a module by more than a few
-# degrees. cosim.tuning analyses the loops with the same values.
-HINGE_SEA_COSIM = {"c_stop": 0.0, "lambda_stop": 0.0, "K_p_pos": 10.0, "K_d_pos": 0.2}
+# The SEA settings of the co-simulation (see build): the chassis carries the end stop, so
+# the SEA's own is off; everything else is the Modelica default. cosim.tuning analyses the
+# loops with the same values.
+HINGE_SEA_COSIM = {"c_stop": 0.0, "lambda_stop": 0.0}
 # Local walls are exact per segment; a stale one only matters for a contact crossing onto
 # the next segment: in 5 ms at 0.5 m/s a straight wall kept instead of a 60 mm elbow wall
 # is off by (2.5 mm)^2 / (2 * 60 mm) = 0.05 mm, half the contacts' static penetration.
@@ -131,6 +131,14 @@ def _fmu(kind: str) -> Path:
     if not p.exists():
         raise ScenarioError(f"{p} is missing: build the actuator FMUs first (make fmus)")
     return p
+
+
+def fmu_default(kind: str, name: str) -> float:
+    """A parameter's default in an actuator FMU (its Modelica default)."""
+    from cosim.master.fmu import load_model_description
+
+    md = load_model_description(_fmu(kind), kind)
+    return float(next(v.start for v in md.modelVariables if v.name == name))
 
 
 def mirrored_pipe(pipe: dict) -> dict:
@@ -232,15 +240,15 @@ def build(scn: Scenario) -> Assembly:
     if rob.joint_damping is not None:
         dyn_kw["joint_damping"] = rob.joint_damping
     # The hinge end stop is the chassis' stopper: the robot model carries it (inside its
-    # substeps), so the SEA FMU's own end stop is switched off here.
-    # Position mode holds each hinge at the gait's target; K_p_pos = 10 N m/rad keeps the
-    # clamping moments (~0.3 N m) from folding a module by more than a few degrees.
-    sea = {"c_spring": 6.0, "d_spring": 0.02, **HINGE_SEA_COSIM, "solver_max_step": FMU_SUBSTEP_S,
-           **scn.actuators.get("HingeSEA", {})}
+    # substeps), so the SEA FMU's own end stop is switched off here. Position mode holds
+    # each hinge at the gait's target with the SEA's own position gains.
+    sea = {**HINGE_SEA_COSIM, "solver_max_step": FMU_SUBSTEP_S, **scn.actuators.get("HingeSEA", {})}
     # The SEA's spring torque depends on the hinge angle directly; the robot holds it with
     # the SEA's slope inside the step (interface Jacobian), else the explicit 1 ms coupling
     # of a stiff spring to a light hinge is unstable.
-    dyn = DynamicsParams(hinge_coupling_stiffness=sea["c_spring"], hinge_coupling_damping=sea["d_spring"], **dyn_kw)
+    spring = {k: sea.get(k, fmu_default("HingeSEA", k)) for k in ("c_spring", "d_spring")}
+    dyn = DynamicsParams(hinge_coupling_stiffness=spring["c_spring"], hinge_coupling_damping=spring["d_spring"],
+                         **dyn_kw)
     walls = NetworkWalls(net)
     try:
         posture = place_posture(straight_posture(params, params.submodules if foldable else 1), net, s0)

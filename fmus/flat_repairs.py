@@ -14,6 +14,19 @@ import copy
 from collections.abc import Iterator
 
 from pymoca import ast
+from pymoca.tree import flatten as pm_flatten
+
+
+def flatten(tree: ast.Tree, class_name: str) -> ast.Tree:
+    """pymoca's flat tree of the class, repaired (what the CasADi back end then reads)."""
+    flat = pm_flatten(tree, ast.ComponentRef.from_string(class_name))
+    flat_cls = flat.classes[class_name]
+    add_package_constants(tree, flat_cls)
+    cls: ast.Class = tree
+    for part in class_name.split("."):
+        cls = cls.classes[part]
+    restore_declarations(cls, flat_cls)
+    return flat
 
 
 def nodes(root: object) -> Iterator[object]:

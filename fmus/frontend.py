@@ -20,11 +20,10 @@ from pymoca import ast
 from pymoca.backends.casadi import generator as pmgen
 from pymoca.backends.casadi._options import _merge_default_options
 from pymoca.tree import ModelicaSemanticError
-from pymoca.tree import flatten as pm_flatten
 
 from . import units
 from .errors import ModelicaSyntaxError, UnknownClass, UnsupportedConstruct
-from .flat_repairs import add_package_constants, nodes, restore_declarations
+from .flat_repairs import flatten, nodes
 
 # Operators that need events, clocks or memory: the explicit-ODE pipeline has none.
 _DISCRETE_OPERATORS = {
@@ -317,7 +316,7 @@ def _pymoca_flat(tree: ast.Tree, class_name: str, sources: list[Source] | None) 
     """pymoca's flattened tree of the class; what it cannot flatten, and the constructs
     the compiler does not support, refused naming the source line."""
     try:
-        flat = pm_flatten(tree, ast.ComponentRef.from_string(class_name))
+        flat = flatten(tree, class_name)
     except ModelicaSemanticError as exc:  # an unknown type, a missing component, ...
         m = re.match(r"Type (\S+) of symbol (\S+) not found", str(exc))
         where = _locate(sources, rf"^\s*(\w+\s+)*{re.escape(m.group(1))}\s+{re.escape(m.group(2).split('.')[-1])}\b") \
@@ -328,8 +327,6 @@ def _pymoca_flat(tree: ast.Tree, class_name: str, sources: list[Source] | None) 
     flat_cls = flat.classes[class_name]
     _scan_unsupported([flat_cls.equations, flat_cls.initial_equations,
                        [s.value for s in flat_cls.symbols.values()]], class_name)
-    add_package_constants(tree, flat_cls)
-    restore_declarations(lookup_class(tree, class_name), flat_cls)
     if flat_cls.statements or flat_cls.initial_statements:
         where = _locate(sources, r"^\s*(initial\s+)?algorithm\b")
         raise UnsupportedConstruct(

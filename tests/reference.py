@@ -3,7 +3,8 @@
 The FMUs are built from an explicit ODE x' = f(x, u, p) that the compiler derives by solving
 the flattened equations symbolically. To check them independently, this module never forms
 that explicit ODE. It takes pymoca's implicit DAE residual F(t, x, x', z, u, c, p) = 0 as it
-comes out of flattening (only alias variables removed) and hands it to SUNDIALS IDAS through
+comes out of flattening (fmus.flat_repairs: with the declarations pymoca 0.12 drops put
+back; only alias variables removed) and hands it to SUNDIALS IDAS through
 CasADi as the semi-explicit index-1 DAE
 
     x' = y_dx,        0 = F(t, x, y_dx, z, u, c, p),
@@ -252,12 +253,18 @@ class FlatModel:
 
 @functools.lru_cache(maxsize=64)
 def _load_cached(mo_dir: str, class_name: str, mtime_key: float) -> FlatModel:
-    from pymoca.backends.casadi.generator import generate
+    from pymoca.backends.casadi._options import _merge_default_options
+    from pymoca.backends.casadi.generator import Generator, GeneratorWalker
+
+    from fmus.flat_repairs import flatten
 
     tree = _parse_tree(Path(mo_dir))
-    model = generate(tree, class_name)
-    if model is None:
-        raise KeyError(f"class {class_name} not found below {mo_dir}")
+    # pymoca's own generator on its flat tree, with what its flattening loses of SI-typed
+    # declarations and package constants put back (the compiler's repairs, nothing more)
+    flat = flatten(tree, class_name)
+    gen = Generator(flat, class_name, _merge_default_options({}))
+    GeneratorWalker().walk(gen, flat)
+    model = gen.model
     # Only alias elimination: the DAE stays implicit.
     model.simplify({"detect_aliases": True})
 

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from cosim.assembly import DEFAULT_DESIGN_MU, HINGE_SEA_COSIM, straight_length
+from cosim.assembly import DEFAULT_DESIGN_MU, fmu_default, straight_length
 from cosim.design import RobotParams, module_forces, straight_posture, torque_from_stiffness, vertical_design
 from cosim.design.geometry import Posture
 from cosim.design.model import Model, straight_gravity
@@ -65,17 +65,21 @@ NOSLIP_ITERATIONS = 50
 # Of each submodule's mass, the part that turns with its wheel (track and sprockets); the
 # statics see the submodule's whole mass at its centre.
 WHEEL_MASS_FRACTION = 0.2
-# The drive's inertia at the sprocket, J_rotor ratio^2 + J_load (modelica DriveMotor:
-# 5e-7 kg m^2 x 35^2 + 2.5e-5 kg m^2); a module's two drives are shared by its wheels as
-# MuJoCo armature of the wheel joints.
-DRIVE_INERTIA = 5.0e-7 * 35 ** 2 + 2.5e-5
+
+
+def drive_inertia() -> float:
+    """The drive's inertia at the sprocket, J_rotor ratio^2 + J_load (the DriveMotor FMU's
+    defaults: 5e-7 kg m^2 x 35^2 + 2.5e-5 kg m^2); a module's two drives are shared by its
+    wheels as MuJoCo armature of the wheel joints."""
+    return fmu_default("DriveMotor", "J_rotor") * fmu_default("DriveMotor", "ratio") ** 2 \
+        + fmu_default("DriveMotor", "J_load")
+
+
 # Velocity-servo gain of one wheel. MuJoCo's velocity actuator is proportional only, where
 # the drive's PI loop holds a load at zero speed; a servo without integral action holds
 # only by turning, so the gain is 12x the drive's proportional gain (J_out w_vel, 0.08 N m
 # s/rad per wheel): at the vertical design's 13 mN m per wheel the hold creeps 0.3 mm/s.
 WHEEL_KV = 1.0
-# Fold-hinge servos: the co-simulation's SEA position gains (N m/rad, N m s/rad).
-FOLD_KP, FOLD_KD = HINGE_SEA_COSIM["K_p_pos"], HINGE_SEA_COSIM["K_d_pos"]
 # The gait's speed ramp (cosim.scenario defaults: start 0.1 s, ramp 0.2 s), updated every
 # 1 ms (the co-simulation's step): the servo follows a command step within 0.5 ms, so the
 # host's 10 ms staircase would jerk the robot off the walls.
@@ -283,7 +287,9 @@ def _chain_joint(body: ET.Element, actuators: ET.Element, spec: RobotSpec, k: in
         lim = spec.params.hinge_limit
         ET.SubElement(body, "joint", name=name, type="hinge", axis="0 0 1", range=_fmt([-lim, lim]),
                       damping=_fmt([dyn.hinge_damping]))
-        ET.SubElement(actuators, "position", name=f"fold_{name}", joint=name, kp=_fmt([FOLD_KP]), kv=_fmt([FOLD_KD]))
+        # the fold-hinge servos: the co-simulation's SEA position gains (its FMU's defaults)
+        kp, kv = fmu_default("HingeSEA", "K_p_pos"), fmu_default("HingeSEA", "K_d_pos")
+        ET.SubElement(actuators, "position", name=f"fold_{name}", joint=name, kp=_fmt([kp]), kv=_fmt([kv]))
     # welded: no joint, the submodules form one rigid module
 
 
@@ -291,7 +297,7 @@ def _wheel(body: ET.Element, actuators: ET.Element, spec: RobotSpec, name: str, 
     p = spec.params
     r = p.module_diameter / 2
     wheel = ET.SubElement(body, "body", name=f"wheel_{name}", pos=_fmt([*centre, 0]))
-    armature = p.drives_per_module * DRIVE_INERTIA / p.submodules
+    armature = p.drives_per_module * drive_inertia() / p.submodules
     ET.SubElement(wheel, "joint", name=f"wheel_{name}", type="hinge", axis="0 0 1", armature=_fmt([armature]))
     m = max(mass, 1e-6)
     ET.SubElement(wheel, "inertial", pos="0 0 0", mass=_fmt([m]),

@@ -45,8 +45,7 @@ from .linearize import (
 )
 from .margins import ClosedLoop, Margins, closed_loop, frequency_response, margins
 
-# HINGE_SEA_COSIM: the robot carries the hinge end stop, and the position loop is stiffer
-# than the FMU's default (K_p_pos = 1, K_d_pos = 0.05).
+# HINGE_SEA_COSIM: the robot carries the hinge end stop; the gains are the FMU's defaults.
 
 
 @dataclass(frozen=True)

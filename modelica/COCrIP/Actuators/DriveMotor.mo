@@ -1,17 +1,17 @@
 within COCrIP.Actuators;
 model DriveMotor "Crawler track drive of one side: gearmotor with PI current and PI velocity loops (CiA 402 cyclic synchronous velocity), torque limit 1 N.m at the sprocket"
   extends Drives.PartialCurrentControlledGearmotor(ratio = 35, tau_max = 1.0, J_load = 2.5e-5);
-  parameter Real r_sprocket(unit="m", min = 1e-60) = 0.025 "Sprocket pitch radius (module diameter 50 mm)";
-  parameter Real w_vel(unit="rad/s", min = 1e-60) = 188.49555921538757 "Velocity-loop crossover (30 Hz)";
+  parameter Units.Length r_sprocket(min = 1e-60) = 0.025 "Sprocket pitch radius (module diameter 50 mm)";
+  parameter Units.AngularVelocity w_vel(min = 1e-60) = 2*Units.pi*30 "Velocity-loop crossover (30 Hz)";
   parameter Real K_p_vel(unit="A.s/rad", min = 1e-60) = J_out*w_vel/(k_t*ratio) "Velocity-loop proportional gain (crossover w_vel on the inertia J_out)";
   parameter Real K_i_vel(unit="A/rad", min = 0) = K_p_vel*w_vel/4 "Velocity-loop integral gain (PI zero a factor 4 below crossover)";
-  parameter Real i_sat_band(unit="A", min = 1e-60) = 0.02*i_max "Current excess over the limit at which the saturation indicator reaches tanh(1)";
-  input Real w_ref(unit="rad/s") "Sprocket speed setpoint (cyclic synchronous velocity)";
-  input Real tau_load(unit="N.m") "Load torque at the sprocket = traction force * r_sprocket (positive opposes positive rotation)";
-  output Real tau_out(unit="N.m") "Drive torque at the sprocket k_t*ratio*i (the torque a locked sprocket receives)";
-  output Real w_out(unit="rad/s") "Sprocket speed";
-  output Real v_track(unit="m/s") "Track speed w_out*r_sprocket";
-  output Real i(unit="A") "Motor current";
+  parameter Units.Current i_sat_band(min = 1e-60) = 0.02*i_max "Current excess over the limit at which the saturation indicator reaches tanh(1)";
+  input Units.AngularVelocity w_ref "Sprocket speed setpoint (cyclic synchronous velocity)";
+  input Units.Torque tau_load "Load torque at the sprocket = traction force * r_sprocket (positive opposes positive rotation)";
+  output Units.Torque tau_out "Drive torque at the sprocket k_t*ratio*i (the torque a locked sprocket receives)";
+  output Units.AngularVelocity w_out "Sprocket speed";
+  output Units.Velocity v_track "Track speed w_out*r_sprocket";
+  output Units.Current i "Motor current";
   output Real saturated(unit="1") "Smooth 0..1 indicator that the current (torque) limit is active";
   Drives.VelocityLoop velLoop(K_p = K_p_vel, K_i = K_i_vel, i_lim = i_max) "PI velocity loop with current limit";
   Components.LoadTorque load "Load torque from the contact model";

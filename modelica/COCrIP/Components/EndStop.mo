@@ -1,14 +1,14 @@
 within COCrIP.Components;
 block EndStop "Smooth end stop: stiff penalty spring with contact damping beyond the angle limits, continuous"
-  parameter Real phi_max(unit="rad") = 0.6108652381980153 "Upper limit angle (35 deg)";
-  parameter Real phi_min(unit="rad") = -0.6108652381980153 "Lower limit angle (-35 deg)";
-  parameter Real c(unit="N.m/rad", min = 0) = 200 "Penalty stiffness beyond a limit";
+  parameter Units.Angle phi_max = 35*Units.pi/180 "Upper limit angle (35 deg)";
+  parameter Units.Angle phi_min = -35*Units.pi/180 "Lower limit angle (-35 deg)";
+  parameter Units.RotationalSpringConstant c(min = 0) = 200 "Penalty stiffness beyond a limit";
   parameter Real lambda(unit="N.m.s/rad2", min = 0) = 150 "Contact damping per unit penetration (Hunt-Crossley); zero at first contact, so the torque is continuous";
-  input Real phi(unit="rad") "Joint angle";
-  input Real w(unit="rad/s") "Joint speed";
-  output Real tau(unit="N.m") "Torque of the stop acting on the joint";
-  Real pen_max(unit="rad") "Penetration beyond phi_max (>= 0)";
-  Real pen_min(unit="rad") "Penetration beyond phi_min (>= 0)";
+  input Units.Angle phi "Joint angle";
+  input Units.AngularVelocity w "Joint speed";
+  output Units.Torque tau "Torque of the stop acting on the joint";
+  Units.Angle pen_max "Penetration beyond phi_max (>= 0)";
+  Units.Angle pen_min "Penetration beyond phi_min (>= 0)";
 equation
   pen_max = max(phi - phi_max, 0);
   pen_min = max(phi_min - phi, 0);

@@ -3,9 +3,9 @@ model Gearbox "Massless gearbox with continuous load-dependent loss (efficiency 
   extends Interfaces.PartialTwoFlanges;
   parameter Real N(unit="1", min = 1e-60) = 35 "Reduction ratio w_a/w_b";
   parameter Real eff(unit="1", min = 0.5, max = 1) = 0.75 "Efficiency when flange_a drives flange_b (0.5 .. 1, see info)";
-  parameter Real w_eps(unit="rad/s", min = 1e-60) = 10.0 "Flange_a speed scale of the tanh regularisation of the loss";
-  Real tau_loss(unit="N.m") "Loss torque referred to flange_a (opposes the motion of flange_a)";
-  Real P_loss(unit="W") "Dissipated power (>= 0)";
+  parameter Units.AngularVelocity w_eps(min = 1e-60) = 10.0 "Flange_a speed scale of the tanh regularisation of the loss";
+  Units.Torque tau_loss "Loss torque referred to flange_a (opposes the motion of flange_a)";
+  Units.Power P_loss "Dissipated power (>= 0)";
 equation
   flange_a.w = N*flange_b.w;
   // Tooth friction proportional to the transmitted torque, directed against the motion.

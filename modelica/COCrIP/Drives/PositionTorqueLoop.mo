@@ -1,17 +1,17 @@
 within COCrIP.Drives;
 block PositionTorqueLoop "PI position loop with speed damping whose output is a torque setpoint, limited, anti-windup"
-  parameter Real K_p(unit="N.m/rad", min = 1e-60) = 2.0 "Stiffness of the position loop";
+  parameter Units.RotationalSpringConstant K_p(min = 1e-60) = 2.0 "Stiffness of the position loop";
   parameter Real K_i(unit="N.m/(rad.s)", min = 0) = 0 "Integral gain (0: P loop)";
-  parameter Real K_d(unit="N.m.s/rad", min = 0) = 0.05 "Damping on the measured speed";
-  parameter Real tau_lim(unit="N.m", min = 1e-60) = 1.0 "Torque setpoint limit";
-  parameter Real T_t(unit="s", min = 1e-60) = 0.05 "Back-calculation time constant of the anti-windup";
-  input Real q_ref(unit="rad") "Angle setpoint";
-  input Real q_meas(unit="rad") "Measured angle";
-  input Real w_meas(unit="rad/s") "Measured speed";
-  output Real tau(unit="N.m") "Torque setpoint, limited to +-tau_lim";
-  Real tau_unlim(unit="N.m") "Unlimited torque setpoint";
-  Real x(unit="N.m", start = 0, fixed = true) "Integrator state";
-  Real e(unit="rad") "Angle error";
+  parameter Units.RotationalDampingConstant K_d(min = 0) = 0.05 "Damping on the measured speed";
+  parameter Units.Torque tau_lim(min = 1e-60) = 1.0 "Torque setpoint limit";
+  parameter Units.Time T_t(min = 1e-60) = 0.05 "Back-calculation time constant of the anti-windup";
+  input Units.Angle q_ref "Angle setpoint";
+  input Units.Angle q_meas "Measured angle";
+  input Units.AngularVelocity w_meas "Measured speed";
+  output Units.Torque tau "Torque setpoint, limited to +-tau_lim";
+  Units.Torque tau_unlim "Unlimited torque setpoint";
+  Units.Torque x(start = 0, fixed = true) "Integrator state";
+  Units.Angle e "Angle error";
 equation
   e = q_ref - q_meas;
   tau_unlim = K_p*e + x - K_d*w_meas;

@@ -1,11 +1,11 @@
 within COCrIP.Examples;
 model DCMotorNoLoad "Bare DC motor on constant voltage, no load: w -> (kt*V - R*tau_c)/(kt*ke + R*b); with tau_c = 0 a linear 2nd-order step response"
-  parameter Real V(unit="V") = 12 "Constant terminal voltage";
+  parameter Units.Voltage V = 12 "Constant terminal voltage";
   Components.DCMotor motor "Motor with default parameters, shaft free";
   Components.SignalVoltage source "Voltage source";
   Components.Ground ground "Ground";
-  output Real w(unit="rad/s") "Rotor speed";
-  output Real i(unit="A") "Motor current";
+  output Units.AngularVelocity w "Rotor speed";
+  output Units.Current i "Motor current";
 equation
   connect(source.p, motor.p);
   connect(source.n, motor.n);

@@ -1,9 +1,9 @@
 within COCrIP.Examples;
 model DriveNoLoad "DriveMotor commanded far above its no-load speed, no load: voltage saturates, w_out -> (k_t*V_supply - R_a*tau_coulomb)/(k_t*k_e + R_a*b_rotor)/ratio"
-  parameter Real w_set(unit="rad/s") = 100 "Speed setpoint (unreachable)";
+  parameter Units.AngularVelocity w_set = 100 "Speed setpoint (unreachable)";
   Actuators.DriveMotor drive "Track drive";
-  output Real w_out(unit="rad/s") "Sprocket speed";
-  output Real i(unit="A") "Motor current";
+  output Units.AngularVelocity w_out "Sprocket speed";
+  output Units.Current i "Motor current";
 equation
   drive.w_ref = w_set;
   drive.tau_load = 0;

@@ -1,7 +1,7 @@
 within COCrIP.Interfaces;
 connector Flange "Rotational flange carrying speed and cut torque (balanced: one potential, one flow variable)"
-  Real w(unit="rad/s") "Absolute angular speed of the flange";
-  flow Real tau(unit="N.m") "Cut torque acting on the component through this flange";
+  Units.AngularVelocity w "Absolute angular speed of the flange";
+  flow Units.Torque tau "Cut torque acting on the component through this flange";
   annotation(Documentation(info="<html>
 <p>Speed-based instead of angle-based: a spring-damper then integrates its own deflection
 and nothing differentiates an angle, which keeps the flattened system index 1.
