@@ -25,6 +25,7 @@ from can_bus.cia402_words import STATUSWORD_NAMES
 from can_bus.drives import DEFAULT_NODES, Drive, DriveKind, drives
 from can_bus.protocol import HEARTBEAT_BASE, RPDO1_BASE, SYNC_ID, TPDO1_BASE, NMTState
 from cosim.numbers import is_number, whole_in
+from cosim.schema import Range, Spec, unknown_keys
 
 WARN_LIMIT = 0.70   # above: warning (headroom for EMCY/SDO bursts and retransmissions)
 ERROR_LIMIT = 1.00  # above: the configuration cannot run
@@ -151,7 +152,15 @@ class BusConfig:
         return BusConfig(self.bitrate, self.buses, self.rates_hz, self.heartbeat_s, keep, bus_of)
 
 
-_KEYS = {"bitrate", "buses", "rate_hz", "heartbeat_ms", "nodes", "bus_of"}
+# The file's keys; rate_hz (a number or a list), [nodes] and [bus_of] (drive = integer
+# tables) are no Spec kind and are read by load_config; BusConfig checks the rules across
+# keys (drives, buses of bus_of).
+FILE_KEYS: dict[str, Spec] = {
+    "bitrate": Spec("whole", 1_000_000, Range(1, CLASSIC_CAN_MAX_BITRATE), unit="bit/s", help="bit rate of every bus"),
+    "buses": Spec("whole", 1, Range(1, 2), help="number of buses"),
+    "heartbeat_ms": Spec("number", 100.0, Range(0.0), unit="ms", help="heartbeat period of every drive; 0: none"),
+}
+_OTHER_KEYS = ("rate_hz", "nodes", "bus_of")
 
 
 def load_config(path: Path | str) -> BusConfig:
@@ -169,22 +178,17 @@ def load_config(path: Path | str) -> BusConfig:
     table = doc.get("can", doc)
     if not isinstance(table, dict):
         raise ConfigError(f"{path}: [can] must be a table")
-    unknown = sorted(set(table) - _KEYS)
-    if unknown:
-        raise ConfigError(f"{path}: unknown key(s) {', '.join(unknown)} (known: {', '.join(sorted(_KEYS))})")
-    kw: dict = {}
-    if "bitrate" in table:
-        kw["bitrate"] = table["bitrate"]
-    if "buses" in table:
-        kw["buses"] = table["buses"]
+
+    def where(key: str) -> str:
+        return f"{path}: {key}"
+
+    unknown_keys(table, (*FILE_KEYS, *_OTHER_KEYS), where, ConfigError)
+    kw: dict = {k: FILE_KEYS[k].check(v, where(k), ConfigError) for k, v in table.items() if k in FILE_KEYS}
+    if "heartbeat_ms" in kw:
+        kw["heartbeat_s"] = kw.pop("heartbeat_ms") / 1000.0
     if "rate_hz" in table:
         r = table["rate_hz"]
         kw["rates_hz"] = tuple(r) if isinstance(r, list) else (r,)
-    if "heartbeat_ms" in table:
-        hb = table["heartbeat_ms"]
-        if not is_number(hb):
-            raise ConfigError(f"{path}: heartbeat_ms must be a number, got {hb!r}")
-        kw["heartbeat_s"] = hb / 1000.0
     for key in ("nodes", "bus_of"):
         if key in table:
             if not isinstance(table[key], dict):

@@ -1,6 +1,7 @@
 """Bus load: frame bits against the CAN formula and a hand computation, limits, config."""
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -119,9 +120,12 @@ def test_config_file(tmp_path):
 
 
 @pytest.mark.parametrize("text, message", [
-    ("bitrate = 1000000\nspeed = 3\n", "unknown key(s) speed"),
-    ("buses = 3\n", "buses must be 1 or 2"),
-    ("bitrate = 2000000\n", "bitrate must be an integer"),
+    ("bitrate = 1000000\nspeed = 3\n", "bad.toml: speed: unknown key (valid keys: 'bitrate', 'bus_of', 'buses'"),
+    ("bitrate = 1000000\nbuss = 2\n", "bad.toml: buss: unknown key (did you mean 'buses'?)"),
+    ("buses = 3\n", "buses = 3 is outside the allowed range [1, 2] (number of buses)"),
+    ("bitrate = 2000000\n", "bitrate = 2000000 is outside the allowed range [1, 1000000] bit/s"),
+    ("bitrate = 1e6\n", "bitrate must be a whole number in [1, 1000000] bit/s, got 1000000.0"),
+    ("heartbeat_ms = -1\n", "heartbeat_ms = -1 is outside the allowed range [0, inf) ms"),
     ("rate_hz = -5\n", "positive numbers"),
     ("rate_hz = 'fast'\n", "positive numbers"),
     ("[nodes]\nM1L = 1\nM1R = 1\n", "share node ID"),
@@ -132,7 +136,7 @@ def test_config_file(tmp_path):
 def test_bad_config_is_a_clear_error(tmp_path, text, message):
     f = tmp_path / "bad.toml"
     f.write_text(text)
-    with pytest.raises(B.ConfigError, match=message.replace("(", r"\(").replace(")", r"\)")):
+    with pytest.raises(B.ConfigError, match=re.escape(message)):
         B.load_config(f)
 
 
@@ -140,7 +144,7 @@ def test_cli_bad_config(tmp_path):
     f = tmp_path / "bad.toml"
     f.write_text("buses = 3\n")
     out = _cli("--config", str(f))
-    assert out.returncode == 2 and "bad CAN configuration" in out.stderr and "buses must be 1 or 2" in out.stderr
+    assert out.returncode == 2 and "bad CAN configuration" in out.stderr and "buses = 3 is outside" in out.stderr
     out = _cli("--config", str(tmp_path / "missing.toml"))
     assert out.returncode == 2 and "no such file" in out.stderr
     out = _cli("--nodes", "16")
