@@ -1,9 +1,14 @@
-"""One emulated CiA 402 drive on a Linux SocketCAN vcan0 interface, in real time: a
-python-can Notifier feeds the DriveNode every frame the host sends (NMT start, SYNC, RPDO1
-with the enable sequence and a velocity path); its TPDOs reach Operation enabled and echo
-the velocity. Skipped where vcan0 cannot be used (no Linux, no vcan in the kernel, no
-permission to create it); the same sequence also runs on python-can's virtual bus, so the
-code is exercised everywhere."""
+"""One emulated CiA 402 drive on a Linux SocketCAN vcan0 interface: a python-can Notifier
+feeds the DriveNode every frame the host sends (NMT start, SYNC, RPDO1 with the enable
+sequence and a velocity path); its TPDOs reach Operation enabled and echo the velocity.
+Skipped where vcan0 cannot be used (no Linux, no vcan in the kernel, no permission to
+create it); the same sequence also runs on python-can's virtual bus, so the code is
+exercised everywhere.
+
+Nothing depends on the machine's timing: the host sends a cycle's SYNC and RPDO1 and waits
+for that SYNC's TPDO1 before the next cycle, and the drive's clock counts SYNCs (one
+control period each), not the wall clock. Timeouts only stop a test whose drive never
+answers."""
 from __future__ import annotations
 
 import threading
@@ -22,7 +27,8 @@ from can_bus.protocol import NMT_ID, RPDO1_BASE, SYNC_ID, TPDO1_BASE, NMTCommand
 
 VCAN = "vcan0"
 NODE = 1
-PERIOD_S = 0.01
+PERIOD_NS = 10_000_000        # the control period the drive's clock advances per SYNC
+TIMEOUT_S = 5.0               # a drive that has not answered by then never will
 ENABLE = (0x06, 0x07, 0x0F)  # Shutdown, Switch on, Enable operation (one per control cycle)
 # rad/s per cycle: standstill during the enable sequence, then a ramp and a hold
 PATH = [0.0] * len(ENABLE) + [0.5 * k for k in range(1, 9)] + [4.0] * 3
@@ -44,6 +50,7 @@ class DriveOnBus(can.Listener):
         self.bus, self.node = bus, node
         self.lock = threading.Lock()
         self.errors: list[BaseException] = []
+        self.t_ns = 0     # the drive's clock: control periods, counted at each SYNC
 
     def power_on(self) -> None:
         with self.lock:
@@ -59,8 +66,9 @@ class DriveOnBus(can.Listener):
                 node.outbox.append((sdo.SDO_TX_BASE + node.node_id, sdo.serve(node.od, data)))
             else:
                 if fid == SYNC_ID:
+                    self.t_ns += PERIOD_NS
                     node.set_actuals(velocity=node.command().setpoint, position=0.0, torque=0.0, current=0.0)
-                node.receive(fid, data, time.monotonic_ns())
+                node.receive(fid, data, self.t_ns)
             self._flush()
 
     def _flush(self) -> None:
@@ -82,31 +90,22 @@ def _recv(bus: can.BusABC, frame_id: int, timeout_s: float) -> can.Message | Non
 
 
 def run_host_sequence(host: can.BusABC, drive_bus: can.BusABC) -> list[dict[str, float]]:
-    """The host's side in real time; returns the drive's TPDO1 values, one per SYNC."""
+    """The host's side, cycle by cycle; returns the drive's TPDO1 values, one per SYNC."""
     node = DriveNode(Drive("M1L", DriveKind.CRAWLER, NODE))
-    # the RPDO watchdog (0x1400:5) is the owner's to run; off, so that a loaded machine's
-    # scheduling delays cannot trip it
-    node.od.write(0x1400, 5, 0)
     drive = DriveOnBus(drive_bus, node)
     notifier = can.Notifier(drive_bus, [drive], timeout=0.05)
     try:
         drive.power_on()
-        boot = _recv(host, 0x700 + NODE, 2.0)
+        boot = _recv(host, 0x700 + NODE, TIMEOUT_S)
         assert boot is not None and bytes(boot.data) == b"\x00", "no boot-up message from the drive"
         host.send(can.Message(arbitration_id=NMT_ID, data=[NMTCommand.START, 0], is_extended_id=False))
         tpdos: list[dict[str, float]] = []
         for k, v in enumerate(PATH):
-            cycle_end = time.monotonic() + PERIOD_S
             host.send(can.Message(arbitration_id=SYNC_ID, data=b"", is_extended_id=False))
             cw = ENABLE[k] if k < len(ENABLE) else 0x0F
             host.send(can.Message(arbitration_id=RPDO.frame_id, is_extended_id=False,
                                   data=RPDO.encode({"Controlword": cw, "TargetVelocity": v})))
-            while (left := cycle_end - time.monotonic()) > 0:
-                m = host.recv(timeout=left)
-                if m is not None and m.arbitration_id == TPDO.frame_id:
-                    tpdos.append(TPDO.decode(bytes(m.data), decode_choices=False))
-        while len(tpdos) < len(PATH):  # late answers on a busy machine
-            m = _recv(host, TPDO.frame_id, 1.0)
+            m = _recv(host, TPDO.frame_id, TIMEOUT_S)   # this SYNC's TPDO: the frames keep their order
             if m is None:
                 break
             tpdos.append(TPDO.decode(bytes(m.data), decode_choices=False))
