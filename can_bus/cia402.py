@@ -1,4 +1,5 @@
-"""Emulated CiA 402 drives: the device-control state machine and a CANopen drive node.
+"""Emulated CiA 402 drives: a CANopen drive node around the device-control state machine
+(can_bus.cia402_states).
 
 Pure and deterministic: no threads, no clock. The owner feeds frames (`receive`), calls
 `sync()` once per SYNC (synchronous RPDOs take effect, automatic transitions run, the
@@ -19,8 +20,8 @@ from typing import cast
 from cantools.database import can
 
 from can_bus import dbc, parameters
+from can_bus.cia402_states import ENERGISED, StateMachine
 from can_bus.cia402_words import (
-    CW_FAULT_RESET,
     CW_HALT,
     SW_FOLLOWS_COMMAND,
     SW_INTERNAL_LIMIT,
@@ -57,101 +58,6 @@ S = State
 # CiA 301 data types of the integer objects (can_bus.od.DATA_TYPES)
 U8, U16, U32, I8, I16 = "UNSIGNED8", "UNSIGNED16", "UNSIGNED32", "INTEGER8", "INTEGER16"
 _NMT_COMMANDS = frozenset(int(c) for c in NMTCommand)
-# Device-control transitions: (state, command) -> (new state, CiA 402 transition number).
-_TRANSITIONS: dict[tuple[State, Command], tuple[State, str]] = {
-    (S.SWITCH_ON_DISABLED, Command.SHUTDOWN): (S.READY_TO_SWITCH_ON, "2"),
-    (S.READY_TO_SWITCH_ON, Command.SWITCH_ON): (S.SWITCHED_ON, "3"),
-    (S.READY_TO_SWITCH_ON, Command.ENABLE_OPERATION): (S.OPERATION_ENABLED, "3+4"),
-    (S.SWITCHED_ON, Command.ENABLE_OPERATION): (S.OPERATION_ENABLED, "4"),
-    (S.OPERATION_ENABLED, Command.SWITCH_ON): (S.SWITCHED_ON, "5"),
-    (S.SWITCHED_ON, Command.SHUTDOWN): (S.READY_TO_SWITCH_ON, "6"),
-    (S.READY_TO_SWITCH_ON, Command.DISABLE_VOLTAGE): (S.SWITCH_ON_DISABLED, "7"),
-    (S.READY_TO_SWITCH_ON, Command.QUICK_STOP): (S.SWITCH_ON_DISABLED, "7"),
-    (S.OPERATION_ENABLED, Command.SHUTDOWN): (S.READY_TO_SWITCH_ON, "8"),
-    (S.OPERATION_ENABLED, Command.DISABLE_VOLTAGE): (S.SWITCH_ON_DISABLED, "9"),
-    (S.SWITCHED_ON, Command.DISABLE_VOLTAGE): (S.SWITCH_ON_DISABLED, "10"),
-    (S.SWITCHED_ON, Command.QUICK_STOP): (S.SWITCH_ON_DISABLED, "10"),
-    (S.OPERATION_ENABLED, Command.QUICK_STOP): (S.QUICK_STOP_ACTIVE, "11"),
-    (S.QUICK_STOP_ACTIVE, Command.DISABLE_VOLTAGE): (S.SWITCH_ON_DISABLED, "12"),
-}
-# Commands that keep a state (not counted as invalid).
-_HOLDS: dict[State, set[Command]] = {
-    S.SWITCH_ON_DISABLED: {Command.DISABLE_VOLTAGE, Command.QUICK_STOP},
-    S.READY_TO_SWITCH_ON: {Command.SHUTDOWN},
-    S.SWITCHED_ON: {Command.SWITCH_ON},
-    S.OPERATION_ENABLED: {Command.ENABLE_OPERATION},
-    S.QUICK_STOP_ACTIVE: {Command.QUICK_STOP},
-}
-# States with the power stage on (the control loop runs).
-ENERGISED = {S.OPERATION_ENABLED, S.QUICK_STOP_ACTIVE, S.FAULT_REACTION_ACTIVE}
-
-
-class StateMachine:
-    """CiA 402 device control (figure "state machine", transitions 0..16).
-
-    `quick_stop_option` is object 0x605A: 1..3 end a quick stop in Switch on disabled once
-    the drive stands still (2 is the CiA 402 default), 5..7 stay in Quick stop active (the
-    host may re-enable with transition 16), 0 disables at once."""
-
-    def __init__(self, quick_stop_option: int = 2):
-        self.state = S.NOT_READY_TO_SWITCH_ON   # transition 0 (power on)
-        self.quick_stop_option = quick_stop_option
-        self.invalid_commands = 0
-        self.last_transition: str | None = "0"
-        self._cw = 0
-
-    def _go(self, state: State, transition: str) -> None:
-        self.state, self.last_transition = state, transition
-
-    def initialised(self) -> None:
-        """Transition 1: self-initialisation done."""
-        if self.state is S.NOT_READY_TO_SWITCH_ON:
-            self._go(S.SWITCH_ON_DISABLED, "1")
-
-    def controlword(self, cw: int) -> str | None:
-        """Apply a controlword; returns the transition taken (None: none)."""
-        edge = bool(cw & CW_FAULT_RESET) and not self._cw & CW_FAULT_RESET
-        self._cw = cw
-        if edge:
-            if self.state is S.FAULT:
-                self._go(S.SWITCH_ON_DISABLED, "15")
-                return "15"
-            return None  # a fault reset outside Fault does nothing
-        cmd = decode_command(cw)
-        if cmd is None or self.state in (S.NOT_READY_TO_SWITCH_ON, S.FAULT_REACTION_ACTIVE, S.FAULT):
-            return None  # bit 7 held, or a state that device-control commands do not leave
-        if self.state is S.QUICK_STOP_ACTIVE and cmd is Command.ENABLE_OPERATION and 5 <= self.quick_stop_option <= 8:
-            self._go(S.OPERATION_ENABLED, "16")
-            return "16"
-        nxt = _TRANSITIONS.get((self.state, cmd))
-        if nxt is None:
-            if cmd not in _HOLDS.get(self.state, set()):
-                self.invalid_commands += 1
-            return None
-        self._go(*nxt)
-        if nxt[0] is S.QUICK_STOP_ACTIVE and self.quick_stop_option == 0:
-            self._go(S.SWITCH_ON_DISABLED, "12")
-        return self.last_transition
-
-    def fault(self) -> bool:
-        """Transition 13 (a fault in any state); False if already faulted."""
-        if self.state in (S.FAULT_REACTION_ACTIVE, S.FAULT):
-            return False
-        self._go(S.FAULT_REACTION_ACTIVE, "13")
-        return True
-
-    def step(self, standstill: bool) -> str | None:
-        """The automatic transitions of one drive cycle: 14 (fault reaction completes within
-        a cycle) and 12 (quick stop ended at standstill for options 1..3)."""
-        if self.state is S.FAULT_REACTION_ACTIVE:
-            self._go(S.FAULT, "14")
-            return "14"
-        if self.state is S.QUICK_STOP_ACTIVE and 1 <= self.quick_stop_option <= 3 and standstill:
-            self._go(S.SWITCH_ON_DISABLED, "12")
-            return "12"
-        return None
-
-
 # The mode each setpoint object belongs to, and the modes each drive kind runs.
 SETPOINT_MODE: dict[int, Mode] = {0x60FF: Mode.CSV, 0x6071: Mode.CST, 0x607A: Mode.CSP}
 SUPPORTED_MODES: dict[DriveKind, tuple[Mode, ...]] = {
@@ -220,8 +126,30 @@ class DriveNode:
 
     # -- object dictionary ------------------------------------------------------------
     def _reset_application(self) -> None:
+        """NMT reset application: the power-on state machine and object dictionary."""
         self.sm = StateMachine()
-        self.od = od = ObjectDictionary()
+        self.od = od = self._dictionary()
+        od.on_write(0x6040, 0, self.controlword)
+        od.on_write(0x6060, 0, self._mode_written, self._check_mode)
+        od.on_write(0x605A, 0, lambda v: setattr(self.sm, "quick_stop_option", int(v)))
+        self._pending: tuple[int, float, int] | None = None  # controlword, setpoint, object
+        self._follows = False
+        self._clipped = False
+        self._saturated = False
+        self._hold = 0.0  # position held by a halt or quick stop in CSP
+        self._halted = False
+        self._wrong_mode = False  # the last setpoint belonged to another mode
+        self._sampled: State | None = None  # the state at the last SYNC
+        # RPDO deadline per communication object (0x1400, 0x1401), armed by the first
+        # accepted RPDO of that object and re-armed by every later one; ns.
+        self._deadline: dict[int, int] = {}
+        self._qs: tuple[float, int | None] | None = None  # quick stop in CSV: (start velocity, start ns)
+        self._now_ns: int | None = None  # time of the last frame or watchdog check
+
+    def _dictionary(self) -> ObjectDictionary:
+        """The drive's objects at power on: communication (CiA 301), PDO mappings as the
+        DBC lays them out, device control and actual values (CiA 402), gains and limits."""
+        od = ObjectDictionary()
         n = self.node_id
         od.add(0x1000, 0, "Device type", 0x00020192, "ro", data_type=U32)          # CiA 402 servo drive
         od.add(0x1001, 0, "Error register", 0, "ro", data_type=U8)
@@ -282,22 +210,7 @@ class DriveNode:
         for index, ss in subs.items():
             if 0 not in ss:
                 od.add(index, 0, "Highest sub-index supported", max(ss), "ro", data_type=U8)
-        od.on_write(0x6040, 0, self.controlword)
-        od.on_write(0x6060, 0, self._mode_written, self._check_mode)
-        od.on_write(0x605A, 0, lambda v: setattr(self.sm, "quick_stop_option", int(v)))
-        self._pending: tuple[int, float, int] | None = None  # controlword, setpoint, object
-        self._follows = False
-        self._clipped = False
-        self._saturated = False
-        self._hold = 0.0  # position held by a halt or quick stop in CSP
-        self._halted = False
-        self._wrong_mode = False  # the last setpoint belonged to another mode
-        self._sampled: State | None = None  # the state at the last SYNC
-        # RPDO deadline per communication object (0x1400, 0x1401), armed by the first
-        # accepted RPDO of that object and re-armed by every later one; ns.
-        self._deadline: dict[int, int] = {}
-        self._qs: tuple[float, int | None] | None = None  # quick stop in CSV: (start velocity, start ns)
-        self._now_ns: int | None = None  # time of the last frame or watchdog check
+        return od
 
     def _setpoint_objects(self) -> list[int]:
         return sorted({0x607A if m is Mode.CSP else 0x60FF if m is Mode.CSV else 0x6071

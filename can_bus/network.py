@@ -35,11 +35,9 @@ from __future__ import annotations
 
 import itertools
 import math
-import time
 import warnings
 from collections import Counter
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, cast
 
@@ -47,10 +45,10 @@ import can
 import numpy as np
 
 from can_bus import busload, dbc, sdo
-from can_bus.busload import BusConfig, BusOverload, ConfigError
+from can_bus.busload import BusOverload, ConfigError
 from can_bus.cia402 import DriveNode, Mode
 from can_bus.cia402_words import State
-from can_bus.drives import DEFAULT_NODES, DriveKind, drives
+from can_bus.drives import drives
 from can_bus.faults import Fault, FaultPolicy
 from can_bus.host_node import HostNode
 from can_bus.layout import DEFAULT_MODES, DriveLink
@@ -60,129 +58,12 @@ from cosim.master.component import Component, Port, as_port
 
 __all__ = ["CanConfig", "CanNetwork", "BusLoadWarning", "BusOverload", "Drop", "Fault", "frame_kind"]
 
+from can_bus.frames import Frame, frame_kind  # noqa: E402  (re-exported)
+from can_bus.network_config import TRANSPORTS, BusLoadWarning, CanConfig  # noqa: E402  (re-exported)
+from can_bus.traffic import TrafficLog  # noqa: E402
 from can_bus.wire import Drop, DropPolicy, Wire  # noqa: E402  (re-exported)
 
-LOG_FORMATS = (".log", ".asc", ".blf")
-TRANSPORTS = ("direct", "virtual")
-LOG_FLUSH_S = 1.0   # a streamed log reaches the disk within this wall time (stream_log)
 _BAD = ("bad_length", "out_of_range", "not_for_node")  # DriveNode counters of frames it refused
-
-
-class Frame(can.Message):
-    """A classic CAN data frame as python-can carries it, with a direct copy: the virtual
-    bus deep-copies every frame it delivers, and the generic deepcopy machinery was a
-    fifth of the network's time. Same fields, same values."""
-
-    __slots__ = ()
-
-    def __deepcopy__(self, memo: Any) -> Frame:
-        return Frame(timestamp=self.timestamp, arbitration_id=self.arbitration_id, is_extended_id=self.is_extended_id,
-                     is_remote_frame=self.is_remote_frame, is_error_frame=self.is_error_frame, channel=self.channel,
-                     dlc=self.dlc, data=bytearray(self.data), is_fd=self.is_fd, is_rx=self.is_rx,
-                     bitrate_switch=self.bitrate_switch, error_state_indicator=self.error_state_indicator)
-
-
-class BusLoadWarning(UserWarning):
-    """A bus above 70 % (worst-case stuffing): it runs, without the design's headroom."""
-
-
-@dataclass(frozen=True)
-class CanConfig:
-    """The network's configuration.
-
-    nodes: drive name -> node ID (can_bus.drives); bitrate in bit/s; rate_hz: control
-    (SYNC) rate, 1e9/rate_hz an integer number of ns and a multiple of the master step;
-    buses: 1 or 2 (drives split as can_bus.busload does, or by bus_of); heartbeat_s:
-    producer heartbeat period (0: none); latency_s: fixed transport latency added to
-    every frame's end of frame; stuffing: 'worst' (the bit length busload assumes) or
-    'exact' (each frame's own stuff bits); modes: drive kind -> CiA 402 mode; drops and
-    seed: frames lost on purpose (tests, fault studies); faults: injected faults
-    (can_bus.faults: drop, delay, corrupt, silent node, bus-off); rpdo_timeout_s: the
-    drives' RPDO watchdog (0x1400:5; None: 3 control periods, 0: off);
-    heartbeat_consumer_s: the host's consumer heartbeat time (0x1016; None: 1.5 producer
-    periods, 0: off); interpolate: the drives ramp linearly from the setpoint they run to
-    a new one over one control period (CiA 402 interpolation time period 0x60C2) instead
-    of stepping to it; transport: 'direct' or 'virtual' (a python-can virtual bus, see the
-    module's docstring), the same frames either way."""
-
-    nodes: Mapping[str, int] = field(default_factory=lambda: dict(DEFAULT_NODES))
-    bitrate: int = 1_000_000
-    rate_hz: float = 100.0
-    buses: int = 1
-    bus_of: Mapping[str, int] | None = None
-    heartbeat_s: float = 0.1
-    latency_s: float = 0.0
-    stuffing: str = "worst"
-    modes: Mapping[DriveKind, Mode] = field(default_factory=lambda: dict(DEFAULT_MODES))
-    drops: tuple[Drop, ...] = ()
-    seed: int = 0
-    faults: tuple[Fault, ...] = ()
-    rpdo_timeout_s: float | None = None
-    heartbeat_consumer_s: float | None = None
-    interpolate: bool = False
-    transport: str = "direct"
-
-    @property
-    def rpdo_timeout_ns(self) -> int:
-        if self.rpdo_timeout_s is None:
-            return 3 * self.period_ns
-        return int(round(self.rpdo_timeout_s * 1e9))
-
-    @property
-    def heartbeat_consumer_ns(self) -> int:
-        if self.heartbeat_consumer_s is None:
-            return int(round(1.5 * self.heartbeat_ns))
-        return int(round(self.heartbeat_consumer_s * 1e9))
-
-    @property
-    def period_ns(self) -> int:
-        p = 1e9 / self.rate_hz
-        if not math.isfinite(p) or p <= 0 or p != round(p):
-            raise ConfigError(f"control rate {self.rate_hz!r} Hz is not an integer number of ns per period")
-        return int(round(p))
-
-    @property
-    def heartbeat_ns(self) -> int:
-        return int(round(self.heartbeat_s * 1e9))
-
-    @property
-    def latency_ns(self) -> int:
-        return int(round(self.latency_s * 1e9))
-
-    def bus_config(self) -> BusConfig:
-        return BusConfig(self.bitrate, self.buses, (float(self.rate_hz),), self.heartbeat_s, dict(self.nodes),
-                         None if self.bus_of is None else dict(self.bus_of))
-
-    @classmethod
-    def for_fmus(cls, fmus: Sequence[str], **kw: Any) -> CanConfig:
-        """The configuration of the drives behind these FMU names ('drive_M1L', 'sea_M1H1',
-        'roll_M1', ...), with their default node IDs."""
-        names = [f.split("_", 1)[1] if "_" in f else f for f in fmus]
-        unknown = [f for f, n in zip(fmus, names) if n not in DEFAULT_NODES]
-        if unknown:
-            raise ConfigError(f"no drive for FMU(s) {unknown}")
-        return cls(nodes={n: DEFAULT_NODES[n] for n in names}, **kw)
-
-
-def frame_kind(frame_id: int) -> str:
-    """The CANopen function of an 11-bit identifier (pre-defined connection set)."""
-    kind = _KINDS.get(frame_id)
-    if kind is None:
-        kind = _KINDS[frame_id] = _frame_kind(frame_id)
-    return kind
-
-
-_KINDS: dict[int, str] = {}   # frame_kind per identifier: asked twice for every frame
-
-
-def _frame_kind(frame_id: int) -> str:
-    if frame_id == NMT_ID:
-        return "NMT"
-    if frame_id == SYNC_ID:
-        return "SYNC"
-    base = frame_id & 0x780
-    return {0x080: "EMCY", 0x180: "TPDO1", 0x200: "RPDO1", 0x300: "RPDO2", 0x580: "SDO_tx", 0x600: "SDO_rx",
-            0x700: "HEARTBEAT"}.get(base, "other")
 
 
 _channels = itertools.count()
@@ -236,11 +117,7 @@ class CanNetwork(Component):
         self.drop_policy = DropPolicy(cfg.drops, cfg.seed) if cfg.drops else None
         self.faults = (FaultPolicy(cfg.faults, self.db, {lk.drive.name: i for i, lk in enumerate(self.links)},
                                    cfg.buses, cfg.seed) if cfg.faults else None)
-        self.log: list[can.Message] = []  # the frames in memory (all of them unless streamed)
-        self._kinds: Counter[str] = Counter()
-        self._sinks: list[Any] = []       # stream_log's writers
-        self._pinned = False              # a state was taken: frames stay in memory for a rollback
-        self._sink_flush = 0.0
+        self.traffic = TrafficLog()
         self.lost: list[tuple[int, int, int]] = []  # (t ns, bus, identifier)
         self._t0 = self._now = 0
         self._ready = False
@@ -354,8 +231,7 @@ class CanNetwork(Component):
             self.drop_policy.reset()
         if self.faults is not None:
             self.faults.reset()
-        self.log.clear()
-        self._kinds.clear()
+        self.traffic.clear()
         self.lost.clear()
         self.suppressed = 0  # frames a silent node or a bus-off kept off the wire
         self._corrupt_seq: set[int] = set()
@@ -499,7 +375,7 @@ class CanNetwork(Component):
         msg = Frame(timestamp=T / 1e9, arbitration_id=fid, is_extended_id=False, data=data, channel=w.index)
         if self._host_bus:
             fid, data = self._through_virtual_bus(w.index, msg, src)
-        self._record(msg)
+        self.traffic.record(msg)
         corrupt = seq in self._corrupt_seq
         if corrupt:
             self._corrupt_seq.discard(seq)
@@ -628,7 +504,7 @@ class CanNetwork(Component):
             "faults": self.faults.snapshot() if self.faults is not None else None,
             "suppressed": self.suppressed, "corrupt_seq": set(self._corrupt_seq),
             "corrupt_deliveries": len(self.corrupt_deliveries),
-            "log": self._pin(), "kinds": Counter(self._kinds), "lost": len(self.lost),
+            "log": self.traffic.pin(), "kinds": Counter(self.traffic.kinds), "lost": len(self.lost),
             "latency": dict(self._worst_latency),
             "unknown": self._unknown, "u": self._u.copy(), "y": self._y.copy(), "hold": self._hold.copy(),
             "checked": self._checked_step, "params_read": self._params_read,
@@ -651,8 +527,7 @@ class CanNetwork(Component):
             self.faults.restore(s["faults"])
         self.suppressed, self._corrupt_seq = s["suppressed"], set(s["corrupt_seq"])
         del self.corrupt_deliveries[s["corrupt_deliveries"]:]
-        del self.log[s["log"]:]
-        self._kinds = Counter(s["kinds"])
+        self.traffic.restore(s["log"], s["kinds"])
         del self.lost[s["lost"]:]
         self._worst_latency = dict(s["latency"])
         self._unknown = s["unknown"]
@@ -668,66 +543,23 @@ class CanNetwork(Component):
         del self.params.writes[s["param_writes"]:]
 
     # -- traffic ------------------------------------------------------------------------
-    def _record(self, msg: can.Message) -> None:
-        self._kinds[frame_kind(msg.arbitration_id)] += 1
-        if not self._sinks or self._pinned:
-            self.log.append(msg)
-            return
-        for sink in self._sinks:
-            sink.on_message_received(msg)
-        now = time.monotonic()
-        if now >= self._sink_flush:        # on disk within a second, as the results
-            self._sink_flush = now + LOG_FLUSH_S
-            for sink in self._sinks:
-                if getattr(sink, "file", None) is not None:
-                    sink.file.flush()
-
-    def _pin(self) -> int:
-        """A state is taken: from now on the frames stay in memory (a rollback may drop
-        them) until close_log writes them."""
-        self._pinned = True
-        return len(self.log)
-
     def stream_log(self, *paths: str | Path) -> list[Path]:
-        """Write every frame from now on to each path (by python-can's writer for the
-        extension, see write_log) as it crosses the bus instead of keeping it: memory
-        stays flat however long the run. close_log ends the files."""
-        out = [self._log_path(p) for p in paths]
-        self._sinks = [can.Logger(str(p)) for p in out]
-        return out
+        """Write every frame from now on to each path as it crosses the bus instead of
+        keeping it (TrafficLog.stream)."""
+        return self.traffic.stream(*paths)
 
     def close_log(self) -> None:
         """End the streamed logs (the frames kept for a rollback go in first)."""
-        sinks, self._sinks = self._sinks, []
-        try:
-            for sink in sinks:
-                for msg in self.log:
-                    sink.on_message_received(msg)
-            if sinks:
-                self.log.clear()
-        finally:
-            for sink in sinks:
-                sink.stop()
-
-    @staticmethod
-    def _log_path(path: str | Path) -> Path:
-        path = Path(path)
-        if path.suffix.lower() not in LOG_FORMATS:
-            raise ValueError(f"{path}: log format by extension, one of {', '.join(LOG_FORMATS)}")
-        path.parent.mkdir(parents=True, exist_ok=True)
-        return path
+        self.traffic.close()
 
     def write_log(self, path: str | Path) -> Path:
-        """Every frame on the bus(es), by python-can's writer for the extension: .log
-        (candump -l, what `cantools decode` reads; bus 1 is can0), .asc, .blf."""
-        path = self._log_path(path)
-        writer = can.Logger(str(path))
-        try:
-            for msg in self.log:
-                writer.on_message_received(msg)
-        finally:
-            writer.stop()
-        return path
+        """Every frame on the bus(es), by python-can's writer for the extension (TrafficLog.write)."""
+        return self.traffic.write(path)
+
+    @property
+    def log(self) -> list[can.Message]:
+        """The frames in memory (all of them unless streamed)."""
+        return self.traffic.frames
 
     def stats(self) -> dict[str, Any]:
         """Figures of the traffic so far: frames per second, measured and predicted load
@@ -735,7 +567,7 @@ class CanNetwork(Component):
         dur = (self._now - self._t0) / 1e9
         per_s = (lambda x: x / dur) if dur > 0 else (lambda x: math.nan)
         buses = []
-        kinds = self._kinds
+        kinds = self.traffic.kinds
         for w, pred in zip(self.wires, self.predicted):
             buses.append({"bus": w.index + 1, "drives": list(pred.drives), "frames": w.frames,
                           "frames_per_s": per_s(w.frames), "bits": w.bits,
