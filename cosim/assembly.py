@@ -217,13 +217,31 @@ def build(scn: Scenario) -> Assembly:
     if s0 > net.total_length:
         raise ScenarioError(f"{scn.where('robot', 'start_s')} = {s0:g} m is beyond the pipe's end: allowed "
                             f"[0, {net.total_length:g}] m")
-    D0 = float(net.diameter(s0))
-    foldable = scn.robot.modules == "foldable"
-    params = dataclasses.replace(RobotParams(), pipe_diameter=D0)
+    params = dataclasses.replace(RobotParams(), pipe_diameter=float(net.diameter(s0)))
     check_travel(scn, net, params)
     check_actuator_parameters(scn)
+    design, springs = _springs(scn, params)
+    sea = _sea_parameters(scn)
+    rip = _robot_in_pipe(scn, net, params, springs, sea)
+    act = _Actuators(scn, sea)
+    gait = Gait(scn, params, net, act.drives, act.seas, act.rolls)
+    host = HostController(gait, [f"{d}.w_ref" for d in act.drives] + [f"{r}.phi_ref" for r in act.rolls]
+                          + [f"{h}.q_ref" for h in act.seas],
+                          period_ns=max(HOST_PERIOD_NS // scn.step_ns, 1) * scn.step_ns)
+    asm = Assembly(scn, net, params, design, springs, rip, act.fmus, act.conns, act.fixed, host, s0, act.drives,
+                   act.seas, act.rolls, mirrored=mirror, gait=gait)
+    if scn.can.enabled:
+        _add_can(asm)
+    if scn.connections:
+        _declared_connections(asm)
+    return asm
+
+
+def _springs(scn: Scenario, params: RobotParams) -> tuple[VerticalDesign, Springs]:
+    """The quasi-static design the scenario's springs come from, and the springs: the
+    design's, or [springs] stiffness and preload, scaled by its moment ratio."""
     sp = scn.springs
-    design_params = dataclasses.replace(params, pipe_diameter=sp.design_diameter or D0)
+    design_params = dataclasses.replace(params, pipe_diameter=sp.design_diameter or params.pipe_diameter)
     design = _vertical_design(design_params, mu=sp.design_mu or DEFAULT_DESIGN_MU, sharing=sp.sharing)
     if sp.stiffness_Nm_per_deg is not None:
         k = tuple(float(v) * 180.0 / math.pi for v in sp.stiffness_Nm_per_deg)
@@ -235,14 +253,24 @@ def build(scn: Scenario) -> Assembly:
         r = sp.moment_ratio
         k1, k2, k3, k4 = springs.stiffness
         springs = Springs((k1, k2 * r, k3 * r, k4), springs.preload)
-    rob = scn.robot
-    dyn_kw: dict[str, Any] = {"rigid_contacts": rob.rigid_contacts, "submodule_contacts": rob.submodule_contacts}
-    if rob.joint_damping is not None:
-        dyn_kw["joint_damping"] = rob.joint_damping
+    return design, springs
+
+
+def _sea_parameters(scn: Scenario) -> dict[str, float]:
     # The hinge end stop is the chassis' stopper: the robot model carries it (inside its
     # substeps), so the SEA FMU's own end stop is switched off here. Position mode holds
     # each hinge at the gait's target with the SEA's own position gains.
-    sea = {**HINGE_SEA_COSIM, "solver_max_step": FMU_SUBSTEP_S, **scn.actuators.get("HingeSEA", {})}
+    return {**HINGE_SEA_COSIM, "solver_max_step": FMU_SUBSTEP_S, **scn.actuators.get("HingeSEA", {})}
+
+
+def _robot_in_pipe(scn: Scenario, net: Network, params: RobotParams, springs: Springs,
+                   sea: dict[str, float]) -> RobotInPipe:
+    """The robot model in its straight start posture at [robot] start_s, against the walls."""
+    rob, s0 = scn.robot, scn.robot.start_s
+    foldable = rob.modules == "foldable"
+    dyn_kw: dict[str, Any] = {"rigid_contacts": rob.rigid_contacts, "submodule_contacts": rob.submodule_contacts}
+    if rob.joint_damping is not None:
+        dyn_kw["joint_damping"] = rob.joint_damping
     # The SEA's spring torque depends on the hinge angle directly; the robot holds it with
     # the SEA's slope inside the step (interface Jacobian), else the explicit 1 ms coupling
     # of a stiff spring to a light hinge is unstable.
@@ -258,45 +286,52 @@ def build(scn: Scenario) -> Assembly:
     robot = RobotComponent(springs, params, dyn, kinds="foldable" if foldable else "rigid",
                            posture=posture, walls=walls)
     uniform = len(net) == 1 and isinstance(net.placed[0].segment, Straight)
-    rip = RobotInPipe(robot, walls, refresh_every=0 if uniform else WALL_REFRESH_STEPS)
+    return RobotInPipe(robot, walls, refresh_every=0 if uniform else WALL_REFRESH_STEPS)
 
-    fmus: list[FMUComponent] = []
-    conns: list[tuple[str, str]] = []
-    fixed: dict[str, float] = {}
-    drives, seas, rolls = [], [], []
-    for m in MODULES:
-        for side in SIDES:
-            n = f"drive_{m}{side[0].upper()}"
-            fmus.append(FMUComponent(n, _fmu("DriveMotor"), {"solver_max_step": FMU_SUBSTEP_S,
-                                                              **scn.actuators.get("DriveMotor", {})}))
-            conns += [(f"{n}.v_track", f"robot.{m}.{side}.v_track"), (f"robot.{m}.{side}.tau_load", f"{n}.tau_load")]
-            drives.append(n)
-        if foldable:
-            for h in ("H1", "H2"):
-                n = f"sea_{m}{h}"
-                fmus.append(FMUComponent(n, _fmu("HingeSEA"), {**sea, "positionControl": True}))
-                conns += [(f"robot.{m}.{h}.q", f"{n}.q"), (f"robot.{m}.{h}.dq", f"{n}.dq"),
-                          (f"{n}.tau_hinge", f"robot.{m}.{h}.tau_hinge")]
-                fixed[f"{n}.tau_ref"] = 0.0
-                seas.append(n)
+
+class _Actuators:
+    """Every module's actuator FMUs (two drives, two SEAs when foldable, the roll motor)
+    and their connections to the robot; the inputs the host does not drive, fixed."""
+
+    def __init__(self, scn: Scenario, sea: dict[str, float]):
+        self.fmus: list[FMUComponent] = []
+        self.conns: list[tuple[str, str]] = []
+        self.fixed: dict[str, float] = {}
+        self.drives: list[str] = []
+        self.seas: list[str] = []
+        self.rolls: list[str] = []
+        drive = {"solver_max_step": FMU_SUBSTEP_S, **scn.actuators.get("DriveMotor", {})}
+        roll = {"phi_start": math.radians(scn.robot.roll_start_deg), "solver_max_step": FMU_SUBSTEP_S,
+                **scn.actuators.get("RollMotor", {})}
+        for m in MODULES:
+            for side in SIDES:
+                self._drive(m, side, drive)
+            if scn.robot.modules == "foldable":
+                for h in ("H1", "H2"):
+                    self._sea(m, h, {**sea, "positionControl": True})
+            self._roll(m, roll)
+
+    def _drive(self, m: str, side: str, parameters: dict[str, Any]) -> None:
+        n = f"drive_{m}{side[0].upper()}"
+        self.fmus.append(FMUComponent(n, _fmu("DriveMotor"), parameters))
+        self.conns += [(f"{n}.v_track", f"robot.{m}.{side}.v_track"), (f"robot.{m}.{side}.tau_load", f"{n}.tau_load")]
+        self.drives.append(n)
+
+    def _sea(self, m: str, h: str, parameters: dict[str, Any]) -> None:
+        n = f"sea_{m}{h}"
+        self.fmus.append(FMUComponent(n, _fmu("HingeSEA"), parameters))
+        self.conns += [(f"robot.{m}.{h}.q", f"{n}.q"), (f"robot.{m}.{h}.dq", f"{n}.dq"),
+                       (f"{n}.tau_hinge", f"robot.{m}.{h}.tau_hinge")]
+        self.fixed[f"{n}.tau_ref"] = 0.0
+        self.seas.append(n)
+
+    def _roll(self, m: str, parameters: dict[str, Any]) -> None:
         n = f"roll_{m}"
-        roll0 = {"phi_start": math.radians(scn.robot.roll_start_deg), "solver_max_step": FMU_SUBSTEP_S}
-        fmus.append(FMUComponent(n, _fmu("RollMotor"), {**roll0, **scn.actuators.get("RollMotor", {})}))
-        conns += [(f"{n}.phi", f"robot.{m}.roll.phi"), (f"{n}.w", f"robot.{m}.roll.w"),
-                  (f"robot.{m}.roll.tau_load", f"{n}.tau_load")]
-        fixed[f"{n}.w_ref"] = 0.0
-        rolls.append(n)
-    gait = Gait(scn, params, net, drives, seas, rolls)
-    host = HostController(gait, [f"{d}.w_ref" for d in drives] + [f"{r}.phi_ref" for r in rolls]
-                          + [f"{h}.q_ref" for h in seas],
-                          period_ns=max(HOST_PERIOD_NS // scn.step_ns, 1) * scn.step_ns)
-    asm = Assembly(scn, net, params, design, springs, rip, fmus, conns, fixed, host, s0, drives, seas, rolls,
-                   mirrored=mirror, gait=gait)
-    if scn.can.enabled:
-        _add_can(asm)
-    if scn.connections:
-        _declared_connections(asm)
-    return asm
+        self.fmus.append(FMUComponent(n, _fmu("RollMotor"), parameters))
+        self.conns += [(f"{n}.phi", f"robot.{m}.roll.phi"), (f"{n}.w", f"robot.{m}.roll.w"),
+                       (f"robot.{m}.roll.tau_load", f"{n}.tau_load")]
+        self.fixed[f"{n}.w_ref"] = 0.0
+        self.rolls.append(n)
 
 
 def _declared_connections(asm: Assembly) -> None:

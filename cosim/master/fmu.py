@@ -227,7 +227,18 @@ class FMUComponent(Component):
         self.fixed_step_only = not md.coSimulation.canHandleVariableCommunicationStepSize
         self.batchable = all(v.type == "Real" for v in ins + outs)
         self._initial_deps = self._read_initial_dependencies(ins, outs)
+        self._instantiate(name, md, instance_name, debug_logging)
+        self._initialized = False
+        self._needs_reset = False       # set once initialized: a new setup must fmi2Reset first
+        self._start_ns = 0
+        self._failed = False
+        self._closed = False
+        self._states: list[c_void_p] = []
+        self._prebuild_calls(ins, outs)
 
+    def _instantiate(self, name: str, md: Any, instance_name: str | None, debug_logging: bool) -> None:
+        """The FMU unpacked into its own directory and instantiated, with this instance's
+        logger and allocator callbacks."""
         # FMU messages of this instance (the newest kept), shown when a call fails.
         self.log: deque[tuple[int, str, str]] = deque(maxlen=50)
         self._env = next(_ENV_IDS)
@@ -250,15 +261,10 @@ class FMUComponent(Component):
         except Exception as e:
             raise ComponentError(f"component '{name}': fmi2Instantiate failed: {e}{self._log_text()}",
                                  component=name) from e
-        self._initialized = False
-        self._needs_reset = False       # set once initialized: a new setup must fmi2Reset first
-        self._start_ns = 0
-        self._failed = False
-        self._closed = False
-        self._states: list[c_void_p] = []
 
-        # Prebuilt call arguments: the hot path converts nothing. They cover the Real
-        # ports; the others go through FMPy's typed calls (_set_inputs_typed, _get_outputs_typed).
+    def _prebuild_calls(self, ins: list, outs: list) -> None:
+        """Prebuilt call arguments: the hot path converts nothing. They cover the Real
+        ports; the others go through FMPy's typed calls (_set_inputs_typed, _get_outputs_typed)."""
         self._c = c_void_p(self.slave.component)
         real_in = [v for v in ins if v.type == "Real"]
         real_out = [v for v in outs if v.type == "Real"]

@@ -60,6 +60,27 @@ _NEVER = 2**62   # a time no run reaches (ns): when there is no host
 _add_reduce = np.add.reduce
 
 
+def _check_settings(step_ns: int, order: str, host: Any, host_period_ns: int | None,
+                    step_control: StepControl | None) -> None:
+    """The master's own settings (all problems at once)."""
+    problems = []
+    if not isinstance(step_ns, int) or isinstance(step_ns, bool) or step_ns <= 0:
+        problems.append(f"step_ns must be a positive integer number of nanoseconds, got {step_ns!r}")
+    if order not in ORDERS:
+        problems.append(f"unknown order '{order}'" + did_you_mean(order, ORDERS, "order"))
+    if host is not None and not callable(host):
+        problems.append("host must be callable as host(t_ns, outputs)")
+    if host_period_ns is not None:
+        if host is None:
+            problems.append("host_period_ns given without a host")
+        elif not isinstance(host_period_ns, int) or host_period_ns <= 0:
+            problems.append(f"host_period_ns must be a positive integer, got {host_period_ns!r}")
+        elif step_control is None and isinstance(step_ns, int) and step_ns > 0 and host_period_ns % step_ns:
+            problems.append(f"host_period_ns {host_period_ns} is not a multiple of step_ns {step_ns}")
+    if problems:
+        raise ConfigurationError(problems)
+
+
 def _noop(_values) -> None:
     pass
 
@@ -116,74 +137,24 @@ class Master:
             if host_inputs is not None or host_period_ns is not None:
                 raise ConfigurationError("give host_inputs/host_period_ns inside the HostController, not twice")
             host_inputs, host_period_ns, host = list(host.inputs), host.period_ns, host.function
-        problems = []
-        if not isinstance(step_ns, int) or isinstance(step_ns, bool) or step_ns <= 0:
-            problems.append(f"step_ns must be a positive integer number of nanoseconds, got {step_ns!r}")
-        if order not in ORDERS:
-            problems.append(f"unknown order '{order}'" + did_you_mean(order, ORDERS, "order"))
-        if host is not None and not callable(host):
-            problems.append("host must be callable as host(t_ns, outputs)")
-        if host_period_ns is not None:
-            if host is None:
-                problems.append("host_period_ns given without a host")
-            elif not isinstance(host_period_ns, int) or host_period_ns <= 0:
-                problems.append(f"host_period_ns must be a positive integer, got {host_period_ns!r}")
-            elif step_control is None and isinstance(step_ns, int) and step_ns > 0 and host_period_ns % step_ns:
-                problems.append(f"host_period_ns {host_period_ns} is not a multiple of step_ns {step_ns}")
-        if problems:
-            raise ConfigurationError(problems)
-
+        _check_settings(step_ns, order, host, host_period_ns, step_control)
         self.wiring = Wiring(components, connections, fixed_inputs, host_inputs)
         self.components = self.wiring.components
         self.step_ns = step_ns
         self.order = order
         self._jacobi = order == "jacobi"
         self.check_finite = check_finite
-        names = [c.name for c in self.components]
-        if gauss_seidel_order is not None:
-            if order != "gauss-seidel":
-                raise ConfigurationError("gauss_seidel_order given but order is not 'gauss-seidel'")
-            gs = list(gauss_seidel_order)
-            bad = [n for n in gs if n not in names]
-            if bad or sorted(gs) != sorted(names):
-                missing = [n for n in names if n not in gs]
-                raise ConfigurationError(
-                    [f"gauss_seidel_order: unknown component '{n}'" + did_you_mean(n, names, "component") for n in bad]
-                    + ([f"gauss_seidel_order must list every component once; missing {missing}"]
-                       if missing or not bad else []))
-            self._sequence = [names.index(n) for n in gs]
-        else:
-            self._sequence = list(range(len(self.components)))
-
+        self._sequence = self._stepping_sequence(order, gauss_seidel_order)
         self.step_control = step_control
         self._fixed_step = [c.name for c in self.components if c.fixed_step_only]
         if step_control is not None:
-            no_rollback = [c.name for c in self.components if not c.can_rollback]
-            if no_rollback:
-                raise ConfigurationError(f"step control needs get/set state, which {', '.join(no_rollback)} cannot do")
-            if self._fixed_step:
-                raise ConfigurationError(f"step control varies the communication step, which "
-                                         f"{', '.join(self._fixed_step)}"
-                                         " cannot take (canHandleVariableCommunicationStepSize=\"false\"): run without "
-                                         "step control")
-            step_control.validate(self.wiring.output_index, step_ns)
-
+            self._check_step_control(step_control)
         self._host = host
         self._host_period = host_period_ns
         self._host_declared = host_inputs is not None
         self._host_slots = {n: self.wiring.slot_index[n] for n in self.wiring.host_inputs}
         self._host_slot_array = np.array([self._host_slots[n] for n in self.wiring.host_inputs], dtype=np.intp)
-
-        w = self.wiring
-        self._signals = w.initial_signals.copy()
-        self._U = np.zeros(w.n_inputs)
-        self._y_all = self._signals[:w.n_outputs]
-        self._u_views = [self._U[sl] for sl in w.in_slices]
-        self._y_views = [self._signals[sl] for sl in w.out_slices]
-        self._src_all = w.source_index
-        self._src = [np.ascontiguousarray(w.source_index[sl]) for sl in w.in_slices]
-        self._own_slots = np.arange(w.n_outputs, w.n_outputs + w.n_inputs, dtype=np.intp)
-        self.outputs = SignalView(self._signals, self.components, w.out_slices, w.output_index)
+        self._lay_out_buffers()
         # The hot loop walks these entries: bound methods and buffers, nothing looked up.
         self._plan = [PlanEntry(i, self.components[i].set_inputs, self.components[i].step,
                                 self.components[i].get_outputs, self._u_views[i], self._y_views[i], self._src[i])
@@ -202,6 +173,48 @@ class Master:
         self._saved_signals = np.empty_like(self._signals)
         self.steps = self.rejected_steps = self.component_steps = 0
         self._rec_y = self._rec_u = np.empty(0, dtype=np.intp)   # the recorded outputs and inputs
+
+    def _stepping_sequence(self, order: str, gauss_seidel_order: Sequence[str] | None) -> list[int]:
+        """The components' indices in the order they step (gauss_seidel_order by name)."""
+        names = [c.name for c in self.components]
+        if gauss_seidel_order is None:
+            return list(range(len(self.components)))
+        if order != "gauss-seidel":
+            raise ConfigurationError("gauss_seidel_order given but order is not 'gauss-seidel'")
+        gs = list(gauss_seidel_order)
+        bad = [n for n in gs if n not in names]
+        if bad or sorted(gs) != sorted(names):
+            missing = [n for n in names if n not in gs]
+            raise ConfigurationError(
+                [f"gauss_seidel_order: unknown component '{n}'" + did_you_mean(n, names, "component") for n in bad]
+                + ([f"gauss_seidel_order must list every component once; missing {missing}"]
+                   if missing or not bad else []))
+        return [names.index(n) for n in gs]
+
+    def _check_step_control(self, step_control: StepControl) -> None:
+        no_rollback = [c.name for c in self.components if not c.can_rollback]
+        if no_rollback:
+            raise ConfigurationError(f"step control needs get/set state, which {', '.join(no_rollback)} cannot do")
+        if self._fixed_step:
+            raise ConfigurationError(f"step control varies the communication step, which "
+                                     f"{', '.join(self._fixed_step)}"
+                                     " cannot take (canHandleVariableCommunicationStepSize=\"false\"): run without "
+                                     "step control")
+        step_control.validate(self.wiring.output_index, self.step_ns)
+
+    def _lay_out_buffers(self) -> None:
+        """The signal vector (outputs, then the inputs' own slots), the input vector, and
+        each component's views of them."""
+        w = self.wiring
+        self._signals = w.initial_signals.copy()
+        self._U = np.zeros(w.n_inputs)
+        self._y_all = self._signals[:w.n_outputs]
+        self._u_views = [self._U[sl] for sl in w.in_slices]
+        self._y_views = [self._signals[sl] for sl in w.out_slices]
+        self._src_all = w.source_index
+        self._src = [np.ascontiguousarray(w.source_index[sl]) for sl in w.in_slices]
+        self._own_slots = np.arange(w.n_outputs, w.n_outputs + w.n_inputs, dtype=np.intp)
+        self.outputs = SignalView(self._signals, self.components, w.out_slices, w.output_index)
 
     # -- introspection ------------------------------------------------------------------
     @property
