@@ -25,6 +25,11 @@ def test_table_one_defaults():
     ({"submodules": 0}, "submodules must be an integer >= 1"),
     ({"hinge_limit": math.radians(95)}, "hinge_limit must be in (0, 90) deg"),
     ({"drive_radius": -0.01}, "drive_radius must be > 0"),
+    # a bool is not a number (True would read as 1)
+    ({"module_mass": True}, "module_mass must be a finite number > 0, got True"),
+    ({"submodules": True}, "submodules must be an integer >= 1, got True"),
+    ({"drives_per_module": True}, "drives_per_module must be an integer >= 1, got True"),
+    ({"drive_radius": True}, "drive_radius must be > 0"),
 ])
 def test_bad_robot_parameters(kw, needle):
     with pytest.raises(ParameterError) as exc:

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import replace
 from types import SimpleNamespace
 
@@ -86,6 +87,12 @@ def test_state_rollback_reproduces_the_same_bits():
 
 
 def test_bad_parameters_are_rejected_with_clear_messages():
+    for kw, needle in (({"contact_stiffness": True}, "contact_stiffness must be a finite number > 0, got True"),
+                       ({"joint_damping": False}, "joint_damping must be a finite number >= 0, got False"),
+                       ({"rigid_contacts": True}, "rigid_contacts must be an integer >= 1, got True"),
+                       ({"roll_inertia": math.inf}, "roll_inertia must be > 0")):
+        with pytest.raises(RobotParameterError, match=re.escape(needle)):
+            DynamicsParams(**kw)   # a bool is not a number (True would read as 1)
     with pytest.raises(RobotParameterError, match="J2 is negative"):
         Springs((0.3, -0.2, 0.2, 0.2), (0.0, -1.5, -1.5, 0.0))
     with pytest.raises(RobotParameterError, match="4 finite values"):

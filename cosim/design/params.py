@@ -7,6 +7,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from cosim.numbers import is_finite, is_whole
+
 from .errors import ParameterError, PostureError
 
 # Design-study defaults taken from the paper (Sections IV-VI).
@@ -46,17 +48,17 @@ class RobotParams:
                     "pipe_diameter", "drive_torque_max", "gravity")
         for name in positive:
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            if not (is_finite(value) and value > 0):
                 raise ParameterError(f"{name} must be a finite number > 0, got {value!r}")
-        if not (math.isfinite(self.link_mass) and self.link_mass >= 0):
+        if not (is_finite(self.link_mass) and self.link_mass >= 0):
             raise ParameterError(f"link_mass must be >= 0, got {self.link_mass!r}")
-        if self.drive_radius is not None and not (self.drive_radius > 0):
+        if self.drive_radius is not None and not (is_finite(self.drive_radius) and self.drive_radius > 0):
             raise ParameterError(
                 f"drive_radius must be > 0 (or unset for d/2), got {self.drive_radius!r}")
-        if not (isinstance(self.drives_per_module, int) and self.drives_per_module >= 1):
+        if not (is_whole(self.drives_per_module) and self.drives_per_module >= 1):
             raise ParameterError(
                 f"drives_per_module must be an integer >= 1, got {self.drives_per_module!r}")
-        if not (isinstance(self.submodules, int) and self.submodules >= 1):
+        if not (is_whole(self.submodules) and self.submodules >= 1):
             raise ParameterError(f"submodules must be an integer >= 1, got {self.submodules!r}")
         if not (0 < self.hinge_limit < math.pi / 2):
             raise ParameterError(

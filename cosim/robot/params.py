@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from cosim.design import RobotParams
+from cosim.numbers import is_finite, is_whole
 
 from .errors import RobotParameterError
 
@@ -107,7 +108,7 @@ class DynamicsParams:
                     "roll_speed_eps")
         for name in positive:
             v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            if not (is_finite(v) and v > 0):
                 raise RobotParameterError(f"{name} must be a finite number > 0, got {v!r}")
         nonneg = ("contact_damping", "bristle_damping", "joint_damping", "hinge_damping",
                   "hinge_stop_stiffness", "hinge_stop_damping",
@@ -116,14 +117,14 @@ class DynamicsParams:
                   "misalign_damping", "roll_damping", "rolling_resistance")
         for name in nonneg:
             v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+            if not (is_finite(v) and v >= 0):
                 raise RobotParameterError(f"{name} must be a finite number >= 0, got {v!r}")
-        if self.roll_inertia is not None and not (self.roll_inertia > 0):
+        if self.roll_inertia is not None and not (is_finite(self.roll_inertia) and self.roll_inertia > 0):
             raise RobotParameterError(
                 f"roll_inertia must be > 0 (or None for a solid cylinder), got {self.roll_inertia!r}")
         for name in ("substeps", "rigid_contacts", "submodule_contacts"):
             v = getattr(self, name)
-            if not (isinstance(v, int) and v >= 1):
+            if not (is_whole(v) and v >= 1):
                 raise RobotParameterError(f"{name} must be an integer >= 1, got {v!r}")
         g = np.asarray(self.gravity_direction, dtype=float)
         if g.shape != (2,) or not np.all(np.isfinite(g)) or abs(np.hypot(*g) - 1) > 1e-9:
