@@ -93,7 +93,6 @@ class GaitTable:
     stop_after_m: float | None = number(None, 0.0, 100.0, unit="m", help="stop once this distance is covered")
     roll_align_deg: float = number(0.0, -180.0, 180.0, unit="deg", help="roll target (0: hinge plane = bend plane)")
     roll_at_s: float | None = number(None, 0.0, 600.0, unit="s", help="time of the roll command")
-    fold_torque_Nm: float = number(0.3, 0.0, 1.0, unit="N.m", help="SEA torque that folds a module into a bend")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -168,6 +167,9 @@ ACTUATOR_TYPES = ("DriveMotor", "HingeSEA", "RollMotor")
 # Keys of earlier versions of the format, and what took their place.
 RENAMED = {("checks", "spring_torque_tolerance"): "contact_force_tolerance",
            ("expect", "spring_torques_match_design"): "contact_forces_match_design"}
+# Keys of earlier versions that no longer act, and why.
+REMOVED = {("gait", "fold_torque_Nm"): "the SEAs fold the modules in position mode (the gait's hinge angles, "
+                                       "HingeSEA K_p_pos); their gains are [actuators.HingeSEA] parameters"}
 
 
 @dataclass(frozen=True)
@@ -247,6 +249,8 @@ def parse(data: dict[str, Any], path: Path | None = None, name: str | None = Non
             if (section, key) in RENAMED:
                 raise ScenarioError(f"{where(key)}: this key is now '{RENAMED[section, key]}' (see docs/cosim.md, "
                                     "the checks)")
+            if (section, key) in REMOVED:
+                raise ScenarioError(f"{where(key)}: this key no longer exists: {REMOVED[section, key]}")
         if section == "can" and isinstance(given, dict):
             given = {k: v for k, v in given.items() if k not in ("fault", "sdo")}
         tables[section] = parse_table(cls, given, where, ScenarioError)

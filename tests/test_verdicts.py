@@ -157,6 +157,8 @@ def test_inputs_that_cannot_be_physical_are_refused() -> None:
              r"stiffness_Nm_per_deg: -0.01 is outside the allowed range \[0, inf\)")
     _refused(lambda d: d.update(expect={"spring_torques_match_design": True}),
              r"\[expect\] spring_torques_match_design: this key is now 'contact_forces_match_design'")
+    _refused(lambda d: d["gait"].update(fold_torque_Nm=0.3),
+             r"x.toml: \[gait\] fold_torque_Nm: this key no longer exists: the SEAs fold the modules in position mode")
     _refused(lambda d: d["robot"].update(start_s=0.3),
              r"x.toml: \[robot\] start_s = 0.3 m: the robot does not fit there: .*leaves its tail outside the pipe",
              build_it=True)
