@@ -312,26 +312,29 @@ class _Actuators:
             self._roll(m, roll)
 
     def _drive(self, m: str, side: str, parameters: dict[str, Any]) -> None:
-        n = f"drive_{m}{side[0].upper()}"
-        self.fmus.append(FMUComponent(n, _fmu("DriveMotor"), parameters))
+        n = self._add(f"drive_{m}{side[0].upper()}", "DriveMotor", parameters)
         self.conns += [(f"{n}.v_track", f"robot.{m}.{side}.v_track"), (f"robot.{m}.{side}.tau_load", f"{n}.tau_load")]
         self.drives.append(n)
 
     def _sea(self, m: str, h: str, parameters: dict[str, Any]) -> None:
-        n = f"sea_{m}{h}"
-        self.fmus.append(FMUComponent(n, _fmu("HingeSEA"), parameters))
+        n = self._add(f"sea_{m}{h}", "HingeSEA", parameters, held_input="tau_ref")
         self.conns += [(f"robot.{m}.{h}.q", f"{n}.q"), (f"robot.{m}.{h}.dq", f"{n}.dq"),
                        (f"{n}.tau_hinge", f"robot.{m}.{h}.tau_hinge")]
-        self.fixed[f"{n}.tau_ref"] = 0.0
         self.seas.append(n)
 
     def _roll(self, m: str, parameters: dict[str, Any]) -> None:
-        n = f"roll_{m}"
-        self.fmus.append(FMUComponent(n, _fmu("RollMotor"), parameters))
+        n = self._add(f"roll_{m}", "RollMotor", parameters, held_input="w_ref")
         self.conns += [(f"{n}.phi", f"robot.{m}.roll.phi"), (f"{n}.w", f"robot.{m}.roll.w"),
                        (f"robot.{m}.roll.tau_load", f"{n}.tau_load")]
-        self.fixed[f"{n}.w_ref"] = 0.0
         self.rolls.append(n)
+
+    def _add(self, name: str, kind: str, parameters: dict[str, Any], held_input: str | None = None) -> str:
+        """The FMU; an input the gait does not drive held at 0 (the SEA's torque setpoint,
+        unread in position mode; the roll's speed feedforward)."""
+        self.fmus.append(FMUComponent(name, _fmu(kind), parameters))
+        if held_input is not None:
+            self.fixed[f"{name}.{held_input}"] = 0.0
+        return name
 
 
 def _declared_connections(asm: Assembly) -> None:

@@ -60,6 +60,7 @@ class Range:
 
 
 ANY = Range()
+KINDS = ("number", "whole", "flag", "text", "choice", "numbers", "names", "strings", "entries")
 POSITIVE = Range(0.0, math.inf, lo_open=True)     # > 0
 
 
@@ -68,7 +69,7 @@ class Spec:
     """One key: its kind, default (REQUIRED: none, the key must be given; None: absent
     means 'not set', which the help says the meaning of), unit, range and help."""
 
-    kind: str                       # number | whole | flag | text | choice | numbers | names | strings | entries
+    kind: str                       # one of KINDS
     default: Any = REQUIRED
     range: Range = ANY
     choices: tuple[str, ...] = ()   # choice, names
@@ -76,6 +77,10 @@ class Spec:
     items: str = ""                 # numbers: what the entries are, e.g. "J1..J4"
     unit: str = ""                  # "" for a pure number
     help: str = ""
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise ValueError(f"Spec kind {self.kind!r}: one of {', '.join(KINDS)}")
 
     @property
     def required(self) -> bool:
@@ -107,13 +112,11 @@ class Spec:
         if self.kind in ("number", "whole"):
             what = "a whole number" if self.kind == "whole" else "a number"
             return what + (f" in {self.range}{self._unit()}" if self.range.bounded else "")
-        if self.kind == "numbers":
-            return f"a {self.type_name()}"
         if self.kind in ("choice", "names"):
             return ("one of " if self.kind == "choice" else "a list of names from ") + ", ".join(self.choices)
-        if self.kind in ("strings", "entries"):
-            return f"a {self.type_name()}"
-        return {"flag": "true or false", "text": "a string"}[self.kind]
+        if self.kind in ("flag", "text"):
+            return "true or false" if self.kind == "flag" else "a string"
+        return f"a {self.type_name()}"      # the lists
 
     def _unit(self) -> str:
         return f" {self.unit}" if self.unit else ""
