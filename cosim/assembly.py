@@ -212,7 +212,7 @@ def check_actuator_parameters(scn: Scenario) -> None:
 def build(scn: Scenario) -> Assembly:
     """Components, connections and the gait for one scenario."""
     mirror = wants_mirror(scn)
-    net = network_from_dict(mirrored_pipe(scn.pipe) if mirror else scn.pipe, source=str(scn.path or "pipe"))
+    net = network_from_dict(mirrored_pipe(scn.pipe) if mirror else scn.pipe, source=scn.pipe_source)
     s0 = scn.robot.start_s
     if s0 > net.total_length:
         raise ScenarioError(f"{scn.where('robot', 'start_s')} = {s0:g} m is beyond the pipe's end: allowed "

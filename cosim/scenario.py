@@ -204,6 +204,11 @@ class Scenario:
         return dataclasses.replace(self, **{section: dataclasses.replace(getattr(self, section), **checked)})
 
     @property
+    def pipe_source(self) -> str:
+        """How messages name the [pipe] table: 'file: pipe' (a segment: 'file: pipe.segment[i]')."""
+        return f"{self.path}: pipe" if self.path else "pipe"
+
+    @property
     def duration_s(self) -> float:
         return self.scenario.duration_s
 

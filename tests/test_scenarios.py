@@ -35,6 +35,17 @@ def test_out_of_range_and_wrong_type() -> None:
     assert "not one of rigid, foldable" in _bad(lambda d: d["robot"].update(modules="soft"))
 
 
+def test_a_pipe_error_names_the_file_and_the_segment() -> None:
+    from cosim.pipe import PipeSpecError
+
+    doc = copy.deepcopy(BASE)
+    doc["pipe"]["segment"][0]["lenght"] = doc["pipe"]["segment"][0].pop("length")
+    with pytest.raises(PipeSpecError) as info:
+        build(S.parse(doc, Path("x.toml")))
+    msg = "x.toml: pipe.segment[0] (straight): lenght: unknown key (did you mean 'length'?)"
+    assert str(info.value).startswith(msg)
+
+
 def test_unknown_section_missing_duration_and_pipe() -> None:
     assert "unknown section [gate] (did you mean 'gait'?)" in _bad(lambda d: d.update(gate={}))
     assert "duration_s is required" in _bad(lambda d: d["scenario"].pop("duration_s"))

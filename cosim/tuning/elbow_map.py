@@ -70,7 +70,7 @@ def elbow_case(scn: Any) -> ElbowCase:
     from cosim.pipe.segments import Elbow
     from cosim.pipe.spec import network_from_dict
 
-    net = network_from_dict(scn.pipe, source=str(scn.path or "pipe"))
+    net = network_from_dict(scn.pipe, source=scn.pipe_source)
     elbow = next((p for p in net if isinstance(p.segment, Elbow)), None)
     if elbow is None:
         raise StudyError("the elbow map needs a scenario with an elbow segment ([[pipe.segment]] type = \"elbow\")")

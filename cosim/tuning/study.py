@@ -549,7 +549,7 @@ def _check_overrides(where: str, refs: Sequence[ScenarioRef], overrides: Sequenc
     for ref in refs:
         try:
             scn = scenario_with(ref, overrides)
-            network_from_dict(scn.pipe, source=str(ref.path))
+            network_from_dict(scn.pipe, source=scn.pipe_source)
         except ValueError as exc:
             raise StudyError(f"{where}: [overrides] on scenario {ref.label}: {exc}") from None
 
