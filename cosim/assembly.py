@@ -5,6 +5,7 @@ in-process host controller (the gait) that the CAN network will later replace.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -135,10 +136,17 @@ def _fmu(kind: str) -> Path:
 
 def fmu_default(kind: str, name: str) -> float:
     """A parameter's default in an actuator FMU (its Modelica default)."""
+    path = _fmu(kind)
+    return _fmu_defaults(str(path), path.stat().st_mtime_ns, kind)[name]
+
+
+@functools.lru_cache(maxsize=16)
+def _fmu_defaults(path: str, _mtime_ns: int, kind: str) -> dict[str, float]:
+    """Every Real start value of an FMU, read once per build of the file (its mtime)."""
     from cosim.master.fmu import load_model_description
 
-    md = load_model_description(_fmu(kind), kind)
-    return float(next(v.start for v in md.modelVariables if v.name == name))
+    md = load_model_description(Path(path), kind)
+    return {v.name: float(v.start) for v in md.modelVariables if v.type == "Real" and v.start is not None}
 
 
 def mirrored_pipe(pipe: dict) -> dict:
