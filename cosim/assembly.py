@@ -15,6 +15,7 @@ import numpy as np
 
 from cosim.design import RobotParams, VerticalDesign, straight_posture, vertical_design
 from cosim.design.cache import disk_cached
+from cosim.design.folds import hinge_places, link_axial, straight_length, wall_following_folds
 from cosim.invariants import PipeInvariants
 from cosim.master import Component, FMUComponent, HostController, Port
 from cosim.pipe import Network, Straight, network_from_dict
@@ -170,16 +171,6 @@ def wants_mirror(scn: Scenario) -> bool:
         turns = [float(seg["angle_deg"]) for seg in scn.pipe.get("segment", []) if "angle_deg" in seg]
         return bool(turns) and turns[0] < 0
     return side == "right"
-
-
-def link_axial(p: RobotParams) -> float:
-    """Length of a link along a straight pipe (it spans the pipe in the zig-zag), m."""
-    return math.sqrt(max(p.link_length ** 2 - (p.pipe_diameter - p.module_diameter) ** 2, 0.0))
-
-
-def straight_length(p: RobotParams) -> float:
-    """Length of the robot along a straight pipe (its zig-zag posture), m."""
-    return 3 * p.module_length + 2 * link_axial(p)
 
 
 def check_travel(scn: Scenario, net: Network, params: RobotParams) -> None:
@@ -434,23 +425,19 @@ class Gait:
         self.s0: float | None = None
         self.stopped_at: float | None = None
         self.v_at_stop = 0.0
-        # Arc-length offset of every hinge behind M1's leading end, and its module's wall
-        # side (+1 left: M1, M3; -1 right: M2), in the straight zig-zag.
         lm, la = params.module_length, link_axial(params)
-        self.l_sub = lm / params.submodules
-        self.hinges = []
-        for h in seas:  # names sea_M<i>H<k>
-            i, k = int(h[5]) - 1, int(h[7])
-            self.hinges.append((i * (lm + la) + k * self.l_sub, 1 if i != 1 else -1, i))
-        self.half_gap = (params.pipe_diameter - params.module_diameter) / 2
+        self.params = params
+        # Arc length of every hinge behind M1's leading end in the straight zig-zag, and its
+        # module's wall side (+1 left: M1, M3; -1 right: M2), for the SEAs the run has.
+        offsets, sides = hinge_places(params)
+        self._modules = [int(h[5]) - 1 for h in seas]     # names sea_M<i>H<k>
+        chosen = [m * (params.submodules - 1) + int(h[7]) - 1 for m, h in zip(self._modules, seas)]
+        self._offsets, self._sides = offsets[chosen], sides[chosen]
         # Each module's centre behind M1's leading end and its wall, for the bend speeds.
         self._mod_offsets = np.array([i * (lm + la) + lm / 2 for i in range(3)])
         self._mod_sides = np.array([1.0, -1.0, 1.0])
         self._mod_half = lm / 2
         self.drive_module = [int(d[7]) - 1 for d in drives]   # names drive_M<i><L/R>
-        self._offsets = np.array([h[0] for h in self.hinges])
-        self._sides = np.array([h[1] for h in self.hinges], dtype=float)
-        self._modules = [h[2] for h in self.hinges]
 
     def command(self, t: float, s: float) -> float:
         """Track speed command at time t with the robot at arc length s."""
@@ -471,19 +458,9 @@ class Gait:
         return self.speed * min(1.0, (t - self.t_start) / self.ramp)
 
     def folds(self, s_lead: float) -> np.ndarray:
-        """In-plane hinge angles that follow the wall circles at the hinges (0 when straight).
-
-        The chain runs backwards along the pipe, so a left turn (curvature > 0) gives a
-        negative joint angle (distal minus proximal body angle)."""
-        s_h = s_lead - self._offsets
-        ends = np.clip(np.concatenate([s_h - self.l_sub / 2, s_h + self.l_sub / 2]), 0.0, self.net.total_length)
-        c = self.net.curvature(ends).reshape(2, -1).mean(axis=0)
-        out = np.zeros(len(s_h))
-        bent = np.abs(c) > 1e-9
-        if np.any(bent):
-            radius = 1.0 / np.abs(c[bent]) - np.sign(c[bent]) * self._sides[bent] * self.half_gap
-            out[bent] = -np.sign(c[bent]) * 2.0 * np.arcsin(np.minimum(1.0, self.l_sub / (2.0 * radius)))
-        return out
+        """In-plane hinge angles that follow the wall circles at the hinges (0 when straight)."""
+        return wall_following_folds(self.net.curvature, s_lead, self._offsets, self._sides, self.params,
+                                    self.net.total_length)
 
     def track_scale(self, s_lead: float) -> np.ndarray:
         """Track speed of each module over the crawl speed of the pipe's centre line.

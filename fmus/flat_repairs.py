@@ -7,10 +7,13 @@ reads the flat class.
 - A component declared with a short-class type ('input Torque tau "load"', with
   'type Torque = Real(unit="N.m")') loses its input/output prefix and its description:
   they are taken back from the declaration.
+- A user function keeps its full name ('P.Drives.f'), which the back end gives to its
+  CasADi Function, and CasADi refuses dots: the function is named with underscores.
 """
 from __future__ import annotations
 
 import copy
+import re
 from collections.abc import Iterator
 
 from pymoca import ast
@@ -26,7 +29,16 @@ def flatten(tree: ast.Tree, class_name: str) -> ast.Tree:
     for part in class_name.split("."):
         cls = cls.classes[part]
     restore_declarations(cls, flat_cls)
+    name_functions(flat)
     return flat
+
+
+def name_functions(flat: ast.Tree) -> None:
+    """Each function class of the flat tree named as CasADi allows (letters, digits and
+    single underscores); the tree still finds it under its full name."""
+    for c in flat.classes.values():
+        if c.type == "function":
+            c.name = re.sub(r"_+", "_", re.sub(r"\W", "_", c.name)).strip("_")
 
 
 def nodes(root: object) -> Iterator[object]:

@@ -6,6 +6,8 @@
 2. Analytic cases, run through the FMUs: DC motor no-load speed and stall torque, drive
    torque saturation, SEA static deflection = torque / stiffness, SEA natural frequency,
    current-loop first-order step.
+3. Each loop as its firmware is tested: driven into saturation and released, its sign and
+   its steady value afterwards (a P loop returns to its P value, a PI loop unwinds).
 """
 from __future__ import annotations
 
@@ -29,7 +31,7 @@ def run_cs(L: Loaded, t_end: float, dt: float, inputs=None, params=None, outputs
     outputs = outputs or L.names("output")
     s = L.slave()
     for name, val in (params or {}).items():
-        s.setReal([L.vr[name]], [val])
+        (s.setBoolean if isinstance(val, bool) else s.setReal)([L.vr[name]], [val])
     if max_step is not None:
         s.setReal([L.vr["solver_max_step"]], [max_step])
     s.setupExperiment(startTime=0.0)
@@ -174,3 +176,66 @@ def test_current_loop_step_settles_as_gains_predict(fmu) -> None:
     assert np.max(np.abs(r["i"] - (1.0 - np.exp(-w_cur * r["time"])))) < 1e-5
     t98 = r["time"][np.argmax(r["i"] >= 0.98)]
     assert t98 == pytest.approx(-math.log(0.02) / w_cur, abs=2e-5)
+
+
+# -- loops driven into saturation and released -------------------------------------------
+
+HELD = {"q": 0.0, "dq": 0.0, "tau_ref": 0.0}     # the hinge held, the SEA in position mode
+
+
+def test_p_position_loop_returns_to_its_p_value_after_saturation(fmu) -> None:
+    """HingeSEA's position loop (K_i_pos = 0, K_p_pos = 10 N m/rad), hinge held: 0.35 rad
+    asked for 1 s saturates it at its 1 N m limit; 0.02 rad then asks K_p e = 0.2 N m, and
+    with no integral gain nothing may have been integrated meanwhile."""
+    r = run_cs(fmu("HingeSEA"), 3.0, 1e-3, inputs={**HELD, "q_ref": step(1.0, 0.35, 0.02)},
+               params={"positionControl": True}, outputs=["tau_hinge"])
+    tau, t = r["tau_hinge"], r["time"]
+    assert np.all(tau[(t > 0.5) & (t < 1.0)] > 0.95)                 # at the limit
+    assert np.all(tau[t > 1.02] > 0)                                  # the right sign at once
+    assert tau[-1] == pytest.approx(10 * 0.02, rel=0.02)
+
+
+def test_pi_position_loop_unwinds_after_saturation(fmu) -> None:
+    """The same loop with an integral gain: saturated at once by the 0.35 rad step, its
+    integrator may only hold what it gathered unsaturated (nothing here), so with the error
+    back at zero the torque returns to zero; then a small error is integrated as a PI loop
+    must (K_i e t), unclamped below the limit."""
+    ki = 5.0
+    q_ref = lambda t: 0.35 if t < 1.0 else 0.0 if t < 2.0 else 0.01  # noqa: E731
+    r = run_cs(fmu("HingeSEA"), 2.5, 1e-3, inputs={**HELD, "q_ref": q_ref},
+               params={"positionControl": True, "K_i_pos": ki}, outputs=["tau_hinge"])
+    tau, t = r["tau_hinge"], r["time"]
+    assert np.all(tau[(t > 0.5) & (t < 1.0)] > 0.95)
+    assert np.max(np.abs(tau[(t > 1.3) & (t < 2.0)])) < 0.02           # unwound: 2 % of the limit
+    # 0.5 s after the 0.01 rad step: K_p e + K_i e t = 0.1 + 0.025 N m (the torque loop lags a little)
+    assert tau[-1] == pytest.approx(10 * 0.01 + ki * 0.01 * 0.5, rel=0.03)
+
+
+def test_pi_torque_loop_unwinds_to_its_setpoint(fmu) -> None:
+    """HingeSEA's PI torque loop, hinge held: 3 N m asked (three times the current limit)
+    for 1 s, then 0.3 N m: the spring torque settles on 0.3 N m, never on the wrong side."""
+    r = run_cs(fmu("HingeSEA"), 2.0, 1e-3, inputs={"q": 0.0, "dq": 0.0, "q_ref": 0.0,
+                                                    "tau_ref": step(1.0, 3.0, 0.3)},
+               outputs=["tau_spring", "i"])
+    tau, t = r["tau_spring"], r["time"]
+    assert np.max(np.abs(r["i"])) < 1.02                               # the 1 A limit held
+    assert np.all(tau[t > 1.0] > 0)
+    assert tau[-1] == pytest.approx(0.3, rel=1e-3)
+    assert np.max(np.abs(tau[t > 1.2] - 0.3)) < 0.02 * 0.3             # settled within 0.2 s
+
+
+def test_pi_velocity_loop_recovers_its_speed_after_a_stall(fmu) -> None:
+    """DriveMotor's PI velocity loop at 20 rad/s stalled by 1.5 N m (above its 1 N m limit)
+    for 0.5 s, then loaded with 0.3 N m. Its integrator stops at the current limit (with the
+    default T_t = K_p/K_i the stop lies where the unlimited output exceeds the limit by the
+    proportional part), so the drive never brakes after the release and is back within 2 %
+    of its speed 0.12 s later."""
+    r = run_cs(fmu("DriveMotor"), 1.5, 1e-3, inputs={"w_ref": 20.0, "tau_load": step(0.5, 1.5, 0.3)},
+               outputs=["w_out", "saturated", "tau_out", "velLoop.x", "velLoop.i_lim"])
+    w, t = r["w_out"], r["time"]
+    stalled = (t > 0.1) & (t < 0.5)
+    assert np.all(r["saturated"][stalled] > 0.99) and np.all(w[stalled] < 0)     # at the limit, pushed back
+    assert np.max(r["velLoop.x"]) <= r["velLoop.i_lim"][0] * (1 + 1e-9)
+    assert np.all(r["tau_out"][t > 0.5] > 0)
+    assert np.max(np.abs(w[t > 0.62] - 20.0)) < 0.02 * 20.0
+    assert w[-1] == pytest.approx(20.0, rel=1e-6)

@@ -1,11 +1,11 @@
 within COCrIP.Drives;
-block TorqueLoop "SEA torque loop on the measured spring torque: feedforward + PI + deflection-rate damping, current limit, anti-windup"
+block TorqueLoop "SEA torque loop on the measured spring torque: feedforward + PI + deflection-rate damping, current limit, clamping anti-windup"
   parameter Units.ElectricalTorqueConstant k_tau(min = 1e-60) = 1.0 "Output torque per ampere (k_t*ratio)";
   parameter Real K_p(unit="1", min = 1e-60) = 8 "Proportional gain on the spring-torque error";
   parameter Real K_i(unit="1/s", min = 0) = 150 "Integral gain on the spring-torque error";
   parameter Units.RotationalDampingConstant B(min = 0) = 0.5 "Damping on the spring deflection rate (damps the SEA resonance)";
   parameter Units.Current i_lim(min = 1e-60) = 1.0 "Current limit (= torque limit / k_tau)";
-  parameter Units.Time T_t(min = 1e-60) = 0.02 "Back-calculation time constant of the anti-windup";
+  parameter Units.Time T_t(min = 1e-60) = 0.02 "Time constant of the anti-windup's stop";
   input Units.Torque tau_ref "Spring torque setpoint";
   input Units.Torque tau_meas "Measured spring torque (deflection times stiffness)";
   input Units.AngularVelocity w_defl "Measured spring deflection rate";
@@ -19,5 +19,5 @@ equation
   tau_cmd = tau_ref + K_p*e + x - B*w_defl;
   i_unlim = tau_cmd/k_tau;
   i_ref = min(max(i_unlim, -i_lim), i_lim);
-  der(x) = K_i*e + k_tau*(i_ref - i_unlim)/T_t;
+  der(x) = clampedRate(K_i*e, k_tau*i_unlim, k_tau*i_ref, T_t);
 end TorqueLoop;

@@ -1,0 +1,50 @@
+"""What the host's gait commands from the robot's place in the pipe, as geometry: the fold
+angles that put each foldable module's submodules on the wall circle at its hinges, and
+where the hinges and modules sit behind M1's leading end. The co-simulation's gait
+(cosim.assembly.Gait) and the posture-solving passage (passage.py) both use these."""
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from .params import RobotParams
+
+
+def link_axial(p: RobotParams) -> float:
+    """Length of a link along a straight pipe (it spans the pipe in the zig-zag), m."""
+    return math.sqrt(max(p.link_length ** 2 - (p.pipe_diameter - p.module_diameter) ** 2, 0.0))
+
+
+def straight_length(p: RobotParams) -> float:
+    """Length of the robot along a straight pipe (its zig-zag posture), m."""
+    return 3 * p.module_length + 2 * link_axial(p)
+
+
+def hinge_places(p: RobotParams) -> tuple[np.ndarray, np.ndarray]:
+    """Arc length of every fold hinge behind M1's leading end in the straight zig-zag (m),
+    and its module's wall side (+1: left, M1 and M3; -1: right, M2), in chain order."""
+    lm, la, n = p.module_length, link_axial(p), p.submodules
+    offsets = [i * (lm + la) + k * lm / n for i in range(3) for k in range(1, n)]
+    sides = [1.0 if i != 1 else -1.0 for i in range(3) for _ in range(1, n)]
+    return np.array(offsets), np.array(sides)
+
+
+def wall_following_folds(curvature: Callable[[np.ndarray], np.ndarray], s_lead: float, offsets: np.ndarray,
+                         sides: np.ndarray, p: RobotParams, total_length: float) -> np.ndarray:
+    """In-plane fold angles that put the submodules' centres on the wall circle at each
+    hinge (paper: R_cin / R_cout), 0 in straight pipe. The curvature is averaged over the
+    hinge's two half-submodules. The chain runs backwards along the pipe, so a left turn
+    (curvature > 0) gives a negative joint angle (distal minus proximal body angle)."""
+    l_sub = p.module_length / p.submodules
+    half_gap = (p.pipe_diameter - p.module_diameter) / 2
+    s_h = s_lead - offsets
+    ends = np.clip(np.concatenate([s_h - l_sub / 2, s_h + l_sub / 2]), 0.0, total_length)
+    c = np.asarray(curvature(ends)).reshape(2, -1).mean(axis=0)
+    out = np.zeros(len(s_h))
+    bent = np.abs(c) > 1e-9
+    if np.any(bent):
+        radius = 1.0 / np.abs(c[bent]) - np.sign(c[bent]) * sides[bent] * half_gap
+        out[bent] = -np.sign(c[bent]) * 2.0 * np.arcsin(np.minimum(1.0, l_sub / (2.0 * radius)))
+    return out
