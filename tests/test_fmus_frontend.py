@@ -1,7 +1,8 @@
 """What the compiler puts back of pymoca 0.12's flattening (fmus.flat_repairs), checked
 on the FMU a user gets: SI types declared as short classes keep the causality and the
-description of their components, package constants may appear in expressions, and a
-parameter bound to constants only stays a settable parameter."""
+description of their components, package constants may appear in expressions, a
+parameter bound to constants only stays a settable parameter, and a function of a package
+(a name with dots, which CasADi refuses) can be called."""
 from __future__ import annotations
 
 import math
@@ -29,6 +30,21 @@ package P
   equation
     J*der(w) = tau - J*w/w_max*k/k;
   end Rotor;
+  package Functions
+    function limited "u within +-u_max"
+      input Real u;
+      input Real u_max;
+      output Real y;
+    algorithm
+      y := if u > u_max or u < -u_max then u_max*u/abs(u) else u;
+    end limited;
+  end Functions;
+  model Limited "a function of the package on an input"
+    input Real u;
+    output Real y;
+  equation
+    y = Functions.limited(u, 2.0);
+  end Limited;
 end P;
 """
 
@@ -63,6 +79,13 @@ def test_the_repaired_fmu_simulates_the_analytic_response(rotor: Path) -> None:
     t = res["time"]
     expected = tau * w_max / 2.0e-3 * (1 - (math.e ** (-t / w_max)))
     assert res["w"] == pytest.approx(expected, rel=1e-6)
+
+
+def test_a_package_function_is_called(tmp_path: Path) -> None:
+    (tmp_path / "P.mo").write_text(SOURCE)
+    fmu = B.build(["P.Limited"], [tmp_path / "P.mo"], tmp_path / "build")[0].fmu
+    got = [simulate_fmu(str(fmu), stop_time=0.1, input=_constant("u", u))["y"][-1] for u in (3.0, 0.5, -3.0)]
+    assert got == [2.0, 0.5, -2.0]
 
 
 def _constant(name: str, value: float):
