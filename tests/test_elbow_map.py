@@ -10,7 +10,7 @@ from cosim import scenario as S
 from cosim.__main__ import main
 from cosim.assembly import build, straight_length
 from cosim.design import RobotParams
-from cosim.tuning.elbow_map import _elbow_direction, elbow_case, points
+from cosim.tuning.elbow_map import TIME_MARGIN, TRAVEL_MARGIN, _elbow_direction, at_speed, elbow_case, points
 from cosim.tuning.study import StudyError
 
 
@@ -47,6 +47,45 @@ def test_moment_ratio_scales_the_middle_springs_only():
         S.parse({**doc, "springs": {"moment_ratio": 0.0}}, path)
 
 
+def test_each_run_lasts_as_long_as_its_speed_needs():
+    scn = S.load("elbow90_v2h")
+    case = elbow_case(scn)
+    for v in (0.3, 0.0125):
+        s = at_speed(scn.replace("gait", speed_m_s=v), case)
+        assert s.gait.stop_after_m == pytest.approx(case.required + TRAVEL_MARGIN)
+        assert s.duration_s == pytest.approx(TIME_MARGIN * (case.required + TRAVEL_MARGIN) / v + 2 * s.gait.ramp_s
+                                             + s.gait.start_s)
+
+
+def test_agreement_is_the_creep_speeds_and_halving_it_is_counted():
+    base = {"status": "ok", "scenario": "x", "direction": "v2h-up", "required_m": 1.0, "springs.moment_ratio": 1.0,
+            "pipe.mu": 0.7}
+    rows, k = [], 0
+    # four elbows; at 0.3 m/s all pass, at the creep speed two stall, at half of it three
+    cases = [("pass", "pass", "pass", "pass"), ("pass", "stall", "stall", "stall"),
+             ("pass", "stall", "stall", "pass"), ("pass", "pass", "stall", "pass")]
+    for i, (fast, creep, half, qs) in enumerate(cases):
+        for v, dyn in ((0.3, fast), (0.0125, creep), (0.00625, half)):
+            rows.append({**base, "point": k, "Rc_m": 0.06 + 0.01 * i, "speed_m_s": v, "dynamic": dyn,
+                         "quasi_static": qs})
+            k += 1
+    doc = points(rows, study=type("St", (), {"params": []})())
+    assert doc["speeds_m_s"] == {"operating": 0.3, "creep": 0.0125, "creep_check": 0.00625}
+    assert doc["agreement"] == 0.75 and doc["valid_points"] == 4
+    assert doc["agreement_operating"] == 0.75
+    assert doc["creep_check"] == 0.75 and doc["creep_check_points"] == 4
+    assert all("speed_m_s" in p for p in doc["points"])
+
+
+def test_a_map_study_may_not_fix_what_the_speed_sets(tmp_path, capsys):
+    study = tmp_path / "fixed.toml"
+    study.write_text('[study]\nscenarios = ["elbow90_v2h"]\n[overrides]\n"scenario.duration_s" = 4.5\n'
+                     '[[param]]\npath = "pipe.mu"\nvalues = [0.7, 0.9]\n')
+    assert main(["elbow-map", "--study", str(study), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "scenario.duration_s" in err[0] and "crawl speed" in err[0]
+
+
 def test_agreement_counts_valid_points_only():
     row = {"status": "ok", "point": 0, "scenario": "x", "direction": "v2h-up", "required_m": 1.0,
            "Rc_m": 0.06, "pipe.mu": 0.7, "springs.moment_ratio": 1.0}
@@ -65,8 +104,6 @@ def test_small_map_runs_through_the_sweep(tmp_path, capsys):
 [study]
 scenarios = ["elbow90_v2h"]
 [overrides]
-"scenario.duration_s" = 4.5
-"gait.stop_after_m" = 0.95
 "can.enabled" = false
 [[param]]
 path = "pipe.mu"
@@ -114,20 +151,21 @@ def test_submodules_can_touch_along_a_contact_line():
 
 
 @pytest.mark.slow
-def test_a_contact_line_per_submodule_does_not_get_the_robot_through(tmp_path):
-    # The contact-line explanation of the elbow90_v2h stall, tested directly: with three
-    # contacts along every submodule the robot still stalls at mu 0.7 (and passes at 0.9).
+def test_a_contact_line_per_submodule_stalls_the_creeping_robot_as_one_contact_does(tmp_path):
+    """Whether a contact line explains the elbow90_v2h stall, tested directly at the creep
+    speed: with three contacts along every submodule the robot stalls at mu 0.9 as it does
+    with one (the creep-speed map), and the posture-solving passage with three contacts
+    stalls within 2 cm of where it does with one."""
     from cosim.tuning.elbow_map import elbow_runner
 
     path = S.SCENARIO_DIR / "elbow90_v2h.toml"
     doc = tomllib.loads(path.read_text())
-    out = {}
-    for mu in (0.7, 0.9):
-        d = {**doc, "robot": {**doc["robot"], "submodule_contacts": 3}, "can": {"enabled": False},
-             "pipe": {**doc["pipe"], "mu": mu}, "scenario": {**doc["scenario"], "duration_s": 4.5},
-             "gait": {**doc["gait"], "stop_after_m": 0.95}}
-        out[mu] = elbow_runner(S.parse(d, path), tmp_path / str(mu))["figures"]["dynamic"]
-    assert out == {0.7: "stall", 0.9: "pass"}
+    d = {**doc, "robot": {**doc["robot"], "submodule_contacts": 3}, "can": {"enabled": False},
+         "pipe": {**doc["pipe"], "mu": 0.9}, "gait": {**doc["gait"], "speed_m_s": 0.0125}}
+    line = elbow_runner(S.parse(d, path), tmp_path / "line")["figures"]
+    one = elbow_runner(S.parse({**d, "robot": doc["robot"], "gait": doc["gait"]}, path), tmp_path / "one")["figures"]
+    assert line["dynamic"] == "stall" and line["quasi_static"] == one["quasi_static"] == "stall"
+    assert line["qs_stall_s_m"] == pytest.approx(one["qs_stall_s_m"], abs=0.02)
 
 
 def test_a_study_without_an_elbow_is_refused_before_it_runs(tmp_path, capsys):

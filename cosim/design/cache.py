@@ -24,7 +24,7 @@ from typing import Any, TypeVar
 
 F = TypeVar("F", bound=Callable[..., Any])
 _DESIGN_DIR = Path(__file__).resolve().parent
-_LIBRARIES = ("numpy", "scipy")
+_LIBRARIES = ("numpy", "scipy", "casadi")
 
 
 def cache_dir() -> Path:

@@ -18,6 +18,7 @@ import numpy as np
 
 from cosim.command import check_output_file
 
+from .chain import HINGE_LOOP_STIFFNESS, HINGE_TORQUE_LIMIT
 from .config import ROBOT_KEYS, Settings, build_settings, read_toml
 from .errors import DesignError, InfeasibleError
 
@@ -257,7 +258,9 @@ def _run_bend(ns: argparse.Namespace) -> int:
 
 @_guard
 def _run_elbow(ns: argparse.Namespace) -> int:
+    from .chain import HingeLoop
     from .elbow import DIRECTIONS, elbow_passage
+    from .passage import elbow_free_passage
     from .vertical import vertical_design
     s = _settings(ns)
     _outputs(ns, "plot")
@@ -268,33 +271,56 @@ def _run_elbow(ns: argparse.Namespace) -> int:
     else:
         vd = vertical_design(s.robot, s.mu, preload=s.preload, sharing=ns.sharing)
         springs, label = (vd.stiffness, vd.preload), f"vertical design at mu = {s.mu:g} ({ns.sharing} sharing)"
+    hinge = HingeLoop(ns.hinge_stiffness, ns.hinge_torque_limit)
     directions = list(DIRECTIONS) if ns.direction == "all" else [ns.direction]
     passages = [elbow_passage(s.robot, s.mu, s.bend_radius, direction=d, side=ns.side, step=ns.step,
                               springs=springs, design=not ns.no_design) for d in directions]
+    given = (tuple(map(float, springs[0])), tuple(map(float, springs[1])))
+    free = [elbow_free_passage(s.robot, s.mu, s.bend_radius, given, direction=d, side=ns.side, step=ns.step,
+                               hinge=hinge) for d in directions]
     if ns.plot:
         from .plots import plot_elbow
         plot_elbow(passages, ns.plot)
     if ns.json:
-        _print_json({"case": "elbow passage", "springs": label, "passages": [p.to_dict() for p in passages]})
+        _print_json({"case": "elbow passage", "springs": label,
+                     "hinge_loop": {"stiffness_Nm_per_rad": hinge.stiffness, "torque_limit_Nm": hinge.torque_limit},
+                     "passages": [{**p.to_dict(), "posture_solving": f.to_dict()} for p, f in zip(passages, free)]})
         return 0
     print(f"Quasi-static passage of a 90 deg elbow: D = {s.robot.pipe_diameter:g} m, Rc = {s.bend_radius:g} m "
           f"(inner wall), mu = {s.mu:g}, M1/M3 on the {ns.side} wall, a position every {ns.step * 1000:g} mm")
     print(f"springs evaluated: {label}: k = " + ", ".join(f"{k * math.pi / 180:.5f}" for k in springs[0])
-          + " N m/deg, q0 = " + ", ".join(f"{math.degrees(q):.1f}" for q in springs[1]) + " deg\n")
-    rows = []
-    for p in passages:
-        need = cast(np.ndarray, p.mu_needed_springs)     # springs given
-        i = int(np.argmax(need))
-        k_star = ("-",) * 4 if p.passage is None else tuple(p.passage[0] * math.pi / 180)
-        rows.append([p.direction, "none" if not math.isfinite(need[i]) else float(need[i]),
-                     f"{p.s[i] - p.s[0]:.2f}", "pass" if p.passes() else "stall", *k_star])
-    print(_table(["elbow", "mu needed", "at travel [m]", "at the wall's mu",
-                  "k1*", "k2*", "k3*", "k4*"], rows))
-    print("(mu needed: the largest over the passage with the evaluated springs; travel of M1 from the first leg;\n"
-          " k*: one spring set holding at every position at mu [N m/deg], its relaxed angles in --json)")
+          + " N m/deg, q0 = " + ", ".join(f"{math.degrees(q):.1f}" for q in springs[1]) + " deg; fold hinges held "
+          f"by position loops of {hinge.stiffness:g} N m/rad up to {hinge.torque_limit:g} N m\n")
+    print(_table(["elbow", "model", "verdict", "mu needed", "at travel [m]", "off the walls there"],
+                 [row for p, f in zip(passages, free) for row in _elbow_rows(p, f)]))
+    print("(fixed posture, the paper's: every submodule on its wall, hinges at the wall fold; the smallest mu\n"
+          " holding each position, its largest over the passage. posture solving: posture and forces solved\n"
+          " together, contacts free to lift, the creeping robot passes where its tracks can carry it on with\n"
+          " the wall's friction; the mu it needs there, or where it stalls. Travel of M1's leading end)")
+    if not ns.no_design:
+        print("\n" + _table(["elbow", "k1*", "k2*", "k3*", "k4*"],
+                            [[p.direction, *(("-",) * 4 if p.passage is None else tuple(p.passage[0] * math.pi / 180))]
+                             for p in passages]))
+        print("(k*: one spring set holding the fixed posture at every position at mu [N m/deg], its relaxed angles "
+              "in --json)")
     if ns.plot:
         print(f"\nplot written to {ns.plot}")
     return 0
+
+
+def _elbow_rows(p: Any, f: Any) -> list[list[object]]:
+    """The two models' rows of one elbow (fixed posture, posture solving)."""
+    need = cast(np.ndarray, p.mu_needed_springs)     # springs given
+    i = int(np.argmax(need))
+    fixed = [p.direction, "fixed posture", "pass" if p.passes() else "stall",
+             "none" if not math.isfinite(need[i]) else float(need[i]), f"{p.s[i] - p.s[0]:.2f}", "-"]
+    d = f.to_dict()
+    w = f.stall_index() if f.stall_index() is not None else f.worst_index()
+    solved = "-" if d["mu_needed"] is None else d["mu_needed"]
+    verdict = "pass" if d["passes"] else "stall"
+    needed = solved if d["passes"] or d["mu_needed"] is not None else f"> {f.mu:g}"
+    return [fixed, ["", "posture solving", verdict, needed, f"{f.s[w] - f.s[0]:.2f}",
+                    ", ".join(f.lifted(w)) or "none"]]
 
 
 # -- mu-lim ---------------------------------------------------------------------------
@@ -402,7 +428,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="evaluate these springs [N m/deg] (default: the vertical design at --mu)")
     e.add_argument("--sharing", choices=("optimal", "equal"), default="optimal",
                    help="traction split of that default vertical design")
-    e.add_argument("--no-design", action="store_true", help="skip the spring set for the whole passage")
+    e.add_argument("--no-design", action="store_true",
+                   help="skip the spring set holding the fixed posture at every position")
+    e.add_argument("--hinge-stiffness", type=float, default=HINGE_LOOP_STIFFNESS, metavar="K",
+                   help=f"fold hinges' position-loop stiffness [N m/rad] ({HINGE_LOOP_STIFFNESS:g}, HingeSEA's)")
+    e.add_argument("--hinge-torque-limit", type=float, default=HINGE_TORQUE_LIMIT, metavar="T",
+                   help=f"fold hinges' torque limit [N m] ({HINGE_TORQUE_LIMIT:g}, HingeSEA's)")
     e.add_argument("--plot", metavar="FILE.png", default=None, help="draw the friction need and moments")
     e.set_defaults(handler=_run_elbow)
 

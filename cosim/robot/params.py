@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from cosim.design import RobotParams
+from cosim.design.chain import CONTACT_STIFFNESS, HINGE_STOP_STIFFNESS
 from cosim.numbers import is_finite, is_whole
 
 from .errors import RobotParameterError
@@ -78,7 +79,7 @@ class DynamicsParams:
       gravity_direction   (0, -1): unit vector; magnitude is RobotParams.gravity.
     """
 
-    contact_stiffness: float = 5.0e4
+    contact_stiffness: float = CONTACT_STIFFNESS
     contact_damping: float = 40.0
     damping_depth: float = 2.0e-5
     bristle_stiffness: float = 2.0e4
@@ -91,7 +92,7 @@ class DynamicsParams:
     hinge_coupling_damping: float = 0.0
     misalign_stiffness: float = 50.0
     misalign_damping: float = 0.02
-    hinge_stop_stiffness: float = 200.0
+    hinge_stop_stiffness: float = HINGE_STOP_STIFFNESS
     hinge_stop_damping: float = 0.1
     roll_damping: float = 1.0e-4
     rolling_resistance: float = 5.0e-4

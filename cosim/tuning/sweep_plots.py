@@ -284,12 +284,20 @@ _OUTCOME_COLOR = {"pass": "tab:green", "stall": "tab:red", "invalid": "0.6"}
 
 def plot_elbow_map(doc: dict[str, Any], path: Path) -> Path:
     """The elbow map (cosim.tuning.elbow_map): one panel per direction and spring ratio,
-    Rc across, mu up; the large disc is the dynamic run, the small square inside it the
-    quasi-static passage, a black ring where the two disagree."""
+    Rc across, mu up; the large disc is the dynamic run at the creep speed, the small square
+    inside it the quasi-static passage, a black ring where the two disagree, and the small
+    triangle beside it the dynamic run at the operating speed."""
     pts = [p for p in doc["points"] if "error" not in p]
-    directions = sorted({p["direction"] for p in pts})
-    ratios = sorted({p["spring_ratio"] for p in pts})
-    if not pts:
+    v = doc.get("speeds_m_s") or {}
+    creep, operating = v.get("creep"), v.get("operating")
+
+    def at(speed: float | None) -> list[dict[str, Any]]:
+        return pts if speed is None else [p for p in pts if math.isclose(p["speed_m_s"], speed)]
+
+    main, fast = at(creep), (at(operating) if creep is not None else [])
+    directions = sorted({p["direction"] for p in main})
+    ratios = sorted({p["spring_ratio"] for p in main})
+    if not main:
         fig, ax = plt.subplots(figsize=(5, 2))
         ax.text(0.5, 0.5, "no run finished", ha="center", va="center")
         ax.axis("off")
@@ -297,32 +305,40 @@ def plot_elbow_map(doc: dict[str, Any], path: Path) -> Path:
         fig, axes = plt.subplots(len(directions), len(ratios),
                                  figsize=(3.2 * len(ratios) + 1, 3.0 * len(directions) + 1),
                                  squeeze=False, sharex=True, sharey=True)
+        rcs = sorted({p["Rc_m"] for p in main})
+        dx = 0.12 * (rcs[-1] - rcs[0]) / max(len(rcs) - 1, 1) if len(rcs) > 1 else 0.004
         for i, d in enumerate(directions):
             for j, r in enumerate(ratios):
                 ax = axes[i][j]
-                sel = [p for p in pts if p["direction"] == d and p["spring_ratio"] == r]
-                for p in sel:
+                for p in (q for q in main if q["direction"] == d and q["spring_ratio"] == r):
                     ax.scatter(p["Rc_m"], p["mu"], s=260, color=_OUTCOME_COLOR[p["dynamic"]],
                                edgecolors="k" if p["dynamic"] != p["quasi_static"] else "none", linewidths=2)
                     ax.scatter(p["Rc_m"], p["mu"], s=45, marker="s", color=_OUTCOME_COLOR[p["quasi_static"]],
                                edgecolors="w", linewidths=0.8)
+                for p in (q for q in fast if q["direction"] == d and q["spring_ratio"] == r):
+                    ax.scatter(p["Rc_m"] + dx, p["mu"], s=40, marker="^", color=_OUTCOME_COLOR[p["dynamic"]],
+                               edgecolors="k", linewidths=0.5)
                 ax.set_title(f"{d}, J2,3 : J1,4 x {r:g}", fontsize=9)
                 ax.grid(alpha=0.3)
                 if i == len(directions) - 1:
                     ax.set_xlabel("inner-wall radius Rc [m]")
                 if j == 0:
                     ax.set_ylabel("wall mu")
-        handles = [plt.Line2D([], [], ls="", marker="o", ms=12, color=c, label=f"dynamic {o}")
+        speed = "" if creep is None else f" at {creep:g} m/s"
+        handles = [plt.Line2D([], [], ls="", marker="o", ms=12, color=c, label=f"dynamic {o}{speed}")
                    for o, c in _OUTCOME_COLOR.items()]
         handles += [plt.Line2D([], [], ls="", marker="s", ms=6, color=_OUTCOME_COLOR[o], label=f"quasi-static {o}")
                     for o in ("pass", "stall")]
         handles.append(plt.Line2D([], [], ls="", marker="o", ms=12, mfc="none", mec="k", mew=2, label="disagree"))
-        fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
+        if fast:
+            handles.append(plt.Line2D([], [], ls="", marker="^", ms=6, color="0.6", mec="k", mew=0.5,
+                                      label=f"dynamic at {operating:g} m/s"))
+        fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=8, frameon=False)
         agree = doc.get("agreement")
-        fig.suptitle("Through a 90 deg elbow: dynamic co-simulation vs quasi-static passage"
-                     + ("" if agree is None else f" (agree on {agree:.0%} of {doc['valid_points']} points)"),
+        fig.suptitle("Through a 90 deg elbow: dynamic co-simulation" + speed + " vs posture-solving quasi-static "
+                     "passage" + ("" if agree is None else f" (agree on {agree:.0%} of {doc['valid_points']} points)"),
                      fontsize=10)
-        fig.tight_layout(rect=(0, 0.06, 1, 0.95))
+        fig.tight_layout(rect=(0, 0.1, 1, 0.95))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
     plt.close(fig)
