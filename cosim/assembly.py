@@ -15,7 +15,8 @@ import numpy as np
 
 from cosim.design import RobotParams, VerticalDesign, straight_posture, vertical_design
 from cosim.design.cache import disk_cached
-from cosim.design.folds import hinge_places, link_axial, straight_length, wall_following_folds
+from cosim.design.chain import HingeLoop
+from cosim.design.folds import hinge_places, straight_length, track_scales, wall_following_folds
 from cosim.invariants import PipeInvariants
 from cosim.master import Component, FMUComponent, HostController, Port
 from cosim.pipe import Network, Straight, network_from_dict
@@ -148,6 +149,13 @@ def _fmu_defaults(path: str, _mtime_ns: int, kind: str) -> dict[str, float]:
 
     md = load_model_description(Path(path), kind)
     return {v.name: float(v.start) for v in md.modelVariables if v.type == "Real" and v.start is not None}
+
+
+def hinge_loop(scn: Scenario) -> HingeLoop:
+    """The fold hinges' position loops the scenario's SEAs run, for the quasi-static model."""
+    sea = scn.actuators.get("HingeSEA", {})
+    return HingeLoop(stiffness=float(sea.get("K_p_pos", fmu_default("HingeSEA", "K_p_pos"))),
+                     torque_limit=float(sea.get("tau_max", fmu_default("HingeSEA", "tau_max"))))
 
 
 def mirrored_pipe(pipe: dict) -> dict:
@@ -425,7 +433,6 @@ class Gait:
         self.s0: float | None = None
         self.stopped_at: float | None = None
         self.v_at_stop = 0.0
-        lm, la = params.module_length, link_axial(params)
         self.params = params
         # Arc length of every hinge behind M1's leading end in the straight zig-zag, and its
         # module's wall side (+1 left: M1, M3; -1 right: M2), for the SEAs the run has.
@@ -433,10 +440,6 @@ class Gait:
         self._modules = [int(h[5]) - 1 for h in seas]     # names sea_M<i>H<k>
         chosen = [m * (params.submodules - 1) + int(h[7]) - 1 for m, h in zip(self._modules, seas)]
         self._offsets, self._sides = offsets[chosen], sides[chosen]
-        # Each module's centre behind M1's leading end and its wall, for the bend speeds.
-        self._mod_offsets = np.array([i * (lm + la) + lm / 2 for i in range(3)])
-        self._mod_sides = np.array([1.0, -1.0, 1.0])
-        self._mod_half = lm / 2
         self.drive_module = [int(d[7]) - 1 for d in drives]   # names drive_M<i><L/R>
 
     def command(self, t: float, s: float) -> float:
@@ -463,19 +466,9 @@ class Gait:
                                     self.net.total_length)
 
     def track_scale(self, s_lead: float) -> np.ndarray:
-        """Track speed of each module over the crawl speed of the pipe's centre line.
-
-        In a bend the robot turns about the bend's centre, so a track on the wall at
-        distance D/2 from the centre line must run at (1 -/+ kappa D/2) times the centre
-        line's speed (inner/outer wall) to roll without slipping, like the wheels of a
-        differential drive in a curve; 1 in straight pipe.
-        """
-        s_m = s_lead - self._mod_offsets
-        ends = np.clip(np.concatenate([s_m - self._mod_half, s_m, s_m + self._mod_half]),
-                       0.0, self.net.total_length)
-        kappa = self.net.curvature(ends).reshape(3, -1).mean(axis=0)
-        half_d = self.net.diameter(np.clip(s_m, 0.0, self.net.total_length)) / 2
-        return 1.0 - kappa * self._mod_sides * half_d
+        """Track speed of each module over the crawl speed of the pipe's centre line
+        (cosim.design.folds.track_scales)."""
+        return track_scales(self.net.curvature, self.net.diameter, s_lead, self.params, self.net.total_length)
 
     def __call__(self, t_ns: int, outputs) -> list[float]:
         t = t_ns * 1e-9

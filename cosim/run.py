@@ -11,10 +11,11 @@ from typing import Any
 import numpy as np
 
 from cosim import checks
-from cosim.assembly import DEFAULT_DESIGN_MU, Assembly, build, straight_length
+from cosim.assembly import DEFAULT_DESIGN_MU, Assembly, build, hinge_loop, straight_length
 from cosim.command import OutputError, check_output_dir
 from cosim.design.cache import disk_cached
-from cosim.design.vertical import friction_needed, module_forces, spring_moments
+from cosim.design.passage import free_passage, straight_crawl
+from cosim.design.vertical import friction_needed, module_forces
 from cosim.master import DiskFullError, InvariantViolation, Master, iter_results, read_results, results_info, write_json
 from cosim.master.results import disk_full
 from cosim.master.signals import deferred
@@ -162,36 +163,43 @@ def _module_forces(params, stiffness: tuple, preload: tuple, inclination: float,
     return module_forces(params, stiffness, preload, inclination=inclination, contacts=contacts, sharing="equal")
 
 
-def quasi_static(asm: Assembly, s_lead: np.ndarray, window: np.ndarray) -> dict[str, np.ndarray]:
-    """What the quasi-static model says of the robot's springs where window is set, per
-    sample: the straight-pipe posture of the pipe diameter and direction under the
-    robot's middle. (n, 4) 'spring_moments', (n, 3) module 'normal' and 'traction' and
-    (n, 6) 'drive_torque' (per drive, in asm.drive_names order) with equal traction
-    sharing; NaN outside the window and where there is no unique equilibrium ('why_not'
-    says so)."""
+def crawl_reference(asm: Assembly):
+    """reference(pipe, split) for cosim.checks.ContactForces: the free chain's steady crawl
+    (cosim.design.passage.straight_crawl) with the run's robot (its modules, contacts,
+    springs and hinge loops) in the pipe (D, direction, mu), with the run's traction split."""
+    rob = asm.scenario.robot
+    contacts = rob.rigid_contacts if rob.modules == "rigid" else rob.submodule_contacts
+    springs = (tuple(asm.springs.stiffness), tuple(asm.springs.preload))
+    hinge = hinge_loop(asm.scenario)
+
+    def reference(pipe: tuple[float, float, float], split: tuple[float, ...] | None):
+        D, direction, mu = pipe
+        return straight_crawl(dataclasses.replace(asm.params, pipe_diameter=D), springs, mu, direction,
+                              modules=rob.modules, contacts=contacts, hinge=hinge, split=split)
+    return reference
+
+
+def quasi_static(asm: Assembly, s_lead: np.ndarray, window: np.ndarray) -> dict[str, Any]:
+    """What the checks need of the quasi-static models where window is set, per sample:
+    (n, 3) 'pipe' under the robot's middle, (diameter, direction, mu) of the straight pipe
+    there (the contact forces' reference, crawl_reference, is solved there), and (n, 6)
+    'drive_torque' (per drive, in asm.drive_names order) of the rigid statics with equal
+    traction sharing. NaN outside the window and where a model has no answer."""
     n = len(s_lead)
-    out: dict[str, Any] = {"why_not": None, "spring_moments": np.full((n, 4), np.nan),
-                           "normal": np.full((n, 3), np.nan), "traction": np.full((n, 3), np.nan),
-                           "drive_torque": np.full((n, len(asm.drive_names)), np.nan)}
+    out: dict[str, Any] = {"pipe": np.full((n, 3), np.nan), "drive_torque": np.full((n, len(asm.drive_names)), np.nan)}
     if not np.any(window):
         return out
     mid = np.clip(s_lead - robot_span(asm.params) / 2, 0.0, asm.net.total_length)
-    key = np.column_stack([asm.net.diameter(mid), asm.net.direction_at(mid)]).round(9)
+    key = np.column_stack([asm.net.diameter(mid), asm.net.direction_at(mid), asm.net.mu(mid)]).round(9)
+    out["pipe"][window] = key[window]
     k, q0 = tuple(asm.springs.stiffness), tuple(asm.springs.preload)
     module_of_drive = [int(d[7]) - 1 for d in asm.drive_names]        # names drive_M<i><L/R>
-    for D, direction in np.unique(key[window], axis=0):
-        rows = window & np.all(key == (D, direction), axis=1)
+    for D, direction, _mu in np.unique(key[window], axis=0):
+        rows = window & np.all(key[:, :2] == (D, direction), axis=1)
         p = dataclasses.replace(asm.params, pipe_diameter=float(D))
-        out["spring_moments"][rows] = spring_moments(p, k, q0)
         f = _module_forces(p, k, q0, float(math.pi - direction), _design_contacts(asm))
         if f is not None and f.unique:
-            out["normal"][rows], out["traction"][rows] = f.normal, f.traction
             out["drive_torque"][rows] = [f.drive_torque[m] for m in module_of_drive]
-        else:
-            out["why_not"] = (f"in the {D * 1e3:g} mm pipe heading {math.degrees(direction):g} deg the straight "
-                              "posture has " + ("no equilibrium with these springs and equal traction sharing (a "
-                              "module's centre of pressure would lie beyond its contacts, or a drive beyond its "
-                              "limit)" if f is None else "no unique equilibrium"))
     return out
 
 
@@ -225,6 +233,81 @@ def quasi_static_slip(asm: Assembly) -> dict[str, Any] | None:
             "mu_needed_equal_sharing": finite["equal"], "mu_needed_optimal_sharing": finite["optimal"],
             "predicts_slip": bool(mu < need["equal"]),
             "note": "cosim.design.friction_needed for these springs at the start (straight pipe)"}
+
+
+def _route(net, s0: float, s1: float):
+    """The network's pieces as a cosim.design.path.PipePath, when from s0 to s1 it is
+    straights and elbows of one diameter (None otherwise: a reducer changes the chain's
+    length along the pipe, which no passage model here follows)."""
+    from cosim.design.path import Piece, PipePath
+    from cosim.pipe import Elbow, Straight
+
+    on = [ps for ps in net.placed if ps.s_end > s0 - 1e-12 and ps.s_start < s1 + 1e-12]
+    if not all(isinstance(ps.segment, (Straight, Elbow)) for ps in on) or \
+            len({round(ps.segment.diameter, 9) for ps in on}) != 1:
+        return None
+    pieces = tuple(Piece(ps.start, ps.direction_start, ps.length,
+                         ps.segment.angle / abs(ps.segment.angle) / ps.segment.bend_radius
+                         if isinstance(ps.segment, Elbow) else 0.0) for ps in net.placed)
+    return PipePath(pieces, float(on[0].segment.diameter))
+
+
+@functools.lru_cache(maxsize=32)
+@disk_cached
+def _passage(params, path, springs: tuple, mu: float, s0: float, s1: float, hinge, contacts: int):
+    return free_passage(params, path, (np.asarray(springs[0]), np.asarray(springs[1])), mu, s0, s1, hinge=hinge,
+                        submodule_contacts=contacts)
+
+
+def bend_scrub(asm: Assembly, travel: float) -> dict[str, Any] | None:
+    """What the posture-solving passage (cosim.design.passage) says of the run's route when
+    it bends: the slip its geometry and postures force on the tracks (the part of a bend's
+    slip that is kinematic, not lost grip) and whether, creeping, the robot gets through.
+    None on a straight route of one diameter (nothing forced), and for rigid modules (no
+    passage model); a route through a reducer is named as such, with nothing allowed."""
+    net, rob, s0 = asm.net, asm.scenario.robot, asm.s_start
+    s1 = min(s0 + travel, net.total_length)
+    bends = np.abs(net.curvature(np.linspace(max(s0 - straight_length(asm.params), 0.0), s1, 400))) > 1e-9
+    narrows = np.abs(net.diameter_slope(np.linspace(max(s0 - straight_length(asm.params), 0.0), s1, 400))) > 1e-9
+    if not (np.any(bends) or np.any(narrows)) or rob.modules != "foldable":
+        return None
+    path = _route(net, max(s0 - straight_length(asm.params), 0.0), s1)
+    if path is None:
+        return {"allowance_m": 0.0, "note": "the route passes a reducer, whose change of diameter changes the "
+                                            "chain's length along the pipe; no passage model here follows it, so "
+                                            "nothing is allowed for the slip it forces"}
+    mu = float(np.min(net.mu(np.linspace(s0 - straight_length(asm.params), s1, 200).clip(0.0, net.total_length))))
+    fp = _passage(asm.params, path, (tuple(asm.springs.stiffness), tuple(asm.springs.preload)), mu, float(s0),
+                  float(s1), hinge_loop(asm.scenario), rob.submodule_contacts)
+    forced = fp.scrub.sum(axis=0)
+    d = fp.to_dict()
+    return {"allowance_m": float(forced.sum()), "per_module_m": forced.tolist(), "mu": mu,
+            "passes_creeping": d["passes"], "stall_s_m": d["stall_s_m"], "stall_why": d["stall_why"],
+            "reached_s_m": float(fp.s[-1]),
+            "note": "cosim.design.passage.free_passage over the route at the lowest wall mu on it: the gross slip "
+                    "one track speed per module forces while the postures follow the bend, summed over the three "
+                    "tracks (any one may take it all: statics does not say which slides)"}
+
+
+def _slip_cause(slip: dict[str, Any]) -> str:
+    """Why the tracks slid more than allowed, from the quasi-static models beside the check."""
+    where = slip["tracks"][slip["track"]].get("where_s_m")
+    what = (f"track {slip['track']} slid {slip['value'] * 1e3:.0f} mm (allowed {slip['limit'] * 1e3:.1f} mm)"
+            + ("" if where is None else f", with M1's leading end at s = {where[0]:.3f} .. {where[1]:.3f} m"))
+    scrub, qs = slip.get("bend_scrub"), slip.get("quasi_static")
+    if scrub and scrub.get("passes_creeping") is False:
+        return (f"{what}: creeping, the robot would stall at s = {scrub['stall_s_m']:.3f} m of the bend "
+                f"({scrub['stall_why']})")
+    if scrub and scrub.get("allowance_m") == 0.0 and "reducer" in scrub.get("note", ""):
+        return f"{what}: {scrub['note']}"
+    if qs and qs.get("predicts_slip"):
+        need, best = qs["mu_needed_equal_sharing"], qs["mu_needed_optimal_sharing"]
+        held = ("no mu holds them with equal traction sharing" if need is None
+                else f"they hold the robot with equal traction sharing from mu = {need:.2f}")
+        return (f"{what}: the springs are short of friction where it starts: {held}"
+                + ("" if best is None else f" (with the best split from {best:.2f})") + f", the wall has "
+                f"{qs['pipe_mu']:g}")
+    return f"{what}: lost grip, beyond what the bend's geometry forces"
 
 
 def summarize(asm: Assembly, out: Path, wall_time_s: float, invalid: InvariantViolation | None = None
@@ -277,7 +360,7 @@ def run_checks(asm: Assembly, out: Path, names: list[str], stats: dict[str, Any]
     slip = checks.NoSlip(names, g.start_s)
     hinge = checks.HingeLimits(names, math.radians(c.hinge_limit_deg))
     weight_share = asm.params.total_mass * asm.params.gravity / 3
-    forces = checks.ContactForces(names, weight_share, c.contact_force_tolerance)
+    forces = checks.ContactForces(names, weight_share, c.contact_force_tolerance, crawl_reference(asm))
     speed = checks.VelocityTracking(c.velocity_tolerance_m_s)
     streams: list[Any] = [torque, slip, hinge, forces, speed] if checks_too else []
     faults = None
@@ -311,12 +394,16 @@ def run_checks(asm: Assembly, out: Path, names: list[str], stats: dict[str, Any]
         return {}, (first, last)
     wanted = math.copysign(g.stop_after_m, g.speed_m_s or 1.0) if g.stop_after_m is not None else commanded
     travel = max(abs(wanted), straight_length(asm.params))
+    scrub = bend_scrub(asm, abs(wanted)) if not g.descend else None
+    forced = 0.0 if scrub is None else scrub["allowance_m"]
     result = {
         "drive_torque_within_saturation": torque.result(),
-        "no_slip": {**slip.result(c.slip_tolerance * travel,
+        "no_slip": {**slip.result(c.slip_tolerance * travel + forced,
                                   f"[checks] slip_tolerance = {c.slip_tolerance:g} m/m x {travel:.4g} m "
-                                  "(the commanded travel, at least the robot's length)"),
-                    "quasi_static": quasi_static_slip(asm)},
+                                  "(the commanded travel, at least the robot's length)"
+                                  + ("" if scrub is None else f" + {forced * 1e3:.1f} mm the bend's geometry forces "
+                                     "(bend_scrub)")),
+                    "quasi_static": quasi_static_slip(asm), "bend_scrub": scrub},
         "hinge_within_limits": hinge.result(),
         "contact_forces_match_design": forces.result(),
         "velocity_tracking": speed.result(),
@@ -326,4 +413,28 @@ def run_checks(asm: Assembly, out: Path, names: list[str], stats: dict[str, Any]
         result["can_bus_within_design"] = checks.can_bus(stats, asm.can.period_ns / 1e9)
     if faults is not None:
         result.update(faults.results())
+    _causes(result)
     return result, (first, last)
+
+
+def _causes(result: dict[str, Any]) -> None:
+    """A physical cause on every failed check that has none of its own, from the others."""
+    slip = result["no_slip"]
+    if not slip["passed"]:
+        slip["cause"] = _slip_cause(slip)
+    slid = "" if slip["passed"] else f"; {slip['cause']}"
+    climb = result["climbs"]
+    if not climb["passed"]:
+        climb["cause"] = f"it travelled {climb['value']:.3f} m where {climb['limit']:.3f} m was needed{slid}"
+    speed = result["velocity_tracking"]
+    if not speed["passed"] and speed["value"] is not None:
+        speed["cause"] = (f"in steady crawling the robot moved up to {speed['value']:.3g} m/s off its tracks' speed"
+                          + (slid or ": the drives' loops did not hold it"))
+    bus = result.get("can_bus_within_design")
+    if bus is not None and not bus["passed"]:
+        bus["cause"] = ", ".join(why for bad, why in (
+            (bus["lost_frames"], f"{bus['lost_frames']} frames lost"),
+            (bus["bad_frames"], f"{bus['bad_frames']} frames refused as bad"),
+            (bus["value"] > bus["limit"], f"load {bus['value']:.0%} above {bus['limit']:.0%}"),
+            (bus["worst_cyclic_latency_s"] > bus["control_period_s"],
+             f"a cyclic frame {bus['worst_cyclic_latency_s'] * 1e3:.1f} ms late")) if bad)

@@ -245,11 +245,16 @@ def test_vertical_acrylic_contact_forces_match_the_quasi_static_model(shipped) -
     assert s["verdict"] == "as expected"
     c = s["checks"]["contact_forces_match_design"]
     assert c["passed"] and c["value"] <= c["limit"] == 0.15 and c["unit"] == "relative"
-    # the quasi-static traction with equal sharing is a third of the weight per module
     weight = RobotParams().total_mass * RobotParams().gravity
-    assert c["quasi_static_traction_N"] == pytest.approx([weight / 3] * 3)
-    assert sum(c["dynamic_traction_N"]) == pytest.approx(weight, rel=0.02)   # steady climb: traction = weight
-    assert max(c["relative_error_normal"]) < 0.05
+    assert sum(c["traction"]["dynamic_N"]) == pytest.approx(weight, rel=0.02)   # steady climb: traction = weight
+    # the statics of the same robot with the run's tractions: the same normals (a second
+    # computation of the same forces), and nothing to add to the run's tractions to hold it
+    assert max(c["relative_error_normal"]) < 1e-3
+    assert abs(c["traction"]["statics_added_use"]) < 1e-4
+    # the design's even use of friction moves the normals by a few per cent
+    assert c["dynamic_normal_N"] != pytest.approx(c["design_normal_N"], rel=0.01)
+    assert c["dynamic_normal_N"] == pytest.approx(c["design_normal_N"], rel=0.06)
+    assert 0 < c["friction_use"]["margin"] < 1 and c["friction_use"]["saturates"] is None
     torque = s["checks"]["drive_torque_within_saturation"]
     assert torque["passed"] and torque["value"] == 0.0 and 0.8 < torque["margin_fraction"] < 0.9
     assert all(r > 1 for r in torque["steady"]["ratio"])   # the drives' own losses come on top

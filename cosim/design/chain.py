@@ -49,6 +49,9 @@ HINGE_STOP_STIFFNESS = 200.0
 # compares with the FMU's): stiffness about the commanded fold, N m/rad, and torque limit.
 HINGE_LOOP_STIFFNESS = 10.0
 HINGE_TORQUE_LIMIT = 1.0
+# A contact carrying less than this is effectively off the wall (the model's own noise
+# floor, far below the newtons of clamping): its slip says nothing about its track's.
+LOADED_N = 0.05
 # Pseudo-transient continuation (ChainStatics.relax): mobility of M1's leading end (m/N) and
 # of the body angles (rad/(N m)), and the force that moving the station may take, N.
 RELAX_MOBILITY = (1e-4, 0.1)
@@ -193,7 +196,7 @@ class ChainStatics:
     """The equilibrium equations of a chain in a path, compiled once and solved per
     position (module docstring)."""
 
-    PARAMS = ("s", "mu", "k", "q0", "q_ref", "hinge_k", "hinge_limit", "traction_max")
+    PARAMS = ("s", "mu", "k", "q0", "q_ref", "hinge_k", "hinge_limit", "traction_max", "given", "split")
 
     def __init__(self, chain: Chain, path: PipePath, *, contact_stiffness: float = CONTACT_STIFFNESS,
                  smoothing: float = CONTACT_SMOOTHING, stop_stiffness: float = HINGE_STOP_STIFFNESS,
@@ -207,7 +210,8 @@ class ChainStatics:
         self.k_n, self.eps, self.k_stop = float(contact_stiffness), float(smoothing), float(stop_stiffness)
         self.gravity = chain.params.gravity * np.asarray(gravity_direction, dtype=float)
         nh = len(chain.hinges)
-        sizes = {"s": 1, "mu": 1, "k": 4, "q0": 4, "q_ref": nh, "hinge_k": 1, "hinge_limit": 1, "traction_max": 1}
+        sizes = {"s": 1, "mu": 1, "k": 4, "q0": 4, "q_ref": nh, "hinge_k": 1, "hinge_limit": 1, "traction_max": 1,
+                 "given": 1, "split": chain.nc}
         self._slices, k = {}, 0
         for name in self.PARAMS:
             self._slices[name] = slice(k, k + sizes[name])
@@ -258,14 +262,17 @@ class ChainStatics:
                 g_all.append(gap)
                 mods.append((int(ch.contact_module[c]), own, b, C, inward, t))
             st_all.append(st)
-        # the tracks: every own-wall contact pushes with use mu N, capped where a module's
-        # drives reach their torque limit; every opposite-wall one brakes with mu N
+        # the tracks: every own-wall contact pushes with use mu N (given = 1: on top of a given
+        # traction per contact), capped where a module's drives reach their torque limit;
+        # every opposite-wall one brakes with mu N
+        given, split = P["given"][0], P["split"]
+        pushed = [given * split[k // 2] + use * mu * N for k, N in enumerate(N_all)]
         scale = []
         for m in range(3):
-            asked = use * mu * sum(N for N, md in zip(N_all, mods) if md[0] == m and md[1])
+            asked = sum(f for f, md in zip(pushed, mods) if md[0] == m and md[1])
             scale.append(ca.fmin(1, P["traction_max"][0] / ca.fmax(ca.fabs(asked), 1e-12)))
-        for N, (m, own, b, C, inward, t) in zip(N_all, mods):
-            F = use * mu * N * scale[m] if own else -mu * N
+        for N, f_own, (m, own, b, C, inward, t) in zip(N_all, pushed, mods):
+            F = f_own * scale[m] if own else -mu * N
             f = (N * inward[0] + F * t[0], N * inward[1] + F * t[1])
             X = (C[0] - R * inward[0], C[1] - R * inward[1])      # on the ball, at the wall
             force_at(b, C, f)
@@ -299,13 +306,14 @@ class ChainStatics:
             ca.vertcat(*[joint_q[j] for j in ch.springs]), ca.vertcat(*scale)])
         self.linearized = ca.Function("chain_linearized", [x, par], [res, ca.jacobian(res, x)])
         self.lead_station = ca.Function("chain_lead_station", [x], [s_lead])
-        opts = {"abstol": 1e-10, "max_iter": 60, "error_on_fail": False}
+        # a Newton step into a non-finite region is a failed solve, reported by its residual
+        opts = {"abstol": 1e-10, "max_iter": 60, "error_on_fail": False, "show_eval_warnings": False}
         self._solver = ca.rootfinder("chain_statics", "newton", self.residual, opts)
         # IPOPT on the same square system: its line search and restoration phase reach roots
         # that Newton's full steps jump past (a contact letting go within a step)
         nlp = {"x": x, "p": par, "f": 0, "g": res}
         self._ipopt = ca.nlpsol("chain_statics_ipopt", "ipopt", nlp, {
-            "print_time": False, "error_on_fail": False,
+            "print_time": False, "error_on_fail": False, "show_eval_warnings": False,
             "ipopt": {"print_level": 0, "sb": "yes", "max_iter": 300, "tol": 1e-10, "constr_viol_tol": 1e-10}})
 
     # -- numeric -------------------------------------------------------------------------
@@ -353,10 +361,15 @@ class ChainStatics:
         return np.r_[p0, th + np.array(turn), q[ch.nq:]]
 
     def parameters(self, s: float, mu: float, springs: tuple[np.ndarray, np.ndarray], q_ref: np.ndarray,
-                   hinge: HingeLoop, traction_max: float) -> np.ndarray:
+                   hinge: HingeLoop, traction_max: float, split: np.ndarray | None = None) -> np.ndarray:
+        """The parameter vector; split: own-wall traction per contact (N) the tracks push with,
+        use then being the same share of every contact's friction on top of it (0 when the
+        split holds the robot as it is)."""
         out = np.zeros(self.np)
         values = {"s": s, "mu": mu, "k": springs[0], "q0": springs[1], "q_ref": q_ref,
-                  "hinge_k": hinge.stiffness, "hinge_limit": hinge.torque_limit, "traction_max": traction_max}
+                  "hinge_k": hinge.stiffness, "hinge_limit": hinge.torque_limit, "traction_max": traction_max,
+                  "given": 0.0 if split is None else 1.0,
+                  "split": np.zeros(self.chain.nc) if split is None else split}
         for name, sl in self._slices.items():
             out[sl] = np.ravel(np.asarray(values[name], dtype=float))
         return out

@@ -1,6 +1,7 @@
 """What the host's gait commands from the robot's place in the pipe, as geometry: the fold
-angles that put each foldable module's submodules on the wall circle at its hinges, and
-where the hinges and modules sit behind M1's leading end. The co-simulation's gait
+angles that put each foldable module's submodules on the wall circle at its hinges, each
+module's track speed in a bend, and where the hinges and modules sit behind M1's leading
+end. The co-simulation's gait
 (cosim.assembly.Gait) and the posture-solving passage (passage.py) both use these."""
 from __future__ import annotations
 
@@ -48,3 +49,27 @@ def wall_following_folds(curvature: Callable[[np.ndarray], np.ndarray], s_lead: 
         radius = 1.0 / np.abs(c[bent]) - np.sign(c[bent]) * sides[bent] * half_gap
         out[bent] = -np.sign(c[bent]) * 2.0 * np.arcsin(np.minimum(1.0, l_sub / (2.0 * radius)))
     return out
+
+
+def module_places(p: RobotParams) -> np.ndarray:
+    """Arc length of each module's centre behind M1's leading end in the straight zig-zag, m."""
+    return np.array([i * (p.module_length + link_axial(p)) + p.module_length / 2 for i in range(3)])
+
+
+MODULE_SIDES = np.array([1.0, -1.0, 1.0])      # each module's wall: left (M1, M3), right (M2)
+
+
+def track_scales(curvature: Callable[[np.ndarray], np.ndarray], diameter: Callable[[np.ndarray], np.ndarray],
+                 s_lead: float, p: RobotParams, total_length: float) -> np.ndarray:
+    """Track speed of each module over the crawl speed of the pipe's centre line.
+
+    In a bend the robot turns about the bend's centre, so a track on the wall at distance
+    D/2 from the centre line must run at (1 -/+ kappa D/2) times the centre line's speed
+    (inner/outer wall) to roll without slipping, like the wheels of a differential drive in
+    a curve; 1 in straight pipe. The curvature is averaged over the module's ends and centre."""
+    s_m = s_lead - module_places(p)
+    half = p.module_length / 2
+    ends = np.clip(np.concatenate([s_m - half, s_m, s_m + half]), 0.0, total_length)
+    kappa = np.asarray(curvature(ends)).reshape(3, -1).mean(axis=0)
+    half_d = np.asarray(diameter(np.clip(s_m, 0.0, total_length))) / 2
+    return 1.0 - kappa * MODULE_SIDES * half_d

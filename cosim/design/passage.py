@@ -11,18 +11,19 @@ cannot is where it stalls.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .cache import disk_cached
-from .chain import CONTACT_STIFFNESS, Chain, ChainStatics, HingeLoop, Solution
+from .chain import CONTACT_STIFFNESS, LOADED_N, Chain, ChainStatics, HingeLoop, Solution
 from .elbow import DIRECTIONS, LEG, SIDES
 from .errors import ParameterError
-from .folds import hinge_places, straight_length, wall_following_folds
+from .folds import hinge_places, straight_length, track_scales, wall_following_folds
 from .params import RobotParams, check_mu
-from .path import PipePath
+from .path import Piece, PipePath
 
 # A contact this far off its wall does not touch it (the clamping sinks it 0.1 mm).
 LIFTED_M = 1.0e-3
@@ -40,6 +41,7 @@ class FreePassage:
     mu: float
     s: np.ndarray                   # (n,)
     ok: np.ndarray                  # (n,) the equilibrium converged
+    q: np.ndarray                   # (n, nq) the chain's coordinates (chain.py)
     use: np.ndarray                 # (n,) fraction of the own-wall friction needed (nan: not solved)
     surplus: np.ndarray             # (n,) forward traction left at full friction, N
     normal: np.ndarray              # (n, nc, 2) N on the left / right wall
@@ -53,6 +55,7 @@ class FreePassage:
     contact_names: tuple[str, ...]
     s_to: float                     # the last position planned (s stops at a stall)
     messages: tuple[str, ...]       # (n,) why a position is unsolved or short of friction
+    scrub: np.ndarray               # (n, 3) slip each module's track is forced into on the way to s, m
 
     def passes(self) -> bool:
         """Every position solved, with the friction the motion needs at hand."""
@@ -93,9 +96,58 @@ class FreePassage:
                 "lifted": [self.lifted(i) for i in range(len(self.s))]}
 
 
+def forced_slip(statics: ChainStatics, s: np.ndarray, sols: list[Solution]) -> np.ndarray:
+    """(n, 3): the gross slip each module's track must make from one position to the next
+    (0 at the first; after a position not reached, nothing), with one track speed per module
+    (the gait's: folds.track_scales) while its loaded own-wall contacts move along the wall
+    as the passage's postures have them move (the body point at the wall: its centre along
+    the wall's tangent, and its rolling, d/2 times the body's turn).
+
+    A track slips when all its loaded contacts slide the same way, by the least of their
+    mismatches (as cosim.checks.NoSlip measures it). How fast the robot goes is not set by
+    kinematics: the robot's speed that forces the least slip over the three tracks is taken,
+    so this is what no speed avoids: the scrubbing the geometry and the postures force."""
+    ch, path, params = statics.chain, statics.path, statics.chain.params
+    out = np.zeros((len(s), 3))
+    R = params.module_diameter / 2
+    speeds = np.linspace(0.5, 2.0, 151)                 # robot speed over the crawl command
+    for i in range(1, len(s)):
+        a, b = sols[i - 1], sols[i]
+        if not (a.ok and b.ok and a.use <= 1 and b.use <= 1):
+            break
+        ca_, tha = _contact_points(ch, a.q)
+        cb, thb = _contact_points(ch, b.q)
+        tangent = np.array([np.asarray(statics.where(c)).ravel()[2:] for c in ca_])
+        moved = np.sum((cb - ca_) * tangent, axis=1) + np.where(ch.own_left, -R, R) * (thb - tha)
+        own = np.where(ch.own_left, a.normal[:, 0], a.normal[:, 1]) > LOADED_N
+        track = track_scales(path.curvature, lambda x: np.full(np.shape(x), path.diameter), float(s[i - 1]), params,
+                             path.total_length) * (s[i] - s[i - 1])
+        best = None
+        for v in speeds:
+            f = np.zeros(3)
+            for m in range(3):
+                miss = moved[own & (ch.contact_module == m)] - track[m] / v
+                if miss.size and (np.all(miss > 0) or np.all(miss < 0)):
+                    f[m] = np.min(np.abs(miss))
+            if best is None or f.sum() < best.sum():
+                best = f
+        out[i] = best
+    return out
+
+
+def _contact_points(ch: Chain, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Contact ball centres (nc, 2) and their bodies' angles (nc,)."""
+    th = q[2:ch.nq]
+    axes = np.c_[np.cos(th), np.sin(th)]
+    pts = np.vstack([q[:2], q[:2] + np.cumsum(ch.length[:-1, None] * axes[:-1], axis=0)])
+    b = ch.contact_body
+    return pts[b] + ch.contact_offset[:, None] * axes[b], th[b]
+
+
 def contact_names(chain: Chain) -> tuple[str, ...]:
+    """The contacts' names, as the co-simulation's robot names them (cosim.robot.bodies)."""
     n, k = chain.params.submodules, chain.submodule_contacts
-    return tuple(f"M{i + 1}.{j + 1}" + (f".c{c + 1}" if k > 1 else "")
+    return tuple(f"M{i + 1}" + (f".{j + 1}" if n > 1 else "") + (f".c{c + 1}" if k > 1 else "")
                  for i in range(3) for j in range(n) for c in range(k))
 
 
@@ -140,7 +192,8 @@ def free_passage(params: RobotParams, path: PipePath, springs: tuple[np.ndarray,
         if not (sol.ok and sol.use <= 1):
             break
         guess, last, last_folds, last_s = np.r_[sol.q, sol.use], p, folds, float(s)
-    return _collect(chain, mu, s_all[:len(sols)], sols, commands, float(s_all[-1]))
+    s_done = s_all[:len(sols)]
+    return _collect(chain, mu, s_done, sols, commands, float(s_all[-1]), forced_slip(statics, s_done, sols))
 
 
 def _continue(statics: ChainStatics, previous: np.ndarray, predicted: np.ndarray, p0: np.ndarray,
@@ -165,7 +218,7 @@ def _continue(statics: ChainStatics, previous: np.ndarray, predicted: np.ndarray
 
 
 def _collect(chain: Chain, mu: float, s: np.ndarray, sols: list[Solution], commands: list,
-             s_to: float) -> FreePassage:
+             s_to: float, scrub: np.ndarray) -> FreePassage:
     def stack(attr: str) -> np.ndarray:
         return np.array([getattr(x, attr) for x in sols])
 
@@ -173,12 +226,13 @@ def _collect(chain: Chain, mu: float, s: np.ndarray, sols: list[Solution], comma
     use = np.where(ok, stack("use"), np.nan)
     normal = stack("normal")
     own = normal[:, :, 0] * chain.own_left + normal[:, :, 1] * ~chain.own_left
-    return FreePassage(params=chain.params, mu=mu, s=s, ok=ok, use=use, surplus=(1 - use) * mu * own.sum(axis=1),
-                       normal=normal, gap=stack("gap"), hinge_angles=stack("hinge_angles"),
+    surplus = (1 - use) * mu * own.sum(axis=1)
+    return FreePassage(params=chain.params, mu=mu, s=s, ok=ok, q=stack("q"), use=use, surplus=surplus, normal=normal,
+                       gap=stack("gap"), hinge_angles=stack("hinge_angles"),
                        hinge_commands=np.array(commands), hinge_torques=stack("hinge_torques"),
                        residual=stack("residual"), contact_residual=stack("contact_residual"),
                        drive_limited=stack("drive_limited"), contact_names=contact_names(chain), s_to=s_to,
-                       messages=tuple(x.message for x in sols))
+                       messages=tuple(x.message for x in sols), scrub=scrub)
 
 
 def elbow_path(params: RobotParams, bend_radius: float, direction: str, side: str, leg: float = LEG) -> PipePath:
@@ -212,3 +266,49 @@ def elbow_free_passage(params: RobotParams, mu: float, bend_radius: float, sprin
     return free_passage(params, path, (np.asarray(springs[0]), np.asarray(springs[1])), mu, LEG - 0.02,
                         LEG + arc + straight_length(params) + 0.02, step=step, hinge=hinge,
                         submodule_contacts=submodule_contacts, contact_stiffness=contact_stiffness)
+
+
+@dataclass(frozen=True)
+class Crawl:
+    """The robot crawling steadily in straight pipe, posture and forces solved together."""
+
+    ok: bool
+    use: float                      # fraction of the own-wall friction the climb needs
+    module_normal: np.ndarray       # (3,) own-wall normal force of M1..M3, N
+    normal: np.ndarray              # (nc, 2) per contact, left / right wall, N
+    hinge_angles: np.ndarray        # (nh,) rad
+    lifted: tuple[str, ...]         # contacts off both walls
+    residual: float
+    message: str
+
+
+@disk_cached
+def straight_crawl(params: RobotParams, springs: tuple[tuple[float, ...], tuple[float, ...]], mu: float,
+                   heading: float, *, modules: str = "foldable", contacts: int = 1, hinge: HingeLoop | None = None,
+                   contact_stiffness: float = CONTACT_STIFFNESS, split: tuple[float, ...] | None = None) -> Crawl:
+    """Steady crawling in a straight pipe heading `heading` (rad from the horizontal, travel
+    direction): the free chain's statics with the robot's own build (foldable modules with
+    their hinge loops, or rigid ones with `contacts` contacts each). split: the tracks'
+    traction per own-wall contact (N, in contact order), to which the statics adds the same
+    share of every contact's friction that balances the robot (use; 0 when the split holds
+    it as it is): how velocity-controlled tracks split the traction is not fixed by
+    statics, and its moments about the hinges move the normals. The reference the
+    co-simulation's contact forces are compared with (cosim.checks)."""
+    mu = check_mu(mu)
+    p = params if modules == "foldable" else dataclasses.replace(params, submodules=1)
+    chain = Chain(p, contacts)
+    path = PipePath((Piece((0.0, 0.0), float(heading), 2.0),), p.pipe_diameter)
+    statics = ChainStatics(chain, path, contact_stiffness=contact_stiffness)
+    par = statics.parameters(1.0, mu, (np.asarray(springs[0]), np.asarray(springs[1])),
+                             np.zeros(len(chain.hinges)), hinge or HingeLoop(), p.traction_max,
+                             None if split is None else np.asarray(split, dtype=float))
+    start = np.r_[chain.straight_coordinates(path, 1.0), 0.0]
+    sol = statics.solve(start, par)
+    if not sol.ok:           # far from the wall-following start (a wide pipe): IPOPT's line search
+        sol = statics.solve_ipopt(start, par)
+    own = np.where(chain.own_left, sol.normal[:, 0], sol.normal[:, 1])
+    names = contact_names(chain)
+    module_normal = np.array([own[chain.contact_module == m].sum() for m in range(3)])
+    return Crawl(ok=sol.ok, use=sol.use, module_normal=module_normal, normal=sol.normal, hinge_angles=sol.hinge_angles,
+                 lifted=tuple(n for n, g in zip(names, sol.gap) if np.min(g) > LIFTED_M), residual=sol.residual,
+                 message=sol.message)

@@ -99,16 +99,6 @@ def elbow_case(scn: Any) -> ElbowCase:
                      diameter=D, mu=float(seg.mu), elbow_start=float(elbow.s_start))
 
 
-def hinge_loop(scn: Any) -> Any:
-    """The fold hinges' position loops the scenario's SEAs run (cosim.design.chain.HingeLoop)."""
-    from cosim.assembly import fmu_default
-    from cosim.design.chain import HingeLoop
-
-    sea = scn.actuators.get("HingeSEA", {})
-    return HingeLoop(stiffness=float(sea.get("K_p_pos", fmu_default("HingeSEA", "K_p_pos"))),
-                     torque_limit=float(sea.get("tau_max", fmu_default("HingeSEA", "tau_max"))))
-
-
 def quasi_static(case: ElbowCase, stiffness: tuple[float, ...], preload: tuple[float, ...], hinge: Any,
                  submodule_contacts: int = 1) -> dict[str, Any]:
     """The posture-solving passage of the case with these springs (N m/rad, rad) and hinge
@@ -170,6 +160,7 @@ def at_speed(scn: Any, case: ElbowCase) -> Any:
 def elbow_runner(scn: Any, out_dir: Path) -> dict[str, Any]:
     """The sweep runner: the co-simulation at the scenario's speed, then the quasi-static
     passage of its elbow; both outcomes in summary["figures"] (columns of the sweep's table)."""
+    from cosim.assembly import hinge_loop
     from cosim.tuning.sweep import cosimulate
 
     case = elbow_case(scn)

@@ -335,10 +335,12 @@ def plot_elbow_map(doc: dict[str, Any], path: Path) -> Path:
                                       label=f"dynamic at {operating:g} m/s"))
         fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=8, frameon=False)
         agree = doc.get("agreement")
-        fig.suptitle("Through a 90 deg elbow: dynamic co-simulation" + speed + " vs posture-solving quasi-static "
+        for ax in axes.ravel():
+            ax.margins(x=0.25, y=0.15)
+        fig.suptitle("Through a 90 deg elbow: dynamic co-simulation" + speed + "\nvs the posture-solving quasi-static "
                      "passage" + ("" if agree is None else f" (agree on {agree:.0%} of {doc['valid_points']} points)"),
                      fontsize=10)
-        fig.tight_layout(rect=(0, 0.1, 1, 0.95))
+        fig.tight_layout(rect=(0, 0.1, 1, 0.93))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
     plt.close(fig)
