@@ -83,3 +83,22 @@ def test_report_has_every_paper_number_and_is_deterministic():
     for heading in ("## 1. Vertical", "## 2. Circular pipe", "## 3. Friction limit",
                     "withheld"):
         assert heading in text
+
+
+@pytest.mark.slow
+def test_the_design_mu_nearest_the_printed_torques_is_a_least_squares_minimum():
+    """Minimum-torque springs hold down to their design mu: the design mu that reproduces
+    the paper's printed torques best is where the two designs compare (report section 1)."""
+    from cosim.design import paper
+    from cosim.design.report import FIT_STEP, _design_mu_dependence
+
+    fit = _design_mu_dependence(RobotParams(), 0.7)["fit"]
+    printed = np.array(paper.TORQUES_NM)
+
+    def misfit(mu: float) -> float:
+        return float(np.sum((np.abs(vertical_design(RobotParams(), mu).joint_torques) / printed - 1) ** 2))
+
+    best = fit["mu"]
+    assert misfit(best) < misfit(best - FIT_STEP) and misfit(best) < misfit(best + FIT_STEP)
+    at_walls = np.abs(vertical_design(RobotParams(), 0.7).joint_torques) / printed - 1
+    assert max(abs(d) for d in fit["deviation"]) / 100 < 0.5 * np.max(np.abs(at_walls))   # per cent

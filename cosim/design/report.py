@@ -27,6 +27,9 @@ from .vertical import VerticalDesign, vertical_design
 _PER_DEG = math.pi / 180
 TEMPLATE = "paper_reproduction.md.j2"
 DESIGN_MUS = (0.4, 0.5, 0.55, 0.6, 0.7, 0.8, 0.9, 1.0)
+# The design mu that reproduces the paper's printed torques best is looked for over this
+# range, to this step (the least-squares misfit has one minimum there).
+FIT_RANGE, FIT_STEP = (0.4, 0.7), 0.005
 
 
 # -- formatting (the template's filters) -----------------------------------------------
@@ -122,14 +125,24 @@ def _vertical(s: Settings, d: VerticalDesign, printed: FrictionLimit) -> dict[st
 
 def _design_mu_dependence(P: RobotParams, mu: float) -> dict[str, Any]:
     """Our vertical torques against the paper's over the design mu, which the paper never
-    states: how far they are from its printed values depends on it."""
-    rows, misfit = [], {}
+    states: how far they are from its printed values depends on it. 'fit': the design mu
+    (to FIT_STEP) whose torques come nearest the printed ones, least squares of the
+    relative deviations, and the deviations there."""
+    rows = []
     for m in DESIGN_MUS:
         tau = np.abs(vertical_design(P, m).joint_torques)
         rows.append({"mu": m, "this_report": m == mu, "tau": _listed(tau),
                      "deviation": [_deviation(t, p) for t, p in zip(tau, paper.TORQUES_NM)]})
-        misfit[m] = float(np.abs(tau - np.array(paper.TORQUES_NM)).sum())
-    return {"rows": rows, "closest": min(DESIGN_MUS, key=lambda m: misfit[m])}
+    printed = np.array(paper.TORQUES_NM)
+
+    def misfit(m: float) -> float:
+        return float(np.sum((np.abs(vertical_design(P, m).joint_torques) / printed - 1) ** 2))
+
+    grid = np.arange(FIT_RANGE[0], FIT_RANGE[1] + FIT_STEP / 2, FIT_STEP)
+    best = float(grid[int(np.argmin([misfit(float(m)) for m in grid]))])
+    tau = np.abs(vertical_design(P, best).joint_torques)
+    return {"rows": rows, "fit": {"mu": best, "tau": _listed(tau),
+                                  "deviation": [_deviation(t, p) for t, p in zip(tau, paper.TORQUES_NM)]}}
 
 
 def _bend(s: Settings) -> dict[str, Any]:
@@ -252,7 +265,7 @@ def report_values(s: Settings) -> dict[str, Any]:
     return {
         "P": P, "mu": s.mu, "mu_cap": s.mu_cap, "rc": s.bend_radius,
         "hinge_limit_deg": math.degrees(P.hinge_limit),
-        "hinges": P.submodules - 1, "mu_glossy": paper.MU_GLOSSY,
+        "hinges": P.submodules - 1,
         "vertical": _vertical(s, d, printed),
         "design_mu": _design_mu_dependence(P, s.mu),
         "bend": _bend(s),
