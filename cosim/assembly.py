@@ -15,7 +15,7 @@ import numpy as np
 
 from cosim.design import RobotParams, VerticalDesign, straight_posture, vertical_design
 from cosim.design.cache import disk_cached
-from cosim.design.chain import HingeLoop
+from cosim.design.chain import CONTACT_STIFFNESS, HingeLoop
 from cosim.design.folds import hinge_places, straight_length, track_scales, wall_following_folds
 from cosim.invariants import PipeInvariants
 from cosim.master import Component, FMUComponent, HostController, Port
@@ -151,6 +151,11 @@ def _fmu_defaults(path: str, _mtime_ns: int, kind: str) -> dict[str, float]:
     return {v.name: float(v.start) for v in md.modelVariables if v.type == "Real" and v.start is not None}
 
 
+def contact_stiffness(scn: Scenario) -> float:
+    """The wall contacts' stiffness the scenario's robot has, N/m."""
+    return CONTACT_STIFFNESS if scn.robot.contact_stiffness is None else float(scn.robot.contact_stiffness)
+
+
 def hinge_loop(scn: Scenario) -> HingeLoop:
     """The fold hinges' position loops the scenario's SEAs run, for the quasi-static model."""
     sea = scn.actuators.get("HingeSEA", {})
@@ -278,6 +283,7 @@ def _robot_in_pipe(scn: Scenario, net: Network, params: RobotParams, springs: Sp
     dyn_kw: dict[str, Any] = {"rigid_contacts": rob.rigid_contacts, "submodule_contacts": rob.submodule_contacts}
     if rob.joint_damping is not None:
         dyn_kw["joint_damping"] = rob.joint_damping
+    dyn_kw["contact_stiffness"] = contact_stiffness(scn)
     # The SEA's spring torque depends on the hinge angle directly; the robot holds it with
     # the SEA's slope inside the step (interface Jacobian), else the explicit 1 ms coupling
     # of a stiff spring to a light hinge is unstable.

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from cosim import checks
-from cosim.assembly import DEFAULT_DESIGN_MU, Assembly, build, hinge_loop, straight_length
+from cosim.assembly import DEFAULT_DESIGN_MU, Assembly, build, contact_stiffness, hinge_loop, straight_length
 from cosim.command import OutputError, check_output_dir
 from cosim.design.cache import disk_cached
 from cosim.design.passage import free_passage, straight_crawl
@@ -170,12 +170,13 @@ def crawl_reference(asm: Assembly):
     rob = asm.scenario.robot
     contacts = rob.rigid_contacts if rob.modules == "rigid" else rob.submodule_contacts
     springs = (tuple(asm.springs.stiffness), tuple(asm.springs.preload))
-    hinge = hinge_loop(asm.scenario)
+    hinge, stiffness = hinge_loop(asm.scenario), contact_stiffness(asm.scenario)
 
     def reference(pipe: tuple[float, float, float], split: tuple[float, ...] | None):
         D, direction, mu = pipe
         return straight_crawl(dataclasses.replace(asm.params, pipe_diameter=D), springs, mu, direction,
-                              modules=rob.modules, contacts=contacts, hinge=hinge, split=split)
+                              modules=rob.modules, contacts=contacts, hinge=hinge, split=split,
+                              contact_stiffness=stiffness)
     return reference
 
 
@@ -254,9 +255,9 @@ def _route(net, s0: float, s1: float):
 
 @functools.lru_cache(maxsize=32)
 @disk_cached
-def _passage(params, path, springs: tuple, mu: float, s0: float, s1: float, hinge, contacts: int):
+def _passage(params, path, springs: tuple, mu: float, s0: float, s1: float, hinge, contacts: int, stiffness: float):
     return free_passage(params, path, (np.asarray(springs[0]), np.asarray(springs[1])), mu, s0, s1, hinge=hinge,
-                        submodule_contacts=contacts)
+                        submodule_contacts=contacts, contact_stiffness=stiffness)
 
 
 def bend_scrub(asm: Assembly, travel: float) -> dict[str, Any] | None:
@@ -278,7 +279,7 @@ def bend_scrub(asm: Assembly, travel: float) -> dict[str, Any] | None:
                                             "nothing is allowed for the slip it forces"}
     mu = float(np.min(net.mu(np.linspace(s0 - straight_length(asm.params), s1, 200).clip(0.0, net.total_length))))
     fp = _passage(asm.params, path, (tuple(asm.springs.stiffness), tuple(asm.springs.preload)), mu, float(s0),
-                  float(s1), hinge_loop(asm.scenario), rob.submodule_contacts)
+                  float(s1), hinge_loop(asm.scenario), rob.submodule_contacts, contact_stiffness(asm.scenario))
     forced = fp.scrub.sum(axis=0)
     d = fp.to_dict()
     return {"allowance_m": float(forced.sum()), "per_module_m": forced.tolist(), "mu": mu,

@@ -47,6 +47,9 @@ class RobotTable:
     modules: str = choice("foldable", ("rigid", "foldable"), help="module build")
     start_s: float = number(0.3, 0.0, 1e3, unit="m", help="arc length of M1's leading end along the pipe")
     joint_damping: float | None = number(None, 0.0, 10.0, unit="N.m.s/rad", help="passive joint damping")
+    contact_stiffness: float | None = number(None, 1e3, 1e7, unit="N/m",
+                                             help="stiffness of the wall contacts, in the robot model and its "
+                                                  "quasi-static models (default 5e4: 5 N sinks a contact 0.1 mm)")
     zigzag_side: str = choice("left", ("left", "right", "inner"),
                               help="wall of M1 and M3 seen in the travel direction; 'inner': the inner wall of "
                                    "the first elbow (the paper's minimum-energy posture, reached by rolling the "

@@ -3,6 +3,7 @@ assembles into a valid co-simulation, and a short run is deterministic."""
 from __future__ import annotations
 
 import copy
+import math
 import tomllib
 from pathlib import Path
 
@@ -267,3 +268,23 @@ def test_the_scenario_format_document_is_generated_from_the_schema() -> None:
             row = next(line for line in block.splitlines() if line.startswith(f"| `{name}` |"))
             assert f"| {key.unit or '-'} |" in row, row
     assert "| `tau_max` |" in text and "| `delay_us` |" in text and "| `bend_radius` |" in text
+
+
+def test_contact_stiffness_reaches_the_robot_and_its_statics() -> None:
+    """[robot] contact_stiffness: the robot model's contacts, and the statics the contact
+    forces are checked against (a stiffer wall sinks the clamped contacts less)."""
+    from cosim.run import crawl_reference
+
+    doc = copy.deepcopy(BASE)
+    doc["robot"]["contact_stiffness"] = 5.0e5
+    stiff = build(S.parse(doc, Path("stiff.toml")))
+    assert stiff.robot.robot.dyn.contact_stiffness == 5.0e5
+    pipe = (0.075, math.pi / 2, 0.7)
+    soft = crawl_reference(build(S.parse(copy.deepcopy(BASE), Path("soft.toml"))))(pipe, None)
+    hard = crawl_reference(stiff)(pipe, None)
+    assert soft.ok and hard.ok
+    # the forces hardly move (the clamping is set by the springs), the contacts sink less
+    assert hard.module_normal == pytest.approx(soft.module_normal, rel=0.02)
+    doc["robot"]["contact_stiffness"] = 1.0
+    with pytest.raises(S.ScenarioError, match="contact_stiffness"):
+        S.parse(doc, Path("bad.toml"))

@@ -100,16 +100,18 @@ def elbow_case(scn: Any) -> ElbowCase:
 
 
 def quasi_static(case: ElbowCase, stiffness: tuple[float, ...], preload: tuple[float, ...], hinge: Any,
-                 submodule_contacts: int = 1) -> dict[str, Any]:
+                 submodule_contacts: int = 1, contact_stiffness: float | None = None) -> dict[str, Any]:
     """The posture-solving passage of the case with these springs (N m/rad, rad) and hinge
     loops, and where along the pipe (centre-line station) it stalls or needs the most friction."""
     from cosim.design import RobotParams
+    from cosim.design.chain import CONTACT_STIFFNESS
     from cosim.design.elbow import LEG
     from cosim.design.passage import elbow_free_passage
 
     params = dataclasses.replace(RobotParams(), pipe_diameter=case.diameter)
     fp = elbow_free_passage(params, case.mu, case.bend_radius, (stiffness, preload), direction=case.direction,
-                            side=case.side, step=QS_STEP, hinge=hinge, submodule_contacts=submodule_contacts)
+                            side=case.side, step=QS_STEP, hinge=hinge, submodule_contacts=submodule_contacts,
+                            contact_stiffness=contact_stiffness or CONTACT_STIFFNESS)
     d = fp.to_dict()
     station = case.elbow_start - LEG     # the passage's stations from its first leg's start
     return {"quasi_static": "pass" if fp.passes() else "stall",
@@ -160,7 +162,7 @@ def at_speed(scn: Any, case: ElbowCase) -> Any:
 def elbow_runner(scn: Any, out_dir: Path) -> dict[str, Any]:
     """The sweep runner: the co-simulation at the scenario's speed, then the quasi-static
     passage of its elbow; both outcomes in summary["figures"] (columns of the sweep's table)."""
-    from cosim.assembly import hinge_loop
+    from cosim.assembly import contact_stiffness, hinge_loop
     from cosim.tuning.sweep import cosimulate
 
     case = elbow_case(scn)
@@ -173,7 +175,7 @@ def elbow_runner(scn: Any, out_dir: Path) -> dict[str, Any]:
         dynamic = "pass" if summary["distance_m"] >= case.required else "stall"
     figures = {"dynamic": dynamic, "speed_m_s": scn.gait.speed_m_s, "direction": case.direction,
                "side": case.side, "Rc_m": case.bend_radius, "required_m": case.required,
-               **quasi_static(case, k, q0, hinge_loop(scn), scn.robot.submodule_contacts)}
+               **quasi_static(case, k, q0, hinge_loop(scn), scn.robot.submodule_contacts, contact_stiffness(scn))}
     where = figures["qs_stall_s_m"] if figures["qs_stall_s_m"] is not None else figures["qs_worst_s_m"]
     if summary["distance_m"] >= where - scn.robot.start_s:
         figures.update(dynamic_at(out_dir, where))
