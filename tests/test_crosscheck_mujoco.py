@@ -12,6 +12,7 @@ import pytest
 
 from cosim.crosscheck import cli
 from cosim.crosscheck import mujoco_check as mc
+from cosim.crosscheck import mujoco_model as mm
 from cosim.design import RobotParams, torque_from_stiffness
 
 # MuJoCo's contacts are compliant: under the design loads the wheels sink about 4 um, which
@@ -63,7 +64,7 @@ def test_arc_faces_follow_the_wall_circles():
     # Tangent faces touch their circle at the middle; their ends lie outside it by at most
     # R (1 / cos(half the face's angle) - 1).
     pipe = mc.PipeLayout(0.075, bottom=-0.5, bend_radius=0.06, exit_length=0.5)
-    half_angle = 0.5 / mc.ARC_FACES_PER_RAD
+    half_angle = 0.5 / mm.ARC_FACES_PER_RAD
     for a, b, n in pipe.wall_faces()[4:]:
         radius = [np.hypot(p[0] + 0.06, p[1]) for p in (a, b, (a + b) / 2)]
         wall = 0.06 if radius[2] < 0.1 else 0.135
@@ -116,7 +117,7 @@ def test_slides_well_below_the_design_mu(hold_design_mu):
 
 @pytest.fixture(scope="module")
 def elbow_runs() -> list[dict]:
-    return [mc.elbow_v2h(rc, mu) for rc, mu in mc.ELBOW_CASES]
+    return [mc.elbow("v2h-up", rc, mu) for rc, mu in mc.ELBOW_CASES]
 
 
 @pytest.mark.slow
@@ -179,3 +180,60 @@ def test_missing_engine_is_a_clear_error(monkeypatch):
     monkeypatch.setattr(builtins, "__import__", no_mujoco)
     with pytest.raises(mc.CrosscheckError, match="requirements.txt"):
         mc.require_mujoco()
+
+
+def test_fold_servos_are_torque_limited_as_the_seas():
+    from cosim.assembly import fmu_default
+
+    params = RobotParams()
+    design = mc.design_springs(params)
+    spec = mc.robot_spec(params, design.stiffness, design.preload, mu=0.7, lead_y=0.0, fold="servo")
+    sim = mc.RobotSim(spec, mc.PipeLayout(params.pipe_diameter, bottom=-1.0, top=0.1))
+    tau = fmu_default("HingeSEA", "tau_max")
+    assert len(sim.fold_act) == 6
+    for a in sim.fold_act:
+        assert sim.model.actuator_forcelimited[a] and list(sim.model.actuator_forcerange[a]) == [-tau, tau]
+        assert sim.model.actuator_gainprm[a][0] == fmu_default("HingeSEA", "K_p_pos")
+
+
+def test_the_h2v_elbow_turns_gravity_not_the_pipe():
+    params = RobotParams()
+    design = mc.design_springs(params)
+    for g in mc.ELBOW_GRAVITY.values():
+        spec = mc.robot_spec(params, design.stiffness, design.preload, mu=0.7, lead_y=0.0, gravity=g)
+        sim = mc.RobotSim(spec, mc.PipeLayout(params.pipe_diameter, bottom=-1.0, bend_radius=0.06, exit_length=0.5))
+        assert list(sim.model.opt.gravity) == pytest.approx([params.gravity * g[0], params.gravity * g[1], 0.0])
+    # h2v: the first leg (+y) lies level, the exit leg (-x) rises
+    assert mc.ELBOW_GRAVITY["h2v-up"] == (1.0, 0.0)
+
+
+def test_the_referee_asks_the_quick_maps_questions():
+    cases, creep = mc.map_grid()
+    assert creep == 0.0125 and len(cases) == 16
+    assert {c[0] for c in cases} == {"v2h-up", "h2v-up"} and {c[1] for c in cases} == {0.06, 0.09}
+    assert {c[2] for c in cases} == {1.0, 1.5} and {c[3] for c in cases} == {0.7, 0.9}
+    k, _ = mc.map_springs(1.5)
+    base, _ = mc.map_springs(1.0)
+    assert k[0] == base[0] and k[1] == pytest.approx(1.5 * base[1]) and k[3] == base[3]
+
+
+@pytest.mark.slow
+def test_a_sharp_elbow_stalls_the_creeping_robot_in_mujoco_too():
+    """v2h, Rc 0.06 m, the design's springs, mu 0.7, at the map's creep speed: MuJoCo, the
+    posture-solving passage and the co-simulation (given as the map's point) all stall."""
+    point = {"direction": "v2h-up", "Rc_m": 0.06, "spring_ratio": 1.0, "mu": 0.7, "speed_m_s": 0.0125,
+             "dynamic": "stall"}
+    m = mc.referee([("v2h-up", 0.06, 1.0, 0.7)], 0.0125, {"points": [point]}, workers=1)
+    r = m["runs"][0]
+    assert (r["mujoco"], r["quasi_static"], r["dynamic"]) == ("stall", "stall", "stall")
+    assert r["max_penetration_m"] < 2e-3 and r["distance_m"] < r["required_m"]
+    assert m["agreement_quasi_static"] == m["agreement_dynamic"] == 1.0
+
+
+def test_cli_refuses_a_map_that_is_not_one(tmp_path, capsys):
+    bad = tmp_path / "map.json"
+    bad.write_text('{"agreement": 1}')
+    ns = _parser().parse_args(["crosscheck", "mujoco", "--map", str(bad)])
+    assert ns.handler(ns) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(bad) in err[0] and "points" in err[0]

@@ -10,6 +10,7 @@ import argparse
 import json
 import math
 import sys
+from pathlib import Path
 
 
 def _mu(text: str) -> float:
@@ -51,15 +52,40 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--no-threshold", action="store_true", help="skip the bisection for the mu at which the hold fails")
     p.add_argument("--no-fold-servo", action="store_true",
                    help="skip the hold with the fold hinges on the co-simulation's SEA servos")
+    p.add_argument("--map-grid", action="store_true",
+                   help="referee the quick elbow map: its 16 elbows (both directions, its spring ratios and mu) "
+                        "at its creep speed, beside the posture-solving passage (minutes on 2 cores)")
+    p.add_argument("--map", type=Path, metavar="FILE.json", default=None,
+                   help="an elbow map's JSON (cosim elbow-map --json, or its elbow_map.json) to compare MuJoCo "
+                        "with the co-simulation there too (implies --map-grid)")
     p.set_defaults(handler=main)
 
 
+def _map_doc(path: Path | None) -> dict | None:
+    """The elbow map's JSON, or None; a file that is not one is bad input (one line, exit 2)."""
+    if path is None:
+        return None
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"--map {path}: cannot read an elbow map's JSON: {exc}") from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("points"), list):
+        raise ValueError(f"--map {path}: not an elbow map's JSON (no 'points' list; cosim elbow-map --json writes one)")
+    return doc
+
+
 def main(ns: argparse.Namespace) -> int:
-    from .mujoco_check import ELBOW_CASES, HOLD_MUS, CrosscheckError, run_all
+    from .mujoco_check import ELBOW_CASES, HOLD_MUS, CrosscheckError, map_grid, run_all
 
     try:
+        map_doc = _map_doc(ns.map)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        grid = (*map_grid(), map_doc) if ns.map_grid or ns.map is not None else None
         doc = run_all(hold_mus=tuple(ns.hold_mus or HOLD_MUS), elbow_cases=tuple(ns.elbows or ELBOW_CASES),
-                      threshold=not ns.no_threshold, fold_servo_hold=not ns.no_fold_servo)
+                      threshold=not ns.no_threshold, fold_servo_hold=not ns.no_fold_servo, referee_map=grid)
     except CrosscheckError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
@@ -114,4 +140,24 @@ def report(doc: dict) -> str:
                  f"{e['required_m']:.3f}", f"{e['time_s']:.2f}", f"{e['max_fold_deg']:.1f}",
                  f"{e['max_wheel_slip_m']:.3f}")
         lines.append("  " + " ".join(f"{c:>10}" for c in cells))
+    if "elbow_map" in doc:
+        lines += _map_rows(doc["elbow_map"])
     return "\n".join(lines)
+
+
+def _map_rows(m: dict) -> list[str]:
+    """The referee's table: MuJoCo beside the posture-solving passage and the co-simulation."""
+    def share(x: float | None, n: int) -> str:
+        return "-" if x is None else f"{x:.2f} of {n}"
+
+    head = ("direction", "Rc m", "ratio", "mu", "MuJoCo", "distance m", "passage", "co-sim")
+    lines = ["", f"the elbow map's points at {m['speed_m_s']:g} m/s, M1/M3 on the inner wall",
+             "  " + " ".join(f"{h:>10}" for h in head)]
+    for r in m["runs"]:
+        cells = (r["direction"], f"{r['bend_radius_m']:.3f}", f"{r['spring_ratio']:.2f}", f"{r['mu']:.2f}",
+                 r["mujoco"], f"{r['distance_m']:.3f}", r["quasi_static"], r["dynamic"] or "-")
+        lines.append("  " + " ".join(f"{c:>10}" for c in cells))
+    qs = share(m["agreement_quasi_static"], m["points_quasi_static"])
+    lines.append(f"  MuJoCo agrees with the posture-solving passage on {qs} points, with the co-simulation on "
+                 f"{share(m['agreement_dynamic'], m['points_dynamic'])}")
+    return lines

@@ -1,95 +1,32 @@
-"""The robot in MuJoCo: a second multibody engine against the quasi-static design and the
-planar dynamics.
-
-The chain M1 -J1- L1 -J2- M2 -J3- L2 -J4- M3 is written as MJCF from the project's own
-parameters (cosim.design.RobotParams) and straight-pipe posture
-(cosim.design.straight_posture), each module split into its submodules. Everything lies in
-the x-y plane: the root body (submodule M1.1, its frame at M1's leading end) moves on two
-slides and a hinge about z and every other joint is a hinge about z, so nothing can leave
-the plane. Gravity is (0, -g, 0); the pipe frame is straight_posture's (x across the pipe,
-M1/M3 on the wall x = 0, y up the pipe).
-
-Modelling choices and why:
-  - Every submodule carries a wheel of radius d/2 at its centre on a hinge, driven by a
-    velocity actuator (the crawler track seen as a wheel touching the wall). Only wheels
-    collide, and only with walls: one contact per submodule, as in the project's models.
-  - J1..J4 are hinge springs with `ref` = the posture's joint angle, so that MuJoCo's
-    joint coordinate is the project's q (distal body angle minus proximal), and
-    `springref` = q0: MuJoCo's spring force -k (q - springref) is then tau = k (q0 - q)
-    (cosim.design.springs); tests/test_crosscheck_mujoco.py checks the sign on one hinge.
-  - Fold hinges are welded for the straight-pipe statics (the quasi-static model holds
-    them straight), or position servos with the co-simulation's SEA gains and the 35 deg
-    stop (the elbow, where the gait folds them onto the wall circles).
-  - Walls are thin boxes: two long ones in straight pipe, faces tangent to the arcs in an
-    elbow. Elliptic friction cones with the no-slip solver make friction hard (stick up
-    to mu N), like the quasi-static model's cones; MuJoCo's pyramidal cones still let a
-    loaded contact creep with the no-slip solver on. The normal compliance is MuJoCo's.
-"""
+"""The robot in MuJoCo, the experiments (the model: cosim.crosscheck.mujoco_model): the
+vertical hold on the co-simulation's springs against the quasi-static forces, and as
+referee of the elbow map's questions, the elbow passages of its grid (both directions, the
+map's spring ratios, the creep speed) against the posture-solving quasi-static passage and,
+given a map, the co-simulation."""
 from __future__ import annotations
 
-import dataclasses
 import math
-import xml.etree.ElementTree as ET
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from cosim.assembly import DEFAULT_DESIGN_MU, fmu_default, straight_length
-from cosim.design import RobotParams, module_forces, straight_posture, torque_from_stiffness, vertical_design
-from cosim.design.geometry import Posture
+from cosim.assembly import DEFAULT_DESIGN_MU, straight_length
+from cosim.design import RobotParams, module_forces, torque_from_stiffness, vertical_design
+from cosim.design.folds import wall_fold
 from cosim.design.model import Model, straight_gravity
 from cosim.design.vertical import VERTICAL, friction_needed
 from cosim.invariants import MAX_PENETRATION_M
-from cosim.robot.params import DynamicsParams
 
+from .mujoco_model import CrosscheckError, PipeLayout, RobotSim, hinge_spring_mjcf, require_mujoco, robot_spec
 
-class CrosscheckError(RuntimeError):
-    """The MuJoCo cross-check cannot run (mujoco missing, a model that does not compile)."""
+__all__ = ["CrosscheckError", "PipeLayout", "RobotSim", "elbow", "hinge_spring_mjcf", "hold_mu_threshold",
+           "require_mujoco", "robot_spec", "run_all", "vertical_hold"]
 
-
-def require_mujoco():
-    try:
-        import mujoco
-    except ImportError as exc:
-        raise CrosscheckError(f"the MuJoCo cross-check needs the `mujoco` package ({exc}); "
-                              "it is pinned in requirements.txt: python -m pip install -r requirements.txt") from None
-    return mujoco
-
-
-# Time step, and MuJoCo's contact time constant at 8 steps (MuJoCo wants >= 2): the wheels
-# sink about 4 um under the module loads of the vertical design.
-TIMESTEP = 2.5e-4
-CONTACT_SOLREF = (2.0e-3, 1.0)
-NOSLIP_ITERATIONS = 50
-# Of each submodule's mass, the part that turns with its wheel (track and sprockets); the
-# statics see the submodule's whole mass at its centre.
-WHEEL_MASS_FRACTION = 0.2
-
-
-def drive_inertia() -> float:
-    """The drive's inertia at the sprocket, J_rotor ratio^2 + J_load (the DriveMotor FMU's
-    defaults: 5e-7 kg m^2 x 35^2 + 2.5e-5 kg m^2); a module's two drives are shared by its
-    wheels as MuJoCo armature of the wheel joints."""
-    return fmu_default("DriveMotor", "J_rotor") * fmu_default("DriveMotor", "ratio") ** 2 \
-        + fmu_default("DriveMotor", "J_load")
-
-
-# Velocity-servo gain of one wheel. MuJoCo's velocity actuator is proportional only, where
-# the drive's PI loop holds a load at zero speed; a servo without integral action holds
-# only by turning, so the gain is 12x the drive's proportional gain (J_out w_vel, 0.08 N m
-# s/rad per wheel): at the vertical design's 13 mN m per wheel the hold creeps 0.3 mm/s.
-WHEEL_KV = 1.0
 # The gait's speed ramp (cosim.scenario defaults: start 0.1 s, ramp 0.2 s), updated every
 # 1 ms (the co-simulation's step): the servo follows a command step within 0.5 ms, so the
 # host's 10 ms staircase would jerk the robot off the walls.
 CONTROL_PERIOD = 1e-3
 GAIT_START, GAIT_RAMP = 0.1, 0.2
-# Wall boxes: half thickness, half depth out of the plane, tangent faces per radian of arc
-# (a face lies within R (1/cos(0.5/40) - 1) = 5 um of a 60 mm arc).
-WALL_HALF_THICKNESS = 0.005
-WALL_HALF_DEPTH = 0.05
-ARC_FACES_PER_RAD = 40
 # Vertical hold, sampled every SETTLE_STEP: "at rest" is a creep below REST_SPEED (3x the
 # servo creep at the design load) over REST_WINDOW after HOLD_MIN_TIME; a slide beyond
 # SLIDE_LIMIT ends the run as sliding.
@@ -100,338 +37,15 @@ HOLD_MIN_TIME = 0.3
 HOLD_MAX_TIME = 2.0
 SLIDE_LIMIT = 0.05
 # Elbow: stalled when M1's leading end advances less than STALL_FRACTION of the commanded
-# travel over STALL_WINDOW; the start as in the elbow90_v2h scenario (0.1 m below the elbow).
+# travel over the commanded STALL_TRAVEL (at least STALL_WINDOW); the start as in the
+# elbow scenarios (0.1 m before the elbow). Gravity in the model's pipe frame (its first
+# leg along +y) for each elbow of the map.
 STALL_WINDOW = 0.5
+STALL_TRAVEL = 0.05
 STALL_FRACTION = 0.1
 ELBOW_GAP = 0.1
 ELBOW_SPEED = 0.3
-
-
-# ---------------------------------------------------------------- pipe in the plane
-
-@dataclass(frozen=True)
-class PipeLayout:
-    """The pipe in the x-y plane: a vertical leg up to y = 0 between the walls x = 0 (M1/M3:
-    the inner wall of the turn) and x = D; then either more straight pipe up to `top`, or a
-    90 deg left turn about (-Rc, 0) into a horizontal leg towards -x, `exit_length` long.
-    Arc length s along the centre line is 0 at y = 0."""
-
-    diameter: float
-    bottom: float
-    top: float = 0.0
-    bend_radius: float = math.inf     # inner-wall radius Rc; inf: straight pipe
-    exit_length: float = 0.0
-
-    @property
-    def centre_radius(self) -> float:
-        return self.bend_radius + self.diameter / 2
-
-    @property
-    def elbow_length(self) -> float:
-        """Centre-line length of the elbow (0 in straight pipe), m."""
-        return self.centre_radius * math.pi / 2 if math.isfinite(self.bend_radius) else 0.0
-
-    def s_of(self, p: np.ndarray) -> float:
-        """Arc length of the centre line's point nearest to p."""
-        x, y = float(p[0]), float(p[1])
-        if not math.isfinite(self.bend_radius) or y <= 0.0:
-            return y
-        rc = self.bend_radius
-        if x >= -rc:
-            return self.centre_radius * min(max(math.atan2(y, x + rc), 0.0), math.pi / 2)
-        return self.elbow_length + (-rc - x)
-
-    def curvature(self, s: float) -> float:
-        """Centre-line curvature at s, 1/m (left turn positive)."""
-        return 1.0 / self.centre_radius if 0.0 < s < self.elbow_length else 0.0
-
-    def wall_faces(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-        """Wall faces as (start, end, unit normal into the wall's solid side)."""
-        D = self.diameter
-        if not math.isfinite(self.bend_radius):
-            return [_face((0, self.bottom), (0, self.top), (-1, 0)),
-                    _face((D, self.bottom), (D, self.top), (1, 0))]
-        rc = self.bend_radius
-        centre = np.array([-rc, 0.0])
-        far = -rc - self.exit_length
-        faces = [_face((0, self.bottom), (0, 0), (-1, 0)), _face((D, self.bottom), (D, 0), (1, 0)),
-                 _face((-rc, rc), (far, rc), (0, -1)), _face((-rc, rc + D), (far, rc + D), (0, 1))]
-        return faces + _arc_faces(centre, rc, inner=True) + _arc_faces(centre, rc + D, inner=False)
-
-
-def _face(a, b, n) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    return np.asarray(a, float), np.asarray(b, float), np.asarray(n, float)
-
-
-def _arc_faces(centre: np.ndarray, radius: float, inner: bool) -> list:
-    """Faces tangent to a quarter circle at their middles; neighbours meet at a vertex."""
-    n = max(4, math.ceil(math.pi / 2 * ARC_FACES_PER_RAD))
-    step = math.pi / 2 / n
-    half = radius * math.tan(step / 2)
-    faces = []
-    for k in range(n):
-        phi = (k + 0.5) * step
-        radial = np.array([math.cos(phi), math.sin(phi)])
-        along = np.array([-radial[1], radial[0]])
-        mid = centre + radius * radial
-        faces.append((mid - half * along, mid + half * along, -radial if inner else radial))
-    return faces
-
-
-# ---------------------------------------------------------------- MJCF
-
-def _fmt(values) -> str:
-    return " ".join(f"{float(v):.12g}" for v in np.ravel(values))
-
-
-def _zquat(angle: float) -> str:
-    return _fmt([math.cos(angle / 2), 0, 0, math.sin(angle / 2)])
-
-
-def spring_joint(parent: ET.Element, name: str, k: float, q0: float, q_ref: float,
-                 damping: float = 0.0) -> ET.Element:
-    """A J1..J4 hinge about +z at the body's origin: MuJoCo's joint value is the project's
-    q (ref = the posture's angle) and its spring force -k (q - springref) is
-    tau = k (q0 - q) with springref = q0."""
-    return ET.SubElement(parent, "joint", name=name, type="hinge", axis="0 0 1", ref=_fmt([q_ref]),
-                         stiffness=_fmt([k]), springref=_fmt([q0]), damping=_fmt([damping]))
-
-
-def _inertial(body: ET.Element, pos, mass: float, angle: float, sizes) -> None:
-    """A box's inertia (sizes: full lengths along, across, out of the plane), turned by angle."""
-    a, b, c = sizes
-    m = max(mass, 1e-6)   # a massless link would not compile; 1 mg changes nothing
-    diag = [m * (b * b + c * c) / 12, m * (a * a + c * c) / 12, m * (a * a + b * b) / 12]
-    ET.SubElement(body, "inertial", pos=_fmt([*pos, 0]), mass=_fmt([m]), diaginertia=_fmt(diag),
-                  quat=_zquat(angle))
-
-
-def _visual(body: ET.Element, start, end, radius: float) -> None:
-    ET.SubElement(body, "geom", type="capsule", fromto=_fmt([*start, 0, *end, 0]), size=_fmt([radius]),
-                  contype="0", conaffinity="0", group="1", rgba="0.6 0.6 0.7 1")
-
-
-@dataclass(frozen=True)
-class RobotSpec:
-    """What the MJCF is made of: parameters, springs (k N m/rad, q0 rad), the posture in the
-    world, wall friction, and the fold hinges: "welded" or "servo"."""
-
-    params: RobotParams
-    stiffness: tuple[float, ...]
-    preload: tuple[float, ...]
-    posture: Posture
-    mu: float
-    fold: str = "welded"
-
-    @property
-    def lead_point(self) -> np.ndarray:
-        """M1's leading end in the start posture."""
-        ls = self.params.module_length / self.params.submodules
-        return self.posture.body_com[0] - self.posture.body_axis[0] * ls / 2
-
-
-def robot_spec(params: RobotParams, stiffness, preload, mu: float, lead_y: float,
-               fold: str = "welded") -> RobotSpec:
-    """The straight-pipe posture of the foldable robot with M1's leading end at (d/2, lead_y)."""
-    if fold not in ("welded", "servo"):
-        raise CrosscheckError(f"fold must be 'welded' or 'servo', got {fold!r}")
-    post = straight_posture(params, params.submodules)
-    off = np.array([0.0, lead_y])
-    post = dataclasses.replace(post, body_com=post.body_com + off, joint_point=post.joint_point + off,
-                               contact_point=post.contact_point + off, centre=post.centre + off)
-    return RobotSpec(params, tuple(map(float, stiffness)), tuple(map(float, preload)), post, float(mu), fold)
-
-
-def _robot_bodies(world: ET.Element, actuators: ET.Element, spec: RobotSpec) -> None:
-    """The chain as nested bodies, each with its frame at its proximal joint (world-aligned
-    in the start posture, so a child's position is a plain difference)."""
-    post = spec.posture
-    origins = [spec.lead_point] + list(post.joint_point)
-    parent, prev = world, np.zeros(2)
-    for b, name in enumerate(post.body_names):
-        body = ET.SubElement(parent, "body", name=name, pos=_fmt([*(origins[b] - prev), 0]))
-        if b == 0:
-            ET.SubElement(body, "joint", name="root_x", type="slide", axis="1 0 0")
-            ET.SubElement(body, "joint", name="root_y", type="slide", axis="0 1 0")
-            ET.SubElement(body, "joint", name="root_rz", type="hinge", axis="0 0 1")
-        else:
-            _chain_joint(body, actuators, spec, b - 1)
-        _body_content(body, actuators, spec, b, origins[b])
-        parent, prev = body, origins[b]
-
-
-def _body_content(body: ET.Element, actuators: ET.Element, spec: RobotSpec, b: int, origin) -> None:
-    p, post = spec.params, spec.posture
-    ls = p.module_length / p.submodules
-    angle = math.atan2(post.body_axis[b][1], post.body_axis[b][0])
-    com = post.body_com[b] - origin
-    if post.body_module[b] < 0:                                  # a link
-        _inertial(body, com, post.body_mass[b], angle, (p.link_length, 0.01, 0.01))
-        _visual(body, np.zeros(2), 2 * com, 0.004)
-        return
-    m_sub = post.body_mass[b]
-    _inertial(body, com, m_sub * (1 - WHEEL_MASS_FRACTION), angle, (ls, p.module_diameter, p.module_diameter))
-    half = post.body_axis[b] * ls / 2
-    _visual(body, com - half, com + half, p.module_diameter / 6)
-    _wheel(body, actuators, spec, post.body_names[b], com, m_sub * WHEEL_MASS_FRACTION)
-
-
-def _chain_joint(body: ET.Element, actuators: ET.Element, spec: RobotSpec, k: int) -> None:
-    """Joint k of the posture (between bodies k and k + 1), at the body's frame origin."""
-    post, dyn = spec.posture, DynamicsParams()
-    name = post.joint_names[k]
-    if post.joint_is_spring[k]:
-        j = ("J1", "J2", "J3", "J4").index(name)
-        spring_joint(body, name, spec.stiffness[j], spec.preload[j], float(post.joint_angle[k]), dyn.joint_damping)
-    elif spec.fold == "servo":
-        lim = spec.params.hinge_limit
-        ET.SubElement(body, "joint", name=name, type="hinge", axis="0 0 1", range=_fmt([-lim, lim]),
-                      damping=_fmt([dyn.hinge_damping]))
-        # the fold-hinge servos: the co-simulation's SEA position gains (its FMU's defaults)
-        kp, kv = fmu_default("HingeSEA", "K_p_pos"), fmu_default("HingeSEA", "K_d_pos")
-        ET.SubElement(actuators, "position", name=f"fold_{name}", joint=name, kp=_fmt([kp]), kv=_fmt([kv]))
-    # welded: no joint, the submodules form one rigid module
-
-
-def _wheel(body: ET.Element, actuators: ET.Element, spec: RobotSpec, name: str, centre, mass: float) -> None:
-    p = spec.params
-    r = p.module_diameter / 2
-    wheel = ET.SubElement(body, "body", name=f"wheel_{name}", pos=_fmt([*centre, 0]))
-    armature = p.drives_per_module * drive_inertia() / p.submodules
-    ET.SubElement(wheel, "joint", name=f"wheel_{name}", type="hinge", axis="0 0 1", armature=_fmt([armature]))
-    m = max(mass, 1e-6)
-    ET.SubElement(wheel, "inertial", pos="0 0 0", mass=_fmt([m]),
-                  diaginertia=_fmt([m * r * r / 4, m * r * r / 4, m * r * r / 2]))
-    ET.SubElement(wheel, "geom", name=f"wheel_{name}", type="sphere", size=_fmt([r]), contype="1", conaffinity="0",
-                  condim="3", friction=f"{spec.mu:.12g} 0 0", solref=_fmt(CONTACT_SOLREF), rgba="0.2 0.2 0.2 1")
-    tau = p.drives_per_module * p.drive_torque_max / p.submodules
-    ET.SubElement(actuators, "velocity", name=f"drive_{name}", joint=f"wheel_{name}", kv=_fmt([WHEEL_KV]),
-                  forcerange=_fmt([-tau, tau]))
-
-
-def _walls(world: ET.Element, pipe: PipeLayout, mu: float) -> None:
-    t = WALL_HALF_THICKNESS
-    for i, (a, b, n) in enumerate(pipe.wall_faces()):
-        d = b - a
-        ET.SubElement(world, "geom", name=f"wall{i}", type="box", pos=_fmt([*((a + b) / 2 + n * t), 0]),
-                      size=_fmt([np.linalg.norm(d) / 2, t, WALL_HALF_DEPTH]), quat=_zquat(math.atan2(d[1], d[0])),
-                      contype="0", conaffinity="1", condim="3", friction=f"{mu:.12g} 0 0",
-                      solref=_fmt(CONTACT_SOLREF), rgba="0.7 0.8 0.9 0.4")
-
-
-def _option(root: ET.Element, gravity: float) -> None:
-    ET.SubElement(root, "compiler", angle="radian", inertiafromgeom="false", autolimits="true")
-    ET.SubElement(root, "option", timestep=_fmt([TIMESTEP]), gravity=_fmt([0, -gravity, 0]),
-                  integrator="implicitfast", cone="elliptic", noslip_iterations=str(NOSLIP_ITERATIONS))
-
-
-def mjcf(spec: RobotSpec, pipe: PipeLayout) -> str:
-    """The MJCF document of the robot in its pipe."""
-    root = ET.Element("mujoco", model="cocrip_planar")
-    _option(root, spec.params.gravity)
-    world = ET.SubElement(root, "worldbody")
-    actuators = ET.Element("actuator")
-    _walls(world, pipe, spec.mu)
-    _robot_bodies(world, actuators, spec)
-    root.append(actuators)
-    return ET.tostring(root, encoding="unicode")
-
-
-def hinge_spring_mjcf(k: float, q0: float, q_ref: float, inertia: float) -> str:
-    """One body on a spring hinge (spring_joint) about +z, no gravity: the sign check."""
-    root = ET.Element("mujoco", model="spring_hinge")
-    _option(root, 0.0)
-    body = ET.SubElement(ET.SubElement(root, "worldbody"), "body", name="distal")
-    spring_joint(body, "J", k, q0, q_ref)
-    ET.SubElement(body, "inertial", pos="0 0 0", mass="1", diaginertia=_fmt([inertia] * 3))
-    return ET.tostring(root, encoding="unicode")
-
-
-# ---------------------------------------------------------------- simulation
-
-class RobotSim:
-    """A compiled model with the indices the experiments need."""
-
-    def __init__(self, spec: RobotSpec, pipe: PipeLayout):
-        mj = require_mujoco()
-        self.mj, self.spec, self.pipe = mj, spec, pipe
-        try:
-            self.model = mj.MjModel.from_xml_string(mjcf(spec, pipe))
-        except ValueError as exc:
-            raise CrosscheckError(f"the generated MJCF does not compile: {exc}") from None
-        self.data = mj.MjData(self.model)
-        mj.mj_forward(self.model, self.data)
-        post = spec.posture
-        self.sub_names = [post.body_names[b] for b in post.contact_body]
-        self.sub_module = np.asarray(post.contact_module)
-        self.side = np.where(self.sub_module == 1, -1.0, 1.0)   # +1: wall on the left of travel
-        self.wheel_geom = {self._id("GEOM", f"wheel_{n}"): i for i, n in enumerate(self.sub_names)}
-        self.wheel_body = np.array([self._id("BODY", f"wheel_{n}") for n in self.sub_names])
-        self.wheel_qpos = self.model.jnt_qposadr[[self._id("JOINT", f"wheel_{n}") for n in self.sub_names]]
-        self.drive = np.array([self._id("ACTUATOR", f"drive_{n}") for n in self.sub_names])
-        self.root = self._id("BODY", post.body_names[0])
-        folds = [post.joint_names[k] for k in post.hinge_index] if spec.fold == "servo" else []
-        self.fold_act = np.array([self._id("ACTUATOR", f"fold_{n}") for n in folds], int)
-        self.fold_joint = np.array([self._id("JOINT", n) for n in folds], int)
-        self.fold_side = np.array([-1.0 if n[1] == "2" else 1.0 for n in folds])
-        self.lead0 = self.lead()
-        self.centre0 = self.centres()
-        self.wheel0 = self.data.qpos[self.wheel_qpos].copy()
-
-    def _id(self, kind: str, name: str) -> int:
-        i = self.mj.mj_name2id(self.model, getattr(self.mj.mjtObj, f"mjOBJ_{kind}"), name)
-        if i < 0:
-            raise CrosscheckError(f"the generated model has no {kind.lower()} {name!r}")
-        return int(i)
-
-    @property
-    def time(self) -> float:
-        return float(self.data.time)
-
-    def step(self, duration: float) -> None:
-        self.mj.mj_step(self.model, self.data, nstep=max(1, round(duration / self.model.opt.timestep)))
-        if not np.all(np.isfinite(self.data.qpos)):
-            raise CrosscheckError(f"the MuJoCo state is not finite at t = {self.time:.4f} s")
-
-    def lead(self) -> np.ndarray:
-        """M1's leading end (the root body's frame origin), m."""
-        return self.data.xpos[self.root][:2].copy()
-
-    def centres(self) -> np.ndarray:
-        """Wheel centres, (n, 2), m."""
-        return self.data.xpos[self.wheel_body][:, :2].copy()
-
-    def penetration(self) -> float:
-        """Deepest wheel-wall penetration now, m (only wheels and walls collide)."""
-        return float(max(0.0, -self.data.contact.dist.min())) if self.data.ncon else 0.0
-
-    def wheel_contacts(self) -> tuple[np.ndarray, np.ndarray]:
-        """Per wheel: normal force and traction along its travel direction (the wall's
-        tangent, forwards), N, from mj_contactForce."""
-        mj, m, d = self.mj, self.model, self.data
-        N, F, f6 = np.zeros(len(self.sub_names)), np.zeros(len(self.sub_names)), np.zeros(6)
-        for i in range(d.ncon):
-            c = d.contact[i]
-            # The contact frame's normal points from geom1 to geom2, the force acts on geom2.
-            on2 = c.geom2 in self.wheel_geom
-            w, sign = (self.wheel_geom[c.geom2], 1.0) if on2 else (self.wheel_geom[c.geom1], -1.0)
-            mj.mj_contactForce(m, d, i, f6)
-            frame = c.frame.reshape(3, 3)
-            force = sign * frame.T @ f6[:3]
-            normal = sign * frame[0]
-            N[w] += f6[0]
-            F[w] += force[:2] @ (self.side[w] * np.array([-normal[1], normal[0]]))
-        return N, F
-
-    def wheel_slip(self) -> np.ndarray:
-        """Per wheel since the start: travel of its centre along the pipe minus what its
-        rolling accounts for (the track's slide on the wall; + = forwards), m."""
-        ds = np.array([self.pipe.s_of(c) - self.pipe.s_of(c0) for c, c0 in zip(self.centres(), self.centre0)])
-        roll = self.side * (self.data.qpos[self.wheel_qpos] - self.wheel0) * self.spec.params.module_diameter / 2
-        return ds - roll
-
-    def module_sums(self, values: np.ndarray) -> np.ndarray:
-        return np.array([values[self.sub_module == i].sum() for i in range(3)])
+ELBOW_GRAVITY = {"v2h-up": (0.0, -1.0), "h2v-up": (1.0, 0.0)}
 
 
 # ---------------------------------------------------------------- quasi-static side
@@ -571,13 +185,14 @@ class ElbowGait:
     """The co-simulation host's gait (cosim.assembly.Gait) on the measured positions: a
     speed ramp; in the bend each module's tracks at (1 -/+ kappa D/2) of the crawl speed
     (inner / outer wall) and each fold hinge at the angle that puts its two submodules on
-    their wall circle."""
+    their wall circle (cosim.design.folds.wall_fold)."""
 
     def __init__(self, sim: RobotSim, speed: float):
         self.sim, self.speed = sim, speed
         p = sim.spec.params
+        self.params = p
         self.ls, self.r = p.module_length / p.submodules, p.module_diameter / 2
-        self.half_gap, self.half_D = (p.pipe_diameter - p.module_diameter) / 2, p.pipe_diameter / 2
+        self.half_D = p.pipe_diameter / 2
 
     def crawl_speed(self, t: float) -> float:
         return 0.0 if t < GAIT_START else self.speed * min(1.0, (t - GAIT_START) / GAIT_RAMP)
@@ -596,43 +211,50 @@ class ElbowGait:
             d.ctrl[sim.drive[sel]] = sim.side[sel] * v * (1.0 - kappa * sim.side[sel][0] * self.half_D) / self.r
         for a, j, side in zip(sim.fold_act, sim.fold_joint, sim.fold_side):
             s_h = sim.pipe.s_of(d.xanchor[j][:2])
-            d.ctrl[a] = self.fold(self._kappa([s_h - self.ls / 2, s_h + self.ls / 2]), side)
-
-    def fold(self, c: float, side: float) -> float:
-        """cosim.assembly.Gait.folds: the chain runs backwards, so a left turn folds < 0."""
-        if abs(c) < 1e-9:
-            return 0.0
-        radius = 1.0 / abs(c) - math.copysign(1.0, c) * side * self.half_gap
-        return -math.copysign(1.0, c) * 2.0 * math.asin(min(1.0, self.ls / (2.0 * radius)))
+            d.ctrl[a] = float(wall_fold(np.array([self._kappa([s_h - self.ls / 2, s_h + self.ls / 2])]),
+                                        np.array([side]), self.params)[0])
 
 
-def elbow_v2h(bend_radius: float, mu: float, params: RobotParams | None = None, *, speed: float = ELBOW_SPEED,
-              margin: float | None = None, time_limit: float | None = None) -> dict:
-    """Vertical-up to horizontal through a 90 deg elbow of inner-wall radius bend_radius,
-    M1/M3 on the inner wall, the gait at `speed`. Passes when M1's leading end is `margin`
-    (default: the robot's length, so that its trailing end has left the elbow) past the
-    elbow's exit within `time_limit` (default 1.5x the time the travel needs); stalls when
-    it stops advancing; invalid when a wheel sinks MAX_PENETRATION_M into a wall."""
-    params = params or RobotParams()
+def map_springs(ratio: float = 1.0, params: RobotParams | None = None) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The co-simulation's springs with J2 and J3 times `ratio` ([springs] moment_ratio)."""
     design = design_springs(params)
+    k = np.asarray(design.stiffness) * np.array([1.0, ratio, ratio, 1.0])
+    return tuple(map(float, k)), tuple(map(float, design.preload))
+
+
+def elbow(direction: str, bend_radius: float, mu: float, params: RobotParams | None = None, *, ratio: float = 1.0,
+          speed: float = ELBOW_SPEED, margin: float | None = None, time_limit: float | None = None) -> dict:
+    """Through a 90 deg elbow of inner-wall radius bend_radius, v2h-up (climb, then
+    horizontal) or h2v-up, M1/M3 on the inner wall, the co-simulation's springs with J2, J3
+    times `ratio`, the gait at `speed`. Passes when M1's leading end is `margin` (default:
+    the robot's length, so that its trailing end has left the elbow) past the elbow's exit
+    within `time_limit` (default 1.5x the time the travel needs); stalls when it stops
+    advancing; invalid when a wheel sinks MAX_PENETRATION_M into a wall."""
+    if direction not in ELBOW_GRAVITY:
+        raise CrosscheckError(f"elbow direction must be one of {', '.join(ELBOW_GRAVITY)}, got {direction!r}")
+    params = params or RobotParams()
+    k, q0 = map_springs(ratio, params)
     length = straight_length(params)
     margin = length if margin is None else margin
     pipe = PipeLayout(params.pipe_diameter, bottom=-(ELBOW_GAP + length + 0.1), bend_radius=bend_radius,
                       exit_length=margin + length + 0.1)
-    sim = RobotSim(robot_spec(params, design.stiffness, design.preload, mu, lead_y=-ELBOW_GAP, fold="servo"), pipe)
+    sim = RobotSim(robot_spec(params, k, q0, mu, lead_y=-ELBOW_GAP, fold="servo", gravity=ELBOW_GRAVITY[direction]),
+                   pipe)
     s0, target = pipe.s_of(sim.lead0), pipe.elbow_length + margin
     limit = time_limit or GAIT_START + GAIT_RAMP + 1.5 * (target - s0) / speed
     outcome, trace = _drive(sim, ElbowGait(sim, speed), target, limit)
-    return {"bend_radius_m": float(bend_radius), "mu": float(mu), "speed_m_s": float(speed),
-            "outcome": outcome, "passed": outcome == "passed", "stalled": outcome == "stalled",
-            "distance_m": trace["s"] - s0, "required_m": target - s0, "time_s": sim.time, "time_limit_s": float(limit),
-            "lead_past_elbow_exit_m": trace["s"] - pipe.elbow_length, "max_fold_deg": math.degrees(trace["fold"]),
-            "max_penetration_m": trace["depth"], "max_wheel_slip_m": float(np.abs(sim.wheel_slip()).max())}
+    return {"direction": direction, "bend_radius_m": float(bend_radius), "mu": float(mu), "spring_ratio": float(ratio),
+            "speed_m_s": float(speed), "outcome": outcome, "passed": outcome == "passed",
+            "stalled": outcome == "stalled", "distance_m": trace["s"] - s0, "required_m": target - s0,
+            "time_s": sim.time, "time_limit_s": float(limit), "lead_past_elbow_exit_m": trace["s"] - pipe.elbow_length,
+            "max_fold_deg": math.degrees(trace["fold"]), "max_penetration_m": trace["depth"],
+            "max_wheel_slip_m": float(np.abs(sim.wheel_slip()).max())}
 
 
 def _drive(sim: RobotSim, gait: ElbowGait, target: float, limit: float) -> tuple[str, dict]:
     """Step the gait until M1's leading end reaches `target`, stalls, or time runs out."""
-    lag = round(STALL_WINDOW / CONTROL_PERIOD)
+    window = max(STALL_WINDOW, STALL_TRAVEL / gait.speed)
+    lag = round(window / CONTROL_PERIOD)
     hist = [sim.pipe.s_of(sim.lead())]
     depth = fold = 0.0
     fold_q = sim.model.jnt_qposadr[sim.fold_joint]
@@ -647,8 +269,8 @@ def _drive(sim: RobotSim, gait: ElbowGait, target: float, limit: float) -> tuple
             outcome = "invalid"
         elif hist[-1] >= target:
             outcome = "passed"
-        elif sim.time > GAIT_START + GAIT_RAMP + STALL_WINDOW and \
-                hist[-1] - hist[-1 - lag] < STALL_FRACTION * gait.speed * STALL_WINDOW:
+        elif sim.time > GAIT_START + GAIT_RAMP + window and \
+                hist[-1] - hist[-1 - lag] < STALL_FRACTION * gait.speed * window:
             outcome = "stalled"
         if outcome != "time limit":
             break
@@ -657,16 +279,84 @@ def _drive(sim: RobotSim, gait: ElbowGait, target: float, limit: float) -> tuple
 
 ELBOW_CASES = ((0.06, 0.7), (0.06, 0.9), (0.09, 0.7), (0.09, 0.9))
 HOLD_MUS = (DEFAULT_DESIGN_MU, 0.3)
+OUTCOME = {"passed": "pass", "stalled": "stall", "time limit": "stall", "invalid": "invalid"}
 
 
-def run_all(hold_mus=HOLD_MUS, elbow_cases=ELBOW_CASES, threshold: bool = True, fold_servo_hold: bool = True) -> dict:
-    """The experiments of the cross-check as one JSON-ready record."""
+def map_grid(study: Any = None) -> tuple[list[tuple[str, float, float, float]], float]:
+    """The elbow map's points (direction, Rc, spring ratio, mu) and its creep speed, from its
+    study (default the quick map's: cosim/tuning/studies/elbow_map_quick.toml)."""
+    import itertools
+
+    from cosim.tuning.elbow_map import RATIO_PATH, SPEED_PATH, elbow_case, load_study, speeds
+    from cosim.tuning.study import scenario_with
+
+    study = study or load_study(quick=True)
+    values = {p.path: list(p.grid()) for p in study.params}
+    rc_path = next(p for p in values if p.endswith("inner_wall_radius"))
+    directions = [elbow_case(scenario_with(ref, study.overrides)).direction for ref in study.scenarios]
+    creep = speeds([{"speed_m_s": v} for v in values.get(SPEED_PATH, [])])["creep"]
+    if creep is None:
+        raise CrosscheckError(f"{study.where}: the map runs no creep speed (a speed whose half it also runs)")
+    grid = itertools.product(directions, values[rc_path], values.get(RATIO_PATH, [1.0]), values["pipe.mu"])
+    return [(d, float(rc), float(r), float(mu)) for d, rc, r, mu in grid], float(creep)
+
+
+def _referee_one(case: tuple[str, float, float, float], speed: float) -> dict:
+    """One point of the map in MuJoCo, beside the posture-solving passage of the same springs."""
+    from cosim.design.passage import elbow_free_passage
+
+    direction, rc, ratio, mu = case
+    params = RobotParams()
+    e = elbow(direction, rc, mu, params, ratio=ratio, speed=speed)
+    qs = elbow_free_passage(params, mu, rc, map_springs(ratio, params), direction=direction, side="inner")
+    return {**e, "mujoco": OUTCOME[e["outcome"]], "quasi_static": "pass" if qs.passes() else "stall"}
+
+
+def referee(cases: list[tuple[str, float, float, float]], speed: float, map_doc: dict | None = None,
+            workers: int | None = None) -> dict:
+    """MuJoCo through each elbow of the map at `speed` (in worker processes), beside the
+    posture-solving passage of the same springs (cosim.design.passage) and, given the map's
+    JSON (cosim elbow-map --json), the co-simulation at the same point and speed; the
+    agreements, over the points both answer with a pass or a stall."""
+    import concurrent.futures
+    import multiprocessing
+    import os
+
+    n = max(1, min(workers or os.cpu_count() or 1, len(cases)))
+    if n == 1:
+        runs = [_referee_one(c, speed) for c in cases]
+    else:
+        with concurrent.futures.ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("forkserver")) as pool:
+            runs = list(pool.map(_referee_one, cases, [speed] * len(cases)))
+    dyn = [p for p in (map_doc or {}).get("points", []) if "error" not in p and p.get("speed_m_s") is not None
+           and math.isclose(p["speed_m_s"], speed)]
+    for r in runs:
+        match = [p["dynamic"] for p in dyn if p["direction"] == r["direction"] and all(
+            math.isclose(p[a], r[b]) for a, b in (("Rc_m", "bend_radius_m"), ("spring_ratio", "spring_ratio"),
+                                                  ("mu", "mu")))]
+        r["dynamic"] = match[0] if match else None
+
+    def agree(other: str) -> tuple[float | None, int]:
+        both = [r for r in runs if r["mujoco"] in ("pass", "stall") and r[other] in ("pass", "stall")]
+        return (sum(r["mujoco"] == r[other] for r in both) / len(both) if both else None), len(both)
+
+    (qs_agree, n_qs), (dyn_agree, n_dyn) = agree("quasi_static"), agree("dynamic")
+    return {"speed_m_s": speed, "runs": runs, "agreement_quasi_static": qs_agree, "points_quasi_static": n_qs,
+            "agreement_dynamic": dyn_agree, "points_dynamic": n_dyn}
+
+
+def run_all(hold_mus=HOLD_MUS, elbow_cases=ELBOW_CASES, threshold: bool = True, fold_servo_hold: bool = True,
+            referee_map: tuple[list, float, dict | None] | None = None) -> dict:
+    """The experiments of the cross-check as one JSON-ready record; referee_map: (cases,
+    speed, the map's JSON or None) to referee the elbow map."""
     mj = require_mujoco()
     out = {"mujoco_version": mj.__version__, "design_mu": DEFAULT_DESIGN_MU,
            "vertical_hold": [vertical_hold(mu) for mu in hold_mus],
-           "elbow_v2h": [elbow_v2h(rc, mu) for rc, mu in elbow_cases]}
+           "elbow_v2h": [elbow("v2h-up", rc, mu) for rc, mu in elbow_cases]}
     if fold_servo_hold:
         out["vertical_hold_fold_servo"] = vertical_hold(DEFAULT_DESIGN_MU, fold="servo")
     if threshold:
         out["hold_mu_threshold"] = hold_mu_threshold()
+    if referee_map is not None:
+        out["elbow_map"] = referee(*referee_map)
     return out

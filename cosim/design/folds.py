@@ -32,23 +32,31 @@ def hinge_places(p: RobotParams) -> tuple[np.ndarray, np.ndarray]:
     return np.array(offsets), np.array(sides)
 
 
-def wall_following_folds(curvature: Callable[[np.ndarray], np.ndarray], s_lead: float, offsets: np.ndarray,
-                         sides: np.ndarray, p: RobotParams, total_length: float) -> np.ndarray:
-    """In-plane fold angles that put the submodules' centres on the wall circle at each
-    hinge (paper: R_cin / R_cout), 0 in straight pipe. The curvature is averaged over the
-    hinge's two half-submodules. The chain runs backwards along the pipe, so a left turn
-    (curvature > 0) gives a negative joint angle (distal minus proximal body angle)."""
+def wall_fold(curvature: np.ndarray, sides: np.ndarray, p: RobotParams) -> np.ndarray:
+    """The fold angle that puts a hinge's two submodules' centres on the wall circle (paper:
+    R_cin / R_cout) where the centre line's curvature is `curvature` (signed, 1/m), for a
+    module on the wall `sides` (+1 left, -1 right); 0 where straight. The chain runs
+    backwards along the pipe, so a left turn (curvature > 0) gives a negative joint angle
+    (distal minus proximal body angle)."""
+    c = np.asarray(curvature, dtype=float)
     l_sub = p.module_length / p.submodules
     half_gap = (p.pipe_diameter - p.module_diameter) / 2
-    s_h = s_lead - offsets
-    ends = np.clip(np.concatenate([s_h - l_sub / 2, s_h + l_sub / 2]), 0.0, total_length)
-    c = np.asarray(curvature(ends)).reshape(2, -1).mean(axis=0)
-    out = np.zeros(len(s_h))
+    out = np.zeros(c.shape)
     bent = np.abs(c) > 1e-9
     if np.any(bent):
-        radius = 1.0 / np.abs(c[bent]) - np.sign(c[bent]) * sides[bent] * half_gap
+        radius = 1.0 / np.abs(c[bent]) - np.sign(c[bent]) * np.asarray(sides, dtype=float)[bent] * half_gap
         out[bent] = -np.sign(c[bent]) * 2.0 * np.arcsin(np.minimum(1.0, l_sub / (2.0 * radius)))
     return out
+
+
+def wall_following_folds(curvature: Callable[[np.ndarray], np.ndarray], s_lead: float, offsets: np.ndarray,
+                         sides: np.ndarray, p: RobotParams, total_length: float) -> np.ndarray:
+    """The gait's folds: each hinge's wall_fold at the curvature averaged over its two
+    half-submodules, the hinges `offsets` behind M1's leading end at s_lead."""
+    l_sub = p.module_length / p.submodules
+    s_h = s_lead - offsets
+    ends = np.clip(np.concatenate([s_h - l_sub / 2, s_h + l_sub / 2]), 0.0, total_length)
+    return wall_fold(np.asarray(curvature(ends)).reshape(2, -1).mean(axis=0), sides, p)
 
 
 def module_places(p: RobotParams) -> np.ndarray:
