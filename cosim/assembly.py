@@ -468,13 +468,13 @@ class Gait:
 
     def folds(self, s_lead: float) -> np.ndarray:
         """In-plane hinge angles that follow the wall circles at the hinges (0 when straight)."""
-        return wall_following_folds(self.net.curvature, s_lead, self._offsets, self._sides, self.params,
+        return wall_following_folds(self.net.direction_at, s_lead, self._offsets, self._sides, self.params,
                                     self.net.total_length)
 
     def track_scale(self, s_lead: float) -> np.ndarray:
         """Track speed of each module over the crawl speed of the pipe's centre line
         (cosim.design.folds.track_scales)."""
-        return track_scales(self.net.curvature, self.net.diameter, s_lead, self.params, self.net.total_length)
+        return track_scales(self.net.direction_at, self.net.diameter, s_lead, self.params, self.net.total_length)
 
     def __call__(self, t_ns: int, outputs) -> list[float]:
         t = t_ns * 1e-9

@@ -221,7 +221,7 @@ def test_the_referee_asks_the_quick_maps_questions():
 def test_a_sharp_elbow_stalls_the_creeping_robot_in_mujoco_too():
     """v2h, Rc 0.06 m, the design's springs, mu 0.7, at the map's creep speed: MuJoCo, the
     posture-solving passage and the co-simulation (given as the map's point) all stall."""
-    point = {"direction": "v2h-up", "Rc_m": 0.06, "spring_ratio": 1.0, "mu": 0.7, "speed_m_s": 0.0125,
+    point = {"direction": "v2h-up", "Rc_m": 0.06, "spring_ratio": 1.0, "mu": 0.7, "speed_m_per_s": 0.0125,
              "dynamic": "stall"}
     m = mc.referee([("v2h-up", 0.06, 1.0, 0.7)], 0.0125, {"points": [point]}, workers=1)
     r = m["runs"][0]

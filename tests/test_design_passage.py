@@ -72,13 +72,13 @@ def test_equilibrium_balances_forces_and_moments_of_the_whole_robot():
     contact forces, gravity and nothing else sum to zero force and zero moment on the robot."""
     path = PipePath.elbow(0.075, 0.7, 0.09 + 0.0375, math.pi / 2, heading=math.pi / 2)
     offsets, sides = hinge_places(P)
-    # M1's leading end 30 mm into the arc, its first hinge folding onto the wall circle
-    s = 0.73
-    folds = wall_following_folds(path.curvature, s, offsets, sides, P, path.total_length)
+    # M1's leading end 50 mm into the arc, its first hinge's submodules two thirds on it
+    s = 0.75
+    folds = wall_following_folds(path.heading, s, offsets, sides, P, path.total_length)
     ch = Chain(P)
     st = ChainStatics(ch, path)
     par = st.parameters(s, 0.9, (K, Q0), folds, HingeLoop(), P.traction_max)
-    sol = st.relax(np.r_[ch.straight_coordinates(path, 0.72), 0.5], st.parameters(0.72, 0.9, (K, Q0), np.zeros(6),
+    sol = st.relax(np.r_[ch.straight_coordinates(path, 0.74), 0.5], st.parameters(0.74, 0.9, (K, Q0), np.zeros(6),
                                                                               HingeLoop(), P.traction_max), par)
     assert sol.ok and abs(sol.hinge_angles[0]) > math.radians(5)       # it did fold
     pts, axes = _points(ch, sol.q)

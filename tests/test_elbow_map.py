@@ -66,15 +66,15 @@ def test_agreement_is_the_creep_speeds_and_halving_it_is_counted():
              ("pass", "stall", "stall", "pass"), ("pass", "pass", "stall", "pass")]
     for i, (fast, creep, half, qs) in enumerate(cases):
         for v, dyn in ((0.3, fast), (0.0125, creep), (0.00625, half)):
-            rows.append({**base, "point": k, "Rc_m": 0.06 + 0.01 * i, "speed_m_s": v, "dynamic": dyn,
+            rows.append({**base, "point": k, "Rc_m": 0.06 + 0.01 * i, "speed_m_per_s": v, "dynamic": dyn,
                          "quasi_static": qs})
             k += 1
     doc = points(rows, study=type("St", (), {"params": []})())
-    assert doc["speeds_m_s"] == {"operating": 0.3, "creep": 0.0125, "creep_check": 0.00625}
+    assert doc["speeds_m_per_s"] == {"operating": 0.3, "creep": 0.0125, "creep_check": 0.00625}
     assert doc["agreement"] == 0.75 and doc["valid_points"] == 4
     assert doc["agreement_operating"] == 0.75
     assert doc["creep_check"] == 0.75 and doc["creep_check_points"] == 4
-    assert all("speed_m_s" in p for p in doc["points"])
+    assert all("speed_m_per_s" in p for p in doc["points"])
 
 
 def test_a_map_study_may_not_fix_what_the_speed_sets(tmp_path, capsys):
@@ -151,11 +151,10 @@ def test_submodules_can_touch_along_a_contact_line():
 
 
 @pytest.mark.slow
-def test_a_contact_line_per_submodule_stalls_the_creeping_robot_as_one_contact_does(tmp_path):
-    """Whether a contact line explains the elbow90_v2h stall, tested directly at the creep
-    speed: with three contacts along every submodule the robot stalls at mu 0.9 as it does
-    with one (the creep-speed map), and the posture-solving passage with three contacts
-    stalls within 2 cm of where it does with one."""
+def test_a_contact_line_per_submodule_moves_both_models_alike(tmp_path):
+    """elbow90_v2h at mu 0.9, creeping: whether the robot gets through depends on how a
+    submodule touches its wall (one contact, or three along it), and the co-simulation and
+    the posture-solving passage answer alike for each (docs/cosim.md)."""
     from cosim.tuning.elbow_map import elbow_runner
 
     path = S.SCENARIO_DIR / "elbow90_v2h.toml"
@@ -163,9 +162,11 @@ def test_a_contact_line_per_submodule_stalls_the_creeping_robot_as_one_contact_d
     d = {**doc, "robot": {**doc["robot"], "submodule_contacts": 3}, "can": {"enabled": False},
          "pipe": {**doc["pipe"], "mu": 0.9}, "gait": {**doc["gait"], "speed_m_s": 0.0125}}
     line = elbow_runner(S.parse(d, path), tmp_path / "line")["figures"]
-    one = elbow_runner(S.parse({**d, "robot": doc["robot"], "gait": doc["gait"]}, path), tmp_path / "one")["figures"]
-    assert line["dynamic"] == "stall" and line["quasi_static"] == one["quasi_static"] == "stall"
-    assert line["qs_stall_s_m"] == pytest.approx(one["qs_stall_s_m"], abs=0.02)
+    one = elbow_runner(S.parse({**d, "robot": doc["robot"]}, path), tmp_path / "one")["figures"]
+    # one contact: both stall (the creep-speed map's point); three: both get through, the
+    # passage needing less friction than the wall's
+    assert one["dynamic"] == one["quasi_static"] == "stall"
+    assert line["dynamic"] == line["quasi_static"] == "pass" and line["qs_mu_needed"] < 0.9
 
 
 def test_a_study_without_an_elbow_is_refused_before_it_runs(tmp_path, capsys):

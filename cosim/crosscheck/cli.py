@@ -151,7 +151,7 @@ def _map_rows(m: dict) -> list[str]:
         return "-" if x is None else f"{x:.2f} of {n}"
 
     head = ("direction", "Rc m", "ratio", "mu", "MuJoCo", "distance m", "passage", "co-sim")
-    lines = ["", f"the elbow map's points at {m['speed_m_s']:g} m/s, M1/M3 on the inner wall",
+    lines = ["", f"the elbow map's points at {m['speed_m_per_s']:g} m/s, M1/M3 on the inner wall",
              "  " + " ".join(f"{h:>10}" for h in head)]
     for r in m["runs"]:
         cells = (r["direction"], f"{r['bend_radius_m']:.3f}", f"{r['spring_ratio']:.2f}", f"{r['mu']:.2f}",

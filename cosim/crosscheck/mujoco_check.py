@@ -12,7 +12,7 @@ import numpy as np
 
 from cosim.assembly import DEFAULT_DESIGN_MU, straight_length
 from cosim.design import RobotParams, module_forces, torque_from_stiffness, vertical_design
-from cosim.design.folds import wall_fold
+from cosim.design.folds import mean_curvature, wall_fold
 from cosim.design.model import Model, straight_gravity
 from cosim.design.vertical import VERTICAL, friction_needed
 from cosim.invariants import MAX_PENETRATION_M
@@ -197,9 +197,6 @@ class ElbowGait:
     def crawl_speed(self, t: float) -> float:
         return 0.0 if t < GAIT_START else self.speed * min(1.0, (t - GAIT_START) / GAIT_RAMP)
 
-    def _kappa(self, s_values) -> float:
-        return float(np.mean([self.sim.pipe.curvature(s) for s in s_values]))
-
     def apply(self) -> None:
         sim, d = self.sim, self.sim.data
         v = self.crawl_speed(sim.time)
@@ -207,12 +204,12 @@ class ElbowGait:
         for i in range(3):
             sel = sim.sub_module == i
             s = s_wheel[sel]
-            kappa = self._kappa([s.max() + self.ls / 2, s.mean(), s.min() - self.ls / 2])
+            kappa = float(mean_curvature(sim.pipe.heading, s.min() - self.ls / 2, s.max() + self.ls / 2))
             d.ctrl[sim.drive[sel]] = sim.side[sel] * v * (1.0 - kappa * sim.side[sel][0] * self.half_D) / self.r
         for a, j, side in zip(sim.fold_act, sim.fold_joint, sim.fold_side):
             s_h = sim.pipe.s_of(d.xanchor[j][:2])
-            d.ctrl[a] = float(wall_fold(np.array([self._kappa([s_h - self.ls / 2, s_h + self.ls / 2])]),
-                                        np.array([side]), self.params)[0])
+            k_h = mean_curvature(sim.pipe.heading, np.array([s_h - self.ls / 2]), np.array([s_h + self.ls / 2]))
+            d.ctrl[a] = float(wall_fold(k_h, np.array([side]), self.params)[0])
 
 
 def map_springs(ratio: float = 1.0, params: RobotParams | None = None) -> tuple[tuple[float, ...], tuple[float, ...]]:
@@ -244,7 +241,7 @@ def elbow(direction: str, bend_radius: float, mu: float, params: RobotParams | N
     limit = time_limit or GAIT_START + GAIT_RAMP + 1.5 * (target - s0) / speed
     outcome, trace = _drive(sim, ElbowGait(sim, speed), target, limit)
     return {"direction": direction, "bend_radius_m": float(bend_radius), "mu": float(mu), "spring_ratio": float(ratio),
-            "speed_m_s": float(speed), "outcome": outcome, "passed": outcome == "passed",
+            "speed_m_per_s": float(speed), "outcome": outcome, "passed": outcome == "passed",
             "stalled": outcome == "stalled", "distance_m": trace["s"] - s0, "required_m": target - s0,
             "time_s": sim.time, "time_limit_s": float(limit), "lead_past_elbow_exit_m": trace["s"] - pipe.elbow_length,
             "max_fold_deg": math.degrees(trace["fold"]), "max_penetration_m": trace["depth"],
@@ -294,7 +291,7 @@ def map_grid(study: Any = None) -> tuple[list[tuple[str, float, float, float]], 
     values = {p.path: list(p.grid()) for p in study.params}
     rc_path = next(p for p in values if p.endswith("inner_wall_radius"))
     directions = [elbow_case(scenario_with(ref, study.overrides)).direction for ref in study.scenarios]
-    creep = speeds([{"speed_m_s": v} for v in values.get(SPEED_PATH, [])])["creep"]
+    creep = speeds([{"speed_m_per_s": v} for v in values.get(SPEED_PATH, [])])["creep"]
     if creep is None:
         raise CrosscheckError(f"{study.where}: the map runs no creep speed (a speed whose half it also runs)")
     grid = itertools.product(directions, values[rc_path], values.get(RATIO_PATH, [1.0]), values["pipe.mu"])
@@ -328,8 +325,8 @@ def referee(cases: list[tuple[str, float, float, float]], speed: float, map_doc:
     else:
         with concurrent.futures.ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("forkserver")) as pool:
             runs = list(pool.map(_referee_one, cases, [speed] * len(cases)))
-    dyn = [p for p in (map_doc or {}).get("points", []) if "error" not in p and p.get("speed_m_s") is not None
-           and math.isclose(p["speed_m_s"], speed)]
+    dyn = [p for p in (map_doc or {}).get("points", []) if "error" not in p and p.get("speed_m_per_s") is not None
+           and math.isclose(p["speed_m_per_s"], speed)]
     for r in runs:
         match = [p["dynamic"] for p in dyn if p["direction"] == r["direction"] and all(
             math.isclose(p[a], r[b]) for a, b in (("Rc_m", "bend_radius_m"), ("spring_ratio", "spring_ratio"),
@@ -341,7 +338,7 @@ def referee(cases: list[tuple[str, float, float, float]], speed: float, map_doc:
         return (sum(r["mujoco"] == r[other] for r in both) / len(both) if both else None), len(both)
 
     (qs_agree, n_qs), (dyn_agree, n_dyn) = agree("quasi_static"), agree("dynamic")
-    return {"speed_m_s": speed, "runs": runs, "agreement_quasi_static": qs_agree, "points_quasi_static": n_qs,
+    return {"speed_m_per_s": speed, "runs": runs, "agreement_quasi_static": qs_agree, "points_quasi_static": n_qs,
             "agreement_dynamic": dyn_agree, "points_dynamic": n_dyn}
 
 

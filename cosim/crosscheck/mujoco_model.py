@@ -11,8 +11,9 @@ M1/M3 on the wall x = 0, y up the pipe).
 
 Modelling choices and why:
   - Every submodule carries a wheel of radius d/2 at its centre on a hinge, driven by a
-    velocity actuator (the crawler track seen as a wheel touching the wall). Only wheels
-    collide, and only with walls: one contact per submodule, as in the project's models.
+    velocity actuator (the crawler track seen as a wheel touching the wall); a module's
+    wheels are tied by joint equalities, its track being one belt. Only wheels collide,
+    and only with walls: one contact per submodule, as in the project's models.
   - J1..J4 are hinge springs with `ref` = the posture's joint angle, so that MuJoCo's
     joint coordinate is the project's q (distal body angle minus proximal), and
     `springref` = q0: MuJoCo's spring force -k (q - springref) is then tau = k (q0 - q)
@@ -120,9 +121,11 @@ class PipeLayout:
             return self.centre_radius * min(max(math.atan2(y, x + rc), 0.0), math.pi / 2)
         return self.elbow_length + (-rc - x)
 
-    def curvature(self, s: float) -> float:
-        """Centre-line curvature at s, 1/m (left turn positive)."""
-        return 1.0 / self.centre_radius if 0.0 < s < self.elbow_length else 0.0
+    def heading(self, s):
+        """Centre-line direction angle at s (rad from +x): up the first leg, turning left
+        through the elbow."""
+        turned = np.clip(s, 0.0, self.elbow_length) / self.centre_radius if math.isfinite(self.bend_radius) else 0.0
+        return math.pi / 2 + np.zeros(np.shape(s)) + turned
 
     def wall_faces(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """Wall faces as (start, end, unit normal into the wall's solid side)."""
@@ -318,7 +321,20 @@ def mjcf(spec: RobotSpec, pipe: PipeLayout) -> str:
     _walls(world, pipe, spec.mu)
     _robot_bodies(world, actuators, spec)
     root.append(actuators)
+    _tracks(root, spec.posture)
     return ET.tostring(root, encoding="unicode")
+
+
+def _tracks(root: ET.Element, post: Posture) -> None:
+    """A module's track is one belt over its submodules: its wheels turn together (each
+    relative to its own submodule, which is how the belt runs over a folded module)."""
+    equality = ET.SubElement(root, "equality")
+    names = [post.body_names[b] for b in post.contact_body]
+    for module in sorted(set(post.contact_module)):
+        wheels = [n for n, i in zip(names, post.contact_module) if i == module]
+        for other in wheels[1:]:
+            ET.SubElement(equality, "joint", joint1=f"wheel_{other}", joint2=f"wheel_{wheels[0]}",
+                          polycoef="0 1 0 0 0", solref=_fmt(CONTACT_SOLREF))
 
 
 def hinge_spring_mjcf(k: float, q0: float, q_ref: float, inertia: float) -> str:

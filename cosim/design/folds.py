@@ -49,14 +49,26 @@ def wall_fold(curvature: np.ndarray, sides: np.ndarray, p: RobotParams) -> np.nd
     return out
 
 
-def wall_following_folds(curvature: Callable[[np.ndarray], np.ndarray], s_lead: float, offsets: np.ndarray,
+def mean_curvature(heading: Callable[[np.ndarray], np.ndarray], a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The centre line's curvature averaged over [a, b] (its turn over the length, from the
+    heading: the centre line's direction angle at a station), 1/m. Continuous in a and b:
+    a few point samples of the piecewise-constant curvature would step as a sample crosses
+    a bend's end, and a command that steps with the position it moves locks the robot
+    into a limit cycle at the step when it creeps."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    span = b - a
+    turn = np.asarray(heading(b), dtype=float) - np.asarray(heading(a), dtype=float)
+    return np.divide(turn, span, out=np.zeros(np.broadcast(a, b).shape), where=span > 1e-12)
+
+
+def wall_following_folds(heading: Callable[[np.ndarray], np.ndarray], s_lead: float, offsets: np.ndarray,
                          sides: np.ndarray, p: RobotParams, total_length: float) -> np.ndarray:
     """The gait's folds: each hinge's wall_fold at the curvature averaged over its two
-    half-submodules, the hinges `offsets` behind M1's leading end at s_lead."""
+    half-submodules (mean_curvature), the hinges `offsets` behind M1's leading end at s_lead."""
     l_sub = p.module_length / p.submodules
     s_h = s_lead - offsets
-    ends = np.clip(np.concatenate([s_h - l_sub / 2, s_h + l_sub / 2]), 0.0, total_length)
-    return wall_fold(np.asarray(curvature(ends)).reshape(2, -1).mean(axis=0), sides, p)
+    a, b = (np.clip(s_h + d, 0.0, total_length) for d in (-l_sub / 2, l_sub / 2))
+    return wall_fold(mean_curvature(heading, a, b), sides, p)
 
 
 def module_places(p: RobotParams) -> np.ndarray:
@@ -67,17 +79,16 @@ def module_places(p: RobotParams) -> np.ndarray:
 MODULE_SIDES = np.array([1.0, -1.0, 1.0])      # each module's wall: left (M1, M3), right (M2)
 
 
-def track_scales(curvature: Callable[[np.ndarray], np.ndarray], diameter: Callable[[np.ndarray], np.ndarray],
+def track_scales(heading: Callable[[np.ndarray], np.ndarray], diameter: Callable[[np.ndarray], np.ndarray],
                  s_lead: float, p: RobotParams, total_length: float) -> np.ndarray:
     """Track speed of each module over the crawl speed of the pipe's centre line.
 
     In a bend the robot turns about the bend's centre, so a track on the wall at distance
     D/2 from the centre line must run at (1 -/+ kappa D/2) times the centre line's speed
     (inner/outer wall) to roll without slipping, like the wheels of a differential drive in
-    a curve; 1 in straight pipe. The curvature is averaged over the module's ends and centre."""
+    a curve; 1 in straight pipe. The curvature is averaged over the module (mean_curvature)."""
     s_m = s_lead - module_places(p)
     half = p.module_length / 2
-    ends = np.clip(np.concatenate([s_m - half, s_m, s_m + half]), 0.0, total_length)
-    kappa = np.asarray(curvature(ends)).reshape(3, -1).mean(axis=0)
+    a, b = (np.clip(s_m + d, 0.0, total_length) for d in (-half, half))
     half_d = np.asarray(diameter(np.clip(s_m, 0.0, total_length))) / 2
-    return 1.0 - kappa * MODULE_SIDES * half_d
+    return 1.0 - mean_curvature(heading, a, b) * MODULE_SIDES * half_d

@@ -120,7 +120,7 @@ def forced_slip(statics: ChainStatics, s: np.ndarray, sols: list[Solution]) -> n
         tangent = np.array([np.asarray(statics.where(c)).ravel()[2:] for c in ca_])
         moved = np.sum((cb - ca_) * tangent, axis=1) + np.where(ch.own_left, -R, R) * (thb - tha)
         own = np.where(ch.own_left, a.normal[:, 0], a.normal[:, 1]) > LOADED_N
-        track = track_scales(path.curvature, lambda x: np.full(np.shape(x), path.diameter), float(s[i - 1]), params,
+        track = track_scales(path.heading, lambda x: np.full(np.shape(x), path.diameter), float(s[i - 1]), params,
                              path.total_length) * (s[i] - s[i - 1])
         best = None
         for v in speeds:
@@ -175,7 +175,7 @@ def free_passage(params: RobotParams, path: PipePath, springs: tuple[np.ndarray,
     k, q0 = (np.asarray(v, dtype=float) for v in springs)
 
     def par(s: float) -> tuple[np.ndarray, np.ndarray]:
-        folds = wall_following_folds(path.curvature, s, offsets, sides, params, path.total_length)
+        folds = wall_following_folds(path.heading, s, offsets, sides, params, path.total_length)
         return statics.parameters(s, mu, (k, q0), folds, hinge, t_max), folds
 
     s_all = np.arange(s_from, s_to + 1e-9, step)

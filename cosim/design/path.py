@@ -133,6 +133,14 @@ class PipePath:
             ty = ca.if_else(here, locs[k].tangent[1], ty)
         return s, y, (tx, ty)
 
+    def heading(self, s: np.ndarray | float) -> np.ndarray:
+        """Centre-line direction angle at stations s (rad from +x, continuous along the path)."""
+        s = np.asarray(s, dtype=float)
+        k = np.clip(np.searchsorted(self.starts, s, side="right") - 1, 0, len(self.pieces) - 1)
+        h0 = np.array([p.heading for p in self.pieces])
+        kappa = np.array([p.curvature for p in self.pieces])
+        return h0[k] + kappa[k] * (s - self.starts[k])
+
     def curvature(self, s: np.ndarray | float) -> np.ndarray:
         """Signed centre-line curvature at stations s (1/m)."""
         s = np.asarray(s, dtype=float)

@@ -65,15 +65,15 @@ def main(ns: argparse.Namespace) -> int:
 def report(doc: dict, res, png: Path) -> str:
     from cosim.tuning.elbow_map import _grid_key
 
-    v = doc["speeds_m_s"]
-    order = sorted({p["speed_m_s"] for p in doc["points"] if "error" not in p}, reverse=True)
+    v = doc["speeds_m_per_s"]
+    order = sorted({p["speed_m_per_s"] for p in doc["points"] if "error" not in p}, reverse=True)
     grid: dict[tuple, dict] = {}
     lines = []
     for p in doc["points"]:
         if "error" in p:
             lines.append(f"  point {p['point']} {p['scenario']}: ERROR {p['error'][:150]}")
             continue
-        grid.setdefault(_grid_key(p), {"qs": p})[p["speed_m_s"]] = p["dynamic"]
+        grid.setdefault(_grid_key(p), {"qs": p})[p["speed_m_per_s"]] = p["dynamic"]
     head = (f"{'direction':>9} {'Rc m':>7} {'ratio':>6} {'mu':>5} "
             + " ".join(f"{f'{s:g} m/s':>10}" for s in order) + f" {'quasi-static':>12} {'mu need':>8} {'stall at':>9}")
     rows = [head]

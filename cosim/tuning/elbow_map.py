@@ -173,7 +173,7 @@ def elbow_runner(scn: Any, out_dir: Path) -> dict[str, Any]:
         dynamic = "invalid"
     else:
         dynamic = "pass" if summary["distance_m"] >= case.required else "stall"
-    figures = {"dynamic": dynamic, "speed_m_s": scn.gait.speed_m_s, "direction": case.direction,
+    figures = {"dynamic": dynamic, "speed_m_per_s": scn.gait.speed_m_s, "direction": case.direction,
                "side": case.side, "Rc_m": case.bend_radius, "required_m": case.required,
                **quasi_static(case, k, q0, hinge_loop(scn), scn.robot.submodule_contacts, contact_stiffness(scn))}
     where = figures["qs_stall_s_m"] if figures["qs_stall_s_m"] is not None else figures["qs_worst_s_m"]
@@ -206,7 +206,7 @@ RATIO_PATH = "springs.moment_ratio"
 def speeds(points: list[dict[str, Any]]) -> dict[str, float | None]:
     """The map's speeds: operating (the fastest), creep (the fastest whose half the map also
     runs) and its check (that half); None where the map has no such speed."""
-    vs = sorted({p["speed_m_s"] for p in points if p.get("speed_m_s") is not None})
+    vs = sorted({p["speed_m_per_s"] for p in points if p.get("speed_m_per_s") is not None})
     creep = next((v for v in reversed(vs) if any(math.isclose(w, v / 2) for w in vs)), None)
     return {"operating": vs[-1] if vs else None, "creep": creep,
             "creep_check": None if creep is None else next(w for w in vs if math.isclose(w, creep / 2))}
@@ -233,21 +233,21 @@ def points(rows: list[dict[str, Any]], study: Study) -> dict[str, Any]:
             continue
         out.append({"Rc_m": r.get("Rc_m", r.get(rc_path)),  # type: ignore[arg-type]  # None: no such key
                     "spring_ratio": r.get(RATIO_PATH, 1.0), "mu": r.get("pipe.mu"),
-                    "speed_m_s": r.get("speed_m_s", r.get(SPEED_PATH)), "direction": r["direction"],
+                    "speed_m_per_s": r.get("speed_m_per_s", r.get(SPEED_PATH)), "direction": r["direction"],
                     "dynamic": r["dynamic"], "quasi_static": r["quasi_static"], "distance_m": r.get("distance_m"),
                     "required_m": r["required_m"], "qs_mu_needed": r.get("qs_mu_needed"),
                     "scenario": r["scenario"], **({"invalid": r.get("invalid")} if r["dynamic"] == "invalid" else {}),
                     **{k: v for k, v in r.items() if k.startswith(("qs_", "dyn_"))}})
     ok = [p for p in out if "error" not in p]
     v = speeds(ok)
-    at = {name: [p for p in ok if speed is not None and p["speed_m_s"] is not None
-                 and math.isclose(p["speed_m_s"], speed)] for name, speed in v.items()}
+    at = {name: [p for p in ok if speed is not None and p["speed_m_per_s"] is not None
+                 and math.isclose(p["speed_m_per_s"], speed)] for name, speed in v.items()}
     agreement, valid = _agreement(at["creep"] if v["creep"] is not None else ok)
     operating, _ = _agreement(at["operating"])
     half = {_grid_key(p): p["dynamic"] for p in at["creep_check"]}
     pairs = [(p["dynamic"], half[_grid_key(p)]) for p in at["creep"] if _grid_key(p) in half
              and p["dynamic"] in OUTCOMES and half[_grid_key(p)] in OUTCOMES]
-    return {"points": out, "speeds_m_s": v, "agreement": agreement, "valid_points": valid,
+    return {"points": out, "speeds_m_per_s": v, "agreement": agreement, "valid_points": valid,
             "agreement_operating": operating,
             "creep_check": sum(a == b for a, b in pairs) / len(pairs) if pairs else None,
             "creep_check_points": len(pairs),

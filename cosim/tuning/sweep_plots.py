@@ -288,11 +288,11 @@ def plot_elbow_map(doc: dict[str, Any], path: Path) -> Path:
     inside it the quasi-static passage, a black ring where the two disagree, and the small
     triangle beside it the dynamic run at the operating speed."""
     pts = [p for p in doc["points"] if "error" not in p]
-    v = doc.get("speeds_m_s") or {}
+    v = doc.get("speeds_m_per_s") or {}
     creep, operating = v.get("creep"), v.get("operating")
 
     def at(speed: float | None) -> list[dict[str, Any]]:
-        return pts if speed is None else [p for p in pts if math.isclose(p["speed_m_s"], speed)]
+        return pts if speed is None else [p for p in pts if math.isclose(p["speed_m_per_s"], speed)]
 
     main, fast = at(creep), (at(operating) if creep is not None else [])
     directions = sorted({p["direction"] for p in main})
