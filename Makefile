@@ -6,6 +6,8 @@ PY       := $(VENV)/bin/python
 STAMP    := $(VENV)/.installed
 COMPILER ?= pymoca
 WORKERS  ?= $(shell nproc 2>/dev/null || echo 1)
+# where cosim, tune, elbow-map and replay write (make clean removes ./results only)
+RESULTS  ?= results
 
 .PHONY: setup lock fmus test test-fast lint cosim reproduce bench tune elbow-map replay clean
 
@@ -50,10 +52,10 @@ cosim: $(STAMP) fmus
 	$(PY) -m cosim design vertical --pipe-diameter 0.075 --mu 0.5
 	$(PY) -m cosim design vertical --pipe-diameter 0.075 --mu 0.5 --sharing equal
 	$(PY) -m cosim design mu-lim --pipe-diameter 0.075 --mu 0.5
-	mkdir -p results/design
-	$(PY) -m cosim design bend --pipe-diameter 0.075 --bend-radius 0.06 --steps 360 --plot results/design/bend_stiffness.png \
-		--rc-sweep --rc-plot results/design/bend_rc_sensitivity.png
-	$(PY) -m cosim run --all --keep-going --workers $(WORKERS)
+	mkdir -p $(RESULTS)/design
+	$(PY) -m cosim design bend --pipe-diameter 0.075 --bend-radius 0.06 --steps 360 --plot $(RESULTS)/design/bend_stiffness.png \
+		--rc-sweep --rc-plot $(RESULTS)/design/bend_rc_sensitivity.png
+	$(PY) -m cosim run --all --keep-going --workers $(WORKERS) --out $(RESULTS)
 
 # Paper reproduction report (quasi-static design, paper Sections IV-V).
 reproduce: $(STAMP)
@@ -71,19 +73,19 @@ bench: $(STAMP) fmus
 # from the design) into results/tuning/, then the shipped small gain sweep (72
 # co-simulations in parallel worker processes) into results/sweep_small/ with its plots.
 tune: $(STAMP) fmus
-	$(PY) -m cosim tune loops --out results/tuning
-	$(PY) -m cosim sweep small --out results/sweep_small
+	$(PY) -m cosim tune loops --out $(RESULTS)/tuning
+	$(PY) -m cosim sweep small --out $(RESULTS)/sweep_small
 
 # Elbow map: the dynamic co-simulation against the quasi-static elbow passage, 16 points
 # (Rc x spring ratio x mu, both directions) in parallel workers into results/elbow_map/;
 # drop --quick for the 240-point map.
 elbow-map: $(STAMP) fmus
-	$(PY) -m cosim elbow-map --quick
+	$(PY) -m cosim elbow-map --quick --out $(RESULTS)/elbow_map/elbow_map_quick
 
 # Replays the shipped CAN log of the horizontal scenario against the model and reports
 # where the drives' recorded feedback and the model's differ (bit for bit here).
 replay: $(STAMP) fmus
-	$(PY) -m can_bus replay can_bus/examples/horizontal_0p5s.log --scenario horizontal --out results/replay
+	$(PY) -m cosim replay can_bus/examples/horizontal_0p5s.log --scenario horizontal --out $(RESULTS)/replay
 
 clean:
 	rm -rf fmus/build results .pytest_cache

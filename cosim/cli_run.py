@@ -11,6 +11,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from cosim.checks import MODEL_CHECKS
 from cosim.master import CosimError, Terminated
 from cosim.scenario import ScenarioError, all_scenarios
 from cosim.workers import default_workers, execute
@@ -42,39 +43,79 @@ def register(subparsers) -> None:
     p.set_defaults(handler=main)
 
 
-def table(summaries: list[dict], dirs: list[Path]) -> str:
-    """The checks of every run, one row per scenario, with a legend and the run directories."""
+def table(summaries: list[dict], dirs: list[Path], total: int | None = None) -> str:
+    """The checks of every run, one row per scenario with its design verdict and whether it
+    came out as expected; below it the legend, the cause of every FAIL and how many of the
+    `total` scenarios (default: the rows) came out as expected."""
     names: list[str] = []  # the union of every run's checks, in first-seen order
     for s in summaries:
         names += [n for n in s["checks"] if n not in names]
     w = max([20] + [len(s["scenario"]) for s in summaries])
-    head = f"{'scenario':<{w}} {'dist[m]':>8} {'RTF':>6}  " + " ".join(f"{COLUMNS.get(n, n):>9}" for n in names)
+    head = (f"{'scenario':<{w}} {'dist[m]':>8} {'RTF':>6}  " + " ".join(f"{COLUMNS.get(n, n):>9}" for n in names)
+            + f"  {'design':>6}  verdict")
     lines = [head, "-" * len(head)]
     for s in summaries:
         row = f"{s['scenario']:<{w}} {s['distance_m']:>8.3f} {s['real_time_factor']:>6.1f}  "
         if s.get("verdict") == "invalid":
             v = s["invalid"]
             lines.append(row + f"INVALID: {v['invariant']}, {v['body']} at t = {v['time_s']:.4g} s "
-                               f"({v['value']:.3g} {v['unit']}, limit {v['limit']:.3g} {v['unit']})")
+                               f"({v['value']:.3g} {v['unit']}, limit {v['limit']:.3g} {v['unit']}): NOT as expected")
             continue
-        cells = []
-        for n in names:
-            if n not in s["checks"]:
-                cells.append(f"{'-':>9}")
-                continue
-            c = s["checks"][n]
-            mark = "pass" if c["passed"] else ("UNARMED" if c.get("state") == "not armed" else "FAIL")
-            cells.append(f"{mark + ('' if s['as_expected'].get(n, True) else '!'):>9}")
-        lines.append(row + " ".join(cells))
-    legend = ", ".join(f"{COLUMNS.get(n, n)} = {n}" for n in names)
+        cells = [f"{_cell(s, n):>9}" for n in names]
+        design = "holds" if s["design"]["holds"] else "fails"
+        lines.append(row + " ".join(cells) + f"  {design:>6}  {_verdict(s)}")
+    legend = ", ".join(f"{COLUMNS.get(n, n)} = {n}" + (" (a model check)" if n in MODEL_CHECKS else "")
+                       for n in names)
     lines += ["", f"Columns: {legend}." if names else "",
               "dist: travel along the pipe (m). RTF: real-time factor, simulated time / wall time of the run's "
-              "stepping.",
-              "'!': not what the scenario expects (its [expect] table). UNARMED: a watchdog check whose watchdog "
-              "was switched off. INVALID: the run broke a physical invariant (cosim/invariants.py) and has no "
-              "checks.",
+              "stepping. design: whether every design check passed (model checks, which compare the dynamics "
+              "with the quasi-static model, do not decide it). verdict: whether every check came out as the "
+              "scenario's [expect] table says.",
+              "'!': not what the scenario expects. UNARMED: a watchdog check whose watchdog was switched off. "
+              "INVALID: the run broke a physical invariant (cosim/invariants.py) and has no checks.",
               "Details: " + _details(dirs)]
-    return "\n".join(line for line in lines if line is not None)
+    lines += _causes(summaries)
+    n_ok = sum(s.get("verdict") == "as expected" for s in summaries)
+    total = len(summaries) if total is None else total
+    short = total - len(summaries)
+    missing = f" ({short} without a summary: stopped, failed or not run)" if short > 0 else ""
+    lines += ["", f"{n_ok} of {total} scenarios as expected{missing}"]
+    return "\n".join(lines)
+
+
+def _cell(s: dict, name: str) -> str:
+    if name not in s["checks"]:
+        return "-"
+    c = s["checks"][name]
+    mark = "pass" if c["passed"] else ("UNARMED" if c.get("state") == "not armed" else "FAIL")
+    return mark + ("" if s["as_expected"].get(name, True) else "!")
+
+
+def _verdict(s: dict) -> str:
+    return "as expected" if s.get("verdict") == "as expected" else "NOT as expected"
+
+
+def _causes(summaries: list[dict]) -> list[str]:
+    """One line per failed check: its cause (the check's own), and per scenario whose
+    failures were expected the reason its scenario file gives ([expect] why)."""
+    out = []
+    for s in summaries:
+        failed = [(n, c) for n, c in s["checks"].items() if not c["passed"]]
+        for n, c in failed:
+            flag = "expected" if s["as_expected"].get(n, True) else "NOT expected"
+            out.append(f"  {s['scenario']} {n} FAIL ({flag}): {_cause(c)}")
+        if failed and s.get("expected_failures_why"):
+            out.append(f"  {s['scenario']}: expected to fail because {s['expected_failures_why']}")
+    return ["", "Why each FAIL failed:", *out] if out else []
+
+
+def _cause(c: dict) -> str:
+    """A failed check's cause: its own words, else its value against its limit."""
+    if c.get("cause"):
+        return str(c["cause"])
+    value, limit, unit = c.get("value"), c.get("limit"), c.get("unit", "")
+    fmt = (lambda x: f"{x:.4g}" if isinstance(x, float) else str(x))  # noqa: E731
+    return f"{fmt(value)} {unit} against the limit {fmt(limit)} {unit} ({c.get('limit_source', '')})".replace("  ", " ")
 
 
 def _details(dirs: list[Path]) -> str:
@@ -137,24 +178,32 @@ def main(ns: argparse.Namespace) -> int:
     workers = min(ns.workers or default_workers(), len(names))
     tasks = [RunTask(k, name, out_dir(ns, name, len(names) > 1), not ns.no_plots, workers == 1)
              for k, name in enumerate(names)]
-    results, failed = _run_tasks(tasks, workers, ns.keep_going)
-    ordered = [results[k] for k in sorted(results)]
-    runs = [r for r in ordered if "summary" in r]
-    if runs:
-        print()
-        print(table([r["summary"] for r in runs], [r["task"].out for r in runs]))
+    results: dict[int, dict] = {}
+    try:
+        failed = _run_tasks(tasks, workers, ns.keep_going, results)
+    except (KeyboardInterrupt, Terminated):
+        _print_table(results, len(tasks))       # a stopped batch still shows what completed
+        raise
+    _print_table(results, len(tasks))
     for line in failed:
         print(line)
-    if any("bad" in r for r in ordered):
+    if any("bad" in r for r in results.values()):
         return 2
     return 1 if failed else 0
 
 
-def _run_tasks(tasks: list[RunTask], workers: int, keep_going: bool) -> tuple[dict[int, dict], list[str]]:
-    """Every task's result by its index, and the lines of those not as expected. Progress
-    '[k/n] name': before each run in this process, as each one ends in workers."""
+def _print_table(results: dict[int, dict], total: int) -> None:
+    runs = [results[k] for k in sorted(results) if "summary" in results[k]]
+    if runs:
+        print()
+        print(table([r["summary"] for r in runs], [r["task"].out for r in runs], total), flush=True)
+
+
+def _run_tasks(tasks: list[RunTask], workers: int, keep_going: bool, results: dict[int, dict]) -> list[str]:
+    """The lines of the runs not as expected; every task's result goes into `results` by
+    its index as it ends. Progress '[k/n] name': before each run in this process, as each
+    one ends in workers."""
     n, serial = len(tasks), workers == 1
-    results: dict[int, dict] = {}
     failed: list[str] = []
     running = tasks[0] if serial else None
     try:
@@ -180,7 +229,7 @@ def _run_tasks(tasks: list[RunTask], workers: int, keep_going: bool) -> tuple[di
         else:
             print("\nstopped: the runs that had started finished; their results are kept", file=sys.stderr)
         raise
-    return results, failed
+    return failed
 
 
 def _failures(res: dict) -> list[str]:

@@ -336,10 +336,14 @@ def summarize(asm: Assembly, out: Path, wall_time_s: float, invalid: InvariantVi
     if invalid is not None:
         return {**summary, "verdict": "invalid", "invalid": invalid.as_dict(), "checks": {}, "as_expected": {},
                 "unexpected": []}
-    as_expected = {k: bool(v["passed"] == getattr(scn.expect, k)) for k, v in result.items()}
+    design_failed = [k for k, v in result.items() if k not in checks.MODEL_CHECKS and not v["passed"]]
+    expected = scn.expect.checks()
+    as_expected = {k: bool(v["passed"] == expected[k]) for k, v in result.items()}
     unexpected = [k for k, ok in as_expected.items() if not ok]
     return {**summary, "verdict": "unexpected" if unexpected else "as expected", "checks": result,
-            "as_expected": as_expected, "unexpected": unexpected}
+            "as_expected": as_expected, "unexpected": unexpected,
+            "design": {"holds": not design_failed, "failed": design_failed},
+            **({"expected_failures_why": scn.expect.why} if scn.expect.why else {})}
 
 
 def _parameter(asm: Assembly, fmu: str, name: str) -> float:

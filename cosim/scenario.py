@@ -160,6 +160,12 @@ class ExpectTable:
     robot_holds_on_springs: bool = flag(True)
     host_saw_missing_heartbeat: bool = flag(True)
     bad_frames_rejected: bool = flag(True)
+    why: str = text("", help="why the checks set false are expected to fail (printed with them below the "
+                             "table); required when one is")
+
+    def checks(self) -> dict[str, bool]:
+        """Each check's expected verdict (True: passes)."""
+        return {k: v for k, v in as_dict(self).items() if k != "why"}
 
 
 # TOML table -> its declaration, in the order of the docs.
@@ -268,6 +274,7 @@ def parse(data: dict[str, Any], path: Path | None = None, name: str | None = Non
     if "pipe" not in data:
         raise ScenarioError(f"{path or 'scenario'}: the [pipe] table is required")
     _check_consistency(path, tables)
+    _check_expect(path, tables["expect"])
     actuators: dict[str, dict[str, float]] = {}
     for typ, params in data.get("actuators", {}).items():
         if typ not in ACTUATOR_TYPES:
@@ -281,6 +288,14 @@ def parse(data: dict[str, Any], path: Path | None = None, name: str | None = Non
     if given_name is not None:
         path_name(nm, _where(path, "scenario", "name"))
     return Scenario(name=nm, path=path, **tables, pipe=data["pipe"], actuators=actuators, connections=connections)
+
+
+def _check_expect(path: Path | None, e: ExpectTable) -> None:
+    """An expected failure is explained where it is declared."""
+    failing = [k for k, v in e.checks().items() if not v]
+    if failing and not e.why.strip():
+        raise ScenarioError(f"{_where(path, 'expect', 'why')} is required when a check is expected to fail "
+                            f"({', '.join(failing)} = false): say why, in a sentence the table prints")
 
 
 def _check_consistency(path: Path | None, t: dict[str, Any]) -> None:

@@ -18,7 +18,7 @@ def _report(results: list[B.BuildResult], dt: float) -> None:
     print(f"{len(results)} FMU(s), {n_built} compiled, {len(results) - n_built} cached, {dt:.2f} s")
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m fmus",
                                  description="Compile Modelica classes to FMI 2.0 FMUs (CS + ME).")
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -34,7 +34,11 @@ def main(argv: list[str] | None = None) -> int:
     b.add_argument("classes", nargs="+", help="fully qualified class names, e.g. COCrIP.Actuators.DriveMotor")
     ba = sub.add_parser("build-all", parents=[common], help="build every model in the actuator and example packages")
     ba.add_argument("--packages", nargs="+", default=B.DEFAULT_PACKAGES)
-    args = ap.parse_args(argv)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
     t0 = time.perf_counter()
     try:
         classes = args.classes if args.cmd == "build" else B.discover(args.packages, args.sources)

@@ -190,12 +190,41 @@ def test_a_result_that_contradicts_expect_exits_1(tmp_path: Path) -> None:
     proc = cosim("run", "vertical_acrylic", "--out", str(tmp_path / "g"), "--no-plots")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     wrong = tmp_path / "wrong.toml"
-    wrong.write_text((S.SCENARIO_DIR / "vertical_acrylic.toml").read_text() + "[expect]\nno_slip = false\n")
+    text = (S.SCENARIO_DIR / "vertical_acrylic.toml").read_text() + "[expect]\nno_slip = false\n"
+    wrong.write_text(text)
+    # an expected failure must say why
+    proc = cosim("run", str(wrong), "--out", str(tmp_path / "w"), "--no-plots")
+    err = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(err) == 1 and "[expect] why" in err[0] and "no_slip = false" in err[0]
+    wrong.write_text(text + 'why = "a wrong expectation"\n')
     proc = cosim("run", str(wrong), "--out", str(tmp_path / "w"), "--no-plots")
     assert proc.returncode == 1
     assert "UNEXPECTED wrong: no_slip passed" in proc.stdout and "pass!" in proc.stdout
+    row = next(line for line in proc.stdout.splitlines() if line.startswith("wrong "))
+    assert row.endswith("holds  NOT as expected")
+    last = proc.stdout.rstrip().splitlines()[-2:]
+    assert last == ["0 of 1 scenarios as expected", "UNEXPECTED wrong: no_slip passed"]
     summary = json.loads((tmp_path / "w" / "summary.json").read_text())
     assert summary["verdict"] == "unexpected" and summary["unexpected"] == ["no_slip"]
+    assert summary["design"] == {"holds": True, "failed": []}
+
+
+@pytest.mark.slow
+def test_the_table_names_the_cause_of_every_fail_and_why_it_was_expected(tmp_path: Path) -> None:
+    proc = cosim("run", "vertical_slip", "--out", str(tmp_path / "s"), "--no-plots")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    out = proc.stdout
+    row = next(line for line in out.splitlines() if line.startswith("vertical_slip "))
+    assert row.endswith("fails  as expected")
+    summary = json.loads((tmp_path / "s" / "summary.json").read_text())
+    failed = [n for n, c in summary["checks"].items() if not c["passed"]]
+    assert summary["design"]["failed"] == failed and set(failed) == {"no_slip", "velocity_tracking", "climbs"}
+    for n in failed:
+        line = next(x for x in out.splitlines() if x.startswith(f"  vertical_slip {n} FAIL (expected): "))
+        assert "the springs are short of friction" in line    # the check's own cause
+    why = tomllib.loads((S.SCENARIO_DIR / "vertical_slip.toml").read_text())["expect"]["why"]
+    assert f"  vertical_slip: expected to fail because {why}" in out
+    assert out.rstrip().endswith("1 of 1 scenarios as expected")
 
 
 def _replay(log: Path, *args: str) -> subprocess.CompletedProcess:
@@ -272,3 +301,22 @@ def test_vertical_slip_reports_its_slip_in_metres(shipped) -> None:
     active = t >= slip["from_s"]
     expected = float(np.sum((rel * np.diff(t, append=t[-1]))[active]))
     assert slip["tracks"]["M1.own"]["gross_slip_m"] == pytest.approx(expected, rel=0.02)
+
+
+@pytest.mark.slow
+def test_a_stopped_batch_still_prints_the_runs_that_completed(tmp_path: Path) -> None:
+    import signal
+
+    proc = subprocess.Popen([sys.executable, "-m", "cosim", "run", "vertical_slip", "horizontal", "--workers", "1",
+                             "--no-plots", "--out", str(tmp_path)], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
+    for line in proc.stdout:
+        if line.startswith("[2/2]"):
+            break
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    assert any(line.startswith("vertical_slip ") and line.endswith("as expected") for line in out.splitlines())
+    assert not any(line.startswith("horizontal ") for line in out.splitlines())
+    assert "1 of 2 scenarios as expected (1 without a summary: stopped, failed or not run)" in out

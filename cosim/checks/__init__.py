@@ -25,7 +25,12 @@ from .motion import (
                      velocity_tracking,
 )
 
-__all__ = ["BUS_LOAD_LIMIT", "Block", "ContactForces", "DriveTorque", "FaultChecks", "HingeLimits", "NoSlip",
-           "SteadyWindow", "VelocityTracking", "bad_frames_rejected", "can_bus", "climbs", "contact_forces",
+# Checks of the model, not of the design: whether the dynamics agree with the quasi-static
+# model of the same posture. They are reported beside the design checks and do not decide
+# whether a design holds.
+MODEL_CHECKS = frozenset({"contact_forces_match_design"})
+
+__all__ = ["BUS_LOAD_LIMIT", "MODEL_CHECKS", "Block", "ContactForces", "DriveTorque", "FaultChecks", "HingeLimits",
+           "NoSlip", "SteadyWindow", "VelocityTracking", "bad_frames_rejected", "can_bus", "climbs", "contact_forces",
            "drive_torque", "hinge_limits", "missing_heartbeat", "no_slip", "steady_window", "straight_window",
            "velocity_tracking", "watchdog_stopped"]
