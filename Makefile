@@ -49,11 +49,11 @@ lint: $(STAMP)
 # sharing, which the scenarios' springs use), then every co-simulation scenario into
 # results/<scenario>/ with a summary table of the checks.
 cosim: $(STAMP) fmus
+	$(PY) -m cosim design vertical --pipe-diameter 0.075 --mu 0.5 --sharing optimal
 	$(PY) -m cosim design vertical --pipe-diameter 0.075 --mu 0.5
-	$(PY) -m cosim design vertical --pipe-diameter 0.075 --mu 0.5 --sharing equal
 	$(PY) -m cosim design mu-lim --pipe-diameter 0.075 --mu 0.5
 	mkdir -p $(RESULTS)/design
-	$(PY) -m cosim design bend --pipe-diameter 0.075 --bend-radius 0.06 --steps 360 --plot $(RESULTS)/design/bend_stiffness.png \
+	$(PY) -m cosim design bend --pipe-diameter 0.075 --inner-wall-radius 0.06 --steps 360 --plot $(RESULTS)/design/bend_stiffness.png \
 		--rc-sweep --rc-plot $(RESULTS)/design/bend_rc_sensitivity.png
 	$(PY) -m cosim run --all --keep-going --workers $(WORKERS) --out $(RESULTS)
 

@@ -32,10 +32,6 @@ if TYPE_CHECKING:
 FMU_DIR = Path(__file__).resolve().parents[1] / "fmus" / "build"
 MODULES = ("M1", "M2", "M3")
 SIDES = ("left", "right")
-# The springs are designed (quasi-static LP) for this mu unless a scenario says otherwise:
-# 10 % below the glossy paper's 0.55, the lowest friction the robot must climb on, so the
-# minimum-torque springs keep a margin there (at their design mu they have none).
-DEFAULT_DESIGN_MU = 0.5
 # The SEA settings of the co-simulation (see build): the chassis carries the end stop, so
 # the SEA's own is off; everything else is the Modelica default. cosim.tuning analyses the
 # loops with the same values.
@@ -178,12 +174,22 @@ def mirrored_pipe(pipe: dict) -> dict:
     return out
 
 
-def wants_mirror(scn: Scenario) -> bool:
+def wall_side(scn: Scenario) -> str:
+    """M1/M3's wall seen in the travel direction, left or right, of the scenario's
+    zigzag_side: upper/lower by the start direction (the wall to the left of travel is
+    the upper one when the pipe starts rightward or vertical), inner by the first elbow."""
     side = scn.robot.zigzag_side
     if side == "inner":
         turns = [float(seg["angle_deg"]) for seg in scn.pipe.get("segment", []) if "angle_deg" in seg]
-        return bool(turns) and turns[0] < 0
-    return side == "right"
+        return "right" if turns and turns[0] < 0 else "left"
+    if side in ("upper", "lower"):
+        left_is_upper = math.cos(math.radians(float(scn.pipe.get("direction_deg", 90.0)))) > -1e-9
+        return "left" if (side == "upper") == left_is_upper else "right"
+    return side
+
+
+def wants_mirror(scn: Scenario) -> bool:
+    return wall_side(scn) == "right"
 
 
 def check_travel(scn: Scenario, net: Network, params: RobotParams) -> None:
@@ -254,7 +260,7 @@ def _springs(scn: Scenario, params: RobotParams) -> tuple[VerticalDesign, Spring
     design's, or [springs] stiffness and preload, scaled by its moment ratio."""
     sp = scn.springs
     design_params = dataclasses.replace(params, pipe_diameter=sp.design_diameter or params.pipe_diameter)
-    design = _vertical_design(design_params, mu=sp.design_mu or DEFAULT_DESIGN_MU, sharing=sp.sharing)
+    design = _vertical_design(design_params, mu=sp.design_mu, sharing=sp.sharing)
     if sp.stiffness_Nm_per_deg is not None:
         k = tuple(float(v) * 180.0 / math.pi for v in sp.stiffness_Nm_per_deg)
         q0 = tuple(math.radians(v) for v in sp.preload_deg) if sp.preload_deg else design.preload

@@ -11,9 +11,10 @@ from typing import Any
 import numpy as np
 
 from cosim import checks
-from cosim.assembly import DEFAULT_DESIGN_MU, Assembly, build, contact_stiffness, hinge_loop, straight_length
+from cosim.assembly import Assembly, build, contact_stiffness, hinge_loop, straight_length
 from cosim.command import OutputError, check_output_dir
 from cosim.design.cache import disk_cached
+from cosim.design.model import inclination_record
 from cosim.design.passage import free_passage, straight_crawl
 from cosim.design.vertical import friction_needed, module_forces
 from cosim.master import DiskFullError, InvariantViolation, Master, iter_results, read_results, results_info, write_json
@@ -230,7 +231,7 @@ def quasi_static_slip(asm: Assembly) -> dict[str, Any] | None:
                                  _design_contacts(asm), sh)
             for sh in ("equal", "optimal")}
     finite = {sh: (v if math.isfinite(v) else None) for sh, v in need.items()}  # None: no mu holds
-    return {"pipe_mu": mu, "diameter_m": p.pipe_diameter, "inclination_deg": math.degrees(inclination),
+    return {"pipe_mu": mu, "diameter_m": p.pipe_diameter, **inclination_record(inclination),
             "mu_needed_equal_sharing": finite["equal"], "mu_needed_optimal_sharing": finite["optimal"],
             "predicts_slip": bool(mu < need["equal"]),
             "note": "cosim.design.friction_needed for these springs at the start (straight pipe)"}
@@ -248,7 +249,7 @@ def _route(net, s0: float, s1: float):
             len({round(ps.segment.diameter, 9) for ps in on}) != 1:
         return None
     pieces = tuple(Piece(ps.start, ps.direction_start, ps.length,
-                         ps.segment.angle / abs(ps.segment.angle) / ps.segment.bend_radius
+                         ps.segment.angle / abs(ps.segment.angle) / ps.segment.centreline_radius
                          if isinstance(ps.segment, Elbow) else 0.0) for ps in net.placed)
     return PipePath(pieces, float(on[0].segment.diameter))
 
@@ -327,7 +328,7 @@ def summarize(asm: Assembly, out: Path, wall_time_s: float, invalid: InvariantVi
         "sim_time_s": sim_time, "wall_time_s": wall_time_s,
         "real_time_factor": sim_time / wall_time_s if wall_time_s > 0 else math.inf,
         "distance_m": last[1] - first[1],
-        "springs": {"design_mu": scn.springs.design_mu or DEFAULT_DESIGN_MU,
+        "springs": {"design_mu": scn.springs.design_mu,
                     "stiffness_Nm_per_deg": [k * math.pi / 180 for k in asm.springs.stiffness],
                     "preload_deg": [math.degrees(q) for q in asm.springs.preload]},
     }

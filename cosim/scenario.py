@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from cosim.design.params import DEFAULT_DESIGN_MU, DEFAULT_SHARING, SHARINGS
 from cosim.numbers import is_number
 from cosim.schema import REQUIRED, Spec, as_dict, choice, flag, names, number, numbers, specs, text, whole
 from cosim.schema import parse as parse_table
@@ -50,8 +51,10 @@ class RobotTable:
     contact_stiffness: float | None = number(None, 1e3, 1e7, unit="N/m",
                                              help="stiffness of the wall contacts, in the robot model and its "
                                                   "quasi-static models (default 5e4: 5 N sinks a contact 0.1 mm)")
-    zigzag_side: str = choice("left", ("left", "right", "inner"),
-                              help="wall of M1 and M3 seen in the travel direction; 'inner': the inner wall of "
+    zigzag_side: str = choice("upper", ("upper", "lower", "left", "right", "inner"),
+                              help="wall of M1 and M3 (M2 on the other): 'upper' or 'lower' where the pipe starts "
+                                   "(as the design tool's --zigzag-side; in a vertical start, left and right), "
+                                   "'left' or 'right' seen in the travel direction, 'inner': the inner wall of "
                                    "the first elbow (the paper's minimum-energy posture, reached by rolling the "
                                    "robot about the pipe axis)")
     rigid_contacts: int = whole(1, 1, 5, help="wall contacts along a rigid module (1: the paper's omniball at its "
@@ -66,11 +69,11 @@ class RobotTable:
 class SpringsTable:
     """The fold-hinge springs: from the quasi-static design (paper Section IV) unless given."""
 
-    design_mu: float | None = number(None, 0.05, 2.0,
-                                     help="mu the springs are designed for (default: the pipe's at the start)")
+    design_mu: float = number(DEFAULT_DESIGN_MU, 0.05, 2.0,
+                              help="mu the springs are designed for (the design tool's default too)")
     design_diameter: float | None = number(None, 0.05, 0.2, unit="m",
                                            help="pipe diameter the springs are designed for")
-    sharing: str = choice("equal", ("equal", "optimal"),
+    sharing: str = choice(DEFAULT_SHARING, SHARINGS,
                           help="traction split the design assumes: 'equal' (what identical velocity-controlled "
                                "drives make) or 'optimal' (the paper's LP)")
     stiffness_Nm_per_deg: list[float] | None = numbers(None, 0.0, size=4, items="J1..J4", unit="N.m/deg",

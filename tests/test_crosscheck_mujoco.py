@@ -63,7 +63,7 @@ def test_robot_joints_carry_the_design_springs():
 def test_arc_faces_follow_the_wall_circles():
     # Tangent faces touch their circle at the middle; their ends lie outside it by at most
     # R (1 / cos(half the face's angle) - 1).
-    pipe = mc.PipeLayout(0.075, bottom=-0.5, bend_radius=0.06, exit_length=0.5)
+    pipe = mc.PipeLayout(0.075, bottom=-0.5, inner_wall_radius=0.06, exit_length=0.5)
     half_angle = 0.5 / mm.ARC_FACES_PER_RAD
     for a, b, n in pipe.wall_faces()[4:]:
         radius = [np.hypot(p[0] + 0.06, p[1]) for p in (a, b, (a + b) / 2)]
@@ -132,7 +132,7 @@ def test_elbow_runs_give_a_pass_or_stall_answer(elbow_runs):
 
 
 def test_elbow_is_easier_with_more_friction_and_a_gentler_bend(elbow_runs):
-    passed = {(e["bend_radius_m"], e["mu"]): e["passed"] for e in elbow_runs}
+    passed = {(e["inner_wall_radius_m"], e["mu"]): e["passed"] for e in elbow_runs}
     for rc in (0.06, 0.09):
         assert passed[(rc, 0.9)] or not passed[(rc, 0.7)]
     for mu in (0.7, 0.9):
@@ -152,7 +152,7 @@ def test_cli_prints_json_of_the_experiments(capsys):
     doc = json.loads(capsys.readouterr().out)
     assert doc["mujoco_version"] == mujoco.__version__
     assert [h["mu"] for h in doc["vertical_hold"]] == [0.5]
-    assert [(e["bend_radius_m"], e["mu"]) for e in doc["elbow_v2h"]] == [(0.09, 0.9)]
+    assert [(e["inner_wall_radius_m"], e["mu"]) for e in doc["elbow_v2h"]] == [(0.09, 0.9)]
     assert doc["elbow_v2h"][0]["outcome"] in ("passed", "stalled")
     assert "hold_mu_threshold" not in doc and "vertical_hold_fold_servo" not in doc
     text = cli.report(doc)
@@ -201,7 +201,8 @@ def test_the_h2v_elbow_turns_gravity_not_the_pipe():
     design = mc.design_springs(params)
     for g in mc.ELBOW_GRAVITY.values():
         spec = mc.robot_spec(params, design.stiffness, design.preload, mu=0.7, lead_y=0.0, gravity=g)
-        sim = mc.RobotSim(spec, mc.PipeLayout(params.pipe_diameter, bottom=-1.0, bend_radius=0.06, exit_length=0.5))
+        pipe = mc.PipeLayout(params.pipe_diameter, bottom=-1.0, inner_wall_radius=0.06, exit_length=0.5)
+        sim = mc.RobotSim(spec, pipe)
         assert list(sim.model.opt.gravity) == pytest.approx([params.gravity * g[0], params.gravity * g[1], 0.0])
     # h2v: the first leg (+y) lies level, the exit leg (-x) rises
     assert mc.ELBOW_GRAVITY["h2v-up"] == (1.0, 0.0)

@@ -32,7 +32,9 @@ def test_vertical_json_keys_and_values(capsys):
                 "preload_deg", "normal_forces_N", "friction_forces_N", "objective"):
         assert key in d
     assert len(d["joint_torques_Nm"]) == len(d["stiffness_Nm_per_deg"]) == 4
-    api = vertical_design(RobotParams(pipe_diameter=0.075), 0.7)
+    # the command's default split is the co-simulation's drives' (equal), the API's the paper's LP
+    assert d["traction_sharing"] == "equal" and d["inclination_deg"] == 90 and d["zigzag_side"] is None
+    api = vertical_design(RobotParams(pipe_diameter=0.075), 0.7, sharing="equal")
     assert d["theta2_deg"] == pytest.approx(math.degrees(api.theta2))
     assert d["stiffness_Nm_per_deg"] == pytest.approx(
         [k * math.pi / 180 for k in api.stiffness])
@@ -41,7 +43,7 @@ def test_vertical_json_keys_and_values(capsys):
 
 def test_bend_json_and_plot(capsys, tmp_path):
     png = tmp_path / "k.png"
-    d = run_json(capsys, "bend", "--pipe-diameter", "0.075", "--bend-radius", "0.07",
+    d = run_json(capsys, "bend", "--pipe-diameter", "0.075", "--inner-wall-radius", "0.07",
                  "--steps", "72", "--plot", str(png))
     assert len(d["phi_deg"]) == 72 and np.shape(d["stiffness_Nm_per_deg"]) == (72, 4)
     assert len(d["selected_stiffness_Nm_per_deg"]) == len(d["worst_phi_deg"]) == 4
@@ -76,7 +78,7 @@ def test_toml_config_and_command_line_precedence(capsys, tmp_path):
                    "[design]\nmu = 0.5\n")
     d = run_json(capsys, "vertical", "--config", str(cfg))
     assert d["mu"] == 0.5 and d["pipe_diameter_m"] == 0.09
-    ref = vertical_design(RobotParams(pipe_diameter=0.09, module_mass=0.2), 0.5)
+    ref = vertical_design(RobotParams(pipe_diameter=0.09, module_mass=0.2), 0.5, sharing="equal")
     assert d["joint_torques_Nm"] == pytest.approx(ref.joint_torques)
     d = run_json(capsys, "vertical", "--config", str(cfg), "--mu", "0.8")
     assert d["mu"] == 0.8 and d["pipe_diameter_m"] == 0.09
@@ -108,8 +110,8 @@ def test_bad_parameters(capsys, args, needle):
     assert code == 2 and needle in err and err.startswith("error:")
 
 
-def test_bend_radius_too_small(capsys):
-    code, _, err = run(capsys, "bend", "--bend-radius", "0.03", "--steps", "8")
+def test_inner_wall_radius_too_small(capsys):
+    code, _, err = run(capsys, "bend", "--inner-wall-radius", "0.03", "--steps", "8")
     assert code == 2 and "fold-hinge limit" in err and "Rc >=" in err
 
 
@@ -125,10 +127,10 @@ def test_unknown_option_is_a_usage_error(capsys, option):
 def test_mu_below_the_limit_says_the_robot_slips(capsys):
     k = vertical_design(RobotParams(), 0.7).stiffness_per_deg
     ks = [f"{v:.12g}" for v in k]
-    code, out, err = run(capsys, "vertical", "--mu", "0.5", "--stiffness", *ks)
+    code, out, err = run(capsys, "vertical", "--mu", "0.5", "--stiffness", *ks, "--sharing", "optimal")
     assert code == 1 and out == ""
     assert "infeasible" in err and "the robot slips" in err and "mu >= 0.70" in err
-    code, out, _ = run(capsys, "vertical", "--mu", "0.75", "--stiffness", *ks)
+    code, out, _ = run(capsys, "vertical", "--mu", "0.75", "--stiffness", *ks, "--sharing", "optimal")
     assert code == 0 and "the robot holds" in out
 
 
@@ -144,13 +146,13 @@ def test_subprocess_exit_codes_and_no_traceback():
     assert "drive limit" in bad.stderr
 
 
-def test_bend_reports_its_sensitivity_to_the_bend_radius(capsys, tmp_path):
+def test_bend_reports_its_sensitivity_to_the_inner_wall_radius(capsys, tmp_path):
     png = tmp_path / "rc.png"
     d = run_json(capsys, "bend", "--steps", "36", "--rc-sweep", "--rc-plot", str(png))
     rc = d["rc_sensitivity"]
-    assert len(rc) == 11 and rc[0]["bend_radius_m"] == pytest.approx(0.0375)
+    assert len(rc) == 11 and rc[0]["inner_wall_radius_m"] == pytest.approx(0.0375)
     assert rc[0]["selected_stiffness_Nm_per_deg"] is None and rc[-1]["wrap_deg"] > 90
     assert [q["elbow"] for q in d["quadrants"]][-1] == "horizontal -> vertical up"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    code, out, err = run(capsys, "bend", "--steps", "36", "--bend-radius", "0.093")
+    code, out, err = run(capsys, "bend", "--steps", "36", "--inner-wall-radius", "0.093")
     assert code == 0 and "warning: J1: deflection q0 - q" in err and "ill-conditioned" in err

@@ -18,11 +18,11 @@ P = RobotParams()
 RC = 0.06
 
 
-def _wall_distance(point, heading, bend_radius):
+def _wall_distance(point, heading, inner_wall_radius):
     """Distance of a point from the elbow's centre line (straight leg, quarter arc, leg)."""
     t0 = np.array([math.cos(heading), math.sin(heading)])
     left = np.array([-t0[1], t0[0]])
-    rm = bend_radius + P.pipe_diameter / 2
+    rm = inner_wall_radius + P.pipe_diameter / 2
     centre = LEG * t0 + rm * left
     r = point - centre
     a = math.atan2(float(left[1] * r[0] - left[0] * r[1]), float(-left @ r))
@@ -135,6 +135,6 @@ def test_cli_json_and_plot(capsys, tmp_path):
 
 
 def test_cli_bad_radius_is_one_line(capsys):
-    assert main(["design", "elbow", "--bend-radius", "0.03", "--step", "0.04"]) == 2
+    assert main(["design", "elbow", "--inner-wall-radius", "0.03", "--step", "0.04"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "Rc >=" in err[0]

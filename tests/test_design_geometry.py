@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from cosim.design import PostureError, RobotParams, bend_posture, straight_posture
-from cosim.design.geometry import bend_geometry, min_bend_radius, straight_link_angles
+from cosim.design.geometry import bend_geometry, min_inner_wall_radius, straight_link_angles
 
 P = RobotParams()
 
@@ -69,7 +69,7 @@ def test_bend_centres_on_their_circles_and_hinges_within_limits(rc):
             assert start == pytest.approx(post.joint_point[k], abs=1e-12)
 
 
-def test_large_bend_radius_tends_to_the_straight_posture():
+def test_large_inner_wall_radius_tends_to_the_straight_posture():
     q_straight = straight_posture(P).spring_angles
     q_bend = bend_posture(P, 1e4).spring_angles
     assert q_bend == pytest.approx(q_straight, abs=1e-4)
@@ -93,10 +93,10 @@ def test_link_shorter_than_gap_is_rejected():
         RobotParams(pipe_diameter=0.12)
 
 
-def test_bend_radius_below_hinge_limit_is_rejected_with_the_needed_radius():
+def test_inner_wall_radius_below_hinge_limit_is_rejected_with_the_needed_radius():
     # short links keep the robot from wrapping the whole circle at the hinge limit
     p = RobotParams(link_length=0.03, pipe_diameter=0.07)
-    rc_min = min_bend_radius(p)
+    rc_min = min_inner_wall_radius(p)
     assert rc_min == pytest.approx(p.module_length / 3 / (2 * math.tan(math.radians(17.5)))
                                    - p.module_diameter / 2)
     post = bend_posture(p, rc_min * 1.001)
@@ -110,4 +110,4 @@ def test_bend_radius_below_hinge_limit_is_rejected_with_the_needed_radius():
 def test_robot_longer_than_the_circle_is_rejected():
     # Table I robot at the hinge limit would wrap more than the full circle
     with pytest.raises(PostureError, match=r"wrap .* > 360 deg"):
-        bend_posture(P, min_bend_radius(P) * 1.001)
+        bend_posture(P, min_inner_wall_radius(P) * 1.001)

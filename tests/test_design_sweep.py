@@ -132,9 +132,9 @@ def test_rc_sensitivity_covers_half_to_three_diameters():
     from cosim.design.sweep import rc_radii, rc_sensitivity
 
     pts = rc_sensitivity(P, 0.7, steps=36)
-    assert [p.bend_radius for p in pts] == pytest.approx(list(rc_radii(P)))
-    assert pts[0].bend_radius == pytest.approx(0.5 * P.pipe_diameter)
-    assert pts[-1].bend_radius == pytest.approx(3 * P.pipe_diameter)
+    assert [p.inner_wall_radius for p in pts] == pytest.approx(list(rc_radii(P)))
+    assert pts[0].inner_wall_radius == pytest.approx(0.5 * P.pipe_diameter)
+    assert pts[-1].inner_wall_radius == pytest.approx(3 * P.pipe_diameter)
     assert pts[0].selected_stiffness is None and "hinge limit" in pts[0].note   # 0.0375 m: too tight
     spans = [p.wrap for p in pts if p.wrap is not None]
     assert all(a > b for a, b in zip(spans, spans[1:])) and spans[-1] > math.pi / 2   # never one elbow

@@ -18,7 +18,7 @@ def test_shipped_elbows_are_read_as_the_paper_names_them():
     v2h, h2v = S.load("elbow90_v2h"), S.load("elbow90_h2v")
     a, b = elbow_case(v2h), elbow_case(h2v)
     assert (a.direction, a.side, b.direction, b.side) == ("v2h-up", "inner", "h2v-up", "inner")
-    assert a.bend_radius == pytest.approx(0.06) and a.mu == pytest.approx(0.7)
+    assert a.inner_wall_radius == pytest.approx(0.06) and a.mu == pytest.approx(0.7)
     # the whole robot leaves the arc: from the start past the elbow's exit by its length
     arc = (0.06 + 0.075 / 2) * math.pi / 2
     assert a.required == pytest.approx(0.7 + arc - 0.6 + straight_length(RobotParams()))

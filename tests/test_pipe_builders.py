@@ -11,7 +11,7 @@ from cosim.pipe import (
     GLOSSY_MU,
     Cone,
     Elbow,
-    default_bend_radius,
+    default_centreline_radius,
     draw_pipe,
     elbow45,
     elbow90_h2v,
@@ -59,7 +59,7 @@ def test_vertical_to_horizontal_elbow():
 def test_default_elbow_radius_matches_the_design_tool_inner_wall_radius():
     net = elbow90_h2v(D=0.075)
     elbow = net.segments[1]
-    assert elbow.bend_radius == pytest.approx(default_bend_radius(0.075))
+    assert elbow.centreline_radius == pytest.approx(default_centreline_radius(0.075))
     assert elbow.inner_wall_radius == pytest.approx(0.060)
 
 

@@ -32,7 +32,7 @@ diameter_out = 0.065
 [[pipe.segment]]
 type = "elbow"
 angle_deg = -90
-bend_radius = 0.0925
+centreline_radius = 0.0925
 diameter = 0.065
 
 [[pipe.segment]]
@@ -81,14 +81,14 @@ def test_load_network_from_file_and_round_trip(tmp_path):
         load_network(tmp_path / "bad.toml")
 
 
-def test_inner_wall_radius_is_an_alternative_to_bend_radius():
+def test_inner_wall_radius_is_an_alternative_to_centreline_radius():
     d = doc()
     elbow = d["pipe"]["segment"][2]
-    del elbow["bend_radius"]
+    del elbow["centreline_radius"]
     elbow["inner_wall_radius"] = 0.06
-    assert network_from_dict(d).segments[2].bend_radius == pytest.approx(0.06 + 0.065 / 2)
-    elbow["bend_radius"] = 0.1
-    assert "either bend_radius" in error(d)
+    assert network_from_dict(d).segments[2].centreline_radius == pytest.approx(0.06 + 0.065 / 2)
+    elbow["centreline_radius"] = 0.1
+    assert "either centreline_radius" in error(d)
 
 
 def _with(index: int, **changes) -> dict:
@@ -113,8 +113,8 @@ def test_missing_type_and_missing_key():
     msg = error(_with(1, diameter_out=None))
     assert ("pipe.segment[1] (reducer): diameter_out is required: a number in (0, inf) m "
             "(inner diameter at the end)") in msg
-    msg = error(_with(2, bend_radius=None))
-    assert "pipe.segment[2] (elbow): bend_radius is required" in msg
+    msg = error(_with(2, centreline_radius=None))
+    assert "pipe.segment[2] (elbow): centreline_radius is required" in msg
     # mu missing on a segment and no [pipe] default: say where it may come from.
     d = doc()
     del d["pipe"]["mu"]
@@ -142,7 +142,7 @@ def test_unknown_key_with_did_you_mean():
     (0, "length", -1.0, "length = -1.0 is outside the allowed range (0, inf) m"),
     (0, "diameter", -0.1, "diameter = -0.1 is outside the allowed range (0, inf) m"),
     (1, "diameter_out", 0.0, "diameter_out = 0.0 is outside the allowed range (0, inf) m"),
-    (2, "bend_radius", 0.0, "bend_radius = 0.0 is outside the allowed range (0, inf) m"),
+    (2, "centreline_radius", 0.0, "centreline_radius = 0.0 is outside the allowed range (0, inf) m"),
     (3, "mu", 0.0, "mu = 0.0 is outside the allowed range (0, 2]"),
     (3, "mu", -0.3, "mu = -0.3 is outside the allowed range (0, 2]"),
     (3, "mu", 2.5, "mu = 2.5 is outside the allowed range (0, 2]"),
@@ -158,11 +158,11 @@ def test_out_of_range_values_name_key_segment_and_range(index, key, value, expec
 
 
 def test_elbow_sharper_than_half_the_diameter_folds():
-    msg = error(_with(2, bend_radius=0.03))
-    assert "pipe.segment[2] (elbow): bend_radius = 0.03 m is smaller than diameter/2" in msg
-    assert "inner wall would fold" in msg and "bend_radius >= diameter/2 = 0.0325 m" in msg
+    msg = error(_with(2, centreline_radius=0.03))
+    assert "pipe.segment[2] (elbow): centreline_radius = 0.03 m is smaller than diameter/2" in msg
+    assert "inner wall would fold" in msg and "centreline_radius >= diameter/2 = 0.0325 m" in msg
     # Exactly D/2 is the sharpest legal elbow.
-    network_from_dict(_with(2, bend_radius=0.0325))
+    network_from_dict(_with(2, centreline_radius=0.0325))
 
 
 def test_diameter_step_needs_a_reducer():
@@ -196,7 +196,7 @@ def test_pipe_level_errors():
 
 
 def test_self_overlapping_network_is_rejected():
-    d = _with(2, angle_deg=-270, bend_radius=0.04)
+    d = _with(2, angle_deg=-270, centreline_radius=0.04)
     d["pipe"]["segment"][3]["length"] = 1.0
     assert "runs into itself" in error(d)
 

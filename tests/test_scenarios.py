@@ -267,7 +267,7 @@ def test_the_scenario_format_document_is_generated_from_the_schema() -> None:
         for name, key in keys.items():
             row = next(line for line in block.splitlines() if line.startswith(f"| `{name}` |"))
             assert f"| {key.unit or '-'} |" in row, row
-    assert "| `tau_max` |" in text and "| `delay_us` |" in text and "| `bend_radius` |" in text
+    assert "| `tau_max` |" in text and "| `delay_us` |" in text and "| `centreline_radius` |" in text
 
 
 def test_contact_stiffness_reaches_the_robot_and_its_statics() -> None:

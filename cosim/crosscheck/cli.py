@@ -136,7 +136,7 @@ def report(doc: dict) -> str:
     lines += ["", "elbow, vertical up to horizontal, M1/M3 on the inner wall",
               "  " + " ".join(f"{h:>10}" for h in head)]
     for e in doc["elbow_v2h"]:
-        cells = (f"{e['bend_radius_m']:.3f}", f"{e['mu']:.2f}", e["outcome"], f"{e['distance_m']:.3f}",
+        cells = (f"{e['inner_wall_radius_m']:.3f}", f"{e['mu']:.2f}", e["outcome"], f"{e['distance_m']:.3f}",
                  f"{e['required_m']:.3f}", f"{e['time_s']:.2f}", f"{e['max_fold_deg']:.1f}",
                  f"{e['max_wheel_slip_m']:.3f}")
         lines.append("  " + " ".join(f"{c:>10}" for c in cells))
@@ -154,7 +154,7 @@ def _map_rows(m: dict) -> list[str]:
     lines = ["", f"the elbow map's points at {m['speed_m_per_s']:g} m/s, M1/M3 on the inner wall",
              "  " + " ".join(f"{h:>10}" for h in head)]
     for r in m["runs"]:
-        cells = (r["direction"], f"{r['bend_radius_m']:.3f}", f"{r['spring_ratio']:.2f}", f"{r['mu']:.2f}",
+        cells = (r["direction"], f"{r['inner_wall_radius_m']:.3f}", f"{r['spring_ratio']:.2f}", f"{r['mu']:.2f}",
                  r["mujoco"], f"{r['distance_m']:.3f}", r["quasi_static"], r["dynamic"] or "-")
         lines.append("  " + " ".join(f"{c:>10}" for c in cells))
     qs = share(m["agreement_quasi_static"], m["points_quasi_static"])

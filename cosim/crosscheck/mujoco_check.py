@@ -10,10 +10,11 @@ from typing import Any
 
 import numpy as np
 
-from cosim.assembly import DEFAULT_DESIGN_MU, straight_length
+from cosim.assembly import straight_length
 from cosim.design import RobotParams, module_forces, torque_from_stiffness, vertical_design
 from cosim.design.folds import mean_curvature, wall_fold
 from cosim.design.model import Model, straight_gravity
+from cosim.design.params import DEFAULT_DESIGN_MU
 from cosim.design.vertical import VERTICAL, friction_needed
 from cosim.invariants import MAX_PENETRATION_M
 
@@ -219,9 +220,9 @@ def map_springs(ratio: float = 1.0, params: RobotParams | None = None) -> tuple[
     return tuple(map(float, k)), tuple(map(float, design.preload))
 
 
-def elbow(direction: str, bend_radius: float, mu: float, params: RobotParams | None = None, *, ratio: float = 1.0,
+def elbow(direction: str, inner_wall_radius: float, mu: float, params: RobotParams | None = None, *, ratio: float = 1.0,
           speed: float = ELBOW_SPEED, margin: float | None = None, time_limit: float | None = None) -> dict:
-    """Through a 90 deg elbow of inner-wall radius bend_radius, v2h-up (climb, then
+    """Through a 90 deg elbow of inner-wall radius inner_wall_radius, v2h-up (climb, then
     horizontal) or h2v-up, M1/M3 on the inner wall, the co-simulation's springs with J2, J3
     times `ratio`, the gait at `speed`. Passes when M1's leading end is `margin` (default:
     the robot's length, so that its trailing end has left the elbow) past the elbow's exit
@@ -233,14 +234,15 @@ def elbow(direction: str, bend_radius: float, mu: float, params: RobotParams | N
     k, q0 = map_springs(ratio, params)
     length = straight_length(params)
     margin = length if margin is None else margin
-    pipe = PipeLayout(params.pipe_diameter, bottom=-(ELBOW_GAP + length + 0.1), bend_radius=bend_radius,
+    pipe = PipeLayout(params.pipe_diameter, bottom=-(ELBOW_GAP + length + 0.1), inner_wall_radius=inner_wall_radius,
                       exit_length=margin + length + 0.1)
     sim = RobotSim(robot_spec(params, k, q0, mu, lead_y=-ELBOW_GAP, fold="servo", gravity=ELBOW_GRAVITY[direction]),
                    pipe)
     s0, target = pipe.s_of(sim.lead0), pipe.elbow_length + margin
     limit = time_limit or GAIT_START + GAIT_RAMP + 1.5 * (target - s0) / speed
     outcome, trace = _drive(sim, ElbowGait(sim, speed), target, limit)
-    return {"direction": direction, "bend_radius_m": float(bend_radius), "mu": float(mu), "spring_ratio": float(ratio),
+    return {"direction": direction, "inner_wall_radius_m": float(inner_wall_radius), "mu": float(mu),
+            "spring_ratio": float(ratio),
             "speed_m_per_s": float(speed), "outcome": outcome, "passed": outcome == "passed",
             "stalled": outcome == "stalled", "distance_m": trace["s"] - s0, "required_m": target - s0,
             "time_s": sim.time, "time_limit_s": float(limit), "lead_past_elbow_exit_m": trace["s"] - pipe.elbow_length,
@@ -329,7 +331,7 @@ def referee(cases: list[tuple[str, float, float, float]], speed: float, map_doc:
            and math.isclose(p["speed_m_per_s"], speed)]
     for r in runs:
         match = [p["dynamic"] for p in dyn if p["direction"] == r["direction"] and all(
-            math.isclose(p[a], r[b]) for a, b in (("Rc_m", "bend_radius_m"), ("spring_ratio", "spring_ratio"),
+            math.isclose(p[a], r[b]) for a, b in (("Rc_m", "inner_wall_radius_m"), ("spring_ratio", "spring_ratio"),
                                                   ("mu", "mu")))]
         r["dynamic"] = match[0] if match else None
 

@@ -99,24 +99,24 @@ class PipeLayout:
     diameter: float
     bottom: float
     top: float = 0.0
-    bend_radius: float = math.inf     # inner-wall radius Rc; inf: straight pipe
+    inner_wall_radius: float = math.inf     # inner-wall radius Rc; inf: straight pipe
     exit_length: float = 0.0
 
     @property
     def centre_radius(self) -> float:
-        return self.bend_radius + self.diameter / 2
+        return self.inner_wall_radius + self.diameter / 2
 
     @property
     def elbow_length(self) -> float:
         """Centre-line length of the elbow (0 in straight pipe), m."""
-        return self.centre_radius * math.pi / 2 if math.isfinite(self.bend_radius) else 0.0
+        return self.centre_radius * math.pi / 2 if math.isfinite(self.inner_wall_radius) else 0.0
 
     def s_of(self, p: np.ndarray) -> float:
         """Arc length of the centre line's point nearest to p."""
         x, y = float(p[0]), float(p[1])
-        if not math.isfinite(self.bend_radius) or y <= 0.0:
+        if not math.isfinite(self.inner_wall_radius) or y <= 0.0:
             return y
-        rc = self.bend_radius
+        rc = self.inner_wall_radius
         if x >= -rc:
             return self.centre_radius * min(max(math.atan2(y, x + rc), 0.0), math.pi / 2)
         return self.elbow_length + (-rc - x)
@@ -124,16 +124,17 @@ class PipeLayout:
     def heading(self, s):
         """Centre-line direction angle at s (rad from +x): up the first leg, turning left
         through the elbow."""
-        turned = np.clip(s, 0.0, self.elbow_length) / self.centre_radius if math.isfinite(self.bend_radius) else 0.0
+        bent = math.isfinite(self.inner_wall_radius)
+        turned = np.clip(s, 0.0, self.elbow_length) / self.centre_radius if bent else 0.0
         return math.pi / 2 + np.zeros(np.shape(s)) + turned
 
     def wall_faces(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """Wall faces as (start, end, unit normal into the wall's solid side)."""
         D = self.diameter
-        if not math.isfinite(self.bend_radius):
+        if not math.isfinite(self.inner_wall_radius):
             return [_face((0, self.bottom), (0, self.top), (-1, 0)),
                     _face((D, self.bottom), (D, self.top), (1, 0))]
-        rc = self.bend_radius
+        rc = self.inner_wall_radius
         centre = np.array([-rc, 0.0])
         far = -rc - self.exit_length
         faces = [_face((0, self.bottom), (0, 0), (-1, 0)), _face((D, self.bottom), (D, 0), (1, 0)),

@@ -19,8 +19,10 @@ import numpy as np
 from cosim.command import check_output_file
 
 from .chain import HINGE_LOOP_STIFFNESS, HINGE_TORQUE_LIMIT
-from .config import ROBOT_KEYS, Settings, build_settings, read_toml
+from .config import RENAMED_KEYS, ROBOT_KEYS, Settings, build_settings, read_toml
 from .errors import DesignError, InfeasibleError
+from .model import ZIGZAG_SIDES
+from .params import DEFAULT_DESIGN_MU, DEFAULT_INNER_WALL_RADIUS, DEFAULT_SHARING, SHARINGS
 
 if TYPE_CHECKING:
     from .sweep import RcPoint
@@ -47,7 +49,8 @@ def _common_parser() -> argparse.ArgumentParser:
                    help="TOML settings file ([robot], [design]); the command line wins")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--mu", type=float, default=argparse.SUPPRESS,
-                   help="wall friction coefficient (0.7, acrylic)")
+                   help=f"wall friction coefficient the springs are designed for ({DEFAULT_DESIGN_MU:g}, as a "
+                        "scenario's [springs] design_mu; the paper's acrylic: 0.7)")
     # absent options stay absent (SUPPRESS) so that the TOML file and the defaults show through
     g = p.add_argument_group("robot (paper Table I)")
     for flag, key, typ, text in _robot_options():
@@ -62,13 +65,39 @@ def _design_option(p: argparse.ArgumentParser | argparse._ArgumentGroup, flag: s
     p.add_argument(flag, dest="design:" + key, default=argparse.SUPPRESS, help=help, **kw)
 
 
+class _Renamed(argparse.Action):
+    """An option of an earlier version: refused with what took its place."""
+
+    def __init__(self, option_strings, dest, now: str = "", **kw):
+        super().__init__(option_strings, dest, nargs="?", help=argparse.SUPPRESS, **kw)
+        self.now = now
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        parser.error(f"{option_string} is now {self.now}")
+
+
+def _radius_option(p: argparse.ArgumentParser, help: str) -> None:
+    _design_option(p, "--inner-wall-radius", "inner_wall_radius", type=float, help=help)
+    p.add_argument("--bend-radius", action=_Renamed, now=f"--inner-wall-radius ({RENAMED_KEYS['bend_radius']})")
+
+
 def _preload_option(p: argparse.ArgumentParser, help: str = "relaxed spring angles of J1..J4 [deg] (0 -90 -90 0)"
                     ) -> None:
     _design_option(p, "--preload-deg", "preload_deg", type=float, nargs=4, metavar=("Q1", "Q2", "Q3", "Q4"),
                    help=help)
 
 
-def _settings(ns: argparse.Namespace) -> Settings:
+def _inclination_options(p: argparse.ArgumentParser) -> None:
+    _design_option(p, "--inclination-deg", "inclination_deg", type=float,
+                   help="straight pipe's angle above the horizontal [deg]: 90 climbing up (default), 0 horizontal, "
+                        "-90 down")
+    _design_option(p, "--zigzag-side", "zigzag_side", choices=ZIGZAG_SIDES, metavar="{upper,lower}",
+                   help="the wall M1 and M3 ride on in an inclined pipe, M2 on the other (upper, as a scenario's "
+                        "default [robot] zigzag_side)")
+
+
+def _settings(ns: argparse.Namespace, defaults: dict[str, object] | None = None) -> Settings:
+    """The settings of defaults < `defaults` (a command's own [design] defaults) < file < command line."""
     cli: dict[str, dict[str, object]] = {"robot": {}, "design": {}}
     for name, value in vars(ns).items():
         if name.startswith("robot:"):
@@ -81,8 +110,10 @@ def _settings(ns: argparse.Namespace) -> Settings:
             cli["design"][key] = value
     if "mu" in ns:
         cli["design"]["mu"] = ns.mu
-    file_values = read_toml(ns.config) if "config" in ns else None
-    return build_settings(file_values, cli, source="command line")
+    file_values = read_toml(ns.config) if "config" in ns else {}
+    own = {"design": dict(defaults or {})}
+    merged = {sec: {**own.get(sec, {}), **file_values.get(sec, {})} for sec in ("robot", "design")}
+    return build_settings(merged, cli, source="command line")
 
 
 def _guard(run: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
@@ -152,25 +183,25 @@ def _run_vertical(ns: argparse.Namespace) -> int:
     s = _settings(ns)
     k = _given_stiffness(ns)
     if k is not None:
-        chk = check_springs(s.robot, s.mu, k, preload=s.preload, inclination=s.inclination,
+        chk = check_springs(s.robot, s.mu, k, preload=s.preload, inclination=s.gravity_angle,
                             sharing=ns.sharing)
         if ns.json:
             _print_json(chk.to_dict())
             return 0
-        print(f"Fixed springs in the straight pipe: D = {s.robot.pipe_diameter:g} m, "
+        print(f"Fixed springs in the straight pipe: D = {s.robot.pipe_diameter:g} m, {s.where()}, "
               f"mu = {s.mu:g}, {ns.sharing} traction sharing: the robot holds (needs mu >= "
               f"{chk.mu_min_feasible:.4f}).")
         print(_table(["contact", "N [N]", "F [N]"],
                      [[n, a, f] for n, a, f in zip(chk.contact_names, chk.normal_forces,
                                                    chk.friction_forces)]))
         return 0
-    d = vertical_design(s.robot, s.mu, inclination=s.inclination, contacts=s.contacts,
+    d = vertical_design(s.robot, s.mu, inclination=s.gravity_angle, contacts=s.contacts,
                         preload=s.preload, sharing=ns.sharing)
     if ns.json:
         _print_json(d.to_dict())
         return 0
     print(f"Straight-pipe spring design: D = {s.robot.pipe_diameter:g} m, mu = {s.mu:g}, "
-          f"inclination {math.degrees(s.inclination):g} deg, {d.contacts} contact(s) "
+          f"{s.where()}, {d.contacts} contact(s) "
           f"per module, {d.sharing} traction sharing")
     print(f"theta1 = {math.degrees(d.theta1):.2f} deg, theta2 = {math.degrees(d.theta2):.2f} "
           "deg (paper eq. vert_theta)\n")
@@ -196,7 +227,7 @@ def _run_bend(ns: argparse.Namespace) -> int:
     from .sweep import bend_sweep
     s = _settings(ns)
     _outputs(ns, "plot", "rc_plot")
-    sw = bend_sweep(s.robot, s.mu, s.bend_radius, steps=s.steps, select_range=s.select_phi,
+    sw = bend_sweep(s.robot, s.mu, s.inner_wall_radius, steps=s.steps, select_range=s.select_phi,
                     preload=s.preload, check=not ns.no_check)
     rc = None
     if ns.rc_sweep or ns.rc_plot:
@@ -214,7 +245,7 @@ def _run_bend(ns: argparse.Namespace) -> int:
         _print_json({**sw.to_dict(), **({"rc_sensitivity": [p.to_dict() for p in rc]} if rc else {})})
         return 0
     lo, hi = (math.degrees(v) for v in sw.select_range)
-    print(f"Circular-pipe sweep: D = {s.robot.pipe_diameter:g} m, Rc = {sw.bend_radius:g} m "
+    print(f"Circular-pipe sweep: D = {s.robot.pipe_diameter:g} m, Rc = {sw.inner_wall_radius:g} m "
           f"(inner wall), mu = {s.mu:g}, {len(sw.phi)} steps")
     print("joint angles q = " + ", ".join(f"{math.degrees(v):.2f}" for v in sw.joint_angles)
           + " deg; relaxed q0 = " + ", ".join(f"{math.degrees(v):.1f}" for v in sw.preload)
@@ -244,7 +275,7 @@ def _run_bend(ns: argparse.Namespace) -> int:
     if rc:
         print(f"\nthe selection against the inner-wall radius Rc (0.5 D .. 3 D), mu = {s.mu:g}:")
         print(_table(["Rc [m]", "robot spans [deg]", "k1", "k2", "k3", "k4", "note"],
-                     [[p.bend_radius, "-" if p.wrap is None else f"{math.degrees(p.wrap):.0f}",
+                     [[p.inner_wall_radius, "-" if p.wrap is None else f"{math.degrees(p.wrap):.0f}",
                        *((p.selected_stiffness * math.pi / 180) if p.selected_stiffness is not None else ["-"] * 4),
                        ("ill-conditioned: " + ", ".join(p.ill_conditioned)) if p.ill_conditioned else
                        (p.note.split(";")[0][:60] if p.note else "")] for p in rc]))
@@ -273,10 +304,10 @@ def _run_elbow(ns: argparse.Namespace) -> int:
         springs, label = (vd.stiffness, vd.preload), f"vertical design at mu = {s.mu:g} ({ns.sharing} sharing)"
     hinge = HingeLoop(ns.hinge_stiffness, ns.hinge_torque_limit)
     directions = list(DIRECTIONS) if ns.direction == "all" else [ns.direction]
-    passages = [elbow_passage(s.robot, s.mu, s.bend_radius, direction=d, side=ns.side, step=ns.step,
+    passages = [elbow_passage(s.robot, s.mu, s.inner_wall_radius, direction=d, side=ns.side, step=ns.step,
                               springs=springs, design=not ns.no_design) for d in directions]
     given = (tuple(map(float, springs[0])), tuple(map(float, springs[1])))
-    free = [elbow_free_passage(s.robot, s.mu, s.bend_radius, given, direction=d, side=ns.side, step=ns.step,
+    free = [elbow_free_passage(s.robot, s.mu, s.inner_wall_radius, given, direction=d, side=ns.side, step=ns.step,
                                hinge=hinge) for d in directions]
     if ns.plot:
         from .plots import plot_elbow
@@ -286,7 +317,7 @@ def _run_elbow(ns: argparse.Namespace) -> int:
                      "hinge_loop": {"stiffness_Nm_per_rad": hinge.stiffness, "torque_limit_Nm": hinge.torque_limit},
                      "passages": [{**p.to_dict(), "posture_solving": f.to_dict()} for p, f in zip(passages, free)]})
         return 0
-    print(f"Quasi-static passage of a 90 deg elbow: D = {s.robot.pipe_diameter:g} m, Rc = {s.bend_radius:g} m "
+    print(f"Quasi-static passage of a 90 deg elbow: D = {s.robot.pipe_diameter:g} m, Rc = {s.inner_wall_radius:g} m "
           f"(inner wall), mu = {s.mu:g}, M1/M3 on the {ns.side} wall, a position every {ns.step * 1000:g} mm")
     print(f"springs evaluated: {label}: k = " + ", ".join(f"{k * math.pi / 180:.5f}" for k in springs[0])
           + " N m/deg, q0 = " + ", ".join(f"{math.degrees(q):.1f}" for q in springs[1]) + " deg; fold hinges held "
@@ -333,7 +364,7 @@ def _run_mu_lim(ns: argparse.Namespace) -> int:
     _outputs(ns, "plot")
     k = _given_stiffness(ns)
     torques = None if k is None else spring_moments(s.robot, k, s.preload)
-    fl = friction_limit(s.robot, s.mu, torques=torques, mu_cap=s.mu_cap, inclination=s.inclination)
+    fl = friction_limit(s.robot, s.mu, torques=torques, mu_cap=s.mu_cap, inclination=s.gravity_angle)
     printed = paper_springs_limit(s.robot, s.mu_cap)
     if ns.plot:
         from .plots import plot_mu_lim
@@ -342,8 +373,8 @@ def _run_mu_lim(ns: argparse.Namespace) -> int:
         _print_json({**fl.to_dict(), "paper_printed_springs": printed.to_dict()})
         return 0
     src = (f"springs designed for mu = {fl.design_mu:g}" if math.isfinite(fl.design_mu) else "given springs")
-    print(f"Friction limit in the straight pipe: D = {s.robot.pipe_diameter:g} m, inclination "
-          f"{math.degrees(s.inclination):g} deg, drive limit {s.robot.traction_max:g} N per module")
+    print(f"Friction limit in the straight pipe: D = {s.robot.pipe_diameter:g} m, {s.where()}, "
+          f"drive limit {s.robot.traction_max:g} N per module")
     rows = []
     for label, f in ((src, fl), ("the paper's printed moments", printed)):
         for point in (f.paper_model, f.submodules):
@@ -366,8 +397,9 @@ def _run_mu_lim(ns: argparse.Namespace) -> int:
 
 @_guard
 def _run_report(ns: argparse.Namespace) -> int:
+    from .paper import MU_ACRYLIC
     from .report import write_report
-    s = _settings(ns)
+    s = _settings(ns, {"mu": MU_ACRYLIC})     # the paper's design, at its acrylic pipe's mu unless told
     _outputs(ns, "out")
     path = write_report(s, ns.out)
     print(f"reproduction report written to {path}")
@@ -386,22 +418,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     v = sub.add_parser("vertical", parents=[common], allow_abbrev=False,
                        help="minimum-torque springs in a straight (vertical) pipe")
-    _design_option(v, "--inclination-deg", "inclination_deg", type=float,
-                   help="pipe inclination [deg]: 90 vertical climb (default), 0 horizontal")
+    _inclination_options(v)
     _design_option(v, "--contacts", "contacts", type=int,
                    help="contacts per module (1: the paper's model, default)")
     _preload_option(v)
     v.add_argument("--stiffness", **stiff,
                    help="check these springs [N m/deg] at --mu instead of designing")
-    v.add_argument("--sharing", choices=("optimal", "equal"), default="optimal",
-                   help="traction split between the modules: 'optimal' (the paper's LP picks "
-                        "it, default) or 'equal' (what identical velocity-controlled drives do)")
+    v.add_argument("--sharing", choices=SHARINGS, default=DEFAULT_SHARING,
+                   help="traction split between the modules: 'equal' (what the co-simulation's identical "
+                        "velocity-controlled drives do, default) or 'optimal' (the paper's LP picks it)")
     v.set_defaults(handler=_run_vertical)
 
     b = sub.add_parser("bend", parents=[common], allow_abbrev=False,
                        help="spring LP along the 360 deg circular pipe and the selection")
-    _design_option(b, "--bend-radius", "bend_radius", type=float,
-                   help="inner-wall radius Rc of the circular pipe [m] (0.060)")
+    _radius_option(b, f"inner-wall radius Rc of the circular pipe [m] ({DEFAULT_INNER_WALL_RADIUS:g})")
     _design_option(b, "--steps", "steps", type=int, help="positions phi (360)")
     _design_option(b, "--select-phi-deg", "select_phi_deg", type=float, nargs=2,
                    metavar=("LO", "HI"), help="phi range of the selection [deg] (0 150)")
@@ -416,8 +446,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     e = sub.add_parser("elbow", parents=[common], allow_abbrev=False,
                        help="quasi-static passage of a real 90 deg elbow (straight-arc-straight)")
-    _design_option(e, "--bend-radius", "bend_radius", type=float,
-                   help="inner-wall radius Rc of the elbow [m] (0.060)")
+    _radius_option(e, f"inner-wall radius Rc of the elbow [m] ({DEFAULT_INNER_WALL_RADIUS:g})")
     _preload_option(e)
     e.add_argument("--direction", choices=("all", "v2h-up", "h2v-up", "v2h-down", "h2v-down"),
                    default="all", help="which elbow: vertical-to-horizontal or back, climbing or descending (all)")
@@ -426,8 +455,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     e.add_argument("--step", type=float, default=0.01, metavar="M", help="distance between positions [m] (0.01)")
     e.add_argument("--stiffness", **stiff,
                    help="evaluate these springs [N m/deg] (default: the vertical design at --mu)")
-    e.add_argument("--sharing", choices=("optimal", "equal"), default="optimal",
-                   help="traction split of that default vertical design")
+    e.add_argument("--sharing", choices=SHARINGS, default=DEFAULT_SHARING,
+                   help="traction split of that default vertical design (equal, as the co-simulation's drives)")
     e.add_argument("--no-design", action="store_true",
                    help="skip the spring set holding the fixed posture at every position")
     e.add_argument("--hinge-stiffness", type=float, default=HINGE_LOOP_STIFFNESS, metavar="K",
@@ -441,10 +470,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                        help="friction limit of the vertical springs (paper mu_lim)")
     _design_option(m, "--mu-cap", "mu_cap", type=float,
                    help="friction bound of the paper's mu_lim problem (1.0: F <= N)")
-    _design_option(m, "--inclination-deg", "inclination_deg", type=float,
-                   help="pipe inclination [deg] (90)")
-    _design_option(m, "--bend-radius", "bend_radius", type=float,
-                   help="inner-wall radius for the plot's bend sweeps [m] (0.060)")
+    _inclination_options(m)
+    _radius_option(m, f"inner-wall radius for the plot's bend sweeps [m] ({DEFAULT_INNER_WALL_RADIUS:g})")
     _preload_option(m, help="relaxed angles for --stiffness")
     m.add_argument("--stiffness", **stiff,
                    help="evaluate these springs [N m/deg] instead of the design at --mu")

@@ -21,11 +21,12 @@ under the name without _deg. Every key, at its default:
     gravity = 9.81               # m/s^2
 
     [design]
-    mu = 0.7
+    mu = 0.5                     # the design mu (the scenarios' and the tuning loops' default too)
     mu_cap = 1.0                 # bound of the paper's mu_lim problem (F <= mu_cap N)
     contacts = 1                 # contacts per module in the vertical design
-    inclination_deg = 90.0       # straight pipe: 90 vertical climb, 0 horizontal
-    bend_radius = 0.060          # m, inner-wall radius Rc of the circular pipe
+    inclination_deg = 90.0       # straight pipe, above the horizontal: 90 climbing up, 0 horizontal
+    zigzag_side = "upper"        # M1/M3's wall in an inclined pipe: upper or lower
+    inner_wall_radius = 0.060    # m, the circular pipe's inner wall
     steps = 360
     select_phi_deg = [0.0, 150.0]
     preload_deg = [0.0, -90.0, -90.0, 0.0]   # relaxed angles of J1..J4
@@ -41,7 +42,15 @@ from typing import Any
 from cosim.schema import POSITIVE, Range, Spec, unknown_keys
 
 from .errors import ConfigError, DesignError
-from .params import DEFAULT_BEND_RADIUS, DEFAULT_MU, DEFAULT_MU_CAP, DEFAULT_SELECT_PHI, DEFAULT_STEPS, RobotParams
+from .model import ZIGZAG_SIDES, gravity_angle, inclination_text
+from .params import (
+    DEFAULT_DESIGN_MU,
+    DEFAULT_INNER_WALL_RADIUS,
+    DEFAULT_MU_CAP,
+    DEFAULT_SELECT_PHI,
+    DEFAULT_STEPS,
+    RobotParams,
+)
 from .springs import PAPER_PRELOAD
 
 
@@ -50,14 +59,24 @@ class Settings:
     """Everything a design command needs (SI units, radians)."""
 
     robot: RobotParams = field(default_factory=RobotParams)
-    mu: float = DEFAULT_MU
+    mu: float = DEFAULT_DESIGN_MU
     mu_cap: float = DEFAULT_MU_CAP
     contacts: int = 1
     inclination: float = math.pi / 2
-    bend_radius: float = DEFAULT_BEND_RADIUS
+    zigzag_side: str = "upper"
+    inner_wall_radius: float = DEFAULT_INNER_WALL_RADIUS
     steps: int = DEFAULT_STEPS
     select_phi: tuple[float, float] = DEFAULT_SELECT_PHI
     preload: tuple[float, ...] = PAPER_PRELOAD
+
+    @property
+    def gravity_angle(self) -> float:
+        """The design frame's angle of the pipe (model.gravity_angle)."""
+        return gravity_angle(self.inclination, self.zigzag_side)
+
+    def where(self) -> str:
+        """The pipe's inclination and M1/M3's wall, as every result prints them."""
+        return inclination_text(self.gravity_angle)
 
 
 _ROBOT, _DESIGN = RobotParams(), Settings()
@@ -86,9 +105,13 @@ DESIGN_KEYS: dict[str, Spec] = {
     "mu_cap": Spec("number", _DESIGN.mu_cap, POSITIVE, help="friction bound of the paper's mu_lim problem, "
                                                              "F <= mu_cap N"),
     "contacts": Spec("whole", _DESIGN.contacts, Range(1), help="contacts per module in the vertical design"),
-    "inclination_deg": Spec("number", math.degrees(_DESIGN.inclination), unit="deg",
-                            help="straight pipe inclination: 90 vertical climb, 0 horizontal"),
-    "bend_radius": Spec("number", _DESIGN.bend_radius, POSITIVE, unit="m",
+    "inclination_deg": Spec("number", math.degrees(_DESIGN.inclination), Range(-90.0, 90.0), unit="deg",
+                            help="straight pipe's angle above the horizontal: 90 climbing up, 0 horizontal, "
+                                 "-90 down (M1/M3's wall: zigzag_side)"),
+    "zigzag_side": Spec("choice", _DESIGN.zigzag_side, choices=ZIGZAG_SIDES,
+                        help="the wall M1 and M3 ride on in an inclined pipe (M2 on the other), as in a "
+                             "scenario's [robot] zigzag_side"),
+    "inner_wall_radius": Spec("number", _DESIGN.inner_wall_radius, POSITIVE, unit="m",
                         help="inner-wall radius Rc of the circular pipe"),
     "steps": Spec("whole", _DESIGN.steps, Range(2), help="positions phi around the circular pipe"),
     "select_phi_deg": Spec("numbers", [math.degrees(a) for a in _DESIGN.select_phi], Range(0.0, 360.0), size=2,
@@ -97,6 +120,9 @@ DESIGN_KEYS: dict[str, Spec] = {
                         items="J1..J4", unit="deg", help="relaxed spring angles"),
 }
 SECTIONS = {"robot": ROBOT_KEYS, "design": DESIGN_KEYS}
+# [design] keys of earlier versions, and what took their place.
+RENAMED_KEYS = {"bend_radius": "the radius of the inner wall; a scenario's elbow takes it as inner_wall_radius, or "
+                               "the centre line's as centreline_radius = inner_wall_radius + D/2"}
 
 
 def field_name(key: str) -> str:
@@ -132,6 +158,9 @@ def _table(path: Path, section: str, table: object) -> dict[str, object]:
     def where(key: str) -> str:
         return f"{path}: [{section}] {key}"
 
+    for key in table:
+        if section == "design" and key in RENAMED_KEYS:
+            raise ConfigError(f"{where(key)}: this key is now inner_wall_radius ({RENAMED_KEYS[key]})")
     unknown_keys(table, declared, where, ConfigError)
     return {key: _si(key, declared[key].check(_integral(declared[key], value), where(key), ConfigError))
             for key, value in table.items()}

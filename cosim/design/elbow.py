@@ -88,7 +88,7 @@ class _Track:
         return np.array([math.cos(h), math.sin(h)])
 
 
-def _tracks(params: RobotParams, bend_radius: float, heading: float, leg: float, side: str
+def _tracks(params: RobotParams, inner_wall_radius: float, heading: float, leg: float, side: str
             ) -> tuple[_Track, _Track]:
     """Offset curves of the M1/M3 wall and the M2 wall for an elbow whose first leg has
     centre-line length `leg` and starts at the origin."""
@@ -96,7 +96,7 @@ def _tracks(params: RobotParams, bend_radius: float, heading: float, leg: float,
     off = (D - d) / 2                                  # centre line to a submodule centre
     t0 = np.array([math.cos(heading), math.sin(heading)])
     left = np.array([-t0[1], t0[0]])                   # towards the inner wall of a left turn
-    rm = bend_radius + D / 2                           # centre-line radius
+    rm = inner_wall_radius + D / 2                           # centre-line radius
     inner = _Track(off * left, heading, leg, rm - off, math.pi / 2)
     outer = _Track(-off * left, heading, leg, rm + off, math.pi / 2)
     return (inner, outer) if side == "inner" else (outer, inner)
@@ -141,7 +141,7 @@ def _lead_behind(params: RobotParams, track: _Track, joint: np.ndarray, start: f
     return (lo + hi) / 2
 
 
-def elbow_posture(params: RobotParams, bend_radius: float, s: float, *, direction: str = "v2h-up",
+def elbow_posture(params: RobotParams, inner_wall_radius: float, s: float, *, direction: str = "v2h-up",
                   side: str = "inner", leg: float = LEG, submodules: int | None = None) -> Posture:
     """The robot in the elbow with M1's leading end at arc length s of its wall's curve."""
     if direction not in DIRECTIONS:
@@ -149,7 +149,7 @@ def elbow_posture(params: RobotParams, bend_radius: float, s: float, *, directio
     if side not in SIDES:
         raise ParameterError(f"side must be one of {', '.join(SIDES)}, got {side!r}")
     n = params.submodules if submodules is None else int(submodules)
-    a, b = _tracks(params, bend_radius, DIRECTIONS[direction], leg, side)
+    a, b = _tracks(params, inner_wall_radius, DIRECTIONS[direction], leg, side)
     inward = 1.0 if side == "inner" else -1.0         # M1/M3's wall on the left of travel
     lm = params.module_length
     m1 = _module(params, a, s, n, inward)
@@ -161,7 +161,7 @@ def elbow_posture(params: RobotParams, bend_radius: float, s: float, *, directio
     if n > 1:
         _check_hinges(params, mods)
     links = [(m1["ends"][-1], m2["ends"][0]), (m2["ends"][-1], m3["ends"][0])]
-    return _build("elbow", params, n, mods, links, np.zeros(2), float(bend_radius))
+    return _build("elbow", params, n, mods, links, np.zeros(2), float(inner_wall_radius))
 
 
 def _check_hinges(params: RobotParams, mods: list[dict]) -> None:
@@ -183,7 +183,7 @@ class ElbowPassage:
     params: RobotParams
     direction: str
     side: str
-    bend_radius: float
+    inner_wall_radius: float
     mu: float
     s: np.ndarray                            # (n,) M1's leading end along its wall curve, m
     in_elbow: np.ndarray                     # (n,) bool: some submodule centre on the arc
@@ -203,7 +203,8 @@ class ElbowPassage:
             return [None if not math.isfinite(v) else float(v) for v in np.ravel(a)]
 
         out = {"case": "elbow passage", "direction": self.direction, "side": self.side,
-               "bend_radius_m": self.bend_radius, "mu": self.mu, "pipe_diameter_m": self.params.pipe_diameter,
+               "inner_wall_radius_m": self.inner_wall_radius, "mu": self.mu,
+               "pipe_diameter_m": self.params.pipe_diameter,
                "s_m": self.s.tolist(), "in_elbow": self.in_elbow.tolist(),
                "joint_angles_deg": np.degrees(self.joint_angles).tolist(),
                "torques_Nm": [fin(r) for r in self.torques],
@@ -232,19 +233,19 @@ def _worst(a: np.ndarray) -> float | None:
     return v if math.isfinite(v) else None
 
 
-def centre_line_station(params: RobotParams, bend_radius: float, s: float, side: str = "inner",
+def centre_line_station(params: RobotParams, inner_wall_radius: float, s: float, side: str = "inner",
                         leg: float = LEG) -> float:
     """Arc length along the pipe's centre line at the cross-section of M1's leading end at s
     (what a pipe network measures), for an elbow whose first leg is `leg` long."""
-    a, _ = _tracks(params, bend_radius, 0.0, leg, side)
-    centre = _Track(np.zeros(2), 0.0, leg, bend_radius + params.pipe_diameter / 2, math.pi / 2)
+    a, _ = _tracks(params, inner_wall_radius, 0.0, leg, side)
+    centre = _Track(np.zeros(2), 0.0, leg, inner_wall_radius + params.pipe_diameter / 2, math.pi / 2)
     return centre.across(s, a)
 
 
-def positions(params: RobotParams, bend_radius: float, leg: float, step: float) -> np.ndarray:
+def positions(params: RobotParams, inner_wall_radius: float, leg: float, step: float) -> np.ndarray:
     """M1's leading end from the whole robot in the first leg to the whole robot past the arc."""
     length = 3 * params.module_length + 2 * params.link_length
-    arc = (bend_radius + params.pipe_diameter / 2) * math.pi / 2
+    arc = (inner_wall_radius + params.pipe_diameter / 2) * math.pi / 2
     return np.arange(leg - 0.02, leg + arc + length + 0.02 + 1e-9, step)
 
 
@@ -262,7 +263,7 @@ def _bisect_mu(feasible, hi: float = MU_HI, tol: float = MU_TOL) -> float:
     return hi
 
 
-def elbow_passage(params: RobotParams | None = None, mu: float = 0.7, bend_radius: float = 0.06, *,
+def elbow_passage(params: RobotParams | None = None, mu: float = 0.7, inner_wall_radius: float = 0.06, *,
                   direction: str = "v2h-up", side: str = "inner", step: float = 0.01,
                   springs: tuple[object, object] | None = None, design: bool = True) -> ElbowPassage:
     """Quasi-static analysis along the elbow (module docstring). springs: (k in N m/rad,
@@ -278,15 +279,15 @@ def elbow_passage(params: RobotParams | None = None, mu: float = 0.7, bend_radiu
     if not (math.isfinite(step) and 0 < step <= ls):
         raise ParameterError(f"step must be a length in (0, {ls:.4g}] m (a submodule's length: every submodule "
                              f"must be seen entering the arc), got {step!r}")
-    if not (math.isfinite(bend_radius) and bend_radius > 0):
-        raise ParameterError(f"bend radius Rc (inner-wall radius) must be a finite number > 0 m, got {bend_radius!r}")
+    if not (math.isfinite(inner_wall_radius) and inner_wall_radius > 0):
+        raise ParameterError(f"the inner-wall radius must be a finite number > 0 m, got {inner_wall_radius!r}")
     sign = 1.0 if side == "inner" else -1.0
-    s_all = positions(params, bend_radius, LEG, step)
+    s_all = positions(params, inner_wall_radius, LEG, step)
     models, inside = [], []
     for s in s_all:
-        post = elbow_posture(params, bend_radius, float(s), direction=direction, side=side, leg=LEG)
+        post = elbow_posture(params, inner_wall_radius, float(s), direction=direction, side=side, leg=LEG)
         models.append(Model.of(params, post))
-        inside.append(any(_on_arc(params, bend_radius, DIRECTIONS[direction], LEG, c) for c in post.body_com))
+        inside.append(any(_on_arc(params, inner_wall_radius, DIRECTIONS[direction], LEG, c) for c in post.body_com))
     q_plane = np.array([m.posture.spring_angles for m in models])
     folds = sign * np.array([m.posture.hinge_angles for m in models])
     g = params.gravity * GRAVITY_DIRECTION
@@ -317,16 +318,16 @@ def elbow_passage(params: RobotParams | None = None, mu: float = 0.7, bend_radiu
             q0p = np.divide(cp, kp, out=np.zeros_like(cp), where=kp > 1e-12)
             passage = (kp, sign * q0p)
             passage_tau = sign * torque_from_stiffness(kp[None, :], q_plane, q0p[None, :])
-    return ElbowPassage(params, direction, side, float(bend_radius), mu, s_all, np.array(inside),
+    return ElbowPassage(params, direction, side, float(inner_wall_radius), mu, s_all, np.array(inside),
                         sign * q_plane, folds, torques, given, need, holds, passage, passage_tau)
 
 
-def _on_arc(params: RobotParams, bend_radius: float, heading: float, leg: float,
+def _on_arc(params: RobotParams, inner_wall_radius: float, heading: float, leg: float,
             point: np.ndarray) -> bool:
     """Whether a point lies in the arc's quarter sector (between its two end radii)."""
     t0 = np.array([math.cos(heading), math.sin(heading)])
     left = np.array([-t0[1], t0[0]])
-    centre = leg * t0 + (bend_radius + params.pipe_diameter / 2) * left
+    centre = leg * t0 + (inner_wall_radius + params.pipe_diameter / 2) * left
     r = np.asarray(point) - centre
     a = math.atan2(float(left[1] * r[0] - left[0] * r[1]), float(-left @ r))   # from the entry radius
     return 0.0 <= a <= math.pi / 2

@@ -57,7 +57,7 @@ class Posture:
     contact_tangent: np.ndarray     # (nc, 2) unit, positive traction direction (travel)
     centre: np.ndarray              # (2,) bend centre (straight: origin of the pipe frame)
     pipe_diameter: float
-    bend_radius: float              # inner-wall radius Rc; inf for a straight pipe
+    inner_wall_radius: float              # inner-wall radius Rc; inf for a straight pipe
 
     @property
     def spring_index(self) -> np.ndarray:
@@ -94,7 +94,7 @@ class Posture:
             contact_normal=_frozen(self.contact_normal @ rot.T),
             contact_tangent=_frozen(self.contact_tangent @ rot.T),
             centre=self.centre, pipe_diameter=self.pipe_diameter,
-            bend_radius=self.bend_radius)
+            inner_wall_radius=self.inner_wall_radius)
 
 
 def _frozen(a: npt.ArrayLike) -> np.ndarray:
@@ -125,7 +125,7 @@ def _angle(v: np.ndarray) -> np.ndarray:
 
 def _build(kind: str, params: RobotParams, n: int, modules: list[dict],
            links: list[tuple[np.ndarray, np.ndarray]], centre: np.ndarray,
-           bend_radius: float) -> Posture:
+           inner_wall_radius: float) -> Posture:
     """Assemble a Posture from per-module submodule data and link end points.
 
     modules[i] holds arrays for the n submodules of module i in chain order: "com",
@@ -179,7 +179,7 @@ def _build(kind: str, params: RobotParams, n: int, modules: list[dict],
         contact_module=np.array(cmod), contact_point=_frozen(cpt),
         contact_normal=_frozen(cnrm), contact_tangent=_frozen(ctan),
         centre=_frozen(centre), pipe_diameter=params.pipe_diameter,
-        bend_radius=bend_radius)
+        inner_wall_radius=inner_wall_radius)
 
 
 def straight_posture(params: RobotParams, submodules: int = 1) -> Posture:
@@ -220,7 +220,7 @@ def straight_posture(params: RobotParams, submodules: int = 1) -> Posture:
     return _build("straight", params, n, modules, links, np.zeros(2), math.inf)
 
 
-def bend_geometry(params: RobotParams, bend_radius: float,
+def bend_geometry(params: RobotParams, inner_wall_radius: float,
                   submodules: int | None = None) -> dict[str, float]:
     """Radii and angular steps of the bend posture; raises PostureError when impossible.
 
@@ -232,11 +232,11 @@ def bend_geometry(params: RobotParams, bend_radius: float,
                    params.module_length)
     check_straight_fit(D, d, L)
     n = params.submodules if submodules is None else int(submodules)
-    if not (math.isfinite(bend_radius) and bend_radius > 0):
+    if not (math.isfinite(inner_wall_radius) and inner_wall_radius > 0):
         raise PostureError(
-            f"bend radius Rc (inner-wall radius) must be a finite number > 0, got {bend_radius!r}")
-    r_in = bend_radius + d / 2                  # paper: R_cin = Rc + d/2
-    r_out = bend_radius + D - d / 2             # paper: R_cout = Rc + D - d/2
+            f"bend radius Rc (inner-wall radius) must be a finite number > 0, got {inner_wall_radius!r}")
+    r_in = inner_wall_radius + d / 2                  # paper: R_cin = Rc + d/2
+    r_out = inner_wall_radius + D - d / 2             # paper: R_cout = Rc + D - d/2
     ls = lm / n
     # Submodules tangent to their circle at their centres: adjacent centres are
     # 2 atan(ls / 2R) apart, which is also the relative rotation at the hinge.
@@ -245,14 +245,14 @@ def bend_geometry(params: RobotParams, bend_radius: float,
     if n > 1 and step_in > params.hinge_limit * (1 + 1e-12):
         rc_min = ls / (2 * math.tan(params.hinge_limit / 2)) - d / 2
         raise PostureError(
-            f"bend radius Rc = {bend_radius:g} m is too small for the fold-hinge limit: "
+            f"bend radius Rc = {inner_wall_radius:g} m is too small for the fold-hinge limit: "
             f"the inner modules would need {math.degrees(step_in):.3f} deg per hinge > "
             f"{math.degrees(params.hinge_limit):g} deg; use Rc >= {rc_min:.5f} m")
     rho_in = r_in / math.cos(step_in / 2)       # module end points (joint J1, J4)
     rho_out = r_out / math.cos(step_out / 2)    # module end points (joint J2, J3)
-    if rho_out > bend_radius + D or rho_in < bend_radius:
+    if rho_out > inner_wall_radius + D or rho_in < inner_wall_radius:
         raise PostureError(
-            f"bend radius Rc = {bend_radius:g} m: the module end joints leave the pipe "
+            f"bend radius Rc = {inner_wall_radius:g} m: the module end joints leave the pipe "
             "(submodules too long for the curvature); use a larger Rc or more submodules")
     if abs(rho_out - rho_in) > L:
         raise PostureError(
@@ -264,7 +264,7 @@ def bend_geometry(params: RobotParams, bend_radius: float,
     span = 2 * n * step_in + n * step_out + 2 * gamma
     if span >= 2 * math.pi:
         raise PostureError(
-            f"bend radius Rc = {bend_radius:g} m: the robot would wrap "
+            f"bend radius Rc = {inner_wall_radius:g} m: the robot would wrap "
             f"{math.degrees(span):.0f} deg > 360 deg of the circular pipe and overlap "
             "itself; use a larger Rc")
     return {"r_in": r_in, "r_out": r_out, "step_in": step_in, "step_out": step_out,
@@ -272,9 +272,9 @@ def bend_geometry(params: RobotParams, bend_radius: float,
             "submodules": n}
 
 
-def bend_posture(params: RobotParams, bend_radius: float,
+def bend_posture(params: RobotParams, inner_wall_radius: float,
                  submodules: int | None = None) -> Posture:
-    """Posture in a circular bend with inner-wall radius `bend_radius` (paper's Rc).
+    """Posture in a circular bend with inner-wall radius `inner_wall_radius` (paper's Rc).
 
     Frame: bend centre at the origin; the pipe occupies radii [Rc, Rc + D]. M1 and M3
     touch the inner wall (centres on R_cin), M2 the outer wall (centres on R_cout). The
@@ -282,7 +282,7 @@ def bend_posture(params: RobotParams, bend_radius: float,
     larger polar angles, i.e. the robot travels counter-clockwise. Other positions phi
     along the circular pipe are `bend_posture(...).rotated(phi)`.
     """
-    g = bend_geometry(params, bend_radius, submodules)
+    g = bend_geometry(params, inner_wall_radius, submodules)
     n = cast(int, g["submodules"])
     r_c = [g["r_in"], g["r_out"], g["r_in"]]
     step = [g["step_in"], g["step_out"], g["step_in"]]
@@ -290,7 +290,7 @@ def bend_posture(params: RobotParams, bend_radius: float,
     half_out = n * g["step_out"] / 2
     half_in = n * g["step_in"] / 2
     psi_mid = [half_out + g["gamma"] + half_in, 0.0, -(half_out + g["gamma"] + half_in)]
-    wall = [bend_radius, bend_radius + params.pipe_diameter, bend_radius]
+    wall = [inner_wall_radius, inner_wall_radius + params.pipe_diameter, inner_wall_radius]
     modules = []
     for i in range(3):
         k = np.arange(n)
@@ -309,10 +309,10 @@ def bend_posture(params: RobotParams, bend_radius: float,
         })
     links = [(modules[0]["ends"][-1], modules[1]["ends"][0]),
              (modules[1]["ends"][-1], modules[2]["ends"][0])]
-    return _build("bend", params, n, modules, links, np.zeros(2), float(bend_radius))
+    return _build("bend", params, n, modules, links, np.zeros(2), float(inner_wall_radius))
 
 
-def min_bend_radius(params: RobotParams, submodules: int | None = None) -> float:
+def min_inner_wall_radius(params: RobotParams, submodules: int | None = None) -> float:
     """Smallest inner-wall radius Rc whose curvature the fold hinges can follow."""
     n = params.submodules if submodules is None else int(submodules)
     if n == 1:

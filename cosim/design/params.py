@@ -11,8 +11,16 @@ from cosim.numbers import is_finite, is_whole
 
 from .errors import ParameterError, PostureError
 
+# The defaults every tool shares (the design tool, a scenario's [springs], the tuning
+# loops): the mu springs are designed for, and the traction split the design assumes,
+# that of the co-simulation's identical velocity-controlled drives. The paper's acrylic
+# mu 0.7 and its optimal split are paper.MU_ACRYLIC and sharing = "optimal". The design
+# mu is 10 % below the glossy paper's 0.55, the lowest friction the robot must climb on,
+# so that the minimum-torque springs keep a margin there (at their design mu they have none).
+DEFAULT_DESIGN_MU = 0.5
+DEFAULT_SHARING = "equal"
+SHARINGS = ("equal", "optimal")
 # Design-study defaults taken from the paper (Sections IV-VI).
-DEFAULT_MU = 0.7                    # acrylic pipe, the paper's vertical experiment
 DEFAULT_STEPS = 360                 # discretization of the 360 deg circular pipe
 DEFAULT_SELECT_PHI = (0.0, math.radians(150.0))  # range where the paper picks max k(phi)
 DEFAULT_MU_CAP = 1.0                # paper eq. (fric_opti) bounds F <= N, i.e. mu = 1
@@ -20,7 +28,7 @@ DEFAULT_MU_CAP = 1.0                # paper eq. (fric_opti) bounds F <= N, i.e. 
 # failed in the sharp 90 deg elbow, two 35 deg hinges passed. With tangent submodules
 # (geometry.bend_posture) that puts the inner-wall radius between 0.049 m and 0.071 m;
 # the default is the middle of that bracket (inner-wall radius, not centre-line radius).
-DEFAULT_BEND_RADIUS = 0.060
+DEFAULT_INNER_WALL_RADIUS = 0.060
 
 
 @dataclass(frozen=True)

@@ -235,7 +235,7 @@ def _collect(chain: Chain, mu: float, s: np.ndarray, sols: list[Solution], comma
                        messages=tuple(x.message for x in sols), scrub=scrub)
 
 
-def elbow_path(params: RobotParams, bend_radius: float, direction: str, side: str, leg: float = LEG) -> PipePath:
+def elbow_path(params: RobotParams, inner_wall_radius: float, direction: str, side: str, leg: float = LEG) -> PipePath:
     """The elbow of elbow.py (a leg, a left turn of 90 deg with inner-wall radius Rc, a leg)
     as the chain sees it: M1 and M3 on the left wall of travel. With side = "outer" the
     robot rides the other wall, which is the mirrored elbow (about the vertical, which keeps
@@ -244,16 +244,17 @@ def elbow_path(params: RobotParams, bend_radius: float, direction: str, side: st
         raise ParameterError(f"direction must be one of {', '.join(DIRECTIONS)}, got {direction!r}")
     if side not in SIDES:
         raise ParameterError(f"side must be one of {', '.join(SIDES)}, got {side!r}")
-    if not (math.isfinite(bend_radius) and bend_radius > 0):
-        raise ParameterError(f"bend radius Rc (inner-wall radius) must be a finite number > 0 m, got {bend_radius!r}")
+    if not (math.isfinite(inner_wall_radius) and inner_wall_radius > 0):
+        raise ParameterError(f"the inner-wall radius must be a finite number > 0 m, got {inner_wall_radius!r}")
     heading, turn = DIRECTIONS[direction], math.pi / 2
     if side == "outer":
         heading, turn = math.pi - heading, -turn
-    return PipePath.elbow(params.pipe_diameter, leg, bend_radius + params.pipe_diameter / 2, turn, heading=heading)
+    D = params.pipe_diameter
+    return PipePath.elbow(D, leg, inner_wall_radius + D / 2, turn, heading=heading)
 
 
 @disk_cached
-def elbow_free_passage(params: RobotParams, mu: float, bend_radius: float, springs: tuple[tuple[float, ...],
+def elbow_free_passage(params: RobotParams, mu: float, inner_wall_radius: float, springs: tuple[tuple[float, ...],
                        tuple[float, ...]], *, direction: str = "v2h-up", side: str = "inner", step: float = 0.01,
                        hinge: HingeLoop | None = None, submodule_contacts: int = 1,
                        contact_stiffness: float = CONTACT_STIFFNESS) -> FreePassage:
@@ -261,7 +262,7 @@ def elbow_free_passage(params: RobotParams, mu: float, bend_radius: float, sprin
     arc (the whole robot in the first leg) to the whole robot 2 cm past it; s is M1's
     leading end along the centre line from the first leg's start. springs: (k in N m/rad,
     q0 in rad), the robot's convention. Kept on disk (cache.py)."""
-    path = elbow_path(params, bend_radius, direction, side)
+    path = elbow_path(params, inner_wall_radius, direction, side)
     arc = path.pieces[1].length
     return free_passage(params, path, (np.asarray(springs[0]), np.asarray(springs[1])), mu, LEG - 0.02,
                         LEG + arc + straight_length(params) + 0.02, step=step, hinge=hinge,

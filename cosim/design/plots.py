@@ -66,7 +66,7 @@ def plot_bend(sw: BendSweep, path: str | Path) -> Path:
     ax_k.set_ylabel("spring stiffness k_j [N m/deg]")
     ax_k.set_title(
         f"Minimum-torque springs along the circular pipe: D = {sw.params.pipe_diameter:g} m, "
-        f"Rc = {sw.bend_radius:g} m, mu = {sw.mu:g}\n"
+        f"Rc = {sw.inner_wall_radius:g} m, mu = {sw.mu:g}\n"
         "dashed: selected k_j (max over the range), dots: worst phi; "
         "k < 0: relaxed angle on the wrong side", fontsize=10, pad=18)
     ax_k.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
@@ -99,14 +99,14 @@ def plot_rc_sensitivity(points: list, mu: float, path: str | Path) -> Path:
     """The paper's selected k_j over the inner-wall radius Rc, with how much of the circle
     the robot wraps and where the rule k = tau / (q0 - q) is ill-conditioned."""
     ok = [p for p in points if p.selected_stiffness is not None]
-    rc = np.array([p.bend_radius for p in ok])
+    rc = np.array([p.inner_wall_radius for p in ok])
     fig, (ax_k, ax_w) = plt.subplots(2, 1, figsize=(9, 7), sharex=True, gridspec_kw={"height_ratios": [3, 1.3]})
     for j in range(4):
         k = np.array([p.selected_stiffness[j] for p in ok]) * _PER_DEG
         ax_k.plot(rc, np.abs(k), "o-", color=_COLORS[j], ms=4, label=f"|k{j + 1}| selected")
         bad = [i for i, p in enumerate(ok) if f"J{j + 1}" in p.ill_conditioned]
         ax_k.plot(rc[bad], np.abs(k[bad]), "x", color="k", ms=9)
-    none = [p.bend_radius for p in points if p.selected_stiffness is None]
+    none = [p.inner_wall_radius for p in points if p.selected_stiffness is None]
     if none:
         ax_k.axvspan(min(none) - 0.002, max(none) + 0.002, color="tab:red", alpha=0.12,
                      label="no bend posture (hinge limit)")
@@ -138,12 +138,12 @@ def plot_mu_lim(settings: Settings, fl: FrictionLimit, path: str | Path,
     sweeps = [(mu_a, "-", "mu")] + ([(fl.mu_lim, "--", "mu_lim")] if fl.mu_lim is not None else [])
     if mu_grid is None:
         mu_grid = np.round(np.linspace(0.3, 1.0, 15), 3)
-    lims = [friction_limit(s.robot, m, mu_cap=s.mu_cap, inclination=s.inclination)
+    lims = [friction_limit(s.robot, m, mu_cap=s.mu_cap, inclination=s.gravity_angle)
             for m in mu_grid]
     fig, (ax_k, ax_m) = plt.subplots(1, 2, figsize=(12, 4.8),
                                      gridspec_kw={"width_ratios": [3, 2]})
     for mu, ls, name in sweeps:
-        sw = bend_sweep(s.robot, mu, s.bend_radius, steps=s.steps,
+        sw = bend_sweep(s.robot, mu, s.inner_wall_radius, steps=s.steps,
                         select_range=s.select_phi, preload=s.preload, check=False)
         for j in range(4):
             ax_k.plot(np.degrees(sw.phi), sw.stiffness[:, j] * _PER_DEG, ls=ls,
@@ -151,7 +151,7 @@ def plot_mu_lim(settings: Settings, fl: FrictionLimit, path: str | Path,
     ax_k.axhline(0, color="k", lw=0.6)
     ax_k.set_xlabel("robot position phi along the circular pipe [deg]")
     ax_k.set_ylabel("spring stiffness k_j [N m/deg]")
-    ax_k.set_title(f"Bend springs for mu and mu_lim (Rc = {s.bend_radius:g} m)", fontsize=10)
+    ax_k.set_title(f"Bend springs for mu and mu_lim (Rc = {s.inner_wall_radius:g} m)", fontsize=10)
     ax_k.set_xlim(0, 360)
     ax_k.set_xticks(np.arange(0, 361, 60))
     ax_k.legend(fontsize=7, ncol=2, loc="upper right")
@@ -192,7 +192,7 @@ def plot_elbow(passages: list, path: str | Path) -> Path:
             ax_mu.plot(x[~np.isfinite(ep.mu_needed_springs)], np.full((~np.isfinite(ep.mu_needed_springs)).sum(),
                        ep.mu), "rx", label="no equilibrium")
         ax_mu.axhline(ep.mu, color="tab:red", ls="--", lw=0.9, label=f"wall mu = {ep.mu:g}")
-        ax_mu.set_title(f"{ep.direction}, M1/M3 on the {ep.side} wall, Rc = {ep.bend_radius:g} m", fontsize=9)
+        ax_mu.set_title(f"{ep.direction}, M1/M3 on the {ep.side} wall, Rc = {ep.inner_wall_radius:g} m", fontsize=9)
         tau = ep.passage_torques if ep.passage_torques is not None else ep.torques
         for j in range(4):
             ax_t.plot(x, tau[:, j], color=_COLORS[j], label=f"tau{j + 1}")

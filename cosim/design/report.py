@@ -19,7 +19,7 @@ from . import paper
 from .config import Settings
 from .errors import PostureError
 from .friction import FrictionLimit, friction_limit, paper_springs_limit
-from .geometry import bend_geometry, min_bend_radius
+from .geometry import bend_geometry, min_inner_wall_radius
 from .params import RobotParams
 from .sweep import ILL_DEFLECTION, QUADRANTS, bend_sweep, elbow_of, rc_radii
 from .vertical import VerticalDesign, vertical_design
@@ -146,8 +146,8 @@ def _design_mu_dependence(P: RobotParams, mu: float) -> dict[str, Any]:
 
 
 def _bend(s: Settings) -> dict[str, Any]:
-    """Section 2: the paper's selection over the circular pipe at s.bend_radius."""
-    P, mu, rc = s.robot, s.mu, s.bend_radius
+    """Section 2: the paper's selection over the circular pipe at s.inner_wall_radius."""
+    P, mu, rc = s.robot, s.mu, s.inner_wall_radius
     geo = bend_geometry(P, rc)
     sw = bend_sweep(P, mu, rc, steps=s.steps, select_range=s.select_phi, preload=s.preload)
     exceed = sw.exceed_ranges()
@@ -157,7 +157,8 @@ def _bend(s: Settings) -> dict[str, Any]:
     return {
         "lo": math.degrees(sw.select_range[0]), "hi": math.degrees(sw.select_range[1]),
         # smallest Rc for these hinges (passed the paper's elbow) and for one 40 deg hinge (failed it)
-        "rc_bounds": (min_bend_radius(P), min_bend_radius(replace(P, submodules=2, hinge_limit=math.radians(40)))),
+        "rc_bounds": (min_inner_wall_radius(P),
+                      min_inner_wall_radius(replace(P, submodules=2, hinge_limit=math.radians(40)))),
         "centre_line": rc + P.pipe_diameter / 2, "span_deg": math.degrees(geo["span"]),
         "q_deg": _degrees(sw.joint_angles), "hinge_deg": _degrees(sw.hinge_angles),
         "preload_deg": _degrees(sw.preload),
@@ -246,12 +247,12 @@ def _elbow(P: RobotParams, mu: float, rc: float, d: VerticalDesign) -> dict[str,
 def _friction(s: Settings, d: VerticalDesign, printed: FrictionLimit) -> dict[str, Any]:
     """Section 3: mu_lim of our springs and of the paper's printed moments."""
     P, mu = s.robot, s.mu
-    fl = friction_limit(P, mu, design=d, mu_cap=s.mu_cap, inclination=s.inclination)
+    fl = friction_limit(P, mu, design=d, mu_cap=s.mu_cap, inclination=s.gravity_angle)
     rows = [{"ours": ours, "contacts": point.contacts, "mu": point.mu, "ratios": point.ratios,
              "drive_use": max(point.drive_use) if point.drive_use else None}
             for ours, f in ((True, fl), (False, printed)) for point in (f.paper_model, f.submodules)]
     margins = [(D, friction_limit(replace(P, pipe_diameter=D), mu, mu_cap=s.mu_cap,
-                                  inclination=s.inclination).submodules.mu) for D in (0.065, 0.075, 0.1)]
+                                  inclination=s.gravity_angle).submodules.mu) for D in (0.065, 0.075, 0.1)]
     return {"rows": rows, "mu_lim": fl.mu_lim, "drive_use_pct": 100 * max(fl.paper_model.drive_use),
             "printed_residual": printed.paper_model.residual, "printed_mu": printed.submodules.mu,
             "margins": margins, "max_normal_mu": fl.max_normal_mu}
@@ -260,17 +261,17 @@ def _friction(s: Settings, d: VerticalDesign, printed: FrictionLimit) -> dict[st
 def report_values(s: Settings) -> dict[str, Any]:
     """Every value the report shows, for settings `s`."""
     P = s.robot
-    d = vertical_design(P, s.mu, inclination=s.inclination, contacts=1, preload=s.preload)
+    d = vertical_design(P, s.mu, inclination=s.gravity_angle, contacts=1, preload=s.preload)
     printed = paper_springs_limit(P, s.mu_cap)
     return {
-        "P": P, "mu": s.mu, "mu_cap": s.mu_cap, "rc": s.bend_radius,
+        "P": P, "mu": s.mu, "mu_cap": s.mu_cap, "rc": s.inner_wall_radius,
         "hinge_limit_deg": math.degrees(P.hinge_limit),
         "hinges": P.submodules - 1,
         "vertical": _vertical(s, d, printed),
         "design_mu": _design_mu_dependence(P, s.mu),
         "bend": _bend(s),
         "radii": _rc_sensitivity(s),
-        "elbow": _elbow(P, s.mu, s.bend_radius, d),
+        "elbow": _elbow(P, s.mu, s.inner_wall_radius, d),
         "friction": _friction(s, d, printed),
     }
 

@@ -18,7 +18,7 @@ import numpy as np
 from .errors import InfeasibleError, ParameterError
 from .lp import fixed_spring_lp, robust_spring_lp, spring_lp
 from .model import Model, bend_gravity
-from .params import DEFAULT_BEND_RADIUS, DEFAULT_SELECT_PHI, DEFAULT_STEPS, RobotParams, check_mu
+from .params import DEFAULT_INNER_WALL_RADIUS, DEFAULT_SELECT_PHI, DEFAULT_STEPS, RobotParams, check_mu
 from .springs import check_preload, stiffness_from_torque, torque_from_stiffness
 
 # The quadrants of the circular pipe as 90 deg elbows (the robot travels counter-
@@ -53,7 +53,7 @@ class BendSweep:
 
     params: RobotParams
     mu: float
-    bend_radius: float
+    inner_wall_radius: float
     phi: np.ndarray                      # (n,)
     joint_angles: np.ndarray             # (4,) q, the same at every phi
     hinge_angles: np.ndarray             # (6,) fold-hinge angles
@@ -106,7 +106,7 @@ class BendSweep:
 
     def warnings(self) -> list[str]:
         return [f"{j}: deflection q0 - q = {math.degrees(self.deflection[int(j[1]) - 1]):.2f} deg at Rc = "
-                f"{self.bend_radius:g} m, below {math.degrees(ILL_DEFLECTION):g} deg: k = tau / (q0 - q) is "
+                f"{self.inner_wall_radius:g} m, below {math.degrees(ILL_DEFLECTION):g} deg: k = tau / (q0 - q) is "
                 f"ill-conditioned there (selected k = {self.selected_stiffness[int(j[1]) - 1] * math.pi / 180:.4g} "
                 "N m/deg); the relaxed angle, not the robot, sets it" for j in self.ill_conditioned()]
 
@@ -124,7 +124,7 @@ class BendSweep:
             return [[round(math.degrees(a), 9), round(math.degrees(b), 9)] for a, b in r]
 
         return {
-            "case": "bend", "mu": self.mu, "bend_radius_m": self.bend_radius,
+            "case": "bend", "mu": self.mu, "inner_wall_radius_m": self.inner_wall_radius,
             "pipe_diameter_m": self.params.pipe_diameter,
             "phi_deg": deg(self.phi).tolist(),
             "joint_angles_deg": deg(self.joint_angles).tolist(),
@@ -171,13 +171,13 @@ def _intervals(phi: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
 
 
 def bend_sweep(params: RobotParams | None = None, mu: float = 0.7,
-               bend_radius: float = DEFAULT_BEND_RADIUS, *, steps: int = DEFAULT_STEPS,
+               inner_wall_radius: float = DEFAULT_INNER_WALL_RADIUS, *, steps: int = DEFAULT_STEPS,
                select_range: tuple[float, float] = DEFAULT_SELECT_PHI,
                preload: object | None = None, check: bool = True,
                method: str = "highs") -> BendSweep:
     """Spring LP at `steps` positions phi = 2 pi i / steps of the circular pipe.
 
-    bend_radius is the inner-wall radius Rc (m); select_range (rad) the phi interval of
+    inner_wall_radius is the inner-wall radius Rc (m); select_range (rad) the phi interval of
     the paper's selection rule; check=True also tests the selected springs at every phi.
     """
     params = RobotParams() if params is None else params
@@ -190,7 +190,7 @@ def bend_sweep(params: RobotParams | None = None, mu: float = 0.7,
         raise ParameterError(
             f"select range must satisfy 0 <= lo <= hi <= 360 deg, got "
             f"[{math.degrees(lo):g}, {math.degrees(hi):g}] deg")
-    model = Model.bend(params, bend_radius)
+    model = Model.bend(params, inner_wall_radius)
     eq = model.eq
     phi = 2 * math.pi * np.arange(steps) / steps
     B = eq.rhs(bend_gravity(params.gravity, phi))
@@ -223,7 +223,7 @@ def bend_sweep(params: RobotParams | None = None, mu: float = 0.7,
             robust = cast(np.ndarray, res.x)[eq.tau]
             robust_k = stiffness_from_torque(robust, q, q0)
     return BendSweep(
-        params=params, mu=mu, bend_radius=float(bend_radius), phi=phi,
+        params=params, mu=mu, inner_wall_radius=float(inner_wall_radius), phi=phi,
         joint_angles=np.array(q), hinge_angles=np.array(model.posture.hinge_angles),
         preload=q0, joint_torques=tau, hinge_torques=X[:, eq.tau_h],
         normal_forces=X[:, eq.N], friction_forces=X[:, eq.F],
@@ -236,7 +236,7 @@ def bend_sweep(params: RobotParams | None = None, mu: float = 0.7,
 class RcPoint:
     """The paper's selection at one inner-wall radius Rc (None where no posture exists)."""
 
-    bend_radius: float
+    inner_wall_radius: float
     wrap: float | None                        # angle of the circle the robot spans, rad
     selected_stiffness: np.ndarray | None     # (4,) N m/rad
     deflection: np.ndarray | None             # (4,) q0 - q, rad
@@ -245,7 +245,7 @@ class RcPoint:
 
     def to_dict(self) -> dict:
         per_deg = math.pi / 180
-        return {"bend_radius_m": self.bend_radius,
+        return {"inner_wall_radius_m": self.inner_wall_radius,
                 "wrap_deg": None if self.wrap is None else math.degrees(self.wrap),
                 "selected_stiffness_Nm_per_deg": None if self.selected_stiffness is None
                 else (self.selected_stiffness * per_deg).tolist(),

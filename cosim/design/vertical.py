@@ -11,7 +11,7 @@ import numpy.typing as npt
 from .errors import InfeasibleError, ParameterError
 from .geometry import straight_link_angles
 from .lp import MU_HI, fixed_spring_lp, min_feasible_mu, spring_lp
-from .model import Model, straight_gravity
+from .model import Model, inclination_record, straight_gravity
 from .params import RobotParams, check_mu
 from .springs import check_preload, check_stiffness, stiffness_from_torque, torque_from_stiffness
 
@@ -69,7 +69,7 @@ class VerticalDesign:
         return {
             "case": "straight", "mu": self.mu, "traction_sharing": self.sharing,
             "pipe_diameter_m": self.params.pipe_diameter,
-            "inclination_deg": math.degrees(self.inclination),
+            **inclination_record(self.inclination),
             "contacts_per_module": self.contacts,
             "theta1_deg": math.degrees(self.theta1),
             "theta2_deg": math.degrees(self.theta2),

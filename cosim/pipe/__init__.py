@@ -6,7 +6,7 @@ Python API (SI units, radians; degrees only in names ending in _deg):
 
     Straight(length, diameter, mu)                      segments (frozen dataclasses)
     Cone(length, diameter_in, diameter_out, mu)         alias Reducer
-    Elbow(angle, bend_radius, diameter, mu)             angle > 0 turns left; Rc centre-line
+    Elbow(angle, centreline_radius, diameter, mu)             angle > 0 turns left; Rc centre-line
     Network(segments, start=(0, 0), direction=pi/2)     placed, tangent-continuous
       .point(s) .tangent(s) .normal(s) .curvature(s) .diameter(s) .mu(s) .segment_index(s)
       .query(points, s_guess=None) -> WallQuery         closest centre-line point, both walls
@@ -23,7 +23,7 @@ from .builders import (
     DEFAULT_INNER_WALL_RADIUS,
     DEFAULT_MU,
     GLOSSY_MU,
-    default_bend_radius,
+    default_centreline_radius,
     elbow45,
     elbow90_h2v,
     elbow90_v2h,
@@ -50,7 +50,7 @@ def __getattr__(name: str):
 __all__ = [
     "Bounds", "Cone", "DEFAULT_DIAMETER", "DEFAULT_INNER_WALL_RADIUS", "DEFAULT_MU",
     "DIAMETER_TOLERANCE", "Elbow", "GLOSSY_MU", "Network", "PipeSpecError", "PlacedSegment",
-    "Reducer", "Segment", "Straight", "WallQuery", "WallSide", "default_bend_radius",
+    "Reducer", "Segment", "Straight", "WallQuery", "WallSide", "default_centreline_radius",
     "draw_pipe", "elbow45", "elbow90_h2v", "elbow90_v2h", "elbow_network", "load_network",
     "network_from_dict", "network_to_dict", "plot_network", "reducer_network",
     "straight_pipe", "straight_vertical",

@@ -16,7 +16,7 @@ GLOSSY_MU = 0.55           # glossy paper lining, the paper's low-friction exper
 DEFAULT_INNER_WALL_RADIUS = 0.060
 
 
-def default_bend_radius(D: float = DEFAULT_DIAMETER) -> float:
+def default_centreline_radius(D: float = DEFAULT_DIAMETER) -> float:
     """Centre-line radius of the default sharp elbow for pipe diameter D."""
     return DEFAULT_INNER_WALL_RADIUS + D / 2
 
@@ -43,9 +43,9 @@ def elbow_network(first_length: float = 0.5, angle: float = math.pi / 2,
 
     Horizontal to vertical up: direction_deg = 0, angle = +pi/2. Vertical up to
     horizontal: direction_deg = 90, angle = -pi/2 (ends heading +x). Rc is the
-    centre-line radius (default: default_bend_radius(D)).
+    centre-line radius (default: default_centreline_radius(D)).
     """
-    rc = default_bend_radius(D) if Rc is None else Rc
+    rc = default_centreline_radius(D) if Rc is None else Rc
     return Network([Straight(first_length, D, mu), Elbow(angle, rc, D, mu),
                     Straight(second_length, D, mu)],
                    start=start, direction=math.radians(direction_deg))

@@ -127,10 +127,10 @@ class Network:
             self._d0[i], self._d1[i], self._mu[i] = seg.diameter_in, seg.diameter_out, seg.mu
             if isinstance(seg, Elbow):
                 sg = 1.0 if seg.angle > 0 else -1.0
-                c = p + sg * seg.bend_radius * 1j * t0      # centre on the turning side
+                c = p + sg * seg.centreline_radius * 1j * t0      # centre on the turning side
                 end = c + (p - c) * complex(math.cos(seg.angle), math.sin(seg.angle))
-                self._isarc[i], self._sgn[i], self._rc[i] = True, sg, seg.bend_radius
-                self._kap[i] = sg / seg.bend_radius
+                self._isarc[i], self._sgn[i], self._rc[i] = True, sg, seg.centreline_radius
+                self._kap[i] = sg / seg.centreline_radius
                 self._cen[i] = c
                 th_end = th + seg.angle
                 centre = _xy(c)
@@ -220,7 +220,7 @@ class Network:
                 angles = [a0, a1] + [k * math.pi / 2 for k in
                                      range(math.ceil(lo / (math.pi / 2)),
                                            math.floor(hi / (math.pi / 2)) + 1)]
-                for r in (seg.bend_radius - seg.diameter / 2, seg.bend_radius + seg.diameter / 2):
+                for r in (seg.centreline_radius - seg.diameter / 2, seg.centreline_radius + seg.diameter / 2):
                     for a in angles:
                         xs.append(c.real + r * math.cos(a))
                         ys.append(c.imag + r * math.sin(a))

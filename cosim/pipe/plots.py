@@ -26,7 +26,7 @@ def short_label(index: int, seg: Segment) -> str:
     """e.g. "[2] glossy: straight D 65 mm, mu 0.55"."""
     name = f"{seg.name}: " if seg.name else ""
     if isinstance(seg, Elbow):
-        what = f"elbow {math.degrees(seg.angle):+g}\N{DEGREE SIGN}, Rc {seg.bend_radius * 1e3:g} mm"
+        what = f"elbow {math.degrees(seg.angle):+g}\N{DEGREE SIGN}, Rc {seg.centreline_radius * 1e3:g} mm"
     elif isinstance(seg, Cone):
         what = f"reducer {seg.diameter_in * 1e3:g}\N{RIGHTWARDS ARROW}{seg.diameter_out * 1e3:g} mm"
     else:

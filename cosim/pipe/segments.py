@@ -109,7 +109,7 @@ class Elbow(_ConstantDiameter):
     centre-line bend radius Rc (m)."""
 
     angle: float
-    bend_radius: float
+    centreline_radius: float
     diameter: float
     mu: float
     name: str = ""
@@ -121,20 +121,19 @@ class Elbow(_ConstantDiameter):
         if not (0 < abs(a) < ANGLE_MAX):
             raise PipeSpecError(f"angle = {a:g} rad ({math.degrees(a):g} deg) is out of range; "
                                 f"allowed: 0 < |angle| < 360 deg")
-        rc = check_positive("bend_radius", self.bend_radius)
+        rc = check_positive("centreline_radius", self.centreline_radius)
         d = check_positive("diameter", self.diameter)
         check_mu(self.mu)
         # Rc = D/2 is the sharpest elbow: the inner wall shrinks to a point. Below it the
         # inner wall would fold over itself.
         if rc < d / 2 * (1 - 1e-12):
             raise PipeSpecError(
-                f"bend_radius = {rc:g} m is smaller than diameter/2 = {d / 2:g} m: the inner "
-                f"wall would fold; allowed: bend_radius >= diameter/2 = {d / 2:g} m "
-                f"(bend_radius is the centre-line radius)")
+                f"centreline_radius = {rc:g} m is smaller than diameter/2 = {d / 2:g} m: the inner "
+                f"wall would fold; allowed: centreline_radius >= diameter/2 = {d / 2:g} m")
 
     @property
     def length(self) -> float:
-        return abs(self.angle) * self.bend_radius
+        return abs(self.angle) * self.centreline_radius
 
     @property
     def turn(self) -> float:
@@ -143,7 +142,7 @@ class Elbow(_ConstantDiameter):
     @property
     def inner_wall_radius(self) -> float:
         """Radius of the inner wall, Rc - D/2 (the paper's and cosim.design's Rc)."""
-        return self.bend_radius - self.diameter / 2
+        return self.centreline_radius - self.diameter / 2
 
 
 Segment = Straight | Cone | Elbow

@@ -16,9 +16,9 @@ Layout (SI units; angles only in keys ending in _deg):
     length = 0.5
 
     [[pipe.segment]]
-    type = "elbow"            # angle_deg (> 0 turns left), bend_radius, diameter, mu
+    type = "elbow"            # angle_deg (> 0 turns left), centreline_radius, diameter, mu
     angle_deg = -90.0
-    bend_radius = 0.0975      # m, centre-line radius Rc (or inner_wall_radius = Rc - D/2)
+    centreline_radius = 0.0975  # m (or inner_wall_radius = centreline_radius - D/2)
 
     [[pipe.segment]]
     type = "reducer"          # alias "cone": length, diameter_in, diameter_out, mu
@@ -80,12 +80,16 @@ SEGMENT_KEYS: dict[str, dict[str, Spec]] = {
                 "diameter_out": _length("inner diameter at the end"), "mu": _SEGMENT_MU},
     "elbow": {"angle_deg": Spec("number", REQUIRED, Range(-360.0, 360.0, lo_open=True, hi_open=True), unit="deg",
                                 help="signed bend angle, not 0; > 0 turns left"),
-              "bend_radius": _length("centre-line bend radius Rc, >= diameter/2; or give inner_wall_radius"),
+              "centreline_radius": _length("radius of the centre line, >= diameter/2; or give inner_wall_radius"),
               "inner_wall_radius": Spec("number", None, Range(0.0), unit="m",
-                                        help="inner-wall radius Rc - D/2, instead of bend_radius"),
+                                        help="radius of the inner wall, centreline_radius - diameter/2; instead "
+                                             "of centreline_radius"),
               "diameter": _DIAMETER, "mu": _SEGMENT_MU},
 }
 SEGMENT_KEYS["cone"] = SEGMENT_KEYS["reducer"]
+# Keys of earlier versions, and what took their place.
+RENAMED = {"bend_radius": "centreline_radius (the centre line's radius; the inner wall's, which the design "
+                          "tool's --inner-wall-radius takes, is inner_wall_radius = centreline_radius - diameter/2)"}
 COMMON_KEYS: dict[str, Spec] = {
     "type": Spec("choice", REQUIRED, choices=tuple(sorted(SEGMENT_KEYS)), help="segment type"),
     "name": Spec("text", "", help="optional label"),
@@ -98,6 +102,9 @@ def _place(place: str) -> Where:
 
 def _refuse_unknown(table: Mapping[str, Any], known: Mapping[str, Any] | tuple[str, ...], where: Where) -> None:
     """unknown_keys, and for a key of another segment type, whose it is."""
+    for key in table:
+        if key in RENAMED:
+            raise PipeSpecError(f"{where(key)}: this key is now {RENAMED[key]}")
     try:
         unknown_keys(table, known, where, PipeSpecError)
     except PipeSpecError as exc:
@@ -108,15 +115,15 @@ def _refuse_unknown(table: Mapping[str, Any], known: Mapping[str, Any] | tuple[s
 
 
 def _declared(kind: str, table: Mapping[str, Any], defaults: Mapping[str, float], place: str) -> dict[str, Spec]:
-    """A segment's keys with the [pipe] defaults as their defaults; bend_radius is not
-    required where inner_wall_radius stands in for it."""
+    """A segment's keys with the [pipe] defaults as their defaults; centreline_radius is
+    not required where inner_wall_radius stands in for it."""
     out = {k: dataclasses.replace(s, default=defaults[k]) if k in defaults else s
            for k, s in SEGMENT_KEYS[kind].items()}
     if kind == "elbow" and "inner_wall_radius" in table:
-        if "bend_radius" in table:
-            raise PipeSpecError(f"{place}: give either bend_radius (centre-line radius Rc) or inner_wall_radius "
-                                "(Rc - D/2), not both")
-        out["bend_radius"] = dataclasses.replace(out["bend_radius"], default=None)
+        if "centreline_radius" in table:
+            raise PipeSpecError(f"{place}: give either centreline_radius or inner_wall_radius (centreline_radius "
+                                "- diameter/2), not both")
+        out["centreline_radius"] = dataclasses.replace(out["centreline_radius"], default=None)
     return {**COMMON_KEYS, **out}
 
 
@@ -125,7 +132,7 @@ def _elbow(v: Mapping[str, Any]) -> Elbow:
         # The Spec's range cannot leave out one point: zero, no bend at all, is refused here.
         raise PipeSpecError(f"angle_deg = {v['angle_deg']:g} is not allowed: an elbow must turn "
                             f"(allowed: {SEGMENT_KEYS['elbow']['angle_deg'].range} deg except 0)")
-    rc = v["bend_radius"] if v["inner_wall_radius"] is None else v["inner_wall_radius"] + v["diameter"] / 2
+    rc = v["centreline_radius"] if v["inner_wall_radius"] is None else v["inner_wall_radius"] + v["diameter"] / 2
     return Elbow(math.radians(v["angle_deg"]), rc, v["diameter"], v["mu"], v["name"])
 
 
@@ -203,7 +210,7 @@ def network_to_dict(net: Network) -> dict[str, Any]:
     for seg in net.segments:
         if isinstance(seg, Elbow):
             d: dict[str, Any] = {"type": "elbow", "angle_deg": math.degrees(seg.angle),
-                                 "bend_radius": seg.bend_radius, "diameter": seg.diameter,
+                                 "centreline_radius": seg.centreline_radius, "diameter": seg.diameter,
                                  "mu": seg.mu}
         elif isinstance(seg, Cone):
             d = {"type": "reducer", "length": seg.length, "diameter_in": seg.diameter_in,

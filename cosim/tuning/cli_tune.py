@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 from cosim.design.errors import DesignError
-from cosim.design.params import DEFAULT_BEND_RADIUS
+from cosim.design.params import DEFAULT_DESIGN_MU, DEFAULT_INNER_WALL_RADIUS
 
 from .linearize import TuningError
 from .loops import loop_names
@@ -42,9 +42,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="FMU parameter override, e.g. DriveMotor.w_vel=150 or HingeSEA.K_p_pos=1 (repeatable)")
     p.add_argument("--pipe-diameter", type=float, default=None, metavar="M",
                    help="pipe diameter of the design point [m] (default: RobotParams, 0.075)")
-    p.add_argument("--mu", type=float, default=None, help="friction coefficient of the design point (default 0.5)")
-    p.add_argument("--bend-radius", type=float, default=DEFAULT_BEND_RADIUS, metavar="M",
-                   help=f"inner-wall bend radius of the design point [m] (default {DEFAULT_BEND_RADIUS:g})")
+    p.add_argument("--mu", type=float, default=None,
+                   help=f"friction coefficient of the design point (default {DEFAULT_DESIGN_MU:g})")
+    p.add_argument("--inner-wall-radius", type=float, default=DEFAULT_INNER_WALL_RADIUS, metavar="M",
+                   help=f"inner-wall bend radius of the design point [m] (default {DEFAULT_INNER_WALL_RADIUS:g})")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--fmu-dir", type=Path, default=None, metavar="DIR", help="where the FMUs are (default fmus/build)")
     p.set_defaults(handler=main)
@@ -75,7 +76,7 @@ def main(ns: argparse.Namespace) -> int:
 
     try:
         doc = tune_loops(ns.out, names=ns.loops, overrides=parse_sets(ns.sets), pipe_diameter=ns.pipe_diameter,
-                         mu=ns.mu, bend_radius=ns.bend_radius, plots=not ns.no_plots, fmu_dir=ns.fmu_dir)
+                         mu=ns.mu, inner_wall_radius=ns.inner_wall_radius, plots=not ns.no_plots, fmu_dir=ns.fmu_dir)
     except (TuningError, DesignError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -10,9 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cosim.assembly import DEFAULT_DESIGN_MU, HOST_PERIOD_NS
+from cosim.assembly import HOST_PERIOD_NS
 from cosim.design import RobotParams, bend_sweep, vertical_design
-from cosim.design.params import DEFAULT_BEND_RADIUS
+from cosim.design.params import DEFAULT_DESIGN_MU, DEFAULT_INNER_WALL_RADIUS
 from cosim.scenario import GaitTable
 
 
@@ -20,7 +20,7 @@ from cosim.scenario import GaitTable
 class DesignPoint:
     pipe_diameter: float            # m
     mu: float
-    bend_radius: float              # inner-wall radius of the bend, m
+    inner_wall_radius: float              # inner-wall radius of the bend, m
     drive_torque: float             # largest drive torque the climb needs, N m at the sprocket
     drive_module: str               # the module that needs it
     hinge_torques: tuple[float, ...]  # per fold hinge, largest |torque| over straight and bend, N m
@@ -48,7 +48,7 @@ class DesignPoint:
 
 
 def design_point(pipe_diameter: float | None = None, mu: float | None = None,
-                 bend_radius: float = DEFAULT_BEND_RADIUS, *, bend_steps: int = 360) -> DesignPoint:
+                 inner_wall_radius: float = DEFAULT_INNER_WALL_RADIUS, *, bend_steps: int = 360) -> DesignPoint:
     """Drive and hinge loads of the climb (vertical straight pipe) and of the bend sweep."""
     params = RobotParams() if pipe_diameter is None else dataclasses.replace(RobotParams(), pipe_diameter=pipe_diameter)
     mu = DEFAULT_DESIGN_MU if mu is None else mu
@@ -56,14 +56,14 @@ def design_point(pipe_diameter: float | None = None, mu: float | None = None,
     k = int(np.argmax(np.abs(vd.drive_torque)))
     # Foldable modules in straight pipe (held straight hinges) and along the circular bend.
     straight = np.abs(vertical_design(params, mu, contacts=params.submodules).hinge_torques)
-    bend = bend_sweep(params, mu, bend_radius, steps=bend_steps, check=False)
+    bend = bend_sweep(params, mu, inner_wall_radius, steps=bend_steps, check=False)
     hinge = np.maximum(straight, np.abs(bend.hinge_torques).max(axis=0))
     gait = GaitTable()   # the scenario defaults
     v = gait.speed_m_s
     l_sub = params.module_length / params.submodules
-    D, R = params.pipe_diameter, bend_radius
+    D, R = params.pipe_diameter, inner_wall_radius
     return DesignPoint(
-        pipe_diameter=D, mu=mu, bend_radius=R,
+        pipe_diameter=D, mu=mu, inner_wall_radius=R,
         drive_torque=float(abs(vd.drive_torque[k])), drive_module=f"M{k + 1}",
         hinge_torques=tuple(map(float, hinge)), hinge_angles=tuple(map(float, bend.hinge_angles)),
         crawl_speed=v, ramp_time=gait.ramp_s, fold_time=l_sub / v,

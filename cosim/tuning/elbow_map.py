@@ -50,7 +50,7 @@ SET_BY_SPEED = ("scenario.duration_s", "gait.stop_after_m")
 class ElbowCase:
     """The first 90 deg elbow of a scenario, as the quasi-static passage sees it."""
 
-    bend_radius: float        # inner-wall radius Rc, m
+    inner_wall_radius: float        # inner-wall radius Rc, m
     direction: str            # cosim.design.elbow.DIRECTIONS
     side: str                 # wall of M1/M3: inner or outer of the turn
     required: float           # travel of M1's leading end for the whole robot to pass, m
@@ -77,7 +77,7 @@ def _elbow_direction(heading_in: float, turn: float) -> str:
 
 def elbow_case(scn: Any) -> ElbowCase:
     """The scenario's first elbow, its direction, M1/M3's wall and the travel to pass it."""
-    from cosim.assembly import straight_length
+    from cosim.assembly import straight_length, wall_side
     from cosim.design import RobotParams
     from cosim.pipe.segments import Elbow
     from cosim.pipe.spec import network_from_dict
@@ -87,14 +87,13 @@ def elbow_case(scn: Any) -> ElbowCase:
     if elbow is None:
         raise StudyError("the elbow map needs a scenario with an elbow segment ([[pipe.segment]] type = \"elbow\")")
     seg = cast(Elbow, elbow.segment)
-    zig = scn.robot.zigzag_side
-    left_turn = seg.angle > 0
-    inner = zig == "inner" or (zig == "left") == left_turn
+    inner = (wall_side(scn) == "left") == (seg.angle > 0)
     D = float(seg.diameter)
     params = dataclasses.replace(RobotParams(), pipe_diameter=D)
     required = elbow.s_end - scn.robot.start_s + straight_length(params)
     # Rc to the picometre: the network stores the centre-line radius, Rc + D/2.
-    return ElbowCase(bend_radius=round(float(seg.bend_radius - D / 2), 12), side="inner" if inner else "outer",
+    return ElbowCase(inner_wall_radius=round(float(seg.centreline_radius - D / 2), 12),
+                     side="inner" if inner else "outer",
                      direction=_elbow_direction(elbow.direction_start, seg.angle), required=float(required),
                      diameter=D, mu=float(seg.mu), elbow_start=float(elbow.s_start))
 
@@ -109,7 +108,7 @@ def quasi_static(case: ElbowCase, stiffness: tuple[float, ...], preload: tuple[f
     from cosim.design.passage import elbow_free_passage
 
     params = dataclasses.replace(RobotParams(), pipe_diameter=case.diameter)
-    fp = elbow_free_passage(params, case.mu, case.bend_radius, (stiffness, preload), direction=case.direction,
+    fp = elbow_free_passage(params, case.mu, case.inner_wall_radius, (stiffness, preload), direction=case.direction,
                             side=case.side, step=QS_STEP, hinge=hinge, submodule_contacts=submodule_contacts,
                             contact_stiffness=contact_stiffness or CONTACT_STIFFNESS)
     d = fp.to_dict()
@@ -174,7 +173,7 @@ def elbow_runner(scn: Any, out_dir: Path) -> dict[str, Any]:
     else:
         dynamic = "pass" if summary["distance_m"] >= case.required else "stall"
     figures = {"dynamic": dynamic, "speed_m_per_s": scn.gait.speed_m_s, "direction": case.direction,
-               "side": case.side, "Rc_m": case.bend_radius, "required_m": case.required,
+               "side": case.side, "Rc_m": case.inner_wall_radius, "required_m": case.required,
                **quasi_static(case, k, q0, hinge_loop(scn), scn.robot.submodule_contacts, contact_stiffness(scn))}
     where = figures["qs_stall_s_m"] if figures["qs_stall_s_m"] is not None else figures["qs_worst_s_m"]
     if summary["distance_m"] >= where - scn.robot.start_s:

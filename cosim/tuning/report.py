@@ -9,7 +9,7 @@ from typing import cast
 
 import numpy as np
 
-from cosim.design.params import DEFAULT_BEND_RADIUS
+from cosim.design.params import DEFAULT_INNER_WALL_RADIUS
 from cosim.master.results import write_json
 
 from .crosscheck import StepCheck, step_check, steppable
@@ -22,9 +22,10 @@ from .requirements import Requirement, derive
 def tune_loops(out: Path, *, names: Sequence[str] | None = None,
                overrides: Mapping[str, Mapping[str, float | bool]] | None = None,
                pipe_diameter: float | None = None, mu: float | None = None,
-               bend_radius: float = DEFAULT_BEND_RADIUS, plots: bool = True, fmu_dir: Path | None = None) -> dict:
+               inner_wall_radius: float = DEFAULT_INNER_WALL_RADIUS, plots: bool = True,
+               fmu_dir: Path | None = None) -> dict:
     """The whole study; returns the JSON document it wrote."""
-    dp = design_point(pipe_diameter, mu, bend_radius)
+    dp = design_point(pipe_diameter, mu, inner_wall_radius)
     results = analyse_all(dp, names, overrides, fmu_dir=fmu_dir)
     checks = {r.key: step_check(r.fmu) for r in results if steppable(r.fmu)}
     reqs = derive(results, dp)
@@ -121,7 +122,7 @@ def markdown(dp: DesignPoint, results: Sequence[LoopResult], checks: Mapping[str
         "`docs/tuning.md`.",
         "",
         f"Design point: pipe D = {dp.pipe_diameter:g} m, mu = {dp.mu:g}, bend inner-wall radius "
-        f"Rc = {dp.bend_radius:g} m. Climb drive torque {dp.drive_torque:.4f} N m (module {dp.drive_module}); "
+        f"Rc = {dp.inner_wall_radius:g} m. Climb drive torque {dp.drive_torque:.4f} N m (module {dp.drive_module}); "
         f"largest hinge torque {max(dp.hinge_torques):.3f} N m; crawl speed {dp.crawl_speed:g} m/s; "
         f"host period {dp.host_period * 1e3:g} ms, bus delay in the loop {dp.can_delay * 1e3:g} ms.",
         "",
