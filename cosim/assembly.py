@@ -25,11 +25,12 @@ from cosim.robot.errors import RobotParameterError
 from cosim.robot.params import Springs
 from cosim.robot.pipe_walls import NetworkWalls, place_posture
 from cosim.scenario import Scenario, ScenarioError
+from fmus import BUILD_DIR
 
 if TYPE_CHECKING:
     from can_bus.network import CanNetwork
 
-FMU_DIR = Path(__file__).resolve().parents[1] / "fmus" / "build"
+FMU_DIR = BUILD_DIR
 MODULES = ("M1", "M2", "M3")
 SIDES = ("left", "right")
 # The SEA settings of the co-simulation (see build): the chassis carries the end stop, so

@@ -14,6 +14,7 @@ from cosim import checks
 from cosim.assembly import Assembly, build, contact_stiffness, hinge_loop, straight_length
 from cosim.command import OutputError, check_output_dir
 from cosim.design.cache import disk_cached
+from cosim.design.drives import Gearmotor
 from cosim.design.model import inclination_record
 from cosim.design.passage import free_passage, straight_crawl
 from cosim.design.vertical import friction_needed, module_forces
@@ -355,6 +356,11 @@ def _parameter(asm: Assembly, fmu: str, name: str) -> float:
     return float(next(v.start for v in comp.model_description.modelVariables if v.name == name))
 
 
+def gearmotor(asm: Assembly, fmu: str) -> Gearmotor:
+    """The steady-state parameters of one of the run's gearmotor FMUs."""
+    return Gearmotor.of({f.name: _parameter(asm, fmu, f.name) for f in dataclasses.fields(Gearmotor)})
+
+
 def run_checks(asm: Assembly, out: Path, names: list[str], stats: dict[str, Any] | None, *,
                checks_too: bool = True) -> tuple[dict[str, Any], tuple[tuple[float, float], tuple[float, float]]]:
     """Every check of a completed run (cosim.checks), by name, in one pass over its
@@ -362,7 +368,8 @@ def run_checks(asm: Assembly, out: Path, names: list[str], stats: dict[str, Any]
     scn = asm.scenario
     g, c = scn.gait, scn.checks
     w_ref = f"{asm.drive_names[0]}.w_ref"
-    torque = checks.DriveTorque(names, _parameter(asm, asm.drive_names[0], "tau_max"), c.saturation_max_s)
+    torque = checks.DriveTorque(names, _parameter(asm, asm.drive_names[0], "tau_max"), c.saturation_max_s,
+                                gearmotor(asm, asm.drive_names[0]))
     slip = checks.NoSlip(names, g.start_s)
     hinge = checks.HingeLimits(names, math.radians(c.hinge_limit_deg))
     weight_share = asm.params.total_mass * asm.params.gravity / 3

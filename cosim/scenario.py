@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from cosim.design.params import DEFAULT_DESIGN_MU, DEFAULT_SHARING, SHARINGS
+from cosim.design.params import DEFAULT_CRAWL_SPEED, DEFAULT_DESIGN_MU, DEFAULT_SHARING, SHARINGS
 from cosim.numbers import is_number
 from cosim.schema import REQUIRED, Spec, as_dict, choice, flag, names, number, numbers, specs, text, whole
 from cosim.schema import parse as parse_table
@@ -90,7 +90,7 @@ class SpringsTable:
 class GaitTable:
     """What the host commands: crawl speed, ramps, the roll."""
 
-    speed_m_s: float = number(0.5, -1.0, 1.0, unit="m/s",
+    speed_m_s: float = number(DEFAULT_CRAWL_SPEED, -1.0, 1.0, unit="m/s",
                               help="crawl speed command along the pipe (negative: towards its start, needs "
                                    "descend = true)")
     descend: bool = flag(False, help="the robot travels towards the pipe's start (speed_m_s < 0)")

@@ -13,10 +13,11 @@ from pathlib import Path
 from cosim import scenario as S
 from cosim.schema import specs
 from cosim.schema_docs import cell, spec_table, write_or_check
+from fmus import BUILD_DIR
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "scenarios.md"
-FMU_DIR = ROOT / "fmus" / "build"
+FMU_DIR = BUILD_DIR
 EXAMPLE = "vertical_acrylic"
 
 

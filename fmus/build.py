@@ -30,6 +30,7 @@ import casadi
 import fmpy
 import pymoca
 
+from . import BUILD_DIR
 from .codegen import generate_c, make_layout
 from .errors import CompileError, CompilerWarning, ToolchainError
 from .frontend import FlatModel, _all_classes, find_sources, flatten_class, parse_sources
@@ -41,7 +42,7 @@ C_DIR = HERE / "c"
 FMI_HEADERS = Path(fmpy.__file__).resolve().parent / "c-code"
 REPO = HERE.parent
 DEFAULT_SOURCES = [REPO / "modelica" / "COCrIP"]
-DEFAULT_OUT = HERE / "build"
+DEFAULT_OUT = BUILD_DIR
 DEFAULT_PACKAGES = ["COCrIP.Actuators", "COCrIP.Examples"]
 GUID_PLACEHOLDER = "{00000000-0000-0000-0000-000000000000}"
 CFLAGS = ["-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-std=c99", "-Wall", "-Wno-unused-variable",

@@ -287,6 +287,9 @@ def test_vertical_acrylic_contact_forces_match_the_quasi_static_model(shipped) -
     torque = s["checks"]["drive_torque_within_saturation"]
     assert torque["passed"] and torque["value"] == 0.0 and 0.8 < torque["margin_fraction"] < 0.9
     assert all(r > 1 for r in torque["steady"]["ratio"])   # the drives' own losses come on top
+    # counted, they are the steady torque within 10 % (the modules share the weight 31/39/30 %,
+    # the need is for equal shares)
+    assert torque["steady"]["ratio_with_losses"] == pytest.approx([1.0] * 6, abs=0.10)
 
 
 def test_vertical_slip_reports_its_slip_in_metres(shipped) -> None:

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from cosim.design.chain import LOADED_N
+from cosim.design.drives import Gearmotor
 
 from .blocks import Block, _cols, _spells
 
@@ -20,16 +21,18 @@ class DriveTorque:
     Fails when one drive stays saturated longer than saturation_max_s at a stretch (a
     current limit held that long is no longer a transient: the drive is stalled or
     undersized), or when its torque exceeds the limit (the limit did not hold). The
-    quasi-static torque per drive comes in each block's qs['drive_torque'] (n, drives)."""
+    quasi-static torque per drive comes in each block's qs['drive_torque'] (n, drives);
+    with the drives' `gearmotor` (cosim.design.drives) the need also counts their losses
+    at the speed they turn."""
 
-    def __init__(self, names, tau_max: float, saturation_max_s: float):
+    def __init__(self, names, tau_max: float, saturation_max_s: float, gearmotor: Gearmotor | None = None):
         self.drives = [c.split(".")[0] for c in _cols(names, ".tau_out", "drive_")]
-        self.columns = [f"{d}.{k}" for d in self.drives for k in ("tau_out", "saturated")]
-        self.tau_max, self.saturation_max_s = tau_max, saturation_max_s
+        self.columns = [f"{d}.{k}" for d in self.drives for k in ("tau_out", "saturated", "w_out")]
+        self.tau_max, self.saturation_max_s, self.gearmotor = tau_max, saturation_max_s, gearmotor
         n = len(self.drives)
         self.peak, self.sumsq, self.rows = 0.0, np.zeros(n), 0
         self.longest, self.running, self.total = np.zeros(n), np.zeros(n), np.zeros(n)
-        self.steady, self.need, self.steady_rows = np.zeros(n), np.zeros(n), 0
+        self.steady, self.need, self.need_losses, self.steady_rows = np.zeros(n), np.zeros(n), np.zeros(n), 0
 
     def update(self, b: Block) -> None:
         tau = np.array([b.data[f"{d}.tau_out"] for d in self.drives])
@@ -44,20 +47,34 @@ class DriveTorque:
         if np.any(b.window):
             self.steady += tau[:, b.window].sum(axis=1)
             need = b.qs.get("drive_torque")
-            self.need += np.nan if need is None else np.asarray(need)[b.window].sum(axis=0)
+            if need is None or self.gearmotor is None:
+                self.need_losses += np.nan
+            if need is None:
+                self.need += np.nan
+            else:
+                need = np.asarray(need)[b.window].T                      # (drives, rows)
+                self.need += need.sum(axis=1)
+                if self.gearmotor is not None:
+                    w = np.array([b.data[f"{d}.w_out"] for d in self.drives])[:, b.window]
+                    self.need_losses += self.gearmotor.torque(need, w).sum(axis=1)
             self.steady_rows += int(np.count_nonzero(b.window))
 
     def result(self) -> dict[str, Any]:
         steady = None
         if self.steady_rows:
             mean, need = self.steady / self.steady_rows, self.need / self.steady_rows
-            known = bool(np.all(np.isfinite(need)))
+            lossy = self.need_losses / self.steady_rows
+            known, known_lossy = bool(np.all(np.isfinite(need))), bool(np.all(np.isfinite(lossy)))
             steady = {"mean_Nm": mean.tolist(), "quasi_static_Nm": need.tolist() if known else None,
                       "ratio": [float(m / q) if abs(q) > 1e-3 else None for m, q in zip(mean, need)] if known
                       else None,
+                      "with_losses_Nm": lossy.tolist() if known_lossy else None,
+                      "ratio_with_losses": [float(m / q) for m, q in zip(mean, lossy)] if known_lossy else None,
                       "note": "steady crawling in straight pipe. The quasi-static need is the traction at the "
-                              "sprocket; the drive's torque k_t N i also covers its motor friction and gear loss. "
-                              "The ratio is left out where the need is below 1 mN m (no gravity along the pipe)"}
+                              "sprocket; the drive's torque k_t N i also covers its motor friction and gear loss, "
+                              "which with_losses adds at the drive's speed (cosim.design.drives, the DriveMotor "
+                              "FMU's parameters). The ratio is left out where the need is below 1 mN m (no "
+                              "gravity along the pipe)"}
         worst = int(np.argmax(self.longest))
         value = float(self.longest[worst])
         rms = np.sqrt(self.sumsq / max(self.rows, 1))

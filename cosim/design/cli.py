@@ -12,6 +12,7 @@ import json
 import math
 import sys
 from collections.abc import Callable
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
@@ -22,7 +23,7 @@ from .chain import HINGE_LOOP_STIFFNESS, HINGE_TORQUE_LIMIT
 from .config import RENAMED_KEYS, ROBOT_KEYS, Settings, build_settings, read_toml
 from .errors import DesignError, InfeasibleError
 from .model import ZIGZAG_SIDES
-from .params import DEFAULT_DESIGN_MU, DEFAULT_INNER_WALL_RADIUS, DEFAULT_SHARING, SHARINGS
+from .params import DEFAULT_CRAWL_SPEED, DEFAULT_DESIGN_MU, DEFAULT_INNER_WALL_RADIUS, DEFAULT_SHARING, SHARINGS
 
 if TYPE_CHECKING:
     from .sweep import RcPoint
@@ -197,8 +198,9 @@ def _run_vertical(ns: argparse.Namespace) -> int:
         return 0
     d = vertical_design(s.robot, s.mu, inclination=s.gravity_angle, contacts=s.contacts,
                         preload=s.preload, sharing=ns.sharing)
+    drives = _drive_needs(d.drive_torque, s.crawl_speed, ns.drive_fmu)
     if ns.json:
-        _print_json(d.to_dict())
+        _print_json({**d.to_dict(), "drives": drives})
         return 0
     print(f"Straight-pipe spring design: D = {s.robot.pipe_diameter:g} m, mu = {s.mu:g}, "
           f"{s.where()}, {d.contacts} contact(s) "
@@ -217,7 +219,32 @@ def _run_vertical(ns: argparse.Namespace) -> int:
           + ", ".join(f"M{i + 1} {t:.4f}" for i, t in enumerate(d.drive_torque))
           + f" N m (limit {s.robot.drive_torque_max:g})")
     print("sign convention: tau on the distal body, counter-clockwise; tau = k (q0 - q)")
+    _print_drive_needs(drives)
     return 0
+
+
+def _drive_needs(torque: tuple[float, ...], speed: float, fmu: Path | None) -> dict[str, Any]:
+    """The drives' need with their losses, or why it could not be computed (no FMU)."""
+    from fmus import BUILD_DIR
+
+    from .drives import DRIVE_FMU, drive_needs
+    path = fmu or BUILD_DIR / DRIVE_FMU
+    if fmu is None and not path.is_file():
+        return {"fmu": None, "note": f"{path} is not built (make fmus): the need above is the torque at the "
+                                     "sprocket only, without the drive's losses"}
+    return drive_needs(torque, speed, path)
+
+
+def _print_drive_needs(drives: dict[str, Any]) -> None:
+    if drives.get("fmu") is None:
+        print(f"\ndrive losses: {drives['note']}")
+        return
+    print(f"\nEach drive crawling at {drives['speed_m_per_s']:g} m/s, with its losses ({drives['fmu']}):")
+    rows = [[m["module"], m["load_Nm"], m["motor_friction_Nm"], m["gear_loss_Nm"], m["torque_Nm"], m["current_A"],
+             m["voltage_V"], 100 * m["torque_margin"]] for m in drives["modules"]]
+    print(_table(["module", "load [N m]", "friction", "gear loss", "need [N m]", "i [A]", "V", "margin %"], rows))
+    m0 = drives["modules"][0]
+    print(f"limits: tau_max {m0['tau_max_Nm']:g} N m (i_max {m0['i_max_A']:.3g} A), supply {m0['V_supply_V']:g} V")
 
 
 # -- bend -----------------------------------------------------------------------------
@@ -424,6 +451,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     _preload_option(v)
     v.add_argument("--stiffness", **stiff,
                    help="check these springs [N m/deg] at --mu instead of designing")
+    _design_option(v, "--crawl-speed", "crawl_speed", type=float,
+                   help=f"crawl speed for the drives' losses [m/s] ({DEFAULT_CRAWL_SPEED:g}, a scenario's default)")
+    v.add_argument("--drive-fmu", type=Path, default=None, metavar="FMU",
+                   help="the drives' FMU, whose parameters give their losses (fmus/build/DriveMotor.fmu)")
     v.add_argument("--sharing", choices=SHARINGS, default=DEFAULT_SHARING,
                    help="traction split between the modules: 'equal' (what the co-simulation's identical "
                         "velocity-controlled drives do, default) or 'optimal' (the paper's LP picks it)")

@@ -26,6 +26,7 @@ under the name without _deg. Every key, at its default:
     contacts = 1                 # contacts per module in the vertical design
     inclination_deg = 90.0       # straight pipe, above the horizontal: 90 climbing up, 0 horizontal
     zigzag_side = "upper"        # M1/M3's wall in an inclined pipe: upper or lower
+    crawl_speed = 0.5            # m/s, for the drives' losses
     inner_wall_radius = 0.060    # m, the circular pipe's inner wall
     steps = 360
     select_phi_deg = [0.0, 150.0]
@@ -44,6 +45,7 @@ from cosim.schema import POSITIVE, Range, Spec, unknown_keys
 from .errors import ConfigError, DesignError
 from .model import ZIGZAG_SIDES, gravity_angle, inclination_text
 from .params import (
+    DEFAULT_CRAWL_SPEED,
     DEFAULT_DESIGN_MU,
     DEFAULT_INNER_WALL_RADIUS,
     DEFAULT_MU_CAP,
@@ -64,6 +66,7 @@ class Settings:
     contacts: int = 1
     inclination: float = math.pi / 2
     zigzag_side: str = "upper"
+    crawl_speed: float = DEFAULT_CRAWL_SPEED
     inner_wall_radius: float = DEFAULT_INNER_WALL_RADIUS
     steps: int = DEFAULT_STEPS
     select_phi: tuple[float, float] = DEFAULT_SELECT_PHI
@@ -108,6 +111,8 @@ DESIGN_KEYS: dict[str, Spec] = {
     "inclination_deg": Spec("number", math.degrees(_DESIGN.inclination), Range(-90.0, 90.0), unit="deg",
                             help="straight pipe's angle above the horizontal: 90 climbing up, 0 horizontal, "
                                  "-90 down (M1/M3's wall: zigzag_side)"),
+    "crawl_speed": Spec("number", _DESIGN.crawl_speed, Range(0.0), unit="m/s",
+                        help="crawl speed at which the drives' losses are counted"),
     "zigzag_side": Spec("choice", _DESIGN.zigzag_side, choices=ZIGZAG_SIDES,
                         help="the wall M1 and M3 ride on in an inclined pipe (M2 on the other), as in a "
                              "scenario's [robot] zigzag_side"),

@@ -18,6 +18,7 @@ from .errors import ParameterError, PostureError
 # mu is 10 % below the glossy paper's 0.55, the lowest friction the robot must climb on,
 # so that the minimum-torque springs keep a margin there (at their design mu they have none).
 DEFAULT_DESIGN_MU = 0.5
+DEFAULT_CRAWL_SPEED = 0.5           # m/s, a scenario's [gait] speed_m_s; the drives' losses grow with it
 DEFAULT_SHARING = "equal"
 SHARINGS = ("equal", "optimal")
 # Design-study defaults taken from the paper (Sections IV-VI).
