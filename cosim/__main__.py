@@ -19,7 +19,8 @@ from cosim.command import add_debug, run_handler
 
 COMMANDS = {"design": "cosim.design.cli", "run": "cosim.cli_run", "sweep": "cosim.tuning.cli_sweep",
             "tune": "cosim.tuning.cli_tune", "elbow-map": "cosim.tuning.cli_elbow_map",
-            "crosscheck": "cosim.crosscheck.cli", "ssp": "cosim.ssp.cli", "replay": "cosim.cli_replay"}
+            "crosscheck": "cosim.crosscheck.cli", "ssp": "cosim.ssp.cli", "replay": "cosim.cli_replay",
+            "verify": "cosim.verify.cli"}
 
 
 def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:

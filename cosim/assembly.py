@@ -236,7 +236,7 @@ def build(scn: Scenario) -> Assembly:
     if s0 > net.total_length:
         raise ScenarioError(f"{scn.where('robot', 'start_s')} = {s0:g} m is beyond the pipe's end: allowed "
                             f"[0, {net.total_length:g}] m")
-    params = dataclasses.replace(RobotParams(), pipe_diameter=float(net.diameter(s0)))
+    params = dataclasses.replace(scn.robot_params, pipe_diameter=float(net.diameter(s0)))
     check_travel(scn, net, params)
     check_actuator_parameters(scn)
     design, springs = _springs(scn, params)

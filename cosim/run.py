@@ -124,7 +124,8 @@ def run_scenario(scn: Scenario | str, out_dir: Path | None = None, *, tqdm: bool
                                  config={"scenario": scn.tables(), "pipe": scn.pipe, "actuators": scn.actuators,
                                          "connections": [f"{a} -> {b}" for a, b in asm.connections],
                                          "springs_stiffness_Nm_per_rad": list(asm.springs.stiffness),
-                                         "springs_preload_rad": list(asm.springs.preload)})
+                                         "springs_preload_rad": list(asm.springs.preload),
+                                         "robot": dataclasses.asdict(asm.params)})
                 wall = res.wall_time_s
             except InvariantViolation as exc:  # the physics broke: the results are kept, the run is invalid
                 invalid, wall = exc, time.perf_counter() - wall0

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from cosim.design.params import DEFAULT_CRAWL_SPEED, DEFAULT_DESIGN_MU, DEFAULT_SHARING, SHARINGS
+from cosim.design.params import DEFAULT_CRAWL_SPEED, DEFAULT_DESIGN_MU, DEFAULT_SHARING, SHARINGS, RobotParams
 from cosim.numbers import is_number
 from cosim.schema import REQUIRED, Spec, as_dict, choice, flag, names, number, numbers, specs, text, whole
 from cosim.schema import parse as parse_table
@@ -45,6 +45,9 @@ class ScenarioTable:
 class RobotTable:
     """The robot's build and where it starts."""
 
+    definition: str | None = text(None, help="the robot's masses and lengths: a TOML file whose [robot] table has "
+                                             "the design tool's keys (its --config), relative to this file; "
+                                             "default paper Table I")
     modules: str = choice("foldable", ("rigid", "foldable"), help="module build")
     start_s: float = number(0.3, 0.0, 1e3, unit="m", help="arc length of M1's leading end along the pipe")
     joint_damping: float | None = number(None, 0.0, 10.0, unit="N.m.s/rad", help="passive joint damping")
@@ -201,6 +204,7 @@ class Scenario:
     pipe: dict[str, Any]
     actuators: dict[str, dict[str, float]] = field(default_factory=dict)
     connections: tuple[str, ...] = ()   # 'comp.output -> comp.input', on top of the assembly's
+    robot_params: RobotParams = field(default_factory=RobotParams)   # [robot] definition, else Table I
 
     def tables(self) -> dict[str, dict[str, Any]]:
         """The typed tables as plain dicts (what config.json records)."""
@@ -290,7 +294,29 @@ def parse(data: dict[str, Any], path: Path | None = None, name: str | None = Non
     nm = given_name or name or (path.stem if path else "scenario")
     if given_name is not None:
         path_name(nm, _where(path, "scenario", "name"))
-    return Scenario(name=nm, path=path, **tables, pipe=data["pipe"], actuators=actuators, connections=connections)
+    return Scenario(name=nm, path=path, **tables, pipe=data["pipe"], actuators=actuators, connections=connections,
+                    robot_params=robot_definition(path, tables["robot"].definition))
+
+
+def robot_definition(path: Path | None, definition: str | None) -> RobotParams:
+    """The robot a scenario names ([robot] definition, relative to its file), else paper
+    Table I. The file holds a [robot] table of the design tool's keys and nothing else."""
+    if definition is None:
+        return RobotParams()
+    from cosim.design.config import ROBOT_KEYS, build_settings, read_toml
+    from cosim.design.errors import DesignError
+
+    where = _where(path, "robot", "definition")
+    file = (path.parent if path is not None else Path.cwd()) / definition
+    try:
+        values = read_toml(file)
+        if values["design"]:
+            raise ScenarioError(f"{where} = {definition!r}: {file} has a [design] table; a robot definition holds "
+                                f"[robot] only (keys: {', '.join(ROBOT_KEYS)}); a scenario's design settings are "
+                                "its [springs]")
+        return build_settings({"robot": values["robot"]}, source=str(file)).robot
+    except DesignError as exc:
+        raise ScenarioError(f"{where}: {exc}") from None
 
 
 def _check_expect(path: Path | None, e: ExpectTable) -> None:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -133,3 +134,24 @@ def test_the_old_radius_names_are_refused_with_what_replaced_them(tmp_path):
     out = subprocess.run([sys.executable, "-m", "cosim", "design", "bend", "--bend-radius", "0.06"], cwd=ROOT,
                          capture_output=True, text=True)
     assert out.returncode == 2 and "--bend-radius is now --inner-wall-radius" in out.stderr
+
+
+def test_a_scenario_takes_the_design_tools_robot_file(tmp_path):
+    (tmp_path / "heavy.toml").write_text("[robot]\nmodule_mass = 0.2\nlink_length = 0.07\n")
+    text = (S.SCENARIO_DIR / "vertical_acrylic.toml").read_text().replace("[robot]\n", '[robot]\ndefinition = '
+                                                                           '"heavy.toml"\n', 1)
+    path = tmp_path / "heavy_climb.toml"
+    path.write_text(text)
+    scn = S.load(str(path))
+    assert scn.robot_params.module_mass == 0.2 and scn.robot_params.link_length == 0.07
+    from cosim.assembly import build
+    asm = build(scn)
+    assert asm.params.module_mass == 0.2 and asm.params.pipe_diameter == 0.075
+    # the design tool reads the same file and designs the same springs
+    d = design("--config", str(tmp_path / "heavy.toml"), "--mu", "0.5")
+    assert [k * 180 / math.pi for k in d["stiffness_Nm_per_deg"]] == pytest.approx(asm.springs.stiffness)
+    for body, needle in (("[robot]\nmodul_mass = 1\n", "unknown key (did you mean 'module_mass'?)"),
+                         ("[robot]\nmodule_mass = 0.2\n[design]\nmu = 0.5\n", "a robot definition holds [robot] only")):
+        (tmp_path / "heavy.toml").write_text(body)
+        with pytest.raises(S.ScenarioError, match=re.escape(needle)):
+            S.load(str(path))

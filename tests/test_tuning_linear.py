@@ -164,7 +164,7 @@ def test_step_check_detects_a_wrong_model(loops, dp) -> None:
 # -- requirements from the design ---------------------------------------------------------
 def test_design_point_comes_from_the_design(dp) -> None:
     p = RobotParams()
-    assert dp.drive_torque == max(abs(t) for t in vertical_design(p, 0.5).drive_torque)
+    assert dp.drive_torque == max(abs(t) for t in vertical_design(p, 0.5, sharing="equal").drive_torque)
     bend = bend_sweep(p, 0.5, steps=36, check=False)
     straight = vertical_design(p, 0.5, contacts=p.submodules)
     assert dp.hinge_torques == pytest.approx(np.maximum(np.abs(straight.hinge_torques),

@@ -46,9 +46,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help=f"friction coefficient of the design point (default {DEFAULT_DESIGN_MU:g})")
     p.add_argument("--inner-wall-radius", type=float, default=DEFAULT_INNER_WALL_RADIUS, metavar="M",
                    help=f"inner-wall bend radius of the design point [m] (default {DEFAULT_INNER_WALL_RADIUS:g})")
+    p.add_argument("--robot", type=Path, default=None, metavar="ROBOT.toml",
+                   help="the robot: a TOML file with a [robot] table of the design tool's keys (default paper "
+                        "Table I)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--fmu-dir", type=Path, default=None, metavar="DIR", help="where the FMUs are (default fmus/build)")
     p.set_defaults(handler=main)
+
+
+# The bus-delay requirements ask what would happen if the host closed a loop over CAN,
+# which none does: the drives close their loops (docs/tuning.md, Requirements).
+HYPOTHETICAL = "  (hypothetical: if the host closed this loop over CAN; the drive closes it, docs/tuning.md)"
 
 
 def parse_sets(items: list[str]) -> dict[str, dict[str, float | bool]]:
@@ -72,19 +80,24 @@ def parse_sets(items: list[str]) -> dict[str, dict[str, float | bool]]:
 
 
 def main(ns: argparse.Namespace) -> int:
+    from cosim.scenario import ScenarioError, robot_definition
+
     from .report import tune_loops
 
     try:
+        robot = None if ns.robot is None else robot_definition(None, str(ns.robot.resolve()))
         doc = tune_loops(ns.out, names=ns.loops, overrides=parse_sets(ns.sets), pipe_diameter=ns.pipe_diameter,
-                         mu=ns.mu, inner_wall_radius=ns.inner_wall_radius, plots=not ns.no_plots, fmu_dir=ns.fmu_dir)
-    except (TuningError, DesignError) as exc:
+                         mu=ns.mu, inner_wall_radius=ns.inner_wall_radius, plots=not ns.no_plots, fmu_dir=ns.fmu_dir,
+                         robot=robot)
+    except (TuningError, DesignError, ScenarioError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     if ns.json:
         print(json.dumps(doc, indent=2))
     else:
         for q in doc["requirements"]:
+            what = HYPOTHETICAL if q["name"].endswith("_with_bus_delay") else ""
             print(f"{'pass' if q['passed'] else 'FAIL':>4}  {q['name']}: {q['value']:.4g} {q['relation']} "
-                  f"{q['limit']:.4g} {q['unit']}")
+                  f"{q['limit']:.4g} {q['unit']}{what}")
         print(f"wrote {ns.out / 'loops.md'}, {ns.out / 'loops.json'}")
     return 0

@@ -12,7 +12,7 @@ import numpy as np
 
 from cosim.assembly import HOST_PERIOD_NS
 from cosim.design import RobotParams, bend_sweep, vertical_design
-from cosim.design.params import DEFAULT_DESIGN_MU, DEFAULT_INNER_WALL_RADIUS
+from cosim.design.params import DEFAULT_DESIGN_MU, DEFAULT_INNER_WALL_RADIUS, DEFAULT_SHARING
 from cosim.scenario import GaitTable
 
 
@@ -48,11 +48,14 @@ class DesignPoint:
 
 
 def design_point(pipe_diameter: float | None = None, mu: float | None = None,
-                 inner_wall_radius: float = DEFAULT_INNER_WALL_RADIUS, *, bend_steps: int = 360) -> DesignPoint:
-    """Drive and hinge loads of the climb (vertical straight pipe) and of the bend sweep."""
-    params = RobotParams() if pipe_diameter is None else dataclasses.replace(RobotParams(), pipe_diameter=pipe_diameter)
+                 inner_wall_radius: float = DEFAULT_INNER_WALL_RADIUS, *, bend_steps: int = 360,
+                 robot: RobotParams | None = None) -> DesignPoint:
+    """Drive and hinge loads of the climb (vertical straight pipe, the traction split of
+    the co-simulation's drives) and of the bend sweep, for `robot` (default paper Table I)."""
+    params = robot or RobotParams()
+    params = params if pipe_diameter is None else dataclasses.replace(params, pipe_diameter=pipe_diameter)
     mu = DEFAULT_DESIGN_MU if mu is None else mu
-    vd = vertical_design(params, mu)
+    vd = vertical_design(params, mu, sharing=DEFAULT_SHARING)
     k = int(np.argmax(np.abs(vd.drive_torque)))
     # Foldable modules in straight pipe (held straight hinges) and along the circular bend.
     straight = np.abs(vertical_design(params, mu, contacts=params.submodules).hinge_torques)
@@ -70,7 +73,7 @@ def design_point(pipe_diameter: float | None = None, mu: float | None = None,
         host_period=HOST_PERIOD_NS * 1e-9,
         sources={
             "drive_torque": f"cosim.design.vertical_design(D = {D:g} m, mu = {mu:g}).drive_torque, "
-                            f"largest (module M{k + 1}, paper LP traction split)",
+                            f"largest (module M{k + 1}, {DEFAULT_SHARING} traction sharing, as the drives make)",
             "hinge_torques": f"cosim.design: |hinge_torques| of vertical_design(contacts = {params.submodules}) "
                              f"and of bend_sweep(Rc = {R:g} m, {bend_steps} positions), largest per hinge",
             "hinge_angles": f"cosim.design.bend_sweep(Rc = {R:g} m).hinge_angles (fold of the bend posture)",

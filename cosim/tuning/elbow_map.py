@@ -57,6 +57,7 @@ class ElbowCase:
     diameter: float
     mu: float
     elbow_start: float        # arc length of the elbow's entry along the pipe's centre line, m
+    robot: Any = None         # RobotParams at the elbow's diameter (the scenario's robot)
 
 
 def _elbow_direction(heading_in: float, turn: float) -> str:
@@ -78,7 +79,6 @@ def _elbow_direction(heading_in: float, turn: float) -> str:
 def elbow_case(scn: Any) -> ElbowCase:
     """The scenario's first elbow, its direction, M1/M3's wall and the travel to pass it."""
     from cosim.assembly import straight_length, wall_side
-    from cosim.design import RobotParams
     from cosim.pipe.segments import Elbow
     from cosim.pipe.spec import network_from_dict
 
@@ -89,13 +89,13 @@ def elbow_case(scn: Any) -> ElbowCase:
     seg = cast(Elbow, elbow.segment)
     inner = (wall_side(scn) == "left") == (seg.angle > 0)
     D = float(seg.diameter)
-    params = dataclasses.replace(RobotParams(), pipe_diameter=D)
+    params = dataclasses.replace(scn.robot_params, pipe_diameter=D)
     required = elbow.s_end - scn.robot.start_s + straight_length(params)
     # Rc to the picometre: the network stores the centre-line radius, Rc + D/2.
     return ElbowCase(inner_wall_radius=round(float(seg.centreline_radius - D / 2), 12),
                      side="inner" if inner else "outer",
                      direction=_elbow_direction(elbow.direction_start, seg.angle), required=float(required),
-                     diameter=D, mu=float(seg.mu), elbow_start=float(elbow.s_start))
+                     diameter=D, mu=float(seg.mu), elbow_start=float(elbow.s_start), robot=params)
 
 
 def quasi_static(case: ElbowCase, stiffness: tuple[float, ...], preload: tuple[float, ...], hinge: Any,
@@ -107,7 +107,7 @@ def quasi_static(case: ElbowCase, stiffness: tuple[float, ...], preload: tuple[f
     from cosim.design.elbow import LEG
     from cosim.design.passage import elbow_free_passage
 
-    params = dataclasses.replace(RobotParams(), pipe_diameter=case.diameter)
+    params = case.robot or dataclasses.replace(RobotParams(), pipe_diameter=case.diameter)
     fp = elbow_free_passage(params, case.mu, case.inner_wall_radius, (stiffness, preload), direction=case.direction,
                             side=case.side, step=QS_STEP, hinge=hinge, submodule_contacts=submodule_contacts,
                             contact_stiffness=contact_stiffness or CONTACT_STIFFNESS)

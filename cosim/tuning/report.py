@@ -9,7 +9,7 @@ from typing import cast
 
 import numpy as np
 
-from cosim.design.params import DEFAULT_INNER_WALL_RADIUS
+from cosim.design.params import DEFAULT_INNER_WALL_RADIUS, RobotParams
 from cosim.master.results import write_json
 
 from .crosscheck import StepCheck, step_check, steppable
@@ -23,9 +23,9 @@ def tune_loops(out: Path, *, names: Sequence[str] | None = None,
                overrides: Mapping[str, Mapping[str, float | bool]] | None = None,
                pipe_diameter: float | None = None, mu: float | None = None,
                inner_wall_radius: float = DEFAULT_INNER_WALL_RADIUS, plots: bool = True,
-               fmu_dir: Path | None = None) -> dict:
-    """The whole study; returns the JSON document it wrote."""
-    dp = design_point(pipe_diameter, mu, inner_wall_radius)
+               fmu_dir: Path | None = None, robot: RobotParams | None = None) -> dict:
+    """The whole study (of `robot`, default paper Table I); returns the JSON document it wrote."""
+    dp = design_point(pipe_diameter, mu, inner_wall_radius, robot=robot)
     results = analyse_all(dp, names, overrides, fmu_dir=fmu_dir)
     checks = {r.key: step_check(r.fmu) for r in results if steppable(r.fmu)}
     reqs = derive(results, dp)
