@@ -100,13 +100,19 @@ def _causes(summaries: list[dict]) -> list[str]:
     failures were expected the reason its scenario file gives ([expect] why)."""
     out = []
     for s in summaries:
+        if s.get("verdict") == "invalid":
+            judged = s.get("checks_to_violation", {})
+            bad = ", ".join(n for n, c in judged.items() if not c["passed"]) or "none"
+            out.append(f"  {s['scenario']} INVALID ({s['invalid']['invariant']}): {s.get('remedy', '')}; checks "
+                       f"failed before it: {bad} (summary.json checks_to_violation)")
+            continue
         failed = [(n, c) for n, c in s["checks"].items() if not c["passed"]]
         for n, c in failed:
             flag = "expected" if s["as_expected"].get(n, True) else "NOT expected"
             out.append(f"  {s['scenario']} {n} FAIL ({flag}): {_cause(c)}")
         if failed and s.get("expected_failures_why"):
             out.append(f"  {s['scenario']}: expected to fail because {s['expected_failures_why']}")
-    return ["", "Why each FAIL failed:", *out] if out else []
+    return ["", "Why each FAIL (or INVALID) failed:", *out] if out else []
 
 
 def _cause(c: dict) -> str:
@@ -245,7 +251,7 @@ def _failures(res: dict) -> list[str]:
     summary = res["summary"]
     label = summary["scenario"]
     if summary["verdict"] == "invalid":
-        return [f"INVALID {label}: {summary['invalid']['invariant']} (no checks)"]
+        return [f"INVALID {label}: {summary['invalid']['invariant']}: {summary.get('remedy', '')}"]
     if summary["verdict"] != "as expected":
         return [f"UNEXPECTED {label}: " + ", ".join(
             f"{n} {'passed' if summary['checks'][n]['passed'] else 'failed'}" for n in summary["unexpected"])]

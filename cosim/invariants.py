@@ -16,6 +16,7 @@ Cost: a few dozen flops per step on values the robot model has already computed.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -107,3 +108,21 @@ class PipeInvariants:
                note: str) -> None:
         raise InvariantViolation(invariant, component=self.component, body=body, time_s=t_ns / 1e9,
                                  value=value, limit=limit, unit=unit, note=note)
+
+
+def remedy(v: dict[str, Any], qs: dict[str, Any] | None) -> str:
+    """What to change in a scenario whose run broke the invariant `v` (InvariantViolation.as_dict);
+    qs: the quasi-static answer on its springs where it starts (cosim.run.quasi_static_slip)."""
+    if v["invariant"] == "left_pipe":
+        if "start" in v["note"]:
+            if qs and qs.get("predicts_slip"):
+                need = qs["mu_needed_equal_sharing"]
+                held = "no mu holds them" if need is None else f"they need mu >= {need:.2f} with equal sharing"
+                return (f"the robot slid out of the pipe's start: {held}, the wall has {qs['pipe_mu']:g}; stiffer "
+                        "springs ([springs] design_mu at or below the wall's mu) or more friction")
+            return ("the robot left the pipe's start: start it farther in ([robot] start_s), or give the pipe a "
+                    "longer first segment")
+        return ("the robot reached the pipe's open end: a longer last segment, or a shorter run ([gait] "
+                "stop_after_m, [scenario] duration_s)")
+    return ("a contact was overrun (the penalty contact's limit): a lower [gait] speed_m_s or a longer ramp_s, a "
+            "smaller [scenario] step_ms, or a stiffer [robot] contact_stiffness")

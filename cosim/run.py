@@ -18,6 +18,7 @@ from cosim.design.drives import Gearmotor
 from cosim.design.model import inclination_record
 from cosim.design.passage import free_passage, straight_crawl
 from cosim.design.vertical import friction_needed, module_forces
+from cosim.invariants import remedy
 from cosim.master import DiskFullError, InvariantViolation, Master, iter_results, read_results, results_info, write_json
 from cosim.master.results import disk_full
 from cosim.master.signals import deferred
@@ -318,11 +319,13 @@ def summarize(asm: Assembly, out: Path, wall_time_s: float, invalid: InvariantVi
               ) -> dict[str, Any]:
     """The run's figures and checks, read from its results in out (in blocks: the memory
     does not grow with the run's length). An invalid run (a physical invariant broken)
-    has no checks: its verdict is 'invalid'."""
+    has no verdict of its checks ('invalid'); it keeps those that can be judged on the run
+    up to the violation (`checks_to_violation`), the quasi-static answer on its springs
+    and what to change (`remedy`)."""
     scn = asm.scenario
     names = list(results_info(out)[1])
     stats = asm.can.stats() if asm.can is not None else None
-    result, (first, last) = run_checks(asm, out, names, stats, checks_too=invalid is None)
+    result, (first, last) = run_checks(asm, out, names, stats)
     sim_time = last[0] - first[0]
     summary = {
         "scenario": scn.name, "description": scn.scenario.description,
@@ -337,8 +340,10 @@ def summarize(asm: Assembly, out: Path, wall_time_s: float, invalid: InvariantVi
     if stats is not None:
         summary["can"] = stats
     if invalid is not None:
-        return {**summary, "verdict": "invalid", "invalid": invalid.as_dict(), "checks": {}, "as_expected": {},
-                "unexpected": []}
+        v, qs = invalid.as_dict(), quasi_static_slip(asm)
+        judged = {k: c for k, c in result.items() if k not in UNJUDGED_WHEN_INVALID}
+        return {**summary, "verdict": "invalid", "invalid": v, "checks": {}, "as_expected": {}, "unexpected": [],
+                "checks_to_violation": judged, "quasi_static": qs, "remedy": remedy(v, qs)}
     design_failed = [k for k, v in result.items() if k not in checks.MODEL_CHECKS and not v["passed"]]
     expected = scn.expect.checks()
     as_expected = {k: bool(v["passed"] == expected[k]) for k, v in result.items()}
@@ -360,6 +365,10 @@ def _parameter(asm: Assembly, fmu: str, name: str) -> float:
 def gearmotor(asm: Assembly, fmu: str) -> Gearmotor:
     """The steady-state parameters of one of the run's gearmotor FMUs."""
     return Gearmotor.of({f.name: _parameter(asm, fmu, f.name) for f in dataclasses.fields(Gearmotor)})
+
+
+# Checks of a whole run that a run cut short by a violation cannot answer.
+UNJUDGED_WHEN_INVALID = ("climbs", "can_bus_within_design")
 
 
 def run_checks(asm: Assembly, out: Path, names: list[str], stats: dict[str, Any] | None, *,

@@ -34,6 +34,14 @@ def test_a_robot_sliding_out_of_the_bottom_is_invalid(tmp_path: Path) -> None:
     summary = json.loads((out / "summary.json").read_text())
     assert status["status"] == "invalid" and status["invariant"]["invariant"] == "left_pipe"
     assert summary["verdict"] == "invalid" and summary["checks"] == {}
+    # what can be judged before the violation is kept, with the springs' need and what to change
+    judged = summary["checks_to_violation"]
+    assert not judged["no_slip"]["passed"] and "climbs" not in judged
+    qs = summary["quasi_static"]
+    assert qs["predicts_slip"] and qs["pipe_mu"] == 0.05
+    assert summary["remedy"].startswith("the robot slid out of the pipe's start: they need mu >= ")
+    assert f"INVALID slide_out: left_pipe: {summary['remedy']}" in proc.stdout
+    assert "checks failed before it: " in proc.stdout and "no_slip" in proc.stdout
     t_bad = summary["invalid"]["time_s"]
     # The results up to the violation are kept, and they agree: the trailing end, a robot
     # length below M1's leading end, has just reached the pipe's start (s = 0).
@@ -51,6 +59,7 @@ def test_a_robot_climbing_past_the_top_is_invalid(tmp_path: Path) -> None:
     v = s["invalid"]
     assert s["verdict"] == "invalid" and v["invariant"] == "left_pipe" and v["body"] == "M1 (leading end)"
     assert "open end" in v["note"] and v["unit"] == "m" and v["limit"] == 0.0
+    assert s["remedy"].startswith("the robot reached the pipe's open end: a longer last segment")
     # M1's leading end is at the top of the 1 m pipe at that time; the plots show the run
     assert read_results(tmp_path / "o")["robot.ref.s"][-1] == pytest.approx(1.0, abs=2e-3)
     assert (tmp_path / "o" / "robot_in_pipe.png").stat().st_size > 0
