@@ -199,10 +199,22 @@ def main(ns: argparse.Namespace) -> int:
 
 
 def _print_table(results: dict[int, dict], total: int) -> None:
+    """The table of the runs that have a summary, and their HTML pages: each run's
+    report.html, and the batch's index.html where its runs share a parent directory."""
     runs = [results[k] for k in sorted(results) if "summary" in results[k]]
-    if runs:
-        print()
-        print(table([r["summary"] for r in runs], [r["task"].out for r in runs], total), flush=True)
+    if not runs:
+        return
+    summaries, dirs = [r["summary"] for r in runs], [r["task"].out for r in runs]
+    print()
+    print(table(summaries, dirs, total), flush=True)
+    from cosim.html_report import write_index, write_run_page
+
+    parents = {d.parent for d in dirs}
+    if total > 1 and len(parents) == 1:
+        print(f"Report: {write_index(summaries, dirs, parents.pop())}")
+    else:
+        for s, d in zip(summaries, dirs):
+            print(f"Report: {write_run_page(s, d)}")
 
 
 def _run_tasks(tasks: list[RunTask], workers: int, keep_going: bool, results: dict[int, dict]) -> list[str]:

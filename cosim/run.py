@@ -39,7 +39,7 @@ PLOT_ROWS = 6000
 # What a run writes into its directory: a new run clears these first, so that a
 # directory never mixes two runs (other files in it are left alone).
 RUN_FILES = ("results.h5", "results.csv", "results.npz", "config.json", "versions.json", "status.json",
-             "summary.json", "can.log", "can.asc", "can.blf", "*.png", ".*.part")
+             "summary.json", "report.html", "can.log", "can.asc", "can.blf", "*.png", ".*.part")
 # Body poses kept for the plots: thinned to every other one when there are more.
 MAX_SNAPSHOTS = 64
 
