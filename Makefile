@@ -14,9 +14,12 @@ RESULTS  ?= results
 setup: $(STAMP)
 
 $(STAMP): requirements.txt pyproject.toml
+	@echo "setup 1/3: the virtual environment $(VENV)"
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade "pip>=23"
-	$(PY) -m pip install --quiet -r requirements.txt
+	@echo "setup 2/3: $$(grep -c '==' requirements.txt) pinned packages from requirements.txt (a few minutes the first time)"
+	$(PY) -m pip install --progress-bar off -r requirements.txt
+	@echo "setup 3/3: this project, editable"
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
 	touch $(STAMP)
 
@@ -49,12 +52,15 @@ lint: $(STAMP)
 # sharing, which the scenarios' springs use), then every co-simulation scenario into
 # results/<scenario>/ with a summary table of the checks.
 cosim: $(STAMP) fmus
-	$(PY) -m cosim design vertical --pipe-diameter 0.075 --mu 0.5 --sharing optimal
-	$(PY) -m cosim design vertical --pipe-diameter 0.075 --mu 0.5
-	$(PY) -m cosim design mu-lim --pipe-diameter 0.075 --mu 0.5
 	mkdir -p $(RESULTS)/design
+	$(PY) -m cosim design vertical --pipe-diameter 0.075 --mu 0.5 --sharing optimal > $(RESULTS)/design/vertical_optimal.txt
+	$(PY) -m cosim design vertical --pipe-diameter 0.075 --mu 0.5 > $(RESULTS)/design/vertical_equal.txt
+	$(PY) -m cosim design mu-lim --pipe-diameter 0.075 --mu 0.5 > $(RESULTS)/design/mu_lim.txt
 	$(PY) -m cosim design bend --pipe-diameter 0.075 --inner-wall-radius 0.06 --steps 360 --plot $(RESULTS)/design/bend_stiffness.png \
-		--rc-sweep --rc-plot $(RESULTS)/design/bend_rc_sensitivity.png
+		--rc-sweep --rc-plot $(RESULTS)/design/bend_rc_sensitivity.png > $(RESULTS)/design/bend.txt
+	@grep -h -E '^(Straight-pipe|objective|mu_lim \(|Circular-pipe|selected springs)' $(RESULTS)/design/vertical_optimal.txt \
+		$(RESULTS)/design/vertical_equal.txt $(RESULTS)/design/mu_lim.txt $(RESULTS)/design/bend.txt
+	@echo "(the quasi-static design's full output: $(RESULTS)/design/*.txt)"
 	$(PY) -m cosim run --all --keep-going --workers $(WORKERS) --out $(RESULTS)
 
 # Paper reproduction report (quasi-static design, paper Sections IV-V).

@@ -11,7 +11,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from cosim.checks import MODEL_CHECKS
+from cosim.checks import MODEL_CHECKS, NOT_APPLICABLE
 from cosim.master import CosimError, Terminated
 from cosim.scenario import ScenarioError, all_scenarios
 from cosim.workers import default_workers, execute
@@ -87,6 +87,8 @@ def _cell(s: dict, name: str) -> str:
     if name not in s["checks"]:
         return "-"
     c = s["checks"][name]
+    if c.get("state") == NOT_APPLICABLE:
+        return "-"
     mark = "pass" if c["passed"] else ("UNARMED" if c.get("state") == "not armed" else "FAIL")
     return mark + ("" if s["as_expected"].get(name, True) else "!")
 

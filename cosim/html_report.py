@@ -9,7 +9,7 @@ from typing import Any
 
 import jinja2
 
-from cosim.checks import MODEL_CHECKS
+from cosim.checks import MODEL_CHECKS, NOT_APPLICABLE
 
 REPORT = "report.html"
 INDEX = "index.html"
@@ -80,6 +80,8 @@ def write_index(summaries: list[dict[str, Any]], dirs: list[Path], where: Path) 
         for n, c in s["checks"].items():
             bang = "" if s["as_expected"].get(n, True) else "!"
             cells[n] = {"text": ("pass" if c["passed"] else "FAIL") + bang, "css": "pass" if c["passed"] else "fail"}
+            if c.get("state") == NOT_APPLICABLE:
+                cells[n] = {"text": "-", "css": "none"}
             if not c["passed"]:
                 causes.append({"scenario": s["scenario"], "check": n, "expected": not bang,
                                "cause": c.get("cause") or f"{_num(c.get('value'))} against {_num(c.get('limit'))}"})

@@ -71,6 +71,24 @@ def _python_m(words: list[str]) -> tuple[str, list[str]] | None:
     return None
 
 
+def shell_commands(line: str) -> list[list[str]]:
+    """The simple commands of a shell line (split at |, &&, ;), each without its redirections."""
+    lex = shlex.shlex(line, posix=True, punctuation_chars=True)
+    lex.whitespace_split = True
+    out: list[list[str]] = [[]]
+    redirect = False
+    for tok in lex:
+        if tok in ("|", "||", "&&", ";", "&"):
+            out.append([])
+        elif tok in (">", ">>", "<", "2>"):
+            redirect = True
+        elif redirect:
+            redirect = False
+        else:
+            out[-1].append(tok)
+    return [c for c in out if c]
+
+
 def make_targets() -> list[str]:
     phony = re.search(r"^\.PHONY:(.*)$", (ROOT / "Makefile").read_text(), re.M)
     assert phony, "the Makefile lists its targets in .PHONY"
@@ -87,8 +105,9 @@ def make_commands(target: str, tmp: Path) -> list[str]:
 @pytest.mark.parametrize("target", make_targets())
 def test_every_make_target_runs_commands_that_exist(target, tmp_path):
     for line in make_commands(target, tmp_path):
-        for part in re.split(r"&&|;|\|", line):
-            cmd = _python_m(shlex.split(part))
+        for words in shell_commands(line):
+            part = " ".join(words)
+            cmd = _python_m(words)
             if cmd is None:
                 continue
             module, args = cmd

@@ -132,9 +132,8 @@ def test_progress_callback_covers_the_run() -> None:
 def test_result_files(tmp_path) -> None:
     out = tmp_path / "run"
     r = run(stop_ns=50_000_000, out_dir=out, config={"scenario": "unit-test", "mu": 0.7})
-    note, head = (out / "results.csv").read_text().splitlines()[:2]
+    head = (out / "results.csv").read_text().splitlines()[0]     # the header first: no reader needs options
     header = head.split(",")
-    assert note == "# every recorded row of results.h5 (and the last); recorded every 0.001 s of simulated time"
     assert header[0] == "time_s [s]" and [h.split(" [")[0] for h in header[1:]] == r.columns
     assert header[1] == "drive.tau_out [N.m]"
     assert r.columns[:2] == ["drive.tau_out", "drive.w_out"] and "load.w_drive" in r.columns
@@ -184,7 +183,8 @@ def test_csv_can_be_thinner_than_the_h5(tmp_path) -> None:
     assert len(h5["time_ns"]) == 46 and np.array_equal(h5["drive.w_out"], r.data["drive.w_out"])
     assert csv["time_ns"].tolist() == [0, 10_000_000, 20_000_000, 30_000_000, 40_000_000, 45_000_000]
     assert csv["drive.w_out"].tobytes() == h5["drive.w_out"][[0, 10, 20, 30, 40, 45]].tobytes()
-    assert (tmp_path / "results.csv").read_text().startswith("# every 10th recorded row of results.h5")
+    assert (tmp_path / "results.csv").read_text().startswith("time_s [s],")
+    assert json.loads((tmp_path / "config.json").read_text())["csv_every"] == 10
 
 
 def test_a_duck_typed_component_plugs_in() -> None:

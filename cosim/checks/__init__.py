@@ -10,7 +10,7 @@ does not grow with the length of the run: each is a class with `columns` (what i
 reads), `update(block)` and `result()`. The functions of the same names run one on
 whole arrays.
 """
-from .blocks import Block, SteadyWindow, steady_window, straight_window
+from .blocks import NOT_APPLICABLE, Block, SteadyWindow, steady_window, straight_window
 from .bus import BUS_LOAD_LIMIT, FaultChecks, bad_frames_rejected, can_bus, missing_heartbeat, watchdog_stopped
 from .forces import ContactForces, contact_forces
 from .motion import (
@@ -30,7 +30,7 @@ from .motion import (
 # whether a design holds.
 MODEL_CHECKS = frozenset({"contact_forces_match_design"})
 
-__all__ = ["BUS_LOAD_LIMIT", "MODEL_CHECKS", "Block", "ContactForces", "DriveTorque", "FaultChecks", "HingeLimits",
-           "NoSlip", "SteadyWindow", "VelocityTracking", "bad_frames_rejected", "can_bus", "climbs", "contact_forces",
-           "drive_torque", "hinge_limits", "missing_heartbeat", "no_slip", "steady_window", "straight_window",
-           "velocity_tracking", "watchdog_stopped"]
+__all__ = ["BUS_LOAD_LIMIT", "MODEL_CHECKS", "NOT_APPLICABLE", "Block", "ContactForces", "DriveTorque",
+           "FaultChecks", "HingeLimits", "NoSlip", "SteadyWindow", "VelocityTracking", "bad_frames_rejected",
+           "can_bus", "climbs", "contact_forces", "drive_torque", "hinge_limits", "missing_heartbeat", "no_slip",
+           "steady_window", "straight_window", "velocity_tracking", "watchdog_stopped"]

@@ -6,6 +6,10 @@ from typing import Any
 
 import numpy as np
 
+# A check's "state" when the run has nothing for it to judge (rigid modules have no
+# hinges): it is not failed, and the table shows "-".
+NOT_APPLICABLE = "not applicable"
+
 
 @dataclass
 class Block:

@@ -10,7 +10,7 @@ import numpy as np
 from cosim.design.chain import LOADED_N
 from cosim.design.drives import Gearmotor
 
-from .blocks import Block, _cols, _spells
+from .blocks import NOT_APPLICABLE, Block, _cols, _spells
 
 # -- the crawler drives ---------------------------------------------------------------
 
@@ -214,7 +214,7 @@ class HingeLimits:
         base = {"unit": "deg", "limit": math.degrees(self.limit),
                 "limit_source": "[checks] hinge_limit_deg (paper Sec. II-A: the 35 deg fold stop)"}
         if not self.columns:
-            return {"passed": True, "value": None, **base, "note": "rigid modules: no hinges"}
+            return {"passed": True, "value": None, **base, "state": NOT_APPLICABLE, "note": "rigid modules: no hinges"}
         hinge = max(self.peak, key=lambda name: self.peak[name])
         peak = self.peak[hinge]
         return {"passed": bool(peak <= self.limit), "value": math.degrees(peak), **base,

@@ -84,9 +84,7 @@ def run(m: Master, stop_time_ns: int, *, start_time_ns: int, out_dir: str | Path
     if out is not None:
         _open_results(m, out, start_time_ns, stop_time_ns, record_every, csv_every if csv else None, columns,
                       units, config)
-    step_s = m.step_ns * record_every / 1e9
-    writer = ResultWriter(columns, units, out, csv=csv, csv_every=csv_every, flush_s=flush_s,
-                          csv_note=f"recorded every {step_s:g} s of simulated time")
+    writer = ResultWriter(columns, units, out, csv=csv, csv_every=csv_every, flush_s=flush_s)
     notify, bar, shown = progress_notifier(start_time_ns, stop_time_ns, progress, progress_interval_ns, tqdm)
     wall0 = time.perf_counter()
     status = "failed"

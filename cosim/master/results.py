@@ -9,10 +9,11 @@ disk loses at most the last FLUSH_S of wall time.
                     file cut off by a killed process stays readable: read_results opens
                     it in SWMR mode (`h5clear -s results.h5` clears its flag for tools
                     that insist).
-    results.csv     the quick look for people and spreadsheets: a '#' line saying which
-                    rows it holds, a header 'time_s [s],comp.port [unit],...', then every
-                    csv_every-th row (and the last), values with repr (shortest
-                    round-trip), time as exact decimal seconds.
+    results.csv     the quick look for people and spreadsheets (pandas.read_csv and a
+                    spreadsheet read it without options): a header 'time_s [s],comp.port
+                    [unit],...', then every csv_every-th row (and the last; config.json
+                    says which), values with repr (shortest round-trip), time as exact
+                    decimal seconds. A '#' line before the header (older files) is skipped.
     config.json     what was run (components, connections, steps, scenario config)
     versions.json   python, numpy, fmpy, casadi, platform, and each FMU's GUID and hash
     status.json     'running', then its final state (results.STATUSES) with the error,
@@ -79,7 +80,7 @@ class ResultWriter:
 
     def __init__(self, columns: Sequence[str], units: Sequence[str] | None = None,
                  out_dir: str | Path | None = None, *, csv: bool = True, csv_every: int = 1,
-                 buffer_rows: int = 1024, flush_s: float = FLUSH_S, csv_note: str = ""):
+                 buffer_rows: int = 1024, flush_s: float = FLUSH_S):
         if buffer_rows < 1 or csv_every < 1 or not flush_s > 0:
             raise ValueError("buffer_rows and csv_every must be >= 1, flush_s > 0")
         self.columns = list(columns)
@@ -99,9 +100,9 @@ class ResultWriter:
         self._closed = self._broken = False
         self._deadline = time.monotonic() + flush_s
         if self.out_dir is not None:
-            self._open(self.out_dir, csv, csv_note)
+            self._open(self.out_dir, csv)
 
-    def _open(self, out_dir: Path, csv: bool, note: str) -> None:
+    def _open(self, out_dir: Path, csv: bool) -> None:
         import h5py
 
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -118,8 +119,6 @@ class ResultWriter:
         self._h5 = f
         if csv:
             self._csv = out = open(out_dir / CSV_NAME, "w", newline="", encoding="ascii")
-            every = "every recorded row" if self.csv_every == 1 else f"every {self.csv_every}th recorded row"
-            out.write(f"# {every} of {H5_NAME} (and the last){'; ' + note if note else ''}\n")
             out.write(",".join(["time_s [s]", *(f"{c} [{u or '1'}]" for c, u in
                                                 zip(self.columns, self.units))]) + "\n")
             out.flush()
