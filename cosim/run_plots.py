@@ -47,9 +47,18 @@ def _robot_in_pipe(asm, picks: list[tuple[float, dict]], name: str, out: Path) -
     fig, ax = plt.subplots(figsize=(7, 7))
     draw_pipe(ax, asm.net)
     cmap = plt.get_cmap("viridis")
+    labelled: list[np.ndarray] = []
     for k, (ts, pose) in enumerate(picks):
-        _robot(ax, pose, cmap(k / max(1, len(picks) - 1)), 0.9)
-        ax.annotate(f"{ts:.2f} s", pose["start"][0], fontsize=7, color=cmap(k / max(1, len(picks) - 1)))
+        colour = cmap(k / max(1, len(picks) - 1))
+        _robot(ax, pose, colour, 0.9)
+        at = np.asarray(pose["start"][0], dtype=float)
+        if all(np.hypot(*(at - p)) > 0.04 for p in labelled):      # a stalled robot's instants would overlap
+            ax.annotate(f"{ts:.2f} s", (float(at[0]), float(at[1])), fontsize=7, color=colour)
+            labelled.append(at)
+    times = [ts for ts, _ in picks]
+    bar = fig.colorbar(plt.cm.ScalarMappable(norm=plt.Normalize(times[0], times[-1]), cmap=cmap), ax=ax,
+                       shrink=0.6, pad=0.02)
+    bar.set_label("time [s]")
     ax.set_title(f"{name}: robot at {len(picks)} instants")
     if asm.mirrored:  # simulated mirrored (M1/M3 on the right wall): show the pipe as specified
         ax.invert_xaxis()
@@ -99,7 +108,7 @@ def _position_speed(asm, data: dict[str, np.ndarray], name: str, out: Path) -> P
     a2.set_xlabel("time [s]")
     for a in (a1, a2):
         a.grid(alpha=0.3)
-        a.legend(fontsize=8)
+        _legend_right(a)
     fig.suptitle(f"{name}: position and speed")
     return _save(fig, out / "position_speed.png")
 
@@ -126,7 +135,8 @@ def _contact_forces(asm, data: dict[str, np.ndarray], name: str, out: Path) -> P
         ax.grid(alpha=0.3)
     for ax in axes.flat[n:]:
         ax.axis("off")
-    axes.flat[0].legend(fontsize=7)
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=8, ncol=4, loc="upper center", bbox_to_anchor=(0.5, 0.0))
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
     for ax in axes[:, 0]:
@@ -147,7 +157,7 @@ def _actuators(asm, data: dict[str, np.ndarray], name: str, out: Path) -> Path:
         a1.axhline(sgn * tau_max, color="r", ls="--", lw=1)
     a1.set_ylabel("drive torque [N m]")
     a1.set_title("crawler drives (red: saturation)")
-    a1.legend(fontsize=7, ncol=3)
+    _legend_right(a1)
     if asm.sea_names:
         for s in asm.sea_names:
             m, h = s[4:6], s[6:]
@@ -160,13 +170,13 @@ def _actuators(asm, data: dict[str, np.ndarray], name: str, out: Path) -> Path:
         ax3 = a2.twinx()
         for s in asm.sea_names:
             ax3.plot(t, data[f"{s}.tau_hinge"], ":", lw=0.8)
-        ax3.set_ylabel("SEA torque [N m] (dotted)")
-        a2.legend(fontsize=7, ncol=3)
+        ax3.set_ylabel("SEA torque [N m] (dotted, the angle's colour)")
+        _legend_right(a2, offset=1.12)
     else:
         for k in (1, 2, 3, 4):
             a2.plot(t, data[f"robot.J{k}.tau"], label=f"J{k}")
         a2.set_ylabel("spring torque [N m]")
-        a2.legend(fontsize=7)
+        _legend_right(a2)
         a2.set_title("rigid modules: passive joint torques")
     a2.set_xlabel("time [s]")
     for a in (a1, a2):
@@ -175,8 +185,13 @@ def _actuators(asm, data: dict[str, np.ndarray], name: str, out: Path) -> Path:
     return _save(fig, out / "actuators.png")
 
 
+def _legend_right(ax, offset: float = 1.01) -> None:
+    """The legend beside the axes, where it hides no curve (the figure grows to hold it)."""
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(offset, 1.0), borderaxespad=0.0)
+
+
 def _save(fig, path: Path) -> Path:
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, bbox_inches="tight")    # legends outside the axes are kept whole
     plt.close(fig)
     return path

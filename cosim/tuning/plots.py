@@ -24,13 +24,17 @@ def _span(r: LoopResult) -> np.ndarray:
     return np.logspace(math.log10(lo) - 2, math.log10(hi) + 2, 800)
 
 
+# Legends beside the axes, where they hide no curve (the figure's right margin holds them).
+OUTSIDE = {"fontsize": 8, "loc": "upper left", "bbox_to_anchor": (1.01, 1.0), "borderaxespad": 0.0}
+
+
 def bode(r: LoopResult, path: Path) -> Path:
     w = _span(r)
     L = frequency_response(r.fmu.L, w)
     T = frequency_response(r.fmu.T, w)
     S = 1.0 / (1.0 + L)
     m = r.margins
-    fig, (ax_m, ax_p) = plt.subplots(2, 1, figsize=(7.5, 6.2), sharex=True)
+    fig, (ax_m, ax_p) = plt.subplots(2, 1, figsize=(10, 6.2), sharex=True)
     db = lambda h: 20 * np.log10(np.abs(h))   # noqa: E731
     ax_m.semilogx(w, db(L), color="tab:blue", label="L (loop, cut at the controller output)")
     ax_m.semilogx(w, db(T), color="tab:green", label="T (closed loop, reference -> output)")
@@ -41,7 +45,7 @@ def bode(r: LoopResult, path: Path) -> Path:
         ax_m.axvline(wc, color="tab:blue", lw=0.6, ls=":")
     ax_m.set_ylabel("magnitude [dB]")
     ax_m.set_ylim(max(-80, min(db(L).min(), db(T).min()) - 5), min(120, max(db(L).max(), 10) + 5))
-    ax_m.legend(fontsize=8, loc="lower left")
+    ax_m.legend(**OUTSIDE)
     ax_m.grid(True, which="both", alpha=0.3)
     phase = np.degrees(np.unwrap(np.angle(L)))
     ax_p.semilogx(w, phase, color="tab:blue", label="L")
@@ -61,10 +65,10 @@ def bode(r: LoopResult, path: Path) -> Path:
     ax_p.set_ylim(max(-400, phase.min() - 20), max(phase.max(), -60) + 20)
     ax_p.set_xlabel("frequency [rad/s]")
     ax_p.set_ylabel("phase [deg]")
-    ax_p.legend(fontsize=8, loc="lower left")
+    ax_p.legend(**OUTSIDE)
     ax_p.grid(True, which="both", alpha=0.3)
     fig.suptitle(f"{r.key}: {r.fmu.spec.summary}", fontsize=10)
-    fig.subplots_adjust(left=0.11, right=0.97, top=0.93, bottom=0.09, hspace=0.1)
+    fig.subplots_adjust(left=0.08, right=0.70, top=0.93, bottom=0.09, hspace=0.1)
     return _save(fig, path)
 
 
