@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 import time
 from pathlib import Path
 
@@ -352,6 +353,10 @@ def test_cli_runs_a_study_end_to_end(tmp_path: Path, capsys) -> None:
     out = capsys.readouterr().out
     assert "study: 1 runs (1 run now, 0 already in the journal)" in out
     rows = table(tmp_path / "out" / W.TABLE)
+    # the summary accounts for every point once: passed + failed a check + invalid + errors
+    counts = re.search(r"(\d+) pass every check, (\d+) fail a check, (\d+) invalid .*?, (\d+) failed to run", out)
+    assert counts and sum(map(int, counts.groups())) == 1
+    assert int(counts.group(1 if rows[0]["all_passed"] == "True" else 2)) == 1
     assert rows[0]["status"] == "ok" and rows[0]["scenario"] == "horizontal" and rows[0]["pipe.mu"] == "0.6"
 
 

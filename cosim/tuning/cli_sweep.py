@@ -79,9 +79,10 @@ def main(ns: argparse.Namespace) -> int:
     ok = [r for r in res.rows if r["status"] == "ok"]
     passed = sum(bool(r.get("all_passed")) for r in ok)
     invalid = sum(bool(r.get("invalid")) for r in ok)
+    failing = len(ok) - passed - invalid           # every point is counted once below
     print(f"{st.name}: {len(res.rows)} runs ({res.ran} run now, {res.skipped} already in the journal) "
-          f"in {res.elapsed_s:.1f} s; {passed} pass every check, {invalid} invalid (broke a physical invariant: "
-          f"failed designs), {len(res.errors)} failed to run")
+          f"in {res.elapsed_s:.1f} s; {passed} pass every check, {failing} fail a check, {invalid} invalid (broke "
+          f"a physical invariant: failed designs), {len(res.errors)} failed to run")
     if res.rerun_models_changed:
         print(f"  {res.rerun_models_changed} of them rerun: the journal had them computed with other models "
               "(the FMUs or the robot model changed since)")
