@@ -118,3 +118,14 @@ def test_a_sharp_elbow_fails_and_names_its_first_failed_requirement(tmp_path):
     last = out.stdout.strip().splitlines()[-1]
     assert last == "the design does not climb the route elbow:v2h:0.06: first failed requirement elbow_passage"
     assert any(line.startswith("FAIL  elbow_passage") and "stalls" in line for line in out.stdout.splitlines())
+
+
+def test_the_documented_defaults_are_the_codes():
+    from cosim.design.params import DEFAULT_CRAWL_SPEED, DEFAULT_DESIGN_MU
+    from cosim.verify import CREEP_SPEED, DESIGN_MARGIN, SETTLE_S
+
+    doc = " ".join((ROOT / "docs" / "verify.md").read_text().split())
+    for text in (f"{100 * DESIGN_MARGIN:.0f} % less friction", f"creep speed {CREEP_SPEED:g} m/s",
+                 f"settles for {SETTLE_S:g} s", f"design mu {DEFAULT_DESIGN_MU:g}",
+                 f"crawl speed {DEFAULT_CRAWL_SPEED:g} m/s"):
+        assert text in doc, text
