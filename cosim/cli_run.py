@@ -43,7 +43,7 @@ def register(subparsers) -> None:
     p.set_defaults(handler=main)
 
 
-def table(summaries: list[dict], dirs: list[Path], total: int | None = None) -> str:
+def table(summaries: list[dict], dirs: list[Path], total: int | None = None, report: Path | None = None) -> str:
     """The checks of every run, one row per scenario with its design verdict and whether it
     came out as expected; below it the legend, the cause of every FAIL and how many of the
     `total` scenarios (default: the rows) came out as expected."""
@@ -73,7 +73,7 @@ def table(summaries: list[dict], dirs: list[Path], total: int | None = None) -> 
               "scenario's [expect] table says.",
               "'!': not what the scenario expects. UNARMED: a watchdog check whose watchdog was switched off. "
               "INVALID: the run broke a physical invariant (cosim/invariants.py) and has no checks.",
-              "Details: " + _details(dirs)]
+              "Details: " + _details(dirs) + ("" if report is None else f"; report: {report}")]
     lines += _causes(summaries)
     n_ok = sum(s.get("verdict") == "as expected" for s in summaries)
     total = len(summaries) if total is None else total
@@ -207,16 +207,17 @@ def _print_table(results: dict[int, dict], total: int) -> None:
     if not runs:
         return
     summaries, dirs = [r["summary"] for r in runs], [r["task"].out for r in runs]
-    print()
-    print(table(summaries, dirs, total), flush=True)
     from cosim.html_report import write_index, write_run_page
 
     parents = {d.parent for d in dirs}
+    report: Path | None = None
     if total > 1 and len(parents) == 1:
-        print(f"Report: {write_index(summaries, dirs, parents.pop())}")
-    else:
-        for s, d in zip(summaries, dirs):
-            print(f"Report: {write_run_page(s, d)}")
+        report = write_index(summaries, dirs, parents.pop())
+    else:                                       # several directories: each run's page in its own
+        pages = [write_run_page(s, d) for s, d in zip(summaries, dirs)]
+        report = pages[0] if len(pages) == 1 else None
+    print()
+    print(table(summaries, dirs, total, report), flush=True)
 
 
 def _run_tasks(tasks: list[RunTask], workers: int, keep_going: bool, results: dict[int, dict]) -> list[str]:

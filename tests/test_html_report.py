@@ -44,7 +44,7 @@ def batch(tmp_path_factory) -> Path:
     proc = subprocess.run([sys.executable, "-m", "cosim", "run", *map(str, files), "--out", str(out),
                            "--workers", "1"], cwd=ROOT, capture_output=True, text=True)
     assert proc.returncode in (0, 1), proc.stderr
-    assert f"Report: {out / 'index.html'}" in proc.stdout
+    assert f"report: {out / 'index.html'}" in proc.stdout
     return out
 
 

@@ -24,7 +24,7 @@ def cosim(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
 def _rows(out: Path) -> dict[str, dict]:
     keep = ("status", "distance_m", "checks", "verdict", "can", "springs")
     return {d.name: {k: json.loads((d / "summary.json").read_text())[k] for k in keep}
-            for d in sorted(out.iterdir())}
+            for d in sorted(out.iterdir()) if d.is_dir()}        # index.html is the batch's report
 
 
 @pytest.mark.slow
