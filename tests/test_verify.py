@@ -115,6 +115,10 @@ preload_deg = [{q}]
 def test_a_sharp_elbow_fails_and_names_its_first_failed_requirement(tmp_path):
     out = verify("--pipe-diameter", "0.1", "--mu", "0.45", "--route", "elbow:v2h:0.06", "--out", str(tmp_path))
     assert out.returncode == 1, out.stderr
+    doc = json.loads((tmp_path / "verify.json").read_text())
+    # the SEAs at their folds: the passage's holding torque is what the creeping robot's SEAs deliver
+    sea = next(r for r in doc["requirements"] if r["name"] == "sea_hinge_torque_elbow")
+    assert sea["passed"] and sea["need"] == pytest.approx(sea["measured"], rel=0.10)
     last = out.stdout.strip().splitlines()[-1]
     assert last == "the design does not climb the route elbow:v2h:0.06: first failed requirement elbow_passage"
     assert any(line.startswith("FAIL  elbow_passage") and "stalls" in line for line in out.stdout.splitlines())

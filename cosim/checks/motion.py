@@ -194,32 +194,39 @@ def no_slip(data, t: np.ndarray, from_s: float, limit_m: float, limit_source: st
 
 class HingeLimits:
     """The fold hinges against their stop: margin of the largest |angle| to the limit and
-    the time any hinge spent at or beyond it."""
+    the time any hinge spent at or beyond it; beside it the largest |SEA torque| (what the
+    SEAs delivered, against their need at the fold)."""
 
     def __init__(self, names, limit_rad: float):
-        self.columns = [c for c in names if c.startswith("robot.") and c.endswith(".q") and ".H" in c]
+        self.angles = [c for c in names if c.startswith("robot.") and c.endswith(".q") and ".H" in c]
+        self.torques = [c for c in names if c.startswith("sea_") and c.endswith(".tau_hinge")]
+        self.columns = self.angles + self.torques
         self.limit = limit_rad
-        self.peak = dict.fromkeys(self.columns, 0.0)
+        self.peak = dict.fromkeys(self.angles, 0.0)
+        self.peak_torque = 0.0
         self.on_stop = 0.0
 
     def update(self, b: Block) -> None:
-        if not self.columns:
+        if not self.angles:
             return
-        q = np.abs(np.array([b.data[c] for c in self.columns]))
-        for c, qc in zip(self.columns, q):
+        q = np.abs(np.array([b.data[c] for c in self.angles]))
+        for c, qc in zip(self.angles, q):
             self.peak[c] = max(self.peak[c], float(qc.max(initial=0.0)))
         self.on_stop += float(np.sum(b.dt[np.any(q >= self.limit, axis=0)]))
+        for c in self.torques:
+            self.peak_torque = max(self.peak_torque, float(np.abs(b.data[c]).max(initial=0.0)))
 
     def result(self) -> dict[str, Any]:
         base = {"unit": "deg", "limit": math.degrees(self.limit),
                 "limit_source": "[checks] hinge_limit_deg (paper Sec. II-A: the 35 deg fold stop)"}
-        if not self.columns:
+        if not self.angles:
             return {"passed": True, "value": None, **base, "state": NOT_APPLICABLE, "note": "rigid modules: no hinges"}
         hinge = max(self.peak, key=lambda name: self.peak[name])
         peak = self.peak[hinge]
         return {"passed": bool(peak <= self.limit), "value": math.degrees(peak), **base,
                 "hinge": hinge[len("robot."):-len(".q")], "margin_deg": math.degrees(self.limit - peak),
-                "time_on_stop_s": self.on_stop, "note": "largest |SEA hinge angle| against the fold stop"}
+                "time_on_stop_s": self.on_stop, "peak_sea_torque_Nm": self.peak_torque if self.torques else None,
+                "note": "largest |SEA hinge angle| against the fold stop"}
 
 
 def hinge_limits(data, t: np.ndarray, limit_rad: float) -> dict[str, Any]:

@@ -87,6 +87,8 @@ class FreePassage:
                 "worst_s_m": float(self.s[w]), "max_friction_use": fin(self.use[w]),
                 "mu_needed": fin(self.use[w] * self.mu), "worst_lifted": self.lifted(w),
                 "unsolved_positions": int(np.count_nonzero(~self.ok)),
+                "max_hinge_torque_Nm": fin(float(np.nanmax(np.abs(self.hinge_torques[self.ok])))) if self.ok.any()
+                else None,
                 "max_residual": fin(float(np.nanmax(self.residual))),
                 "max_contact_residual_N": fin(float(np.nanmax(self.contact_residual))),
                 "s_m": self.s.tolist(), "friction_use": [fin(v) for v in self.use],

@@ -119,6 +119,7 @@ def quasi_static(case: ElbowCase, stiffness: tuple[float, ...], preload: tuple[f
             "qs_worst_s_m": d["worst_s_m"] + station, "qs_worst_lifted": d["worst_lifted"],
             "qs_worst_folds_deg": [math.degrees(v) for v in fp.hinge_angles[fp.worst_index()]],
             "qs_unsolved": d["unsolved_positions"], "qs_max_residual": d["max_residual"],
+            "qs_max_hinge_torque_Nm": d["max_hinge_torque_Nm"],
             "qs_max_contact_residual_N": d["max_contact_residual_N"]}
 
 

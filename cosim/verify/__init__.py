@@ -156,6 +156,7 @@ def verify(robot: RobotParams, route: Route, mu: float, out: Path, *, robot_file
         reqs.append(Requirement("elbow_passage", math.inf if stall else f["qs_mu_needed"], None, mu, "", "<=",
                                 "the wall's mu; need: the posture-solving passage of the springs, creeping "
                                 f"(cosim.design.passage){where}"))
+        reqs.append(_sea_requirement(f, runs["creep"]))
     reqs += _drive_requirements(drives, runs["operating"])
     reqs += run_requirements(runs)
     progress("loops: the drives' and SEAs' loops linearized at this design point (tune loops)")
@@ -182,6 +183,20 @@ def _drive_requirements(drives: dict[str, Any], operating: dict[str, Any]) -> li
                         "the drive's current limit i_max = tau_max / (k_t ratio)"),
             Requirement("drive_voltage", worst["voltage_V"], None, worst["V_supply_V"], "V", "<=",
                         "the supply V_supply (DriveMotor); need: R_a i + k_e ratio w at the crawl speed")]
+
+
+def _sea_requirement(figures: dict[str, Any], creep: dict[str, Any]) -> Requirement:
+    """The SEA hinges' torque through the elbow: the passage's largest |hinge torque| (the
+    position loops holding the folds: at a held fold the gearmotor has no loss, so the
+    need is the torque itself) and the creeping run's largest |SEA torque|."""
+    from cosim.design.drives import fmu_parameters
+    from fmus import BUILD_DIR
+
+    tau_max = fmu_parameters(BUILD_DIR / "HingeSEA.fmu")["tau_max"]
+    hinge = (creep.get("checks", {}).get("hinge_within_limits") or {})
+    return Requirement("sea_hinge_torque_elbow", figures.get("qs_max_hinge_torque_Nm"), hinge.get("peak_sea_torque_Nm"),
+                       tau_max, "N m", "<=", "HingeSEA tau_max; need: the posture-solving passage's largest |hinge "
+                       "torque|, measured: the creeping run's largest |SEA torque|")
 
 
 def _loop_requirements(robot: RobotParams, springs: Springs, route: Route, out: Path) -> list[Requirement]:
