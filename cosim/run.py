@@ -12,7 +12,6 @@ import numpy as np
 
 from cosim import checks
 from cosim.assembly import Assembly, build, contact_stiffness, hinge_loop, straight_length
-from cosim.command import OutputError, check_output_dir
 from cosim.design.cache import disk_cached
 from cosim.design.drives import Gearmotor
 from cosim.design.model import inclination_record
@@ -22,6 +21,7 @@ from cosim.invariants import remedy
 from cosim.master import DiskFullError, InvariantViolation, Master, iter_results, read_results, results_info, write_json
 from cosim.master.results import disk_full
 from cosim.master.signals import deferred
+from cosim.run_dir import run_dir
 from cosim.scenario import Scenario, load
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
@@ -36,26 +36,8 @@ CHECK_BLOCK_ROWS = 8192
 PLOT_ROWS = 6000
 
 
-# What a run writes into its directory: a new run clears these first, so that a
-# directory never mixes two runs (other files in it are left alone).
-RUN_FILES = ("results.h5", "results.csv", "results.npz", "config.json", "versions.json", "status.json",
-             "summary.json", "report.html", "can.log", "can.asc", "can.blf", "*.png", ".*.part")
 # Body poses kept for the plots: thinned to every other one when there are more.
 MAX_SNAPSHOTS = 64
-
-
-def prepare_run_dir(out: Path) -> Path:
-    """Make out a clean directory for a run: created if needed, writable, and without the
-    files of an earlier run (RUN_FILES). Raises OutputError."""
-    check_output_dir(out, "output directory")
-    try:
-        for pattern in RUN_FILES:
-            for f in out.glob(pattern):
-                if f.is_file():
-                    f.unlink()
-    except OSError as exc:
-        raise OutputError(f"output directory {out} cannot be used: {exc.strerror or exc}") from None
-    return out
 
 
 class _Snapshots(list):
@@ -104,7 +86,13 @@ def run_scenario(scn: Scenario | str, out_dir: Path | None = None, *, tqdm: bool
     scn = load(scn) if isinstance(scn, (str, Path)) else scn
     t_setup = time.perf_counter()
     asm = build(scn)   # bad input is refused before an earlier run's files are touched
-    out = prepare_run_dir(Path(out_dir) if out_dir is not None else RESULTS / scn.name)
+    with run_dir(Path(out_dir) if out_dir is not None else RESULTS / scn.name) as out:
+        return _run(asm, out, t_setup, tqdm=tqdm, plots=plots)
+
+
+def _run(asm: Assembly, out: Path, t_setup: float, *, tqdm: bool, plots: bool) -> dict[str, Any]:
+    """The run itself, into its prepared and held directory."""
+    scn = asm.scenario
     snapshots = _Snapshots(asm.robot.robot)
     snapshots(0)
     gauss_seidel = scn.scenario.order == "gauss-seidel"

@@ -1,0 +1,82 @@
+"""A run's directory: what a run writes there, which directories a run may write into,
+and one writer at a time.
+
+A run writes only into a new or empty directory, or into an earlier run's (a directory
+whose status.json a run wrote), whose files it first removes (RUN_FILES: never another
+file). A directory that holds anything else is refused: the user's files are not ours.
+While a run writes, it holds an exclusive lock on the directory (LOCK_NAME, flock): a
+second writer is refused at once instead of mixing two runs' results.
+"""
+from __future__ import annotations
+
+import contextlib
+import errno
+import fcntl
+import json
+import os
+from collections.abc import Iterator
+from pathlib import Path
+
+from cosim.command import OutputError, check_output_dir
+
+PLOT_FILES = ("robot_in_pipe.png", "robot_snapshots.png", "position_speed.png", "contact_forces.png",
+              "actuators.png")
+RUN_FILES = ("results.h5", "results.csv", "results.npz", "config.json", "versions.json", "status.json",
+             "summary.json", "report.html", "can.log", "can.asc", "can.blf", *PLOT_FILES)
+LOCK_NAME = ".cosim-run.lock"
+STATUSES = ("running", "completed", "terminated", "failed", "invalid", "interrupted", "disk_full")
+
+
+def is_run_dir(out: Path) -> bool:
+    """Whether a run wrote this directory (its status.json says how the run ended)."""
+    try:
+        status = json.loads((out / "status.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(status, dict) and status.get("status") in STATUSES
+
+
+def _ours(name: str) -> bool:
+    return name in RUN_FILES or name == LOCK_NAME or (name.startswith(".") and name.endswith(".part"))
+
+
+def check_run_dir(out: Path) -> None:
+    """Refuse a directory a run must not write into (OutputError): one that holds files
+    that are not an earlier run's."""
+    if not out.is_dir() or is_run_dir(out):       # an earlier run's: only its files go
+        return
+    foreign = sorted(p.name for p in out.iterdir() if not _ours(p.name))
+    if foreign:                                   # (a run cut off before its status.json has only ours)
+        shown = ", ".join(foreign[:5]) + (f" and {len(foreign) - 5} more" if len(foreign) > 5 else "")
+        raise OutputError(f"output directory {out} holds files that are not a run's ({shown}): a run writes only into "
+                          "a new or empty directory or an earlier run's; choose another --out")
+
+
+@contextlib.contextmanager
+def run_dir(out: Path) -> Iterator[Path]:
+    """out made ready for a run and held for it: created if needed, refused if it holds
+    others' files or another run is writing it, an earlier run's files removed."""
+    check_output_dir(out, "output directory")
+    check_run_dir(out)
+    fd = os.open(out / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                raise
+            raise OutputError(f"output directory {out} is being written by another run: wait for it to end, or "
+                              "choose another --out") from None
+        _clear(out)
+        yield out
+    finally:
+        os.close(fd)                    # releases the lock
+
+
+def _clear(out: Path) -> None:
+    try:
+        for p in out.iterdir():
+            if p.is_file() and _ours(p.name) and p.name != LOCK_NAME:
+                p.unlink()
+    except OSError as exc:
+        raise OutputError(f"output directory {out} cannot be used: {exc.strerror or exc}") from None
