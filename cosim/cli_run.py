@@ -186,6 +186,13 @@ def main(ns: argparse.Namespace) -> int:
     workers = min(ns.workers or default_workers(), len(names))
     tasks = [RunTask(k, name, out_dir(ns, name, len(names) > 1), not ns.no_plots, workers == 1)
              for k, name in enumerate(names)]
+    seen: dict[Path, str] = {}
+    for t in tasks:
+        if t.out in seen:
+            print(f"error: {seen[t.out]} and {t.name} would both write {t.out}: give one of them another file name, "
+                  "or run them apart with --out", file=sys.stderr)
+            return 2
+        seen[t.out] = t.name
     results: dict[int, dict] = {}
     try:
         failed = _run_tasks(tasks, workers, ns.keep_going, results)

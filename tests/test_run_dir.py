@@ -68,3 +68,13 @@ def test_a_run_cut_off_before_its_status_is_still_ours(tmp_path):
     with pytest.raises(OutputError, match="thesis.tex"):
         check_run_dir(out)
     assert "status.json" in RUN_FILES
+
+
+def test_two_scenarios_of_one_name_are_refused_before_either_runs(tmp_path):
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    a, b = vertical(tmp_path / "a", "ok", duration=0.3), vertical(tmp_path / "b", "ok", duration=0.3)
+    proc = cosim("run", str(a), str(b), "--out", str(tmp_path / "out"), "--no-plots")
+    err = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(err) == 1 and "would both write" in err[0]
+    assert not (tmp_path / "out" / "ok").exists()
