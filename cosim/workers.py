@@ -1,18 +1,24 @@
 """Tasks run in worker processes (or in this one, or on a Dask cluster), results as they
 complete: the executor of the sweeps and of `cosim run` over several scenarios.
 
-Ctrl-C reaches the whole process group; the workers ignore it and only the parent acts:
-the tasks not started are cancelled, the running ones finish and their results are
-still handed out, then KeyboardInterrupt goes on.
+Ctrl-C reaches the whole process group; the workers ignore it and only the parent acts,
+as on SIGTERM: the tasks not started are cancelled, the running ones are sent SIGTERM
+(a run then stops as it would in the parent: its results up to then are kept and its
+status.json says 'interrupted'), the results of those that had finished are still handed
+out, then KeyboardInterrupt (or Terminated) goes on. A worker whose process server dies
+(the parent was killed) gets SIGTERM too (Linux: PR_SET_PDEATHSIG), so none outlives it.
 """
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
 import signal
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
+
+from cosim.master.signals import Terminated
 
 
 def default_workers() -> int:
@@ -25,6 +31,28 @@ def default_workers() -> int:
 
 def _quiet_worker() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _die_with_parent()
+
+
+def _die_with_parent() -> None:
+    """SIGTERM when the process that forked this one ends (Linux prctl; elsewhere nothing)."""
+    try:
+        import ctypes
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+    except (OSError, AttributeError):
+        pass
+
+
+PR_SET_PDEATHSIG = 1        # linux/prctl.h
+
+
+def _stop_running(ex: ProcessPoolExecutor) -> None:
+    """SIGTERM to the pool's worker processes (the executor has no public list of them)."""
+    for p in list((getattr(ex, "_processes", None) or {}).values()):
+        if p.is_alive():
+            with contextlib.suppress(OSError):
+                os.kill(p.pid, signal.SIGTERM)
 
 
 def _serial(fn: Callable, todo: Sequence[Any]) -> Iterator[Any]:
@@ -45,10 +73,11 @@ def _processes(fn: Callable, todo: Sequence[Any], workers: int, preload: Sequenc
             for f in as_completed(futures):
                 given.add(f)
                 yield f.result()
-        except KeyboardInterrupt:
+        except (KeyboardInterrupt, Terminated):
             for f in futures:
                 f.cancel()
-            for f in futures:  # the ones already running: keep their results
+            _stop_running(ex)
+            for f in futures:  # the ones that finished meanwhile: keep their results
                 if f in given or f.cancelled():
                     continue
                 try:

@@ -214,3 +214,31 @@ def test_status_json_is_running_while_the_run_goes(tmp_path: Path) -> None:
         proc.kill()
         proc.wait()
     assert _rows(out) >= 100      # killed outright, the streamed rows still read
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("how", ["SIGTERM to the parent", "Ctrl-C to the group"])
+def test_runs_in_workers_stop_when_the_batch_is_stopped(tmp_path: Path, how: str) -> None:
+    """Two long runs in two worker processes: a stop reaches them, they end 'interrupted'
+    with their rows kept, and no worker outlives the parent."""
+    files = [str(vertical(tmp_path, name, duration=120.0, length=40.0)) for name in ("a", "b")]
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "cosim", "run", *files, "--out", str(out), "--no-plots",
+                             "--workers", "2"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    for name in ("a", "b"):
+        _wait_for_rows(proc, out / name, 200)
+    t0 = time.monotonic()
+    if how == "SIGTERM to the parent":
+        proc.send_signal(signal.SIGTERM)
+    else:
+        os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert time.monotonic() - t0 < 20, "the runs went on"
+    assert proc.returncode == {"SIGTERM to the parent": 143, "Ctrl-C to the group": 130}[how], err
+    for name in ("a", "b"):
+        assert _status(out / name)["status"] == "interrupted" and _rows(out / name) >= 200
+        _no_leftovers(out / name)
+    time.sleep(1.0)
+    ps = subprocess.run(["ps", "-o", "pid=", "--ppid", str(proc.pid)], capture_output=True, text=True).stdout.split()
+    assert ps == [], f"processes left behind: {ps}"
