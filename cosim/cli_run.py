@@ -13,6 +13,7 @@ from pathlib import Path
 
 from cosim.checks import MODEL_CHECKS, NOT_APPLICABLE
 from cosim.master import CosimError, Terminated
+from cosim.master.signals import terminate_raises
 from cosim.scenario import ScenarioError, all_scenarios
 from cosim.workers import default_workers, execute
 
@@ -163,7 +164,8 @@ def run_one(task: RunTask) -> dict:
 
     res: dict = {"task": task}
     try:
-        res["summary"] = run_scenario(task.name, task.out, plots=task.plots, tqdm=task.progress_bar)
+        with terminate_raises():     # in a worker too: SIGTERM stops the run as in the parent
+            res["summary"] = run_scenario(task.name, task.out, plots=task.plots, tqdm=task.progress_bar)
     except (ScenarioError, ValueError) as exc:
         res["bad"] = str(exc)
     except CosimError as exc:

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import json
 import math
 import time
 from pathlib import Path
@@ -20,7 +21,7 @@ from cosim.design.vertical import friction_needed, module_forces
 from cosim.invariants import remedy
 from cosim.master import DiskFullError, InvariantViolation, Master, iter_results, read_results, results_info, write_json
 from cosim.master.results import disk_full
-from cosim.master.signals import deferred
+from cosim.master.signals import Terminated, deferred
 from cosim.run_dir import run_dir
 from cosim.scenario import Scenario, load
 
@@ -123,15 +124,32 @@ def _run(asm: Assembly, out: Path, t_setup: float, *, tqdm: bool, plots: bool) -
         raise
     _close_logs(asm, failing=False)
     snapshots.last(master.time_ns)
-    summary = summarize(asm, out, wall, invalid)  # the run itself (initialize + steps)
-    summary["setup_time_s"] = setup_s  # loading the FMUs, compiling/loading the robot
-    write_json(out / "summary.json", summary)
-    if plots:
-        from cosim import run_plots
-        rows = results_info(out)[0]
-        data = read_results(out, every=max(1, math.ceil(rows / PLOT_ROWS)))
-        run_plots.plot_run(asm, data, snapshots, out, summary.get("invalid"))
+    try:
+        summary = summarize(asm, out, wall, invalid)  # the run itself (initialize + steps)
+        summary["setup_time_s"] = setup_s  # loading the FMUs, compiling/loading the robot
+        write_json(out / "summary.json", summary)
+        if plots:
+            from cosim import run_plots
+            rows = results_info(out)[0]
+            data = read_results(out, every=max(1, math.ceil(rows / PLOT_ROWS)))
+            run_plots.plot_run(asm, data, snapshots, out, summary.get("invalid"))
+    except (KeyboardInterrupt, Terminated):
+        _stopped_after_the_run(out)
+        raise
     return summary
+
+
+def _stopped_after_the_run(out: Path) -> None:
+    """status.json of a run stopped while its checks, summary or plots were made: the
+    time series is whole, the run is 'interrupted' (what the command line says)."""
+    with deferred(discard=True):
+        try:
+            status = json.loads((out / "status.json").read_text())
+        except (OSError, ValueError):
+            status = {}
+        write_json(out / "status.json", {**status, "status": "interrupted",
+                                         "note": "stopped after the simulation, while its checks, summary or plots "
+                                                 "were made: results.h5 is whole, summary.json may be missing"})
 
 
 def robot_span(p) -> float:

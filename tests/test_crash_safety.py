@@ -242,3 +242,20 @@ def test_runs_in_workers_stop_when_the_batch_is_stopped(tmp_path: Path, how: str
     time.sleep(1.0)
     ps = subprocess.run(["ps", "-o", "pid=", "--ppid", str(proc.pid)], capture_output=True, text=True).stdout.split()
     assert ps == [], f"processes left behind: {ps}"
+
+
+def test_a_stop_while_the_plots_are_drawn_leaves_the_run_interrupted(tmp_path: Path, monkeypatch) -> None:
+    from cosim import run_plots
+    from cosim import scenario as S
+    from cosim.run import run_scenario
+
+    def stop(*_args, **_kw):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(run_plots, "plot_run", stop)
+    with pytest.raises(KeyboardInterrupt):
+        run_scenario(S.load(vertical(tmp_path, "short", duration=0.2)), tmp_path / "o", tqdm=False)
+    status = _status(tmp_path / "o")
+    assert status["status"] == "interrupted" and "results.h5 is whole" in status["note"]
+    assert status["rows"] == _rows(tmp_path / "o") > 0 and (tmp_path / "o" / "summary.json").is_file()
+    _no_leftovers(tmp_path / "o")

@@ -82,8 +82,9 @@ def run(m: Master, stop_time_ns: int, *, start_time_ns: int, out_dir: str | Path
     columns, units = m.record_columns(record)
     out = Path(out_dir) if out_dir is not None else None
     if out is not None:
-        _open_results(m, out, start_time_ns, stop_time_ns, record_every, csv_every if csv else None, columns,
-                      units, config)
+        with deferred():     # config.json, versions.json and status.json go together, a signal after them
+            _open_results(m, out, start_time_ns, stop_time_ns, record_every, csv_every if csv else None, columns,
+                          units, config)
     writer = ResultWriter(columns, units, out, csv=csv, csv_every=csv_every, flush_s=flush_s)
     notify, bar, shown = progress_notifier(start_time_ns, stop_time_ns, progress, progress_interval_ns, tqdm)
     wall0 = time.perf_counter()
