@@ -49,6 +49,9 @@ HOST_PERIOD_NS = 10_000_000
 # drive torques and currents differ by about 0.1 % of their range
 # (tests/test_scenarios.py), for 1.4x the speed of the whole co-simulation.
 FMU_SUBSTEP_S = 2.5e-4
+# An FMU's solver steps per co-simulation step at most: a smaller solver_max_step keeps the
+# run inside one C call for ever (a signal waits for it).
+MAX_SUBSTEPS = 1e5
 # The scenario's spring design, the same on every run of it: kept on disk (one LP less
 # and no scipy import at start-up).
 _vertical_design = disk_cached(vertical_design)
@@ -226,6 +229,10 @@ def check_actuator_parameters(scn: Scenario) -> None:
             why = out_of_range(v, value) if v.type == "Real" else None
             if why is not None:
                 raise ScenarioError(f"{where} = {why}" + (f" ({v.description})" if v.description else ""))
+            floor = scn.step_ns * 1e-9 / MAX_SUBSTEPS
+            if key == "solver_max_step" and value < floor:
+                raise ScenarioError(f"{where} = {value:g} s would take over {MAX_SUBSTEPS:g} solver steps per "
+                                    f"{scn.step_ns * 1e-6:g} ms co-simulation step; allowed: >= {floor:g} s")
 
 
 def build(scn: Scenario) -> Assembly:

@@ -433,6 +433,8 @@ def load(name_or_path: str | Path) -> Scenario:
                             "file") from None
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{p}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(f"{p}: not valid TOML here: its arrays or tables are nested too deeply") from None
     return parse(data, p)
 
 

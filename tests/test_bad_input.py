@@ -207,3 +207,32 @@ def test_unwritable_outputs_are_refused_before_the_work(tmp_path: Path, args: li
 ])
 def test_non_physical_springs_steps_and_friction_are_refused(args: list, needle: str) -> None:
     one_line_exit_2(command(*args), needle)
+
+
+def test_unbounded_work_is_refused_in_one_line(tmp_path):
+    """A study of a billion points, a 100k-deep TOML array, a pipe of 1e308 m and a solver
+    step that would never return: each refused before any work, exit 2, one line."""
+    from cosim import scenario as S
+
+    root = Path(__file__).resolve().parents[1]
+
+    def run(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run([sys.executable, "-m", "cosim", *args], cwd=root, capture_output=True, text=True)
+
+    study = tmp_path / "huge.toml"
+    study.write_text('[study]\nscenarios = ["horizontal"]\n[[param]]\npath = "pipe.mu"\nmin = 0.3\nmax = 0.9\n'
+                     "count = 1000000000\n")
+    deep = tmp_path / "deep.toml"
+    deep.write_text("x = " + "[" * 100_000 + "]" * 100_000 + "\n")
+    base = (S.SCENARIO_DIR / "horizontal.toml").read_text()
+    long_pipe = tmp_path / "long.toml"
+    long_pipe.write_text(base.replace("length = 2.0", "length = 1e308", 1))
+    tiny = tmp_path / "tiny.toml"
+    tiny.write_text(base + "\n[actuators.DriveMotor]\nsolver_max_step = 1e-12\n")
+    for args, needle in ((["sweep", str(study), "--out", str(tmp_path / "s")], "count = 1000000000"),
+                         (["run", str(deep), "--out", str(tmp_path / "d")], "nested too deeply"),
+                         (["run", str(long_pipe), "--out", str(tmp_path / "l")], "length = 1e+308"),
+                         (["run", str(tiny), "--out", str(tmp_path / "t")], "solver_max_step = 1e-12 s")):
+        proc = run(*args)
+        err = proc.stderr.strip().splitlines()
+        assert proc.returncode == 2 and len(err) == 1 and needle in err[0], (args, proc.stderr[-500:])

@@ -44,16 +44,20 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from cosim.schema import POSITIVE, REQUIRED, Range, Spec, Where, unknown_keys, values
+from cosim.schema import REQUIRED, Range, Spec, Where, unknown_keys, values
 
 from .errors import PipeSpecError
 from .network import DIAMETER_TOLERANCE, Network
 from .segments import MU_MAX, Cone, Elbow, Segment, Straight
 
+# A pipe run is at most this long: beyond it arc lengths lose their millimetres in a float,
+# and 1e308 overflows.
+MAX_LENGTH_M = 1e5
+
 
 def _length(help: str, default: Any = REQUIRED) -> Spec:
-    """A length or diameter in m, > 0."""
-    return Spec("number", default, POSITIVE, unit="m", help=help)
+    """A length or diameter in m, > 0 and at most MAX_LENGTH_M."""
+    return Spec("number", default, Range(0.0, MAX_LENGTH_M, lo_open=True), unit="m", help=help)
 
 
 def _mu(help: str, default: Any = REQUIRED) -> Spec:

@@ -69,6 +69,10 @@ class StudyError(ValueError):
     """A study that cannot run; the message names the file, the entry and how to fix it."""
 
 
+# A study's points are co-simulations of seconds each: more than this is a typo, not a plan
+# (a billion of them would fill the memory before the first ran).
+MAX_POINTS = 100_000
+
 @dataclass(frozen=True, kw_only=True)
 class StudyTable:
     """The study: its name, the scenarios every point runs on and how the points are drawn."""
@@ -79,7 +83,7 @@ class StudyTable:
                                                      "paths, relative to the study file")
     sampler: str = choice("grid", SAMPLERS, help="grid: every combination of the parameters' values; random: "
                                                  "uniform draws, lhs: a Latin hypercube, both in the box min..max")
-    samples: int | None = whole(None, 1, help="random, lhs: the number of points; not for grid")
+    samples: int | None = whole(None, 1, MAX_POINTS, help="random, lhs: the number of points; not for grid")
     seed: int = whole(0, 0, help="random, lhs: seed of the draws")
 
 
@@ -91,7 +95,7 @@ class ParamTable:
     values: list[Any] | None = entries(None, help="grid: the values, in the scenario's units; or min, max, count")
     min: float | None = number(None, help="lower end of the range, in the scenario's units")
     max: float | None = number(None, help="upper end of the range")
-    count: int | None = whole(None, 2, help="grid: points from min to max, both ends included")
+    count: int | None = whole(None, 2, MAX_POINTS, help="grid: points from min to max, both ends included")
     scale: str = choice("linear", SCALES,
                         help="spacing of the range: linear, or log: evenly spaced in log, needs min > 0")
     label: str | None = text(None, help="axis label of the plots; default: the path")
@@ -565,6 +569,11 @@ def parse(data: dict[str, Any], path: Path | None = None) -> Study:
     overrides = _overrides(where, data.get("overrides", {}), refs)
     params = _params(where, data.get("param", []), st.sampler, refs, overrides)
     _check_overrides(where, refs, overrides)
+    if st.sampler == "grid":
+        n = len(refs) * math.prod(len(p.values) if p.values is not None else cast(int, p.count) for p in params)
+        if n > MAX_POINTS:
+            raise StudyError(f"{where}: the grid has {n:,} points ({len(refs)} scenarios x the parameters' values); "
+                             f"allowed: at most {MAX_POINTS:,}")
     return Study(path, name, st.description, refs, overrides, params, st.sampler, st.samples, st.seed)
 
 
@@ -583,4 +592,6 @@ def load(name_or_path: str | Path) -> Study:
         raise StudyError(f"{p}: not a text file (byte {exc.start} is not UTF-8): a study is a TOML file") from None
     except tomllib.TOMLDecodeError as exc:
         raise StudyError(f"{p}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise StudyError(f"{p}: not valid TOML here: its arrays or tables are nested too deeply") from None
     return parse(data, p)
