@@ -121,6 +121,23 @@ def test_a_real_full_disk_ends_the_run_as_disk_full(tmp_path: Path) -> None:
         subprocess.run(["umount", str(disk)], capture_output=True)
 
 
+def test_a_run_that_fits_on_a_nearly_full_disk_completes(tmp_path: Path) -> None:
+    """A 0.2 s run (about 0.6 MB of results) on a tmpfs with 1.6 MB: the space kept for
+    HDF5's bookkeeping leaves room for it."""
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1600k", "tmpfs", str(disk)], capture_output=True).returncode:
+        pytest.skip("cannot mount a tmpfs here (needs root)")
+    try:
+        out = disk / "out"
+        proc = subprocess.run([sys.executable, "-m", "cosim", "run", str(vertical(tmp_path, "short", duration=0.2)),
+                               "--out", str(out), "--no-plots"], cwd=ROOT, capture_output=True, text=True)
+        assert _status(out)["status"] == "completed", proc.stderr
+        assert len(read_results(out)["time_ns"]) == 201 and (out / "summary.json").is_file()
+    finally:
+        subprocess.run(["umount", str(disk)], capture_output=True)
+
+
 @pytest.mark.slow
 def test_a_rerun_into_the_same_directory_keeps_nothing_of_the_old_run(tmp_path: Path) -> None:
     out = tmp_path / "out"

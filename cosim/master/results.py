@@ -55,8 +55,10 @@ STATUS_RESERVE = 16384
 # asked to end (fmi2Terminated), a clean end before the stop time; 'interrupted': Ctrl-C
 # or SIGTERM (the error field names which).
 STATUSES = ("completed", "terminated", "failed", "invalid", "interrupted", "disk_full")
-# Free space kept for the HDF5 file's own bookkeeping when it closes (ResultWriter._check_space).
-SPACE_MARGIN = 1 << 20
+# Free space kept for the HDF5 file's own bookkeeping (ResultWriter._rows_that_fit): a
+# write may allocate a whole new chunk of the values (about 256 KiB) and of each time
+# dataset (32 KiB), and closing the file updates its metadata.
+SPACE_MARGIN = 384 << 10
 _DISK_FULL = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)
 
 
@@ -171,35 +173,43 @@ class ResultWriter:
             self._last = (int(t[-1]), v[-1].copy())
             return
         try:
-            self._check_space(k)
-            n0, n1 = self._written, self._written + k
-            for ds in (self._ds_t, self._ds_s):
-                ds.resize((n1,))
-            self._ds_v.resize((n1, len(self.columns)))
-            self._ds_t[n0:n1], self._ds_s[n0:n1], self._ds_v[n0:n1] = t, t / 1e9, v
-            self._h5.flush()
-            self._written = n1
-            self._last = (int(t[-1]), v[-1].copy())
-            if self._csv is not None:
-                self._write_csv(self._csv, t, v, n0)
+            fit, room, need = self._rows_that_fit(k)
+            if fit:                          # on a nearly full disk: the rows that fit, then the error
+                self._write_rows(t[:fit], v[:fit])
+            if fit < k:
+                raise OSError(errno.ENOSPC, f"no space left for the results in {self.out_dir}: {room} bytes free, "
+                                            f"{need} needed for the next {k} rows ({fit} of them written)")
         except BaseException:
             self._broken = True            # a full disk: nothing more goes in
             raise
 
-    def _check_space(self, rows: int) -> None:
-        """Refuse a write the disk (or the file size limit) has no room for, with a margin
-        for the file's own bookkeeping: HDF5 must never see a write fail, because a file it
-        could not write is left unclosable (and the library crashes at exit)."""
-        need = rows * 8 * (len(self.columns) + 2) + SPACE_MARGIN
+    def _write_rows(self, t: np.ndarray, v: np.ndarray) -> None:
+        assert self._h5 is not None
+        n0, n1 = self._written, self._written + len(t)
+        for ds in (self._ds_t, self._ds_s):
+            ds.resize((n1,))
+        self._ds_v.resize((n1, len(self.columns)))
+        self._ds_t[n0:n1], self._ds_s[n0:n1], self._ds_v[n0:n1] = t, t / 1e9, v
+        self._h5.flush()
+        self._written = n1
+        self._last = (int(t[-1]), v[-1].copy())
+        if self._csv is not None:
+            self._write_csv(self._csv, t, v, n0)
+
+    def _rows_that_fit(self, rows: int) -> tuple[int, int, int]:
+        """How many of `rows` rows the disk (or the file size limit) has room for, with a
+        margin for the file's own bookkeeping: HDF5 must never see a write fail, because a
+        file it could not write is left unclosable (and the library crashes at exit).
+        Returns (rows that fit, bytes free, bytes the whole block needs)."""
+        row = 8 * (len(self.columns) + 2) * (2 if self._csv is not None else 1)   # the CSV, at most as much
+        need = rows * row + SPACE_MARGIN
         assert self.out_dir is not None   # only a writer with files checks the disk
         st = os.statvfs(self.out_dir)
         room = st.f_bavail * st.f_frsize
         limit = resource.getrlimit(resource.RLIMIT_FSIZE)[0] if resource is not None else -1
         if limit not in (-1, getattr(resource, "RLIM_INFINITY", -1)):
             room = min(room, limit - self._h5.id.get_filesize())
-        if room < need:
-            raise OSError(errno.ENOSPC, f"no space left for the results in {self.out_dir}: {room} bytes free, "
-                                        f"{need} needed for the next {rows} rows")
+        return max(0, min(rows, (room - SPACE_MARGIN) // row)), room, need
 
     def _write_csv(self, out: TextIO, t: np.ndarray, v: np.ndarray, first: int) -> None:
         idx = np.flatnonzero((np.arange(first, first + len(t)) % self.csv_every) == 0)
