@@ -207,3 +207,15 @@ def test_a_duck_typed_component_plugs_in() -> None:
         assert a["load.tau"].tobytes() == b["load.tau"].tobytes()
     with pytest.raises(ConfigurationError, match="is not a component: it lacks setup"):
         Master([object()])
+
+
+def test_a_system_without_outputs_still_records_its_time(tmp_path) -> None:
+    from cosim.master.results import ResultWriter
+
+    w = ResultWriter([], [], tmp_path)
+    for k in range(5):
+        w.next_row()
+        w.commit(k * 1_000_000)
+    w.close()
+    d = read_results(tmp_path)
+    assert d["time_ns"].tolist() == [0, 1_000_000, 2_000_000, 3_000_000, 4_000_000] and set(d) == {"time_ns", "time_s"}

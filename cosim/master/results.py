@@ -113,7 +113,10 @@ class ResultWriter:
         chunk = max(1, min(len(self._t), (1 << 18) // max(8 * n, 1)))    # chunks of about 256 KiB
         self._ds_t = f.create_dataset("time_ns", (0,), maxshape=(None,), dtype="i8", chunks=(4096,))
         self._ds_s = f.create_dataset("time_s", (0,), maxshape=(None,), dtype="f8", chunks=(4096,))
-        self._ds_v = f.create_dataset("values", (0, n), maxshape=(None, n), dtype="f8", chunks=(chunk, max(n, 1)))
+        # a system without outputs still records its time: a chunk needs a column, so the
+        # width of an empty table is left open
+        self._ds_v = f.create_dataset("values", (0, n), maxshape=(None, n or None), dtype="f8",
+                                      chunks=(chunk, max(n, 1)))
         self._ds_t.attrs["unit"], self._ds_s.attrs["unit"] = "ns", "s"
         self._ds_v.attrs["columns"] = np.array(self.columns, dtype=h5py.string_dtype())
         self._ds_v.attrs["units"] = np.array(self.units, dtype=h5py.string_dtype())
