@@ -236,3 +236,14 @@ def test_unbounded_work_is_refused_in_one_line(tmp_path):
         proc = run(*args)
         err = proc.stderr.strip().splitlines()
         assert proc.returncode == 2 and len(err) == 1 and needle in err[0], (args, proc.stderr[-500:])
+
+
+@pytest.mark.parametrize("values, needle", [("[5.0, 0.7]", "pipe.mu = 5.0"), ("[nan, 0.7]", "pipe.mu = nan")])
+def test_a_swept_value_a_scenario_refuses_is_refused_when_the_study_loads(tmp_path, values, needle):
+    study = tmp_path / "bad.toml"
+    study.write_text(f'[study]\nscenarios = ["horizontal"]\n[[param]]\npath = "pipe.mu"\nvalues = {values}\n')
+    proc = subprocess.run([sys.executable, "-m", "cosim", "sweep", str(study), "--out", str(tmp_path / "o")],
+                          cwd=Path(__file__).resolve().parents[1], capture_output=True, text=True)
+    err = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(err) == 1 and needle in err[0]
+    assert not (tmp_path / "o").exists()

@@ -558,6 +558,23 @@ def _check_overrides(where: str, refs: Sequence[ScenarioRef], overrides: Sequenc
             raise StudyError(f"{where}: [overrides] on scenario {ref.label}: {exc}") from None
 
 
+def _check_values(where: str, refs: Sequence[ScenarioRef], overrides: Sequence[tuple[Target, Any]],
+                  params: Sequence[Param]) -> None:
+    """Every swept value (a grid's values, a range's ends) on every scenario, with the
+    overrides: a value the scenario refuses would fail its points at run time."""
+    from cosim.pipe import network_from_dict
+
+    for p in params:
+        for value in (p.values if p.values is not None else (p.lo, p.hi)):
+            for ref in refs:
+                try:
+                    scn = scenario_with(ref, [*overrides, (p.target, value)])
+                    network_from_dict(scn.pipe, source=scn.pipe_source)
+                except ValueError as exc:
+                    raise StudyError(f"{where}: [[param]] {p.path} = {value!r} on scenario {ref.label}: "
+                                     f"{exc}") from None
+
+
 def parse(data: dict[str, Any], path: Path | None = None) -> Study:
     """Validate a parsed study file: tables and keys (against their declarations),
     scenarios, override and parameter paths, ranges, and the overrides' values on every
@@ -569,6 +586,7 @@ def parse(data: dict[str, Any], path: Path | None = None) -> Study:
     overrides = _overrides(where, data.get("overrides", {}), refs)
     params = _params(where, data.get("param", []), st.sampler, refs, overrides)
     _check_overrides(where, refs, overrides)
+    _check_values(where, refs, overrides, params)
     if st.sampler == "grid":
         n = len(refs) * math.prod(len(p.values) if p.values is not None else cast(int, p.count) for p in params)
         if n > MAX_POINTS:
