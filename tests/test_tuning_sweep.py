@@ -102,8 +102,8 @@ BAD = [
     ('path = "pipe.mu"\nmin = 0.5\nmax = 0.5\ncount = 3', "empty range: min = 0.5 must be below max = 0.5"),
     ('path = "pipe.mu"\nmin = 0.7\nmax = 0.4\ncount = 3', "empty range"),
     ('path = "pipe.mu"\nvalues = []', "[[param]] #1 values must be a non-empty list, got []"),
-    ('path = "pipe.mu"\nmin = 0.4\nmax = 0.7\ncount = 0', "#1 count = 0 is outside the allowed range [2, inf)"),
-    ('path = "pipe.mu"\nmin = 0.4\nmax = 0.7\ncount = -2', "#1 count = -2 is outside the allowed range [2, inf)"),
+    ('path = "pipe.mu"\nmin = 0.4\nmax = 0.7\ncount = 0', "#1 count = 0 is outside the allowed range [2, 100000]"),
+    ('path = "pipe.mu"\nmin = 0.4\nmax = 0.7\ncount = -2', "#1 count = -2 is outside the allowed range [2, 100000]"),
     ('path = "pipe.mu"\nmin = 0.4\nmax = 0.7', "missing count"),
     ('path = "pipe.mu"\nvalue = [0.4]', "[[param]] #1 value: unknown key (did you mean 'values'?)"),
     ('path = "pipe.mu"\nvalues = [0.4, 0.4]', "values repeat"),
@@ -128,7 +128,7 @@ def test_bad_parameters_are_rejected_naming_the_file(tmp_path: Path, param: str,
      'sampler = "lhs" needs samples'),
     ('[study]\nscenarios = ["horizontal"]\nsampler = "random"\nsamples = 0\n'
      '[[param]]\npath = "pipe.mu"\nmin = 0.4\nmax = 0.7',
-     "[study] samples = 0 is outside the allowed range [1, inf)"),
+     "[study] samples = 0 is outside the allowed range [1, 100000]"),
     ('[study]\nscenarios = ["horizontal"]\nsamplr = "grid"', "unknown key (did you mean 'sampler'?)"),
     ('[study]\nscenarios = ["horizontal"]\n[overrides]\n"gait.speed_m_s" = 3.0', "outside the allowed range"),
     ('[study]\nscenarios = ["horizontal"]\n[overrides]\n"gait.sped_m_s" = 0.3', "did you mean 'gait.speed_m_s'"),
@@ -209,17 +209,15 @@ def test_sweep_table_has_every_check_and_figure(tmp_path: Path) -> None:
 def test_a_failing_point_is_recorded_and_the_sweep_goes_on(tmp_path: Path) -> None:
     st = T.load(write(tmp_path, """[study]\nscenarios = ["vertical_acrylic", "horizontal"]
 [[param]]\npath = "actuators.DriveMotor.w_vel"\nvalues = [100.0, 666.0]
-[[param]]\npath = "gait.speed_m_s"\nvalues = [0.3, 5.0]\n"""))
+[[param]]\npath = "gait.speed_m_s"\nvalues = [0.3, 0.4]\n"""))
     res = W.run_sweep(st, tmp_path / "out", workers=1, runner=stub, progress=False)
     status = {(r["point"], r["scenario"]): (r["status"], r["error"]) for r in res.rows}
-    assert len(status) == 8 and status[(0, "horizontal")] == ("ok", "")
+    assert len(status) == 8 and status[(0, "horizontal")] == ("ok", "") and status[(1, "horizontal")] == ("ok", "")
     assert status[(2, "vertical_acrylic")] == ("error", "RuntimeError: stub co-simulation failed | second line")
-    bad_value = status[(1, "horizontal")]  # speed 5 m/s: the scenario refuses it, that point only
-    assert bad_value[0] == "error" and "[gait] speed_m_s = 5.0 is outside the allowed range" in bad_value[1]
-    assert [r["status"] for r in table(tmp_path / "out" / W.TABLE)].count("error") == 6
+    assert [r["status"] for r in table(tmp_path / "out" / W.TABLE)].count("error") == 4
     # A rerun does not retry them, --retry-errors does.
     assert W.run_sweep(st, tmp_path / "out", workers=1, runner=stub, progress=False).ran == 0
-    assert W.run_sweep(st, tmp_path / "out", workers=1, runner=stub, progress=False, retry_errors=True).ran == 6
+    assert W.run_sweep(st, tmp_path / "out", workers=1, runner=stub, progress=False, retry_errors=True).ran == 4
 
 
 def test_resume_after_an_interruption_runs_only_the_missing_points(tmp_path: Path) -> None:

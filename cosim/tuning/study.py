@@ -565,7 +565,7 @@ def _check_values(where: str, refs: Sequence[ScenarioRef], overrides: Sequence[t
     from cosim.pipe import network_from_dict
 
     for p in params:
-        for value in (p.values if p.values is not None else (p.lo, p.hi)):
+        for value in (p.values if p.values is not None else (p.from_unit(0.0), p.from_unit(1.0))):
             for ref in refs:
                 try:
                     scn = scenario_with(ref, [*overrides, (p.target, value)])
