@@ -362,3 +362,21 @@ def test_shipped_studies_are_valid() -> None:
     small, large = T.load("small"), T.load("large")
     assert len(W.tasks(small)) == 72 and small.sampler == "grid"
     assert len(W.tasks(large)) == 800 and large.sampler == "lhs"
+
+
+def test_the_fingerprint_of_the_models_covers_the_codes_defaults(monkeypatch) -> None:
+    """A change of a design default (code, not FMU) must rerun a resumed sweep's points."""
+    before = W.models_fingerprint()
+    W._code_hash.cache_clear()
+    real = Path.read_bytes
+
+    def edited(self: Path) -> bytes:
+        data = real(self)
+        ours = self.name == "params.py" and self.parent.name == "design"
+        return data + b"\n# DEFAULT_DESIGN_MU = 0.6" if ours else data
+
+    monkeypatch.setattr(Path, "read_bytes", edited)
+    try:
+        assert W.models_fingerprint() != before
+    finally:
+        W._code_hash.cache_clear()

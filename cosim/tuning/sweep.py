@@ -81,7 +81,9 @@ class SweepResult:
 
 def models_fingerprint() -> str:
     """What the runs are computed with: the actuator FMUs (their GUIDs, which hash their
-    content) and the robot model (the code its compiled library is generated from)."""
+    content), the robot model (the code its compiled library is generated from) and the
+    co-simulation's own code (cosim and can_bus: the assembly, the design and its
+    defaults, the checks), so that a resumed sweep reruns the points a change may move."""
     from cosim.assembly import FMU_DIR
     from cosim.master.fmu import load_model_description
     from cosim.robot.compiled import source_hash
@@ -90,8 +92,19 @@ def models_fingerprint() -> str:
     for kind in ("DriveMotor", "HingeSEA", "RollMotor"):
         p = FMU_DIR / f"{kind}.fmu"
         guids[kind] = load_model_description(p, kind).guid if p.exists() else None
-    body = {"fmus": guids, "robot": source_hash()}
+    body = {"fmus": guids, "robot": source_hash(), "code": _code_hash()}
     return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()[:16]
+
+
+@functools.lru_cache(maxsize=1)
+def _code_hash() -> str:
+    root = Path(__file__).resolve().parents[2]
+    h = hashlib.sha256()
+    for package in ("cosim", "can_bus"):
+        for path in sorted((root / package).rglob("*.py")):
+            h.update(str(path.relative_to(root)).encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()
 
 
 def run_key(ref: ScenarioRef, overrides: dict[str, Any], params: dict[str, Any], models: str = "") -> str:
