@@ -53,6 +53,7 @@ import bisect
 import dataclasses
 import fnmatch
 import math
+import string
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -144,9 +145,58 @@ def _frame_ns(wires: Sequence[Any] | None, bus: int, frame_id: int, data: bytes)
     return _duration_ns(w.bits_of(frame_id, data), w.bitrate)
 
 
-def _read_stamped(path: str | Path, db: Any) -> list[_Stamped]:
+class _Log(list):
+    """The data frames of a log (_Stamped), and how many error and remote frames it had
+    (skipped: no data for the drives; the report counts them)."""
+
+    def __init__(self, frames: list[_Stamped], skipped: dict[str, int]):
+        super().__init__(frames)
+        self.skipped = skipped
+
+
+# The error-frame flag of a SocketCAN identifier (linux/can.h CAN_ERR_FLAG), as candump logs it.
+CAN_ERR_FLAG = 0x20000000
+# The largest timestamp taken (s): UNIX time in 2096, whose nanoseconds still fit 64 bits.
+MAX_TIMESTAMP_S = 4e9
+
+
+def _candump_error_frames(path: Path) -> set[int]:
+    """The positions (1-based, as the reader counts frames) of a candump log's error frames.
+    python-can's reader keeps only bus errors as error frames and turns the others into
+    29-bit data frames with the flag masked off, so they are found in the text."""
+    out, k = set(), 0
+    with open(path, encoding="utf-8", errors="replace") as f:
+        for line in f:
+            fields = line.split()
+            if not fields:
+                continue
+            k += 1
+            can_id = fields[2].split("#", 1)[0] if len(fields) > 2 else ""
+            hex_id = len(can_id) == 8 and all(c in string.hexdigits for c in can_id)
+            if hex_id and int(can_id, 16) & CAN_ERR_FLAG:
+                out.add(k)
+    return out
+
+
+def _check_frame(path: Path, k: int, m: Any, previous: _Stamped | None) -> None:
+    """Refuse a data frame the robot's network cannot have carried, or one out of time order."""
+    if not math.isfinite(m.timestamp) or abs(m.timestamp) > MAX_TIMESTAMP_S:
+        raise ReplayError(f"{path}: frame {k}: timestamp {m.timestamp!r} s (a log's timestamps are finite "
+                          f"seconds, at most {MAX_TIMESTAMP_S:g} in magnitude)")
+    if previous is not None and m.timestamp < previous.timestamp - 1e-9:
+        raise ReplayError(f"{path}: frame {k} (t = {m.timestamp:.6f} s) comes before frame {previous.line} "
+                          f"(t = {previous.timestamp:.6f} s): a log is replayed in time order; sort it by timestamp")
+    if m.is_extended_id or m.arbitration_id > 0x7FF:
+        raise ReplayError(f"{path}: frame {k}: extended identifier 0x{m.arbitration_id:X} "
+                          f"(the robot's network uses 11-bit identifiers)")
+    if m.is_fd or len(m.data) > 8:
+        raise ReplayError(f"{path}: frame {k}: a CAN FD frame or {len(m.data)} data bytes "
+                          "(the robot's network is classical CAN: at most 8 data bytes)")
+
+
+def _read_stamped(path: str | Path, db: Any) -> _Log:
     """The data frames of a log with their timestamps as recorded, each checked against the
-    DBC (error and remote frames are skipped)."""
+    DBC, in time order (error and remote frames are skipped and counted)."""
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in LOG_FORMATS:
@@ -157,15 +207,19 @@ def _read_stamped(path: str | Path, db: Any) -> list[_Stamped]:
         raise ReplayError(f"{path}: no such log file")
     what, reader_class = LOG_FORMATS[suffix]
     out: list[_Stamped] = []
+    skipped = {"error": 0, "remote": 0}
     try:
+        error_frames = _candump_error_frames(path) if suffix == ".log" else set()
         reader = reader_class(str(path))
         try:
             for k, m in enumerate(reader, 1):
-                if m.is_error_frame or m.is_remote_frame:
+                if m.is_error_frame or k in error_frames:
+                    skipped["error"] += 1
                     continue
-                if m.is_extended_id or m.arbitration_id > 0x7FF:
-                    raise ReplayError(f"{path}: frame {k}: extended identifier 0x{m.arbitration_id:X} "
-                                      f"(the robot's network uses 11-bit identifiers)")
+                if m.is_remote_frame:
+                    skipped["remote"] += 1
+                    continue
+                _check_frame(path, k, m, out[-1] if out else None)
                 ch = can.util.channel2int(m.channel) if m.channel is not None else 0
                 data = bytes(m.data)
                 _check_decodes(db, path, k, m.timestamp, m.arbitration_id, data)
@@ -179,7 +233,7 @@ def _read_stamped(path: str | Path, db: Any) -> list[_Stamped]:
                           f"({type(exc).__name__}: {exc})") from None
     if not out:
         raise ReplayError(f"{path}: no CAN data frames in it (is it a {what} log?)")
-    return out
+    return _Log(out, skipped)
 
 
 def time_origin(frames: Sequence[Any], wires: Sequence[Any] | None = None,
@@ -318,6 +372,17 @@ def parse_tolerances(items: Sequence[str | float] | None) -> tuple[float | None,
     return default, rules
 
 
+def check_tolerance_patterns(rules: list[tuple[str, float]], db: Any) -> None:
+    """Refuse a --tolerance pattern that matches no signal of the DBC (a typo would
+    silently leave every signal at its default)."""
+    names = [f"{m.name}.{s.name}" for m in db.messages for s in m.signals]
+    for pat, _x in rules:
+        if not any(fnmatch.fnmatchcase(n, pat) or fnmatch.fnmatchcase(n.split(".", 1)[1], pat) for n in names):
+            examples = ", ".join(names[:4])
+            raise ReplayError(f"tolerance {pat}=...: the pattern matches no signal of the DBC (signals are named "
+                              f"Message.Signal or Signal, e.g. {examples}; globs such as '*.velocity*' work)")
+
+
 def _tolerance(name: str, scale: float, default: float | None, rules: list[tuple[str, float]]) -> float:
     short = name.split(".", 1)[1]
     for pat, x in reversed(rules):
@@ -374,6 +439,7 @@ class ReplayPlan:
     host: list[tuple[int, int, int, bytes]]
     after_end: int
     stop_ns: int
+    skipped: dict[str, int] = dataclasses.field(default_factory=dict)   # error and remote frames of the log
 
 
 def read_stamped(log: str | Path, offset_s: float | None = None) -> list[_Stamped]:
@@ -424,7 +490,8 @@ def plan(log: str | Path, stamped: Sequence[_Stamped], net: CanNetwork, scenario
                           f"{host_all[0].t_ns / 1e9:.6f} s, time origin: {origin.describe()}; "
                           f"use --offset or --duration)")
     net.host = ReplayHost(host, net.links, net.host.sensors, buses)
-    return ReplayPlan(str(log), origin, raw, rec, len(host_all), host, after, stop)
+    return ReplayPlan(str(log), origin, raw, rec, len(host_all), host, after, stop,
+                      dict(getattr(stamped, "skipped", {})))
 
 
 def _stop_ns(last_ns: int, period_ns: int, step_ns: int, scenario_stop_ns: int, duration_s: float | None) -> int:
@@ -454,9 +521,11 @@ def report(p: ReplayPlan, net: CanNetwork, scenario: str, tolerance: Sequence[st
         out["nothing_compared"] = _why_nothing_compared(p.placed, p.stop_ns, p.origin)
     out.update({"log": p.log, "scenario": scenario, "offset_s": p.origin.offset_s,
                 "time_origin": {"rule": p.origin.rule, "why": p.origin.why},
-                "frames_host": {"in_log": p.host_in_log, "replayed": len(p.host), "after_end": p.after_end}})
+                "frames_host": {"in_log": p.host_in_log, "replayed": len(p.host), "after_end": p.after_end},
+                "frames_skipped": p.skipped})
     return {k: out[k] for k in ("log", "scenario", "duration_s", "offset_s", "time_origin", "ok", "identical",
-                                "first_beyond", "nothing_compared", "frames_host", "frames_feedback", "signals")
+                                "first_beyond", "nothing_compared", "frames_host", "frames_feedback",
+                                "frames_skipped", "signals")
             if k in out}
 
 
@@ -556,6 +625,9 @@ def format_report(report: dict[str, Any]) -> str:
              f"feedback frames (TPDO): {ff['recorded']} recorded, {ff['compared']} compared, "
              f"{ff['missing_in_model']} missing in the model, {ff['extra_in_model']} extra in the model, "
              f"largest time shift {ff['max_time_shift_s'] * 1e6:g} us"]
+    skipped = {k: n for k, n in report.get("frames_skipped", {}).items() if n}
+    if skipped:
+        lines.append("skipped (no data for the drives): " + ", ".join(f"{n} {k} frame(s)" for k, n in skipped.items()))
     origin = report.get("time_origin")
     if origin:
         lines.insert(1, f"time origin: {origin['rule']}, offset {report['offset_s']:.9g} s ({origin['why']})")

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from can_bus import dbc
 from can_bus import replay as can_replay
 from can_bus.busload import ConfigError
 from can_bus.network import CanNetwork
@@ -56,7 +57,8 @@ def replay(log: str | Path, scenario: Scenario | str | Path, *, out_dir: str | P
     scenario's duration); offset_s: subtracted from the log's timestamps (None: the time
     origin the log itself gives). out_dir: replay.json, the model's can.log and the run's
     results go there (None: nothing written). Raises ReplayError."""
-    can_replay.parse_tolerances(tolerance)   # bad tolerances before anything is built
+    _, rules = can_replay.parse_tolerances(tolerance)   # bad tolerances before anything is built
+    can_replay.check_tolerance_patterns(rules, dbc.load_database())
     scn = _with_can(scenario)
     stamped = can_replay.read_stamped(log, offset_s)   # the log's errors before the (slower) build
     try:

@@ -138,6 +138,35 @@ def test_cli_replays_the_shipped_example(tmp_path: Path) -> None:
     assert '"identical": true' in (tmp_path / "replay.json").read_text()
 
 
+def _replaced(lines: list[list[str]], k: int, frame: str) -> list[list[str]]:
+    """lines with the frame (ID#DATA) of line k replaced."""
+    out = [list(p) for p in lines]
+    out[k][2] = frame
+    return out
+
+
+def _swapped(lines: list[list[str]], k: int) -> list[list[str]]:
+    """lines with line k and a later line of a different time exchanged (one frame out of order)."""
+    out = [list(p) for p in lines]
+    j = next(i for i in range(k + 1, len(out)) if out[i][0] != out[k][0])
+    out[k], out[j] = out[j], out[k]
+    return out
+
+
+def test_error_and_remote_frames_are_counted_not_dropped(recorded, tmp_path: Path) -> None:
+    """An error frame (CAN_ERR_FLAG in its identifier, as candump logs it) and a remote frame
+    carry no data for the drives: the replay skips them and its report says how many."""
+    scn, out = recorded
+    lines = _lines(out / "can.log")
+    k = len(lines) // 3
+    lines.insert(k, [lines[k][0], "can0", "20000004#0000000000000000"])
+    lines.insert(k, [lines[k][0], "can0", "183#R"])
+    r = replay_log(_write(tmp_path / "with_error.log", lines), scn)
+    assert r.report["frames_skipped"] == {"error": 1, "remote": 1}
+    assert r.report["identical"], r.report
+    assert "1 error frame(s), 1 remote frame(s)" in replay.format_report(r.report)
+
+
 @pytest.mark.slow
 def test_bad_inputs_give_clear_errors(recorded, tmp_path: Path) -> None:
     _scn, out = recorded
@@ -157,6 +186,16 @@ def test_bad_inputs_give_clear_errors(recorded, tmp_path: Path) -> None:
         ((str(_write(tmp_path / "unknown.log", unknown_id)), "--scenario", "horizontal"),
          "0x123#00): identifier not in the DBC"),
         ((str(out / "can.log"), "--scenario", "horizontal", "--tolerance", "abc"), "expected a number"),
+        ((str(out / "can.log"), "--scenario", "horizontal", "--tolerance", "Nope=1"), "matches no signal"),
+        ((str(_write(tmp_path / "reversed.log", lines[::-1])), "--scenario", "horizontal"), "sort it by timestamp"),
+        ((str(_write(tmp_path / "shuffled.log", _swapped(lines, 200))), "--scenario", "horizontal"),
+         "sort it by timestamp"),
+        ((str(_write(tmp_path / "fd.log", _replaced(lines, 100, "183##0" + "00" * 16))), "--scenario", "horizontal"),
+         "CAN FD"),
+        ((str(_write(tmp_path / "huge.log", _replaced(lines, 100, "183#" + "00" * 2_500_000))), "--scenario",
+          "horizontal"), "2500000 data bytes"),
+        ((str(_write(tmp_path / "nan.log", [["(nan)", *lines[0][1:]], *lines[1:]])), "--scenario", "horizontal"),
+         "timestamp nan s"),
     ]
     for args, text in cases:
         proc = _cli(*args)
