@@ -3,8 +3,10 @@ run in libcosim and in our own master, against our run of the scenario itself.""
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
+import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
@@ -122,6 +124,8 @@ def test_a_pipe_with_an_elbow_is_refused_naming_why() -> None:
     (["export", SCENARIO, "-o", "x.zip"], "an SSP file's name ends in .ssp"),
     (["export", "elbow90_v2h", "-o", "x.ssp"], "needs a uniform straight pipe"),
     (["import", "not.ssp", "--out", "o"], "not.ssp is not an SSP file"),
+    (["import", "not.ssp", "--out", "o", "--stop", "inf"], "--stop inf: must be a positive finite number"),
+    (["import", "not.ssp", "--out", "o", "--step-ms", "inf"], "--step-ms inf: must be a positive finite number"),
 ])
 def test_the_cli_refuses_bad_input_in_one_line(tmp_path: Path, args, expect) -> None:
     (tmp_path / "not.ssp").write_text("plain text")
@@ -141,6 +145,53 @@ def test_an_imported_ssp_with_an_unknown_parameter_is_refused(ssp: Path, tmp_pat
             dst.writestr(item, data)
     with pytest.raises(SspError, match="component 'drive_M1L': .*unknown parameter 'solver_max_stp'"):
         load_ssp(broken, tmp_path / "work")
+
+
+def _edited(ssp: Path, out: Path, member: str, old: bytes | None, new: bytes = b"") -> Path:
+    """A copy of ssp with old replaced by new in one member (old None: the member left out)."""
+    with zipfile.ZipFile(ssp) as src, zipfile.ZipFile(out, "w") as dst:
+        for item in src.infolist():
+            if item.filename == member and old is None:
+                continue
+            data = src.read(item)
+            if item.filename == member:
+                assert old in data, (member, old)
+                data = data.replace(old, new, 1)
+            dst.writestr(item, data)
+    return out
+
+
+SSD = "SystemStructure.ssd"
+
+
+@pytest.mark.parametrize("member, old, new, expect", [
+    (SSD, b'baseStepSize="0.001000000"', b'baseStepSize="abc"', "baseStepSize='abc': must be a finite number"),
+    (SSD, b'baseStepSize="0.001000000"', b'baseStepSize="nan"', "baseStepSize='nan': must be a finite number"),
+    (SSD, b'stopTime="3.0"', b'stopTime="-1"', "stopTime='-1': must be a finite number of seconds, >= 0"),
+    (SSD, b'startTime="0" stopTime="3.0"', b'startTime="5" stopTime="3"', "stopTime=3 is not after startTime=5"),
+    (SSD, b'name="drive_M1L"', b'name="x/../y/ESCAPED"', "component name 'x/../y/ESCAPED' must be non-empty, without"),
+    (SSD, b'unit="rad/s"', b'unit="m"', "connector 'M1.roll.w': unit 'm', but the FMU's 'M1.roll.w' is in 'rad/s'"),
+    ("resources/drive_M1L.ssv", b'unit="s"', b'unit="furlong"',
+     "parameter 'solver_max_step' (resources/drive_M1L.ssv): unit 'furlong', but the FMU's"),
+    ("resources/drive_M1L.ssv", None, b"", "refers to 'resources/drive_M1L.ssv', which is not in the archive"),
+])
+def test_an_ssp_with_a_bad_experiment_name_unit_or_member_is_refused(ssp: Path, tmp_path: Path, member, old, new,
+                                                                    expect) -> None:
+    """Each refused before a component is built or a directory is named after one."""
+    broken = _edited(ssp, tmp_path / "broken.ssp", member, old, new)
+    with pytest.raises(SspError, match=re.escape(expect)):
+        load_ssp(broken, tmp_path / "work")
+    assert not list(tmp_path.glob("**/ESCAPED")) and not list(Path(tempfile.gettempdir()).glob("cosim-x*"))
+
+
+def test_an_ssps_start_time_is_where_the_run_starts(ssp: Path, tmp_path: Path) -> None:
+    shifted = _edited(ssp, tmp_path / "shifted.ssp", SSD, b'startTime="0" stopTime="3.0"',
+                      b'startTime="5" stopTime="5.05"')
+    cmd = [sys.executable, "-m", "cosim", "ssp", "import", str(shifted), "--out", str(tmp_path / "out")]
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0 and "completed at t = 5.05 s" in proc.stdout, proc.stderr
+    t = read_results(tmp_path / "out")["time_s"]
+    assert t[0] == 5.0 and t[-1] == pytest.approx(5.05) and len(t) == 51
 
 
 @pytest.mark.parametrize("ramp_s", [0.5, 0.0])

@@ -41,6 +41,14 @@ PORT_TYPES = ("Real", "Integer", "Enumeration", "Boolean")
 _INT32 = (-2**31, 2**31 - 1)
 
 
+def name_problem(name: Any) -> str | None:
+    """Why a component name cannot be used, or None: it prefixes its ports ('name.port')
+    and names its working directory, so it has no dots, slashes or white space."""
+    if not isinstance(name, str) or not name or any(c in "./\\" or c.isspace() for c in name):
+        return f"component name {name!r} must be non-empty, without dots, slashes or spaces"
+    return None
+
+
 @dataclass(frozen=True)
 class Port:
     """One input or output: name, SI unit string ('' if dimensionless/unknown), start

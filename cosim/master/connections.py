@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .component import Component, Port, as_component, check_value
+from .component import Component, Port, as_component, check_value, name_problem
 from .errors import ConfigurationError, did_you_mean
 
 
@@ -198,8 +198,9 @@ class Wiring:
     def _check_components(self, problems: list[str]) -> None:
         seen: set[str] = set()
         for c in self.components:
-            if not isinstance(c.name, str) or not c.name or "." in c.name or c.name != c.name.strip():
-                problems.append(f"component name {c.name!r} must be non-empty, without dots or spaces")
+            problem = name_problem(c.name)
+            if problem:
+                problems.append(problem)
             if c.name in seen:
                 problems.append(f"two components are named '{c.name}'")
             seen.add(c.name)

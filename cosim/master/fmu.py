@@ -35,7 +35,7 @@ from fmpy.fmi2 import (
     fmi2ValueReference,
 )
 
-from .component import PORT_TYPES, Component, Port, check_value
+from .component import PORT_TYPES, Component, Port, check_value, name_problem
 from .errors import ComponentError, ConfigurationError, FMUTerminated, StepDiscarded, did_you_mean
 from .simtime import ns_to_s
 
@@ -210,6 +210,9 @@ class FMUComponent(Component):
 
     def __init__(self, name: str, fmu: str | Path, parameters: Mapping[str, float | int | bool | str] | None = None,
                  *, instance_name: str | None = None, debug_logging: bool = False):
+        problem = name_problem(name)
+        if problem:   # before the name makes a directory
+            raise ConfigurationError(problem)
         self.fmu_path = Path(fmu).resolve()
         md = load_model_description(self.fmu_path, f"component '{name}'")
         self.model_description = md

@@ -7,6 +7,7 @@ Exit codes: 0 written / completed, 1 the run failed, 2 bad input.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import tempfile
 from pathlib import Path
@@ -60,8 +61,8 @@ def import_main(ns: argparse.Namespace) -> int:
 
     out = check_output_dir(ns.out)
     for option, value in (("--stop", ns.stop), ("--step-ms", ns.step_ms)):
-        if value is not None and not value > 0:
-            print(f"error: {option} {value:g}: must be a positive number", file=sys.stderr)
+        if value is not None and not (math.isfinite(value) and value > 0):
+            print(f"error: {option} {value:g}: must be a positive finite number", file=sys.stderr)
             return 2
     with tempfile.TemporaryDirectory(prefix="cosim-ssp-") as work:
         try:
@@ -69,13 +70,15 @@ def import_main(ns: argparse.Namespace) -> int:
             stop = ns.stop if ns.stop is not None else system.stop_s
             if stop is None:
                 raise SspError(f"{ns.ssp}: no stop time: its DefaultExperiment has no stopTime; give --stop")
+            if stop <= system.start_s:
+                raise SspError(f"{ns.ssp}: stop time {stop:g} s is not after its startTime {system.start_s:g} s")
             sim = system.master(None if ns.step_ms is None else ns.step_ms * 1e-3)
         except (SspError, CosimError) as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
         try:
             with sim:
-                result = sim.run(seconds_to_ns(stop), out_dir=out)
+                result = sim.run(seconds_to_ns(stop), start_time_ns=seconds_to_ns(system.start_s), out_dir=out)
         except CosimError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 1
