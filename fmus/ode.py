@@ -180,6 +180,7 @@ def _solve_unknowns(flat: FlatModel, w: ca.SX) -> ca.SX:
                 "The code-generated explicit ODE can only solve linear systems: make the "
                 "relation explicit, or break the loop with a state (e.g. a fast first-order "
                 "lag or a compliance)")
+        _check_regular(flat, J_b, rows, [w_names[c] for c in cols])
         r0 = ca.substitute(r_b, w_b, ca.SX.zeros(w_b.shape))
         sol = -r0 / J_b if len(cols) == 1 else ca.solve(J_b, -r0)
         for k, c in enumerate(cols):
@@ -187,6 +188,34 @@ def _solve_unknowns(flat: FlatModel, w: ca.SX) -> ca.SX:
             solved_syms.append(w[c])
             solved_vals.append(sol[k])
     return ca.vertcat(*values)
+
+
+def _start_values(flat: FlatModel) -> tuple[ca.SX, np.ndarray]:
+    """Every symbol with a numeric start (time 0, states, inputs, parameters) and that start."""
+    pairs = [(flat.t, 0.0)] + [(v.sym, float(v.start)) for v in flat.states + flat.inputs + flat.parameters
+                               if isinstance(v.start, (int, float))]
+    return _vec([s for s, _ in pairs]), np.array([x for _, x in pairs])
+
+
+def _check_regular(flat: FlatModel, J_b: ca.SX, rows: list[int], names: list[str]) -> None:
+    """Refuse a linear block whose matrix is singular at the start values: its equations
+    do not determine their unknowns (e.g. y = z + x; z = y - x), and solving it would
+    give inf, nan or an arbitrary answer. A matrix that needs a value without a numeric
+    start is left to run time."""
+    syms, values = _start_values(flat)
+    if any(not any(ca.depends_on(s, syms[k]) for k in range(syms.numel())) for s in ca.symvar(J_b)):
+        return
+    m = np.array(ca.evalf(ca.substitute(J_b, syms, ca.DM(values))), dtype=float).reshape(J_b.shape)
+    if not np.all(np.isfinite(m)):
+        return
+    rank = np.linalg.matrix_rank(m) if m.size else 0
+    if rank < len(names):
+        equations = [flat.equation_text[r] if r < len(flat.equation_text) else str(flat.residuals[r]) for r in rows]
+        raise StructuralError(
+            f"class '{flat.class_name}': the equations {equations} do not determine their unknowns {names}: "
+            f"they are linear in them with a singular matrix (rank {rank} of {len(names)} at the start values), "
+            "so some of them repeat or contradict the others. Remove the redundant equation or give the "
+            "missing relation")
 
 
 def _parameters(flat: FlatModel) -> tuple[list, list, ca.SX]:

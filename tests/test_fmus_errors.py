@@ -38,6 +38,11 @@ CASES = {
     "unknown_class": (GOOD, "Goood", UnknownClass, ["'Goood' not found", "did you mean Good"]),
     "unknown_function": ("model A Real x(start=0); equation der(x) = frobnicate(x); end A;", "A",
                          UnsupportedConstruct, ["'frobnicate'", "'A'"]),
+    # balanced and structurally regular, but the two equations say the same: y = z = 0 would be generated
+    "singular_loop": ("model A input Real x; output Real y; Real z; equation y = z + x; z = y - x; end A;", "A",
+                      StructuralError, ["do not determine their unknowns", r"\['y', 'z'\]", "rank 1 of 2"]),
+    "zero_coefficient": ("model A parameter Real a = 0; input Real x; output Real y; equation a*y = x; end A;", "A",
+                         StructuralError, ["do not determine their unknowns", r"\['y'\]", "rank 0 of 1"]),
     "unbalanced": ("model A Real x(start=0); Real y; equation der(x) = 1; end A;", "A",
                    StructuralError, ["no equation determines: y"]),
     # pymoca 0.12 looks the right-hand side of sub(k = k) up inside sub: a self-binding
