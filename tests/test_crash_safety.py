@@ -138,6 +138,30 @@ def test_a_run_that_fits_on_a_nearly_full_disk_completes(tmp_path: Path) -> None
         subprocess.run(["umount", str(disk)], capture_output=True)
 
 
+def test_a_disk_full_during_set_up_ends_the_run_as_disk_full(tmp_path: Path) -> None:
+    """40 kB free: status.json (with its reserve) fits, config.json does not."""
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=40k", "tmpfs", str(disk)], capture_output=True).returncode:
+        pytest.skip("cannot mount a tmpfs here (needs root)")
+    try:
+        out = disk / "out"
+        proc = subprocess.run([sys.executable, "-m", "cosim", "run", str(vertical(tmp_path, "short", duration=0.2)),
+                               "--out", str(out), "--no-plots"], cwd=ROOT, capture_output=True, text=True)
+        assert proc.returncode == 1 and "the disk is full (setting up the run" in proc.stderr, proc.stderr
+        assert "Traceback" not in proc.stderr
+        assert _status(out)["status"] == "disk_full" and _status(out)["rows"] == 0
+    finally:
+        subprocess.run(["umount", str(disk)], capture_output=True)
+
+
+def test_a_results_file_without_rows_reads_as_no_rows(tmp_path: Path) -> None:
+    ResultWriter(["a.x", "b.y"], ["m", "s"], tmp_path).close()
+    for path in (tmp_path, tmp_path / "results.h5", tmp_path / "results.csv"):
+        data = read_results(path)
+        assert sorted(data) == ["a.x", "b.y", "time_ns", "time_s"] and all(len(v) == 0 for v in data.values())
+
+
 @pytest.mark.slow
 def test_a_rerun_into_the_same_directory_keeps_nothing_of_the_old_run(tmp_path: Path) -> None:
     out = tmp_path / "out"

@@ -82,10 +82,11 @@ def run(m: Master, stop_time_ns: int, *, start_time_ns: int, out_dir: str | Path
     columns, units = m.record_columns(record)
     out = Path(out_dir) if out_dir is not None else None
     if out is not None:
-        with deferred():     # config.json, versions.json and status.json go together, a signal after them
-            _open_results(m, out, start_time_ns, stop_time_ns, record_every, csv_every if csv else None, columns,
-                          units, config)
-    writer = ResultWriter(columns, units, out, csv=csv, csv_every=csv_every, flush_s=flush_s)
+        with deferred():     # the run's files go together, a signal after them
+            writer = _open_results(m, out, start_time_ns, stop_time_ns, record_every, csv_every if csv else None,
+                                   columns, units, config, flush_s)
+    else:
+        writer = ResultWriter(columns, units, None, csv=csv, csv_every=csv_every, flush_s=flush_s)
     notify, bar, shown = progress_notifier(start_time_ns, stop_time_ns, progress, progress_interval_ns, tqdm)
     wall0 = time.perf_counter()
     status = "failed"
@@ -112,17 +113,36 @@ def run(m: Master, stop_time_ns: int, *, start_time_ns: int, out_dir: str | Path
 
 
 def _open_results(m: Master, out: Path, start_ns: int, stop_ns: int, record_every: int, csv_every: int | None,
-                  columns: list[str], units: list[str], config: Mapping[str, Any] | None) -> None:
-    """config.json (what runs), versions.json and a status.json that says 'running'."""
+                  columns: list[str], units: list[str], config: Mapping[str, Any] | None,
+                  flush_s: float) -> ResultWriter:
+    """status.json first (it says 'running' and keeps the room to say how the run
+    ended), then config.json (what runs), versions.json and the results files. A full
+    disk on the way ends the set-up as disk_full."""
     out.mkdir(parents=True, exist_ok=True)
-    write_json(out / "config.json", {
-        "master": m.describe(), "start_ns": start_ns, "stop_ns": stop_ns,
-        "start_s": format_ns(start_ns), "stop_s": format_ns(stop_ns),
-        "record_every": record_every, "csv_every": csv_every,
-        "columns": [{"name": n, "unit": u} for n, u in zip(columns, units)],
-        "scenario": dict(config) if config is not None else None})
-    write_json(out / "versions.json", versions(m.components))
-    write_json(out / "status.json", {"status": "running"}, reserve=STATUS_RESERVE)
+    try:
+        write_json(out / "status.json", {"status": "running"}, reserve=STATUS_RESERVE)
+    except OSError as e:
+        if disk_full(e):
+            raise DiskFullError(f"the disk is full (setting up the run in {out}: no room for its status.json): "
+                                f"{e}") from None
+        raise
+    try:
+        write_json(out / "config.json", {
+            "master": m.describe(), "start_ns": start_ns, "stop_ns": stop_ns,
+            "start_s": format_ns(start_ns), "stop_s": format_ns(stop_ns),
+            "record_every": record_every, "csv_every": csv_every,
+            "columns": [{"name": n, "unit": u} for n, u in zip(columns, units)],
+            "scenario": dict(config) if config is not None else None})
+        write_json(out / "versions.json", versions(m.components))
+        return ResultWriter(columns, units, out, csv=csv_every is not None, csv_every=csv_every or 1, flush_s=flush_s)
+    except OSError as e:
+        if not disk_full(e):
+            raise
+        error = DiskFullError(f"the disk is full (setting up the run in {out}): {e}")
+        write_json(out / "status.json", {"status": "disk_full", "error": str(error), "time_s": format_ns(start_ns),
+                                         "rows": 0})
+        raise error from None
+
 
 def _simulate(m: Master, start_ns: int, stop_ns: int, writer: ResultWriter, record_every: int,
               notify: Callable[[int], None] | None) -> None:
