@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import time
 from pathlib import Path
@@ -37,9 +38,18 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+class Terminated(BaseException):
+    """SIGTERM, raised where the build is so that it stops gcc and removes its directories."""
+
+
+def _terminated(_signum: int, _frame: object) -> None:
+    raise Terminated
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     t0 = time.perf_counter()
+    signal.signal(signal.SIGTERM, _terminated)
     try:
         classes = args.classes if args.cmd == "build" else B.discover(args.packages, args.sources)
         if args.compiler == "omc":
@@ -49,6 +59,10 @@ def main(argv: list[str] | None = None) -> int:
     except (CompileError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except (KeyboardInterrupt, Terminated) as exc:
+        how = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted (Ctrl-C)"
+        print(f"{how}: gcc stopped, no half-built FMU left; the FMUs built before are kept", file=sys.stderr)
+        return 143 if isinstance(exc, Terminated) else 130
     _report(results, time.perf_counter() - t0)
     return 0
 

@@ -16,10 +16,8 @@ import json
 import os
 import platform
 import shutil
-import subprocess
 import tempfile
 import uuid
-import warnings
 import zipfile
 from collections.abc import Iterable, Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -32,10 +30,11 @@ import pymoca
 
 from . import BUILD_DIR
 from .codegen import generate_c, make_layout
-from .errors import CompileError, CompilerWarning, ToolchainError
+from .errors import CompileError
 from .frontend import FlatModel, _all_classes, find_sources, flatten_class, parse_sources
 from .model_description import build_xml
 from .ode import make_explicit
+from .toolchain import allow_again, run_gcc, stop_all, sweep_stale, temporary_dir
 
 HERE = Path(__file__).resolve().parent
 C_DIR = HERE / "c"
@@ -96,18 +95,6 @@ def _read_key(fmu: Path) -> dict:
         return {}
 
 
-def _run_gcc(args: list[str]) -> None:
-    cc = os.environ.get("CC", "gcc")
-    if shutil.which(cc) is None:
-        raise ToolchainError(f"C compiler '{cc}' not found on PATH: install gcc (apt-get install gcc) or set CC")
-    proc = subprocess.run([cc, *args], capture_output=True, text=True)
-    if proc.returncode != 0:
-        raise ToolchainError(f"gcc failed ({cc} {' '.join(args)}):\n{proc.stderr[-4000:]}")
-    if proc.stderr.strip():
-        target = Path(args[args.index("-o") + 1]).name if "-o" in args else "?"
-        warnings.warn(f"{cc} warned building {target}:\n{proc.stderr.strip()[-4000:]}", CompilerWarning, stacklevel=2)
-
-
 def _wrapper_object(cache_dir: Path, defines: Sequence[str] = ()) -> Path:
     """The shared FMI wrapper compiled once per wrapper version and set of -D defines (it
     is the slow part of gcc)."""
@@ -119,8 +106,11 @@ def _wrapper_object(cache_dir: Path, defines: Sequence[str] = ()) -> Path:
     if not obj.exists():
         cache_dir.mkdir(parents=True, exist_ok=True)
         part = obj.with_name(obj.name + f".{os.getpid()}.part")
-        _run_gcc([*flags, "-c", f"-I{C_DIR}", f"-I{FMI_HEADERS}", str(C_DIR / "fmi2_wrapper.c"), "-o", str(part)])
-        os.replace(part, obj)
+        try:
+            run_gcc([*flags, "-c", f"-I{C_DIR}", f"-I{FMI_HEADERS}", str(C_DIR / "fmi2_wrapper.c"), "-o", str(part)])
+            os.replace(part, obj)
+        finally:
+            part.unlink(missing_ok=True)
     return obj
 
 
@@ -139,7 +129,7 @@ def _prepare(flat: FlatModel, out_fmu: Path, key: str | None) -> BuildResult | _
     model = make_explicit(flat)
     layout = make_layout(model)
     ident = identifier_of(flat.class_name)
-    tmp = tempfile.TemporaryDirectory(prefix=f"fmu-{ident}-")
+    tmp = temporary_dir(ident)
     src = Path(tmp.name) / "sources"
     src.mkdir()
     generate_c(model, layout, GUID_PLACEHOLDER, ident, src / "model.c")
@@ -166,7 +156,7 @@ def _finish(p: _Prepared, wrapper_obj: Path, defines: Sequence[str] = ()) -> Bui
     try:
         src = Path(p.tmp.name) / "sources"
         so = Path(p.tmp.name) / f"{ident}.so"
-        _run_gcc([*CFLAGS, *(f"-D{d}" for d in defines), f"-I{C_DIR}", f"-I{FMI_HEADERS}", str(wrapper_obj),
+        run_gcc([*CFLAGS, *(f"-D{d}" for d in defines), f"-I{C_DIR}", f"-I{FMI_HEADERS}", str(wrapper_obj),
                   str(src / "model.c"), "-o", str(so), "-lm"])
         out_fmu.parent.mkdir(parents=True, exist_ok=True)
         part = out_fmu.with_name(out_fmu.name + ".part")
@@ -225,19 +215,29 @@ def build(class_names: Iterable[str], sources: Sequence[Path | str] = DEFAULT_SO
     if pending:
         tree, srcs = parse_sources(files)
         wrapper_obj = None  # compiled on first need: a failing build writes nothing
+        sweep_stale()
         # Python work (flatten, codegen) in this thread; gcc runs beside it on the other cores.
         with ThreadPoolExecutor(max_workers=max(1, os.cpu_count() or 1)) as pool:
             futures = []
-            for name, fmu, key in pending:
-                if force:
-                    _key_file(fmu).unlink(missing_ok=True)
-                prepared = _prepare(flatten_class(tree, name, srcs), fmu, key)
-                if isinstance(prepared, BuildResult):
-                    results.append(prepared)
-                else:
-                    wrapper_obj = wrapper_obj or _wrapper_object(Path(out_dir) / ".obj")
-                    futures.append(pool.submit(_finish, prepared, wrapper_obj))
-            results.extend(f.result() for f in futures)
+            try:
+                for name, fmu, key in pending:
+                    if force:
+                        _key_file(fmu).unlink(missing_ok=True)
+                    prepared = _prepare(flatten_class(tree, name, srcs), fmu, key)
+                    if isinstance(prepared, BuildResult):
+                        results.append(prepared)
+                    else:
+                        wrapper_obj = wrapper_obj or _wrapper_object(Path(out_dir) / ".obj")
+                        futures.append(pool.submit(_finish, prepared, wrapper_obj))
+                results.extend(f.result() for f in futures)
+            except BaseException:   # an error, Ctrl-C or SIGTERM: no gcc outlives the build
+                stop_all()
+                for f in futures:
+                    f.cancel()
+                raise
+            finally:
+                pool.shutdown(wait=True)   # the threads clean their directories up
+                allow_again()
     order = {n: i for i, n in enumerate(names)}
     return sorted(results, key=lambda r: order[r.class_name])
 
