@@ -185,6 +185,42 @@ def build_time(repeats: int) -> dict[str, Any]:
     return {k: spread(v) for k, v in runs.items()}
 
 
+CHAIN_MODEL = """model Chain{n} "{n} first-order lags in a chain: the compiler's size benchmark"
+  parameter Integer n = {n};
+  parameter Real k(unit = "1/s") = 2.0;
+  Real x[n](each start = 1.0);
+  output Real y;
+equation
+  der(x[1]) = -k*x[1];
+  for i in 2:n loop
+    der(x[i]) = k*(x[i - 1] - x[i]) + 0.1*sin(x[i]);
+  end for;
+  y = x[n];
+end Chain{n};
+"""
+LARGE_MODEL_STATES = 1000
+LARGE_MODEL_TARGET = {"wall_s": 60.0, "peak_rss_mb": 2048.0}
+
+
+def large_model_build(states: int = LARGE_MODEL_STATES) -> dict[str, Any]:
+    """`python -m fmus build` of a chain of `states` states, cold: wall time and the
+    peak resident memory of the largest process (Python or gcc)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        src = Path(tmp) / f"Chain{states}.mo"
+        src.write_text(CHAIN_MODEL.format(n=states))
+        cmd = [sys.executable, "-m", "fmus", "build", f"Chain{states}", "--sources", str(src),
+               "-o", str(Path(tmp) / "o")]
+        proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        t = time.perf_counter()
+        _pid, status, usage = os.wait4(proc.pid, 0)
+        wall = time.perf_counter() - t
+        proc.returncode = os.waitstatus_to_exitcode(status)
+    out = {"states": states, "wall_s": wall, "peak_rss_mb": usage.ru_maxrss / 1024, "exit": proc.returncode,
+           "target": LARGE_MODEL_TARGET}
+    _progress(f"  {states} states: {wall:.1f} s, peak RSS {out['peak_rss_mb']:.0f} MB")
+    return out
+
+
 MEMORY_SCENARIO = """# a long vertical climb over the bus: how memory grows with the simulated time
 [scenario]
 description = "memory benchmark: vertical climb of {duration:g} s"
@@ -407,6 +443,13 @@ def markdown(r: dict[str, Any]) -> str:
     lines += ["", "## FMU build", "",
               f"All classes of modelica/COCrIP: cold {_f(b['cold_s'], ' s')}, cached {_f(b['cached_s'], ' s', '.2f')} "
               "(each a `python -m fmus build-all` process, interpreter start included)."]
+    lm = r.get("large_model")
+    if lm:
+        tg = lm["target"]
+        failed = "" if lm["exit"] == 0 else f"; the build FAILED, exit {lm['exit']}"
+        lines += ["", f"A chain of {lm['states']} states (`python -m fmus build`, cold): {lm['wall_s']:.1f} s, "
+                  f"peak RSS {lm['peak_rss_mb']:.0f} MB (target: under {tg['wall_s']:g} s and "
+                  f"{tg['peak_rss_mb']:g} MB{failed})."]
     fz = r.get("can_fuzz")
     if fz:
         lines += ["", "## CAN fuzzing", "",
@@ -486,6 +529,7 @@ def main(argv: list[str] | None = None) -> int:
         ("master", lambda: master_overhead(max(repeats, 3), 5_000 if ns.quick else 20_000)),
         ("robot", robot_cost),
         ("build", lambda: build_time(repeats)),
+        ("large_model", large_model_build),
         ("scenarios", lambda: scenario_rtf(names, repeats, 1.0 if ns.quick else None)),
         ("can_fuzz", lambda: can_fuzz(10_000 if ns.quick else 100_000)),
         ("memory", lambda: memory((5.0, 40.0) if ns.quick else (30.0, 240.0))),

@@ -30,11 +30,11 @@ import pymoca
 
 from . import BUILD_DIR
 from .codegen import generate_c, make_layout
-from .errors import CompileError
+from .errors import CompileError, StructuralError
 from .frontend import FlatModel, _all_classes, find_sources, flatten_class, parse_sources
 from .model_description import build_xml
 from .ode import make_explicit
-from .toolchain import allow_again, run_gcc, stop_all, sweep_stale, temporary_dir
+from .toolchain import allow_again, optimization, run_gcc, stop_all, sweep_stale, temporary_dir
 
 HERE = Path(__file__).resolve().parent
 C_DIR = HERE / "c"
@@ -44,6 +44,8 @@ DEFAULT_SOURCES = [REPO / "modelica" / "COCrIP"]
 DEFAULT_OUT = BUILD_DIR
 DEFAULT_PACKAGES = ["COCrIP.Actuators", "COCrIP.Examples"]
 GUID_PLACEHOLDER = "{00000000-0000-0000-0000-000000000000}"
+# The most generated C a model may have (gcc -Og takes about 5 s per MB of it).
+MAX_C_BYTES = 8_000_000
 CFLAGS = ["-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-std=c99", "-Wall", "-Wno-unused-variable",
           "-Wno-unused-function", "-Wno-unused-but-set-variable"]
 
@@ -133,6 +135,12 @@ def _prepare(flat: FlatModel, out_fmu: Path, key: str | None) -> BuildResult | _
     src = Path(tmp.name) / "sources"
     src.mkdir()
     generate_c(model, layout, GUID_PLACEHOLDER, ident, src / "model.c")
+    size = (src / "model.c").stat().st_size
+    if size > MAX_C_BYTES:
+        tmp.cleanup()
+        raise StructuralError(f"class '{flat.class_name}': its generated C is {size / 1e6:.1f} MB, more than gcc "
+                              f"builds in reasonable time ({MAX_C_BYTES / 1e6:g} MB; its expressions are too large: "
+                              "a dense coupling of many states?): split the model into FMUs that a master connects")
     shutil.copy(C_DIR / "fmi2_wrapper.c", src)
     shutil.copy(C_DIR / "model_interface.h", src)
     xml0 = build_xml(model, layout, ident, GUID_PLACEHOLDER, flat.description)
@@ -156,7 +164,8 @@ def _finish(p: _Prepared, wrapper_obj: Path, defines: Sequence[str] = ()) -> Bui
     try:
         src = Path(p.tmp.name) / "sources"
         so = Path(p.tmp.name) / f"{ident}.so"
-        run_gcc([*CFLAGS, *(f"-D{d}" for d in defines), f"-I{C_DIR}", f"-I{FMI_HEADERS}", str(wrapper_obj),
+        flags = [optimization(src / "model.c") if f == "-O2" else f for f in CFLAGS]
+        run_gcc([*flags, *(f"-D{d}" for d in defines), f"-I{C_DIR}", f"-I{FMI_HEADERS}", str(wrapper_obj),
                   str(src / "model.c"), "-o", str(so), "-lm"])
         out_fmu.parent.mkdir(parents=True, exist_ok=True)
         part = out_fmu.with_name(out_fmu.name + ".part")

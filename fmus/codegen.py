@@ -138,7 +138,7 @@ def _c_string(s: str) -> str:
 def generate_c(m: ExplicitModel, layout: Layout, guid: str, identifier: str, path: Path) -> None:
     t, x, u, p = m.t, m.x, m.u, m.p
     args = [t, x, u, p]
-    jac = ca.densify(ca.jacobian(ca.vertcat(m.xdot, m.z), ca.vertcat(x, u)))
+    jac = ca.jacobian(ca.vertcat(m.xdot, m.z), ca.vertcat(x, u))   # sparse: code only for its nonzeros
     funcs = [
         ca.Function("mdl_f", args, [ca.densify(m.xdot)]),
         ca.Function("mdl_g", args, [ca.densify(m.z)]),

@@ -127,9 +127,21 @@ def _vec(syms: list) -> ca.SX:
     return ca.vertcat(*syms) if syms else ca.SX(0, 1)
 
 
+# The most unknowns (derivatives and algebraic variables) a model may have: solving the
+# blocks takes time that grows with about the square of their number (a chain of 1000
+# states: 2.6 s; 3000: 26 s), so a larger model is refused before it is tried.
+MAX_UNKNOWNS = 3000
+
+
 def make_explicit(flat: FlatModel) -> ExplicitModel:
     """The explicit ODE of a flat model: derivatives and algebraic variables solved block
     by block, parameters ordered independent first, start values of the states."""
+    n = len(flat.states) + len(flat.algebraics)
+    if n > MAX_UNKNOWNS:
+        raise StructuralError(f"class '{flat.class_name}' has {n} unknowns ({len(flat.states)} states, "
+                              f"{len(flat.algebraics)} algebraic variables); this compiler builds models of at most "
+                              f"{MAX_UNKNOWNS} (its time grows with the square of the size): split the model into "
+                              "FMUs that a master connects")
     x, u = _vec([v.sym for v in flat.states]), _vec([v.sym for v in flat.inputs])
     w = ca.vertcat(_vec([v.sym for v in flat.derivatives]), _vec([v.sym for v in flat.algebraics]))
     wv = _solve_unknowns(flat, w)

@@ -28,6 +28,17 @@ _PREFIX = "fmu-"
 _OWNER = re.compile(r"-p(\d+)-[^-]*$")   # ...-p<pid>-<random>
 
 
+# gcc -O2's time grows faster than the length of one function (a chain of 1000 states:
+# 0.36 MB of C, 12 s at -O2 and 1.8 s at -Og; 3000 states: 95 s and 5 s); the C of a
+# larger model is compiled -Og, which keeps most of -O1's optimizations.
+OPTIMIZE_LIMIT_BYTES = 256 * 1024
+
+
+def optimization(c_source: Path) -> str:
+    """The -O flag for one generated model's C."""
+    return "-O2" if c_source.stat().st_size <= OPTIMIZE_LIMIT_BYTES else "-Og"
+
+
 def run_gcc(args: Sequence[str]) -> None:
     """gcc with args; a ToolchainError says why it failed, its warnings become CompilerWarnings."""
     cc = os.environ.get("CC", "gcc")

@@ -14,6 +14,7 @@ from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
 from fmus import build as B
+from fmus import toolchain
 from fmus.errors import CompilerWarning
 from fmus.model_description import check_initial
 
@@ -91,7 +92,7 @@ def test_gcc_warnings_are_shown(tmp_path: Path) -> None:
     src = tmp_path / "w.c"
     src.write_text("int f(int x) { if (x = 1) return 1; return 0; }\n")
     with pytest.warns(CompilerWarning, match=r"(?s)gcc warned building w\.o:.*-Wparentheses"):
-        B._run_gcc([*B.CFLAGS, "-c", str(src), "-o", str(tmp_path / "w.o")])
+        toolchain.run_gcc([*B.CFLAGS, "-c", str(src), "-o", str(tmp_path / "w.o")])
 
 
 def test_the_wrapper_compiles_without_warnings(tmp_path: Path) -> None:

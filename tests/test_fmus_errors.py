@@ -101,3 +101,31 @@ def test_cache_hit_and_selective_rebuild(tmp_path: Path) -> None:
     third = B.build(["Good", "Other"], [src], out)
     assert [r.cached for r in third] == [True, False]
     assert third[0].guid == first[0].guid and third[1].guid != first[1].guid
+
+
+CHAIN = """model Chain
+  parameter Integer n = 12;
+  Real x[n](each start = 1.0);
+equation
+  der(x[1]) = -x[1];
+  for i in 2:n loop
+    der(x[i]) = x[i - 1] - x[i];
+  end for;
+end Chain;
+"""
+
+
+@pytest.mark.parametrize("limit, value, expect", [
+    ("fmus.ode.MAX_UNKNOWNS", 10, r"'Chain' has 12 unknowns \(12 states, 0 algebraic variables\); .* at most 10"),
+    ("fmus.build.MAX_C_BYTES", 1000, r"'Chain': its generated C is 0\.\d MB, more than gcc builds"),
+])
+def test_a_model_past_the_size_bound_is_refused_before_gcc(tmp_path: Path, monkeypatch, limit: str, value: int,
+                                                          expect: str) -> None:
+    """The bounds themselves are 3000 unknowns and 8 MB of C (a 1000-state chain builds in
+    a few seconds: `make bench`); here they are lowered so that a small model meets them."""
+    monkeypatch.setattr(limit, value)
+    src = tmp_path / "chain.mo"
+    src.write_text(CHAIN)
+    with pytest.raises(StructuralError, match=expect):
+        B.build(["Chain"], [src], tmp_path / "build")
+    assert not (tmp_path / "build").exists() or not list((tmp_path / "build").glob("*.fmu"))

@@ -22,8 +22,6 @@
 #define OFF_Z (2 * MDL_NX + MDL_NU)
 #define OFF_P (2 * MDL_NX + MDL_NU + MDL_NZ)
 #define OFF_MAXSTEP (NR - 1)
-#define NJROW (MDL_NX + MDL_NZ)
-#define NJCOL (MDL_NX + MDL_NU)
 
 /* Mode bits, as in the FMI 2.0 state machine. */
 enum {
@@ -55,7 +53,7 @@ typedef struct {
     double **res;
     mdl_int *iw;
     double *w;
-    double *k, *xs, *jac; /* RK4 stages (4*NX), stage state (NX), Jacobian */
+    double *k, *xs, *jac; /* RK4 stages (4*NX), stage state (NX), Jacobian nonzeros */
 } Instance;
 
 #define STATE_MAGIC 0x43435250u /* "CCRP" */
@@ -147,6 +145,22 @@ static void *c_alloc(Instance *c, size_t n, size_t size) {
 static void c_free(Instance *c, void *p) {
     if (!p) return;
     if (c->cb.freeMemory) c->cb.freeMemory(p); else free(p);
+}
+
+/* The Jacobian's nonzeros, and one entry of it (0 where the pattern has none). */
+static mdl_int jac_nnz(void) {
+    const mdl_int *sp = mdl_jac_sparsity_out(0);
+    return sp[2 + sp[1]];
+}
+static double jac_entry(const Instance *c, int row, int col) {
+    const mdl_int *sp = mdl_jac_sparsity_out(0);
+    const mdl_int *colind = sp + 2, *rows = sp + 3 + sp[1];
+    mdl_int lo = colind[col], hi = colind[col + 1];
+    while (lo < hi) { /* rows are sorted within a column */
+        mdl_int mid = lo + (hi - lo) / 2;
+        if (rows[mid] < row) lo = mid + 1; else hi = mid;
+    }
+    return lo < colind[col + 1] && rows[lo] == row ? c->jac[lo] : 0.0;
 }
 
 static void call(Instance *c, mdl_eval_t f, double t, const double *x, double *out) {
@@ -282,7 +296,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     c->r = (double *)c_alloc(c, NR, sizeof(double));
     c->k = (double *)c_alloc(c, (size_t)(4 * MDL_NX + 2 * MDL_NZ + 1), sizeof(double));
     c->xs = (double *)c_alloc(c, (size_t)(MDL_NX + 1), sizeof(double));
-    c->jac = (double *)c_alloc(c, (size_t)(NJROW * NJCOL + 1), sizeof(double));
+    c->jac = (double *)c_alloc(c, (size_t)(jac_nnz() + 1), sizeof(double));
     if (!c->name || !c->arg || !c->res || !c->iw || !c->w || !c->r || !c->k || !c->xs || !c->jac) {
         logmsg(c, fmi2Error, "logStatusError", "fmi2Instantiate: out of memory");
         fmi2FreeInstance(c); /* frees what was allocated */
@@ -637,7 +651,7 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component comp, const fmi2ValueRefer
             if (kk == K_STATE) col = (int)vKnown[j] - OFF_X;
             else if (kk == K_INPUT) col = MDL_NX + (int)vKnown[j] - OFF_U;
             else return ERR(c, "fmi2GetDirectionalDerivative: known %u is not a state or input", (unsigned)vKnown[j]);
-            if (row >= 0) dvUnknown[i] += c->jac[col * NJROW + row] * dvKnown[j];
+            if (row >= 0) dvUnknown[i] += jac_entry(c, row, col) * dvKnown[j];
             else if (vKnown[j] == vUnknown[i]) dvUnknown[i] += dvKnown[j];
         }
     }

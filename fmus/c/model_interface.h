@@ -41,9 +41,13 @@ int mdl_f_work(mdl_int *sz_arg, mdl_int *sz_res, mdl_int *sz_iw, mdl_int *sz_w);
 /* (t, x, u, p) -> z */
 int mdl_g(const double **arg, double **res, mdl_int *iw, double *w, int mem);
 int mdl_g_work(mdl_int *sz_arg, mdl_int *sz_res, mdl_int *sz_iw, mdl_int *sz_w);
-/* (t, x, u, p) -> d[der(x); z]/d[x; u], dense, column-major, (NX+NZ) x (NX+NU) */
+/* (t, x, u, p) -> the nonzeros of d[der(x); z]/d[x; u], (NX+NZ) x (NX+NU), in the
+ * compressed-column pattern mdl_jac_sparsity_out(0) gives: nrow, ncol, colind[ncol+1],
+ * row[nnz], rows sorted within each column (sparse, so that a large model's Jacobian
+ * is as much code as it has nonzeros) */
 int mdl_jac(const double **arg, double **res, mdl_int *iw, double *w, int mem);
 int mdl_jac_work(mdl_int *sz_arg, mdl_int *sz_res, mdl_int *sz_iw, mdl_int *sz_w);
+const mdl_int *mdl_jac_sparsity_out(mdl_int i);
 /* (t, x, u, p) -> calculated parameters (NP - NP_IND) */
 int mdl_pcalc(const double **arg, double **res, mdl_int *iw, double *w, int mem);
 int mdl_pcalc_work(mdl_int *sz_arg, mdl_int *sz_res, mdl_int *sz_iw, mdl_int *sz_w);
