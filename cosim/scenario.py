@@ -420,14 +420,20 @@ def _sdo_writes(path: Path | None, can: Any, enabled: bool) -> list[dict[str, An
 def load(name_or_path: str | Path) -> Scenario:
     """A scenario by name (cosim/scenarios/NAME.toml) or by path."""
     p = Path(name_or_path)
-    if not p.suffix:
+    if not p.suffix and "/" not in str(name_or_path):   # a name, not a path
         p = SCENARIO_DIR / f"{name_or_path}.toml"
     if not p.exists():
         known = sorted(f.stem for f in SCENARIO_DIR.glob("*.toml"))
         raise ScenarioError(f"scenario '{name_or_path}' not found"
                             + (did_you_mean(str(name_or_path), known, "scenario", n=1) if known else ""))
+    if p.is_dir():
+        raise ScenarioError(f"{p}: a directory, not a scenario file (a scenario is a .toml file or a shipped name)")
+    if p.suffix != ".toml":
+        raise ScenarioError(f"{p}: not a scenario file: a scenario file's name ends in .toml")
     try:
         data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ScenarioError(f"{p}: cannot be read ({exc.strerror or exc})") from None
     except UnicodeDecodeError as exc:
         raise ScenarioError(f"{p}: not a text file (byte {exc.start} is not UTF-8): a scenario is a TOML "
                             "file") from None

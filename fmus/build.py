@@ -205,6 +205,8 @@ def _add_source_files(xml: bytes, files: Sequence[str] = ("fmi2_wrapper.c", "mod
 def build(class_names: Iterable[str], sources: Sequence[Path | str] = DEFAULT_SOURCES,
           out_dir: Path = DEFAULT_OUT, force: bool = False) -> list[BuildResult]:
     """Build each class into out_dir/<Identifier>.fmu, reusing unchanged builds."""
+    if Path(out_dir).exists() and not Path(out_dir).is_dir():
+        raise CompileError(f"output directory {out_dir} is a file, not a directory: give another -o")
     files = find_sources(sources)
     names = list(class_names)
     idents = [identifier_of(n) for n in names]

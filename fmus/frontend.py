@@ -123,7 +123,12 @@ def parse_sources(files: Sequence[Path]) -> tuple[ast.Tree, list[Source]]:
     tree: ast.Tree | None = None
     sources = []
     for path in files:
-        text = path.read_text(encoding="utf-8")
+        try:
+            text = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError as exc:
+            raise ModelicaSyntaxError(f"{path}: not a Modelica text file (byte {exc.start} is not UTF-8)") from None
+        except OSError as exc:
+            raise ModelicaSyntaxError(f"{path}: cannot be read ({exc.strerror or exc})") from None
         sources.append(Source(path, text))
         try:
             parsed = pymoca.parser.parse(text, bypass_cache=True)

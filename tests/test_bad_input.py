@@ -60,6 +60,11 @@ def _fmus(tmp: Path) -> dict[str, tuple[Path, str]]:
                       "has no binary for this platform (binaries/linux64/DriveMotor.so); it has no binaries"),
         "other platform": (_rewritten(tmp, "win.fmu", lambda n, d: (n.replace("linux64", "win64"), d)),
                            "it has binaries for win64"),
+        "zip slip": (_rewritten(tmp, "slip.fmu", lambda n, d: ("../../ESCAPED" if n == "sources/model.c" else n, d)),
+                     "its entry '../../ESCAPED' points outside the FMU"),
+        "corrupt binary": (_rewritten(tmp, "so.fmu", lambda n, d: (n, b"\x7fELF" + bytes(64) if n.endswith(".so")
+                                                                   else d)),
+                           "its binary does not load on this machine"),
     }
 
 
@@ -70,13 +75,28 @@ def _drop_cs(xml: bytes) -> bytes:
 
 
 @pytest.mark.parametrize("case", ["empty", "cut off", "malformed", "FMI 3.0", "ME only", "no binary",
-                                  "other platform"])
+                                  "other platform", "zip slip", "corrupt binary"])
 def test_a_file_that_is_not_a_usable_fmu_gets_a_message(tmp_path: Path, case: str) -> None:
     path, text = _fmus(tmp_path)[case]
     with pytest.raises(ConfigurationError) as info:
         FMUComponent("drive", path)
     msg = str(info.value)
     assert msg.startswith(f"component 'drive': {path}") and text in msg and "\n" not in msg
+    assert not list(tmp_path.parent.parent.glob("**/ESCAPED"))
+
+
+def test_a_path_a_directory_or_a_binary_file_as_input_gets_a_message(tmp_path: Path) -> None:
+    (tmp_path / "x.toml").mkdir()
+    (tmp_path / "bin.mo").write_bytes(bytes(range(256)))
+    (tmp_path / "a_file").write_text("")
+    (tmp_path / "nosegment.toml").write_text("[scenario]\nduration_s = 1\n[pipe]\ndiameter = 0.075\nmu = 0.5\n")
+    one_line_exit_2(command("run", str(tmp_path / "x.toml")), "x.toml: a directory, not a scenario file")
+    one_line_exit_2(command("run", "/etc/passwd"), "/etc/passwd: not a scenario file: a scenario file's name ends")
+    one_line_exit_2(command("run", str(tmp_path / "nosegment.toml")), "add at least one [[pipe.segment]] table")
+    one_line_exit_2(command("build", "A", "--sources", str(tmp_path / "bin.mo"), module="fmus"),
+                    "bin.mo: not a Modelica text file (byte 128 is not UTF-8)")
+    one_line_exit_2(command("build", "COCrIP.Actuators.DriveMotor", "-o", str(tmp_path / "a_file"), module="fmus"),
+                    "a_file is a file, not a directory")
 
 
 def test_an_unknown_modelica_type_names_the_file_and_line(tmp_path: Path) -> None:

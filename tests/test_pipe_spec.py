@@ -111,7 +111,7 @@ def test_unknown_segment_type_suggests_the_right_one():
 def test_missing_type_and_missing_key():
     assert "pipe.segment[0]: type is required" in error(_with(0, type=None))
     msg = error(_with(1, diameter_out=None))
-    assert ("pipe.segment[1] (reducer): diameter_out is required: a number in (0, inf) m "
+    assert ("pipe.segment[1] (reducer): diameter_out is required: a number in (0, 100000] m "
             "(inner diameter at the end)") in msg
     msg = error(_with(2, centreline_radius=None))
     assert "pipe.segment[2] (elbow): centreline_radius is required" in msg
@@ -138,18 +138,18 @@ def test_unknown_key_with_did_you_mean():
 
 
 @pytest.mark.parametrize("index, key, value, expect", [
-    (0, "length", 0.0, "length = 0.0 is outside the allowed range (0, inf) m"),
-    (0, "length", -1.0, "length = -1.0 is outside the allowed range (0, inf) m"),
-    (0, "diameter", -0.1, "diameter = -0.1 is outside the allowed range (0, inf) m"),
-    (1, "diameter_out", 0.0, "diameter_out = 0.0 is outside the allowed range (0, inf) m"),
-    (2, "centreline_radius", 0.0, "centreline_radius = 0.0 is outside the allowed range (0, inf) m"),
+    (0, "length", 0.0, "length = 0.0 is outside the allowed range (0, 100000] m"),
+    (0, "length", -1.0, "length = -1.0 is outside the allowed range (0, 100000] m"),
+    (0, "diameter", -0.1, "diameter = -0.1 is outside the allowed range (0, 100000] m"),
+    (1, "diameter_out", 0.0, "diameter_out = 0.0 is outside the allowed range (0, 100000] m"),
+    (2, "centreline_radius", 0.0, "centreline_radius = 0.0 is outside the allowed range (0, 100000] m"),
     (3, "mu", 0.0, "mu = 0.0 is outside the allowed range (0, 2]"),
     (3, "mu", -0.3, "mu = -0.3 is outside the allowed range (0, 2]"),
     (3, "mu", 2.5, "mu = 2.5 is outside the allowed range (0, 2]"),
     (2, "angle_deg", 0, "angle_deg = 0 is not allowed: an elbow must turn (allowed: (-360, 360) deg except 0)"),
     (2, "angle_deg", 400, "angle_deg = 400 is outside the allowed range (-360, 360) deg"),
-    (0, "length", "1 m", "length must be a number in (0, inf) m, got '1 m'"),
-    (0, "length", True, "length must be a number in (0, inf) m, got True"),
+    (0, "length", "1 m", "length must be a number in (0, 100000] m, got '1 m'"),
+    (0, "length", True, "length must be a number in (0, 100000] m, got True"),
 ])
 def test_out_of_range_values_name_key_segment_and_range(index, key, value, expect):
     msg = error(_with(index, **{key: value}))

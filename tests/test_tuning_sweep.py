@@ -256,6 +256,22 @@ def test_resume_in_processes_after_lost_and_cut_journal_lines(tmp_path: Path) ->
     assert all(json.loads(line) for line in lines(out / W.JOURNAL))  # every line whole again
 
 
+def test_a_damaged_journal_is_refused_or_its_bad_rows_rerun_and_kept_aside(tmp_path: Path) -> None:
+    st = grid(tmp_path)
+    out = tmp_path / "out"
+    W.run_sweep(st, out, workers=1, runner=stub, progress=False)
+    journal = lines(out / W.JOURNAL)
+    no_point = {k: v for k, v in json.loads(journal[2]).items() if k != "point"}
+    (out / W.JOURNAL).write_text("\n".join([*journal[:2], json.dumps(no_point), *journal[3:]]) + "\n")
+    res = W.run_sweep(st, out, workers=1, runner=stub, progress=False)
+    assert (res.ran, res.skipped) == (1, 5)
+    assert json.loads((out / "journal.bad.jsonl").read_text()) == no_point
+    (out / W.JOURNAL).write_bytes(bytes(range(256)) * 8)   # not text, not rows
+    with pytest.raises(T.StudyError, match=r"journal.jsonl: not a sweep journal \(\d+ line\(s\), none of them"):
+        W.run_sweep(st, out, workers=1, runner=stub, progress=False)
+    assert (out / W.JOURNAL).read_bytes() == bytes(range(256)) * 8   # left as it was
+
+
 def test_interrupt_in_a_worker_process_keeps_the_finished_points(tmp_path: Path) -> None:
     st = grid(tmp_path)
     out = tmp_path / "out"

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import itertools
+import os
 import re
 import shutil
 import tempfile
@@ -130,6 +131,10 @@ def load_model_description(path: Path, who: str = "FMU"):
                                  "file?)") from None
     if head is None:
         raise ConfigurationError(f"{where} is not an FMU: it has no modelDescription.xml")
+    outside = next((n for n in names if n.startswith(("/", "\\")) or ".." in re.split(r"[/\\]", n)), None)
+    if outside is not None:
+        raise ConfigurationError(f"{where} is not a valid FMU: its entry {outside!r} points outside the FMU "
+                                 "(refused before anything is extracted)")
     version = re.search(rb'fmiVersion\s*=\s*"([^"]*)"', head)
     if version and not version.group(1).startswith(b"2."):
         raise ConfigurationError(f"{where} is an FMI {version.group(1).decode()} FMU; this master runs "
@@ -256,9 +261,16 @@ class FMUComponent(Component):
         self._tmp = Path(tempfile.mkdtemp(prefix=f"cosim-{name}-"))
         self._cleanup = weakref.finalize(self, shutil.rmtree, str(self._tmp), True)
         extract(str(self.fmu_path), unzipdir=str(self._tmp))
-        self.slave = FMU2Slave(guid=md.guid, unzipDirectory=str(self._tmp),
-                               modelIdentifier=md.coSimulation.modelIdentifier,
-                               instanceName=instance_name or name)
+        cwd = os.getcwd()
+        try:
+            self.slave = FMU2Slave(guid=md.guid, unzipDirectory=str(self._tmp),
+                                   modelIdentifier=md.coSimulation.modelIdentifier,
+                                   instanceName=instance_name or name)
+        except Exception as e:   # the shared library does not load (corrupt, another platform)
+            os.chdir(cwd)        # FMPy changes into the binary's directory and, on this error, stays there
+            raise ConfigurationError(f"component '{name}': {self.fmu_path}: its binary does not load on this "
+                                     f"machine ({' '.join(str(e).split())[-300:]}): rebuild the FMU for "
+                                     f"{_platform()}") from None
         try:
             self.slave.instantiate(callbacks=self._callbacks, loggingOn=debug_logging)
         except Exception as e:

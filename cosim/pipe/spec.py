@@ -177,11 +177,12 @@ def network_from_dict(data: Mapping[str, Any], source: str = "pipe",
     pipe = values(data, PIPE_KEYS, where, PipeSpecError)
     defaults = {k: pipe[k] for k in _DEFAULTED if pipe[k] is not None}
     tables = data.get("segment")
+    table = source.rsplit(": ", 1)[-1]   # the TOML table's name, without the file it is in
     if tables is None:
-        raise PipeSpecError(f"{source}: no segments; add at least one [[{source}.segment]] table")
+        raise PipeSpecError(f"{source}: no segments; add at least one [[{table}.segment]] table")
     if not isinstance(tables, (list, tuple)) or not tables:
         raise PipeSpecError(f"{source}.segment must be a non-empty array of tables "
-                            f"([[{source}.segment]]), got {tables!r}")
+                            f"([[{table}.segment]]), got {tables!r}")
     segments = [_segment(f"{source}.segment[{i}]", t, defaults) for i, t in enumerate(tables)]
     try:
         return Network(segments, start=tuple(pipe["start"]), direction=math.radians(pipe["direction_deg"]),

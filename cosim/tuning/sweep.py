@@ -213,21 +213,30 @@ class Journal:
         self.path = path
 
     def load(self) -> dict[str, dict[str, Any]]:
-        """key -> row. A line cut short by a crash is dropped (and the file rewritten
-        without it, so the next row starts on a line of its own)."""
+        """key -> row. A line that is not one of our rows (cut short by a crash, or
+        damaged) is dropped from the journal and kept in journal.bad.jsonl, and its run is
+        done again; a journal with no row at all of ours is refused."""
         if not self.path.exists():
             return {}
-        rows, good, bad = {}, [], 0
-        for line in self.path.read_text().splitlines():
+        raw = self.path.read_bytes()
+        rows, good, bad = {}, [], []
+        for line in raw.splitlines():
             if not line.strip():
                 continue
-            try:
-                row = json.loads(line)
+            row = _journal_row(line)
+            if row is None:
+                bad.append(line)
+            else:
                 rows[row["key"]] = row
-                good.append(line)
-            except (ValueError, KeyError, TypeError):
-                bad += 1
-        if bad or not self.path.read_text().endswith("\n"):
+                good.append(line.decode())
+        if bad and not good:
+            raise StudyError(f"{self.path}: not a sweep journal ({len(bad)} line(s), none of them a row of a "
+                               "sweep): rerun with --restart (the file is kept as journal.old.jsonl) or choose "
+                               "another --out")
+        if bad:
+            with open(self.path.with_name("journal.bad.jsonl"), "ab") as f:
+                f.write(b"".join(b + b"\n" for b in bad))
+        if bad or not raw.endswith(b"\n"):
             _write_atomic(self.path, "".join(g + "\n" for g in good))
         return rows
 
@@ -236,6 +245,21 @@ class Journal:
             f.write(json.dumps(row, default=repr) + "\n")
             f.flush()
             os.fsync(f.fileno())
+
+
+# What every journal row holds (run_sweep reads them all).
+_ROW_FIELDS = {"key": str, "point": int, "scenario": str, "status": str}
+
+
+def _journal_row(line: bytes) -> dict[str, Any] | None:
+    """The row a journal line holds, or None if it is not one."""
+    try:
+        row = json.loads(line.decode())
+    except (UnicodeDecodeError, ValueError):
+        return None
+    if not isinstance(row, dict) or not all(isinstance(row.get(k), t) for k, t in _ROW_FIELDS.items()):
+        return None
+    return row
 
 
 def _write_atomic(path: Path, text: str) -> None:
