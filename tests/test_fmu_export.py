@@ -102,3 +102,31 @@ def test_the_wrapper_compiles_without_warnings(tmp_path: Path) -> None:
         warnings.simplefilter("error", CompilerWarning)
         (r,) = B.build(["TestModels.Lag"], [TEST_MODELICA], tmp_path)    # a fresh wrapper object too
     assert r.fmu.exists() and list((tmp_path / ".obj").glob("fmi2_wrapper-*.o"))
+
+
+@pytest.mark.parametrize("text, expect", [
+    # every entry of the Jacobian nonzero: CasADi stores it dense
+    ("model J input Real u; output Real y; Real x(start = 1); equation der(x) = -2*x + 3*u; y = 5*x - 7*u; end J;",
+     {("der(x)", "x"): -2.0, ("der(x)", "u"): 3.0, ("y", "x"): 5.0, ("y", "u"): -7.0}),
+    # a chain: most entries structurally zero, stored sparse
+    ("model J Real x[4](each start = 1); equation der(x[1]) = -x[1]; for i in 2:4 loop der(x[i]) = 2*x[i - 1] - x[i]; "
+     "end for; end J;",
+     {("der(x[2])", "x[1]"): 2.0, ("der(x[2])", "x[3]"): 0.0, ("der(x[4])", "x[4]"): -1.0, ("der(x[1])", "x[4]"): 0.0}),
+])
+def test_directional_derivatives_of_dense_and_sparse_jacobians(tmp_path: Path, text: str, expect: dict) -> None:
+    from fmpy import extract
+    from fmpy.fmi2 import FMU2Model
+
+    (tmp_path / "j.mo").write_text(text)
+    fmu = B.build(["J"], [tmp_path / "j.mo"], tmp_path / "out")[0].fmu
+    md = read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    m = FMU2Model(guid=md.guid, unzipDirectory=extract(str(fmu)), modelIdentifier=md.modelExchange.modelIdentifier)
+    m.instantiate()
+    m.setupExperiment()
+    m.enterInitializationMode()
+    m.exitInitializationMode()
+    for (unknown, known), value in expect.items():
+        assert m.getDirectionalDerivative([vr[unknown]], [vr[known]], [1.0])[0] == value, (unknown, known)
+    m.terminate()
+    m.freeInstance()

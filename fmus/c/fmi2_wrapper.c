@@ -147,15 +147,21 @@ static void c_free(Instance *c, void *p) {
     if (c->cb.freeMemory) c->cb.freeMemory(p); else free(p);
 }
 
-/* The Jacobian's nonzeros, and one entry of it (0 where the pattern has none). */
+/* The Jacobian's nonzeros, and one entry of it (0 where the pattern has none). CasADi's
+ * compact pattern: {nrow, ncol, 1} when dense (column-major), else {nrow, ncol,
+ * colind[ncol+1], row[nnz]} (colind[0] = 0). */
+static int jac_dense(const mdl_int *sp) { return sp[2] == 1; }
 static mdl_int jac_nnz(void) {
     const mdl_int *sp = mdl_jac_sparsity_out(0);
-    return sp[2 + sp[1]];
+    return jac_dense(sp) ? sp[0] * sp[1] : sp[2 + sp[1]];
 }
 static double jac_entry(const Instance *c, int row, int col) {
     const mdl_int *sp = mdl_jac_sparsity_out(0);
     const mdl_int *colind = sp + 2, *rows = sp + 3 + sp[1];
-    mdl_int lo = colind[col], hi = colind[col + 1];
+    mdl_int lo, hi;
+    if (jac_dense(sp)) return c->jac[(mdl_int)col * sp[0] + row];
+    lo = colind[col];
+    hi = colind[col + 1];
     while (lo < hi) { /* rows are sorted within a column */
         mdl_int mid = lo + (hi - lo) / 2;
         if (rows[mid] < row) lo = mid + 1; else hi = mid;

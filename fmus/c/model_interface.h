@@ -42,9 +42,10 @@ int mdl_f_work(mdl_int *sz_arg, mdl_int *sz_res, mdl_int *sz_iw, mdl_int *sz_w);
 int mdl_g(const double **arg, double **res, mdl_int *iw, double *w, int mem);
 int mdl_g_work(mdl_int *sz_arg, mdl_int *sz_res, mdl_int *sz_iw, mdl_int *sz_w);
 /* (t, x, u, p) -> the nonzeros of d[der(x); z]/d[x; u], (NX+NZ) x (NX+NU), in the
- * compressed-column pattern mdl_jac_sparsity_out(0) gives: nrow, ncol, colind[ncol+1],
- * row[nnz], rows sorted within each column (sparse, so that a large model's Jacobian
- * is as much code as it has nonzeros) */
+ * pattern mdl_jac_sparsity_out(0) gives in CasADi's compact form: {nrow, ncol, 1} when
+ * dense (column-major), else compressed columns {nrow, ncol, colind[ncol+1], row[nnz]}
+ * with rows sorted within each column (sparse, so that a large model's Jacobian is as
+ * much code as it has nonzeros) */
 int mdl_jac(const double **arg, double **res, mdl_int *iw, double *w, int mem);
 int mdl_jac_work(mdl_int *sz_arg, mdl_int *sz_res, mdl_int *sz_iw, mdl_int *sz_w);
 const mdl_int *mdl_jac_sparsity_out(mdl_int i);
