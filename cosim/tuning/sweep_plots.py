@@ -193,10 +193,9 @@ def pareto(rows: list[dict[str, Any]], study: Study, out: Path) -> Path | str:
                  f"of all runs, where none passes)\nboth minimized; errors below {floor:g} m/s drawn at it",
                  fontsize=9)
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7, loc="best")
-    fig.tight_layout()
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)   # beside the points
     path = out / "pareto.png"
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=120, bbox_inches="tight")
     plt.close(fig)
     return path
 
