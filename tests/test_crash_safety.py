@@ -3,6 +3,7 @@ disk), no stale files of an earlier run, cut-off files readable, memory that doe
 hold the rows."""
 from __future__ import annotations
 
+import contextlib
 import errno
 import json
 import os
@@ -11,6 +12,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -103,56 +105,52 @@ def test_a_full_disk_ends_the_run_as_disk_full_with_the_rows_before_it(tmp_path:
     _no_leftovers(out)
 
 
-def test_a_real_full_disk_ends_the_run_as_disk_full(tmp_path: Path) -> None:
-    """The same on a small tmpfs (ENOSPC, not the file size limit), where the machine
-    allows mounting one."""
+@contextlib.contextmanager
+def _small_disk(tmp_path: Path, size: str) -> Iterator[Path]:
+    """A tmpfs of `size` (mount's notation), where the machine allows mounting one."""
     disk = tmp_path / "disk"
     disk.mkdir()
-    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=6m", "tmpfs", str(disk)], capture_output=True).returncode:
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(disk)],
+                      capture_output=True).returncode:
         pytest.skip("cannot mount a tmpfs here (needs root)")
     try:
+        yield disk
+    finally:
+        subprocess.run(["umount", str(disk)], capture_output=True)
+
+
+def _short_run(tmp_path: Path, out: Path) -> subprocess.CompletedProcess:
+    """A 0.2 s run without plots (about 0.6 MB of results)."""
+    return subprocess.run([sys.executable, "-m", "cosim", "run", str(vertical(tmp_path, "short", duration=0.2)),
+                           "--out", str(out), "--no-plots"], cwd=ROOT, capture_output=True, text=True)
+
+
+def test_a_real_full_disk_ends_the_run_as_disk_full(tmp_path: Path) -> None:
+    """The same on a small tmpfs (ENOSPC, not the file size limit)."""
+    with _small_disk(tmp_path, "6m") as disk:
         out = disk / "out"
         proc = _start(tmp_path, out)
         _, err = proc.communicate(timeout=300)
         assert proc.returncode == 1 and "the disk is full" in err and "Traceback" not in err
         assert _status(out)["status"] == "disk_full" and len(read_results(out)["time_ns"]) > 1000
         _no_leftovers(out)
-    finally:
-        subprocess.run(["umount", str(disk)], capture_output=True)
 
 
 def test_a_run_that_fits_on_a_nearly_full_disk_completes(tmp_path: Path) -> None:
-    """A 0.2 s run (about 0.6 MB of results) on a tmpfs with 1.6 MB: the space kept for
-    HDF5's bookkeeping leaves room for it."""
-    disk = tmp_path / "disk"
-    disk.mkdir()
-    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1600k", "tmpfs", str(disk)], capture_output=True).returncode:
-        pytest.skip("cannot mount a tmpfs here (needs root)")
-    try:
-        out = disk / "out"
-        proc = subprocess.run([sys.executable, "-m", "cosim", "run", str(vertical(tmp_path, "short", duration=0.2)),
-                               "--out", str(out), "--no-plots"], cwd=ROOT, capture_output=True, text=True)
-        assert _status(out)["status"] == "completed", proc.stderr
-        assert len(read_results(out)["time_ns"]) == 201 and (out / "summary.json").is_file()
-    finally:
-        subprocess.run(["umount", str(disk)], capture_output=True)
+    """1.6 MB: the space kept for HDF5's bookkeeping leaves room for the short run."""
+    with _small_disk(tmp_path, "1600k") as disk:
+        proc = _short_run(tmp_path, disk / "out")
+        assert _status(disk / "out")["status"] == "completed", proc.stderr
+        assert len(read_results(disk / "out")["time_ns"]) == 201 and (disk / "out" / "summary.json").is_file()
 
 
 def test_a_disk_full_during_set_up_ends_the_run_as_disk_full(tmp_path: Path) -> None:
-    """40 kB free: status.json (with its reserve) fits, config.json does not."""
-    disk = tmp_path / "disk"
-    disk.mkdir()
-    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=40k", "tmpfs", str(disk)], capture_output=True).returncode:
-        pytest.skip("cannot mount a tmpfs here (needs root)")
-    try:
-        out = disk / "out"
-        proc = subprocess.run([sys.executable, "-m", "cosim", "run", str(vertical(tmp_path, "short", duration=0.2)),
-                               "--out", str(out), "--no-plots"], cwd=ROOT, capture_output=True, text=True)
+    """40 kB: status.json (with its reserve) fits, config.json does not."""
+    with _small_disk(tmp_path, "40k") as disk:
+        proc = _short_run(tmp_path, disk / "out")
         assert proc.returncode == 1 and "the disk is full (setting up the run" in proc.stderr, proc.stderr
         assert "Traceback" not in proc.stderr
-        assert _status(out)["status"] == "disk_full" and _status(out)["rows"] == 0
-    finally:
-        subprocess.run(["umount", str(disk)], capture_output=True)
+        assert _status(disk / "out")["status"] == "disk_full" and _status(disk / "out")["rows"] == 0
 
 
 def test_a_results_file_without_rows_reads_as_no_rows(tmp_path: Path) -> None:
