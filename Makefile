@@ -19,8 +19,9 @@ $(STAMP): requirements.txt pyproject.toml
 	$(PY) -m pip install --quiet --upgrade "pip>=23"
 	@echo "setup 2/3: $$(grep -c '==' requirements.txt) pinned packages from requirements.txt (a few minutes the first time)"
 	$(PY) -m pip install --progress-bar off -r requirements.txt
-	@echo "setup 3/3: this project, editable"
+	@echo "setup 3/3: this project, editable, and its bytecode (PYTHONDONTWRITEBYTECODE leaves Python none)"
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
+	$(PY) -m compileall -q cosim can_bus fmus
 	touch $(STAMP)
 
 # requirements.txt, the lock: every package pinned, resolved from pyproject.toml's
@@ -52,6 +53,7 @@ lint: $(STAMP)
 # sharing, which the scenarios' springs use), then every co-simulation scenario into
 # results/<scenario>/ with a summary table of the checks.
 cosim: $(STAMP) fmus
+	$(PY) -m compileall -q cosim can_bus fmus
 	mkdir -p $(RESULTS)/design
 	$(PY) -m cosim design vertical --pipe-diameter 0.075 --mu 0.5 --sharing optimal > $(RESULTS)/design/vertical_optimal.txt
 	$(PY) -m cosim design vertical --pipe-diameter 0.075 --mu 0.5 > $(RESULTS)/design/vertical_equal.txt

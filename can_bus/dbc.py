@@ -16,6 +16,7 @@ traffic is not cyclic: the bus load does not count it.
 """
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -292,7 +293,14 @@ def _signal(s: SignalSpec, receivers: tuple[str, ...]) -> can.Signal:
 
 
 def build_database(nodes: Mapping[str, int] | None = None) -> can.Database:
-    """The cantools database of the description (default node IDs: the committed DBC)."""
+    """The cantools database of the description (default node IDs: the committed DBC),
+    built once per node-ID mapping and shared: treat it as read-only."""
+    return _database(None if nodes is None else tuple(nodes.items()))
+
+
+@functools.lru_cache(maxsize=32)
+def _database(node_items: tuple[tuple[str, int], ...] | None) -> can.Database:
+    nodes = None if node_items is None else dict(node_items)
     specs = messages(nodes)
     names = [HOST] + [d.name for d in drives(nodes)]
     msgs = [can.Message(m.frame_id, m.name, m.length, [_signal(s, m.receivers) for s in m.signals],

@@ -10,6 +10,7 @@ fmpy.fmi1.FMICallException, as FMPy would.
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import itertools
 import os
@@ -114,6 +115,13 @@ def _platform() -> str:
     return platform
 
 
+@functools.lru_cache(maxsize=64)
+def _read_model_description(path: str, _mtime_ns: int, _size: int):
+    """FMPy's reading of a modelDescription, once per file as it stands (a run parses
+    each of its FMUs once, not once per instance); treat it as read-only."""
+    return read_model_description(path)
+
+
 def load_model_description(path: Path, who: str = "FMU"):
     """The modelDescription of an FMI 2.0 Co-Simulation FMU with a binary for this
     platform; anything else is a ConfigurationError that says what the file is."""
@@ -140,7 +148,8 @@ def load_model_description(path: Path, who: str = "FMU"):
         raise ConfigurationError(f"{where} is an FMI {version.group(1).decode()} FMU; this master runs "
                                  "FMI 2.0 Co-Simulation FMUs")
     try:
-        md = read_model_description(str(path))
+        st = path.stat()
+        md = _read_model_description(str(path), st.st_mtime_ns, st.st_size)
     except Exception as exc:  # lxml's XMLSyntaxError, FMPy's schema validation
         raise ConfigurationError(f"{where}: its modelDescription.xml is not valid: {str(exc).strip()}") from None
     if md.coSimulation is None:
