@@ -284,8 +284,9 @@ _OUTCOME_COLOR = {"pass": "tab:green", "stall": "tab:red", "invalid": "0.6"}
 def plot_elbow_map(doc: dict[str, Any], path: Path) -> Path:
     """The elbow map (cosim.tuning.elbow_map): one panel per direction and spring ratio,
     Rc across, mu up; the large disc is the dynamic run at the creep speed, the small square
-    inside it the quasi-static passage, a black ring where the two disagree, and the small
-    triangle beside it the dynamic run at the operating speed."""
+    inside it the quasi-static passage, a black ring where the two disagree (an invalid run
+    has no outcome to disagree with), and the small triangle beside it the dynamic run at
+    the operating speed."""
     pts = [p for p in doc["points"] if "error" not in p]
     v = doc.get("speeds_m_per_s") or {}
     creep, operating = v.get("creep"), v.get("operating")
@@ -305,19 +306,21 @@ def plot_elbow_map(doc: dict[str, Any], path: Path) -> Path:
                                  figsize=(3.2 * len(ratios) + 1, 3.0 * len(directions) + 1),
                                  squeeze=False, sharex=True, sharey=True)
         rcs = sorted({p["Rc_m"] for p in main})
-        dx = 0.12 * (rcs[-1] - rcs[0]) / max(len(rcs) - 1, 1) if len(rcs) > 1 else 0.004
+        col = {rc: k for k, rc in enumerate(rcs)}   # evenly spaced: close radii do not overlap
         for i, d in enumerate(directions):
             for j, r in enumerate(ratios):
                 ax = axes[i][j]
                 for p in (q for q in main if q["direction"] == d and q["spring_ratio"] == r):
-                    ax.scatter(p["Rc_m"], p["mu"], s=260, color=_OUTCOME_COLOR[p["dynamic"]],
-                               edgecolors="k" if p["dynamic"] != p["quasi_static"] else "none", linewidths=2)
-                    ax.scatter(p["Rc_m"], p["mu"], s=45, marker="s", color=_OUTCOME_COLOR[p["quasi_static"]],
+                    disagree = p["dynamic"] in ("pass", "stall") and p["dynamic"] != p["quasi_static"]
+                    ax.scatter(col[p["Rc_m"]], p["mu"], s=260, color=_OUTCOME_COLOR[p["dynamic"]],
+                               edgecolors="k" if disagree else "none", linewidths=2)
+                    ax.scatter(col[p["Rc_m"]], p["mu"], s=45, marker="s", color=_OUTCOME_COLOR[p["quasi_static"]],
                                edgecolors="w", linewidths=0.8)
-                for p in (q for q in fast if q["direction"] == d and q["spring_ratio"] == r):
-                    ax.scatter(p["Rc_m"] + dx, p["mu"], s=40, marker="^", color=_OUTCOME_COLOR[p["dynamic"]],
+                for p in (q for q in fast if q["direction"] == d and q["spring_ratio"] == r and q["Rc_m"] in col):
+                    ax.scatter(col[p["Rc_m"]] + 0.32, p["mu"], s=40, marker="^", color=_OUTCOME_COLOR[p["dynamic"]],
                                edgecolors="k", linewidths=0.5)
                 ax.set_title(f"{d}, J2,3 : J1,4 x {r:g}", fontsize=9)
+                ax.set_xticks(range(len(rcs)), [f"{rc:g}" for rc in rcs], fontsize=7)
                 ax.grid(alpha=0.3)
                 if i == len(directions) - 1:
                     ax.set_xlabel("inner-wall radius Rc [m]")
@@ -328,7 +331,8 @@ def plot_elbow_map(doc: dict[str, Any], path: Path) -> Path:
                    for o, c in _OUTCOME_COLOR.items()]
         handles += [plt.Line2D([], [], ls="", marker="s", ms=6, color=_OUTCOME_COLOR[o], label=f"quasi-static {o}")
                     for o in ("pass", "stall")]
-        handles.append(plt.Line2D([], [], ls="", marker="o", ms=12, mfc="none", mec="k", mew=2, label="disagree"))
+        handles.append(plt.Line2D([], [], ls="", marker="o", ms=12, mfc="none", mec="k", mew=2,
+                                  label="pass and stall disagree"))
         if fast:
             handles.append(plt.Line2D([], [], ls="", marker="^", ms=6, color="0.6", mec="k", mew=0.5,
                                       label=f"dynamic at {operating:g} m/s"))
