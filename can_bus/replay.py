@@ -53,18 +53,17 @@ import bisect
 import dataclasses
 import fnmatch
 import math
-import string
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
-import can
 import numpy as np
 
 from can_bus import dbc
 from can_bus.host_node import HostNode, OutFrame
+from can_bus.replay_log import LOG_FORMATS, ReplayError, Stamped, read_frames
 
 if TYPE_CHECKING:
     from can_bus.network import CanNetwork
@@ -74,19 +73,9 @@ __all__ = ["ReplayError", "LogFrame", "TimeOrigin", "ReplayHost", "ReplayPlan", 
 
 HOST_KINDS = ("NMT", "SYNC", "RPDO1", "RPDO2", "SDO_rx")  # what the host controller sends
 HALF_RESOLUTION_NS = 500  # .log/.asc timestamps: microseconds
-# extension -> (what it is, python-can's reader)
-LOG_FORMATS: dict[str, tuple[str, type]] = {
-    ".log": ("candump -l", can.CanutilsLogReader),
-    ".asc": ("Vector ASCII", can.ASCReader),
-    ".blf": ("Vector binary logging file", can.BLFReader),
-}
 # Timestamps from 1990-01-01 (Unix time) on are a wall clock's, not simulation time: the
 # bound python-can's BLF writer uses to tell the two apart.
 WALL_CLOCK_S = 631_152_000.0
-
-
-class ReplayError(ValueError):
-    """A log or scenario that cannot be replayed; the message says which and why."""
 
 
 @dataclass(frozen=True)
@@ -99,22 +88,6 @@ class LogFrame:
     frame_id: int
     data: bytes
     line: int  # 1-based position in the log, for messages
-
-    @property
-    def kind(self) -> str:
-        from can_bus.network import frame_kind
-        return frame_kind(self.frame_id)
-
-
-@dataclass(frozen=True)
-class _Stamped:
-    """A frame with its timestamp as python-can's reader returns it (s, the log's own time)."""
-
-    timestamp: float
-    bus: int
-    frame_id: int
-    data: bytes
-    line: int
 
     @property
     def kind(self) -> str:
@@ -145,97 +118,6 @@ def _frame_ns(wires: Sequence[Any] | None, bus: int, frame_id: int, data: bytes)
     return _duration_ns(w.bits_of(frame_id, data), w.bitrate)
 
 
-class _Log(list):
-    """The data frames of a log (_Stamped), and how many error and remote frames it had
-    (skipped: no data for the drives; the report counts them)."""
-
-    def __init__(self, frames: list[_Stamped], skipped: dict[str, int]):
-        super().__init__(frames)
-        self.skipped = skipped
-
-
-# The error-frame flag of a SocketCAN identifier (linux/can.h CAN_ERR_FLAG), as candump logs it.
-CAN_ERR_FLAG = 0x20000000
-# The largest timestamp taken (s): UNIX time in 2096, whose nanoseconds still fit 64 bits.
-MAX_TIMESTAMP_S = 4e9
-
-
-def _candump_error_frames(path: Path) -> set[int]:
-    """The positions (1-based, as the reader counts frames) of a candump log's error frames.
-    python-can's reader keeps only bus errors as error frames and turns the others into
-    29-bit data frames with the flag masked off, so they are found in the text."""
-    out, k = set(), 0
-    with open(path, encoding="utf-8", errors="replace") as f:
-        for line in f:
-            fields = line.split()
-            if not fields:
-                continue
-            k += 1
-            can_id = fields[2].split("#", 1)[0] if len(fields) > 2 else ""
-            hex_id = len(can_id) == 8 and all(c in string.hexdigits for c in can_id)
-            if hex_id and int(can_id, 16) & CAN_ERR_FLAG:
-                out.add(k)
-    return out
-
-
-def _check_frame(path: Path, k: int, m: Any, previous: _Stamped | None) -> None:
-    """Refuse a data frame the robot's network cannot have carried, or one out of time order."""
-    if not math.isfinite(m.timestamp) or abs(m.timestamp) > MAX_TIMESTAMP_S:
-        raise ReplayError(f"{path}: frame {k}: timestamp {m.timestamp!r} s (a log's timestamps are finite "
-                          f"seconds, at most {MAX_TIMESTAMP_S:g} in magnitude)")
-    if previous is not None and m.timestamp < previous.timestamp - 1e-9:
-        raise ReplayError(f"{path}: frame {k} (t = {m.timestamp:.6f} s) comes before frame {previous.line} "
-                          f"(t = {previous.timestamp:.6f} s): a log is replayed in time order; sort it by timestamp")
-    if m.is_extended_id or m.arbitration_id > 0x7FF:
-        raise ReplayError(f"{path}: frame {k}: extended identifier 0x{m.arbitration_id:X} "
-                          f"(the robot's network uses 11-bit identifiers)")
-    if m.is_fd or len(m.data) > 8:
-        raise ReplayError(f"{path}: frame {k}: a CAN FD frame or {len(m.data)} data bytes "
-                          "(the robot's network is classical CAN: at most 8 data bytes)")
-
-
-def _read_stamped(path: str | Path, db: Any) -> _Log:
-    """The data frames of a log with their timestamps as recorded, each checked against the
-    DBC, in time order (error and remote frames are skipped and counted)."""
-    path = Path(path)
-    suffix = path.suffix.lower()
-    if suffix not in LOG_FORMATS:
-        formats = ", ".join(f"{ext} ({what})" for ext, (what, _r) in LOG_FORMATS.items())
-        raise ReplayError(f"{path}: unsupported log file extension {path.suffix or '(none)'!r} (the extension "
-                          f"says the format); supported: {formats}")
-    if not path.is_file():
-        raise ReplayError(f"{path}: no such log file")
-    what, reader_class = LOG_FORMATS[suffix]
-    out: list[_Stamped] = []
-    skipped = {"error": 0, "remote": 0}
-    try:
-        error_frames = _candump_error_frames(path) if suffix == ".log" else set()
-        reader = reader_class(str(path))
-        try:
-            for k, m in enumerate(reader, 1):
-                if m.is_error_frame or k in error_frames:
-                    skipped["error"] += 1
-                    continue
-                if m.is_remote_frame:
-                    skipped["remote"] += 1
-                    continue
-                _check_frame(path, k, m, out[-1] if out else None)
-                ch = can.util.channel2int(m.channel) if m.channel is not None else 0
-                data = bytes(m.data)
-                _check_decodes(db, path, k, m.timestamp, m.arbitration_id, data)
-                out.append(_Stamped(float(m.timestamp), ch or 0, m.arbitration_id, data, k))
-        finally:
-            reader.stop()
-    except ReplayError:
-        raise
-    except Exception as exc:  # a reader's own parse error: say which file
-        raise ReplayError(f"{path}: not a readable {suffix} ({what}) CAN log "
-                          f"({type(exc).__name__}: {exc})") from None
-    if not out:
-        raise ReplayError(f"{path}: no CAN data frames in it (is it a {what} log?)")
-    return _Log(out, skipped)
-
-
 def time_origin(frames: Sequence[Any], wires: Sequence[Any] | None = None,
                 offset_s: float | None = None) -> TimeOrigin:
     """Where simulation time 0 lies in a log whose frames carry python-can timestamps
@@ -257,7 +139,7 @@ def time_origin(frames: Sequence[Any], wires: Sequence[Any] | None = None,
     return TimeOrigin(0.0, "simulation time", "timestamps as recorded")
 
 
-def _place(frames: Sequence[_Stamped], origin: TimeOrigin, wires: Sequence[Any] | None) -> list[LogFrame]:
+def _place(frames: Sequence[Stamped], origin: TimeOrigin, wires: Sequence[Any] | None) -> list[LogFrame]:
     """The frames in simulation time (ns)."""
     if origin.rule == "first frame":
         # relative to the first frame: the difference of two large wall-clock floats keeps
@@ -279,20 +161,8 @@ def read_log(path: str | Path, offset_s: float | None = None, db: Any = None,
     missing, unsupported or unreadable file and on a frame the DBC cannot decode (an
     identifier it does not know, or a payload that does not decode)."""
     db = db if db is not None else dbc.load_database()
-    stamped = _read_stamped(path, db)
+    stamped = read_frames(path, db)
     return _place(stamped, time_origin(stamped, wires, offset_s), wires)
-
-
-def _check_decodes(db: Any, path: Path, k: int, ts: float, fid: int, data: bytes) -> None:
-    where = f"{path}: frame {k} (t = {ts:.6f} s, 0x{fid:03X}#{data.hex().upper()})"
-    try:
-        msg = db.get_message_by_frame_id(fid)
-    except KeyError:
-        raise ReplayError(f"{where}: identifier not in the DBC ({dbc.DBC_PATH.name})") from None
-    try:
-        msg.decode(data, decode_choices=False)
-    except Exception as exc:
-        raise ReplayError(f"{where}: the DBC cannot decode it as {msg.name} ({exc})") from None
 
 
 class ReplayHost(HostNode):
@@ -442,16 +312,16 @@ class ReplayPlan:
     skipped: dict[str, int] = dataclasses.field(default_factory=dict)   # error and remote frames of the log
 
 
-def read_stamped(log: str | Path, offset_s: float | None = None) -> list[_Stamped]:
+def read_stamped(log: str | Path, offset_s: float | None = None) -> list[Stamped]:
     """The log's frames as recorded, refused with a ReplayError before anything slower
     is built (a bad --offset too)."""
-    stamped = _read_stamped(log, dbc.load_database())
+    stamped = read_frames(log, dbc.load_database())
     if offset_s is not None:
         time_origin(stamped, None, offset_s)
     return stamped
 
 
-def plan(log: str | Path, stamped: Sequence[_Stamped], net: CanNetwork, scenario: str, step_ns: int,
+def plan(log: str | Path, stamped: Sequence[Stamped], net: CanNetwork, scenario: str, step_ns: int,
          scenario_stop_ns: int, duration_s: float | None = None, offset_s: float | None = None) -> ReplayPlan:
     """Check the log against the network (its buses and drives), place its frames and
     choose the host frames to replay; then put a ReplayHost of them on the network."""

@@ -145,7 +145,7 @@ def fmu_default(kind: str, name: str) -> float:
 @functools.lru_cache(maxsize=16)
 def _fmu_defaults(path: str, _mtime_ns: int, kind: str) -> dict[str, float]:
     """Every Real start value of an FMU, read once per build of the file (its mtime)."""
-    from cosim.master.fmu import load_model_description
+    from cosim.master.fmu_file import load_model_description
 
     md = load_model_description(Path(path), kind)
     return {v.name: float(v.start) for v in md.modelVariables if v.type == "Real" and v.start is not None}
@@ -215,7 +215,7 @@ def check_travel(scn: Scenario, net: Network, params: RobotParams) -> None:
 def check_actuator_parameters(scn: Scenario) -> None:
     """Every [actuators.<type>] value names a parameter of that FMU and lies within the
     min/max its modelDescription declares (from the Modelica parameter's bounds)."""
-    from cosim.master.fmu import load_model_description, out_of_range
+    from cosim.master.fmu_file import load_model_description, out_of_range
     from cosim.suggest import did_you_mean
 
     for typ, params in scn.actuators.items():

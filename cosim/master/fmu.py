@@ -10,11 +10,9 @@ fmpy.fmi1.FMICallException, as FMPy would.
 """
 from __future__ import annotations
 
-import functools
 import hashlib
 import itertools
 import os
-import re
 import shutil
 import tempfile
 import weakref
@@ -25,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from fmpy import calloc, extract, free, read_model_description
+from fmpy import calloc, extract, free
 from fmpy.fmi1 import FMICallException, printLogMessage
 from fmpy.fmi2 import (
     FMU2Slave,
@@ -39,6 +37,7 @@ from fmpy.fmi2 import (
 
 from .component import PORT_TYPES, Component, Port, check_value, name_problem
 from .errors import ComponentError, ConfigurationError, FMUTerminated, StepDiscarded, did_you_mean
+from .fmu_file import load_model_description, out_of_range, platform_name, unit_of
 from .simtime import ns_to_s
 
 _P_DOUBLE = POINTER(c_double)
@@ -77,14 +76,6 @@ def _claim_logger(callbacks: fmi2CallbackFunctions | None = None) -> None:
     addLoggerProxy(byref(callbacks))
 
 
-def _unit(v) -> str:
-    if v.unit:
-        return v.unit
-    if v.declaredType is not None and getattr(v.declaredType, "unit", None):
-        return v.declaredType.unit
-    return ""
-
-
 def _start(v) -> float:
     if v.start is None:
         return 0.0
@@ -103,87 +94,11 @@ def _port(v, start: float) -> Port:
     if v.type == "Enumeration" and v.declaredType is not None:
         declared = v.declaredType.name or ""
         items = tuple(int(it.value) for it in v.declaredType.items)
-    return Port(v.name, _unit(v), start, v.description or "", v.type, declared, items)
+    return Port(v.name, unit_of(v), start, v.description or "", v.type, declared, items)
 
 
 # fmi2StatusKind values (fmi2FunctionTypes.h)
 _LAST_SUCCESSFUL_TIME, _TERMINATED = 2, 3
-
-
-def _platform() -> str:
-    from fmpy import platform
-    return platform
-
-
-@functools.lru_cache(maxsize=64)
-def _read_model_description(path: str, _mtime_ns: int, _size: int):
-    """FMPy's reading of a modelDescription, once per file as it stands (a run parses
-    each of its FMUs once, not once per instance); treat it as read-only."""
-    return read_model_description(path)
-
-
-def load_model_description(path: Path, who: str = "FMU"):
-    """The modelDescription of an FMI 2.0 Co-Simulation FMU with a binary for this
-    platform; anything else is a ConfigurationError that says what the file is."""
-    import zipfile
-
-    where = f"{who}: {path}"
-    if not path.is_file():
-        raise ConfigurationError(f"{where} does not exist")
-    try:
-        with zipfile.ZipFile(path) as z:
-            names = z.namelist()
-            head = z.read("modelDescription.xml")[:400] if "modelDescription.xml" in names else None
-    except (zipfile.BadZipFile, OSError) as exc:
-        raise ConfigurationError(f"{where} is not an FMU: not a readable zip archive ({exc}; an empty or cut-off "
-                                 "file?)") from None
-    if head is None:
-        raise ConfigurationError(f"{where} is not an FMU: it has no modelDescription.xml")
-    outside = next((n for n in names if n.startswith(("/", "\\")) or ".." in re.split(r"[/\\]", n)), None)
-    if outside is not None:
-        raise ConfigurationError(f"{where} is not a valid FMU: its entry {outside!r} points outside the FMU "
-                                 "(refused before anything is extracted)")
-    version = re.search(rb'fmiVersion\s*=\s*"([^"]*)"', head)
-    if version and not version.group(1).startswith(b"2."):
-        raise ConfigurationError(f"{where} is an FMI {version.group(1).decode()} FMU; this master runs "
-                                 "FMI 2.0 Co-Simulation FMUs")
-    try:
-        st = path.stat()
-        md = _read_model_description(str(path), st.st_mtime_ns, st.st_size)
-    except Exception as exc:  # lxml's XMLSyntaxError, FMPy's schema validation
-        raise ConfigurationError(f"{where}: its modelDescription.xml is not valid: {str(exc).strip()}") from None
-    if md.coSimulation is None:
-        raise ConfigurationError(f"{where} has no CoSimulation element (a Model Exchange-only FMU); this master "
-                                 "runs FMI 2.0 Co-Simulation FMUs")
-    ext = {"linux64": ".so", "win64": ".dll", "darwin64": ".dylib"}.get(_platform(), ".so")
-    binary = f"binaries/{_platform()}/{md.coSimulation.modelIdentifier}{ext}"
-    if binary not in names:
-        have = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
-        raise ConfigurationError(f"{where} has no binary for this platform ({binary}); it has "
-                                 + (f"binaries for {', '.join(have)}" if have else "no binaries"))
-    return md
-
-
-def parameter_range(v) -> tuple[float, float]:
-    """(min, max) of a model variable from its modelDescription, -/+inf where not given."""
-    lo = float(v.min) if getattr(v, "min", None) is not None else -np.inf
-    hi = float(v.max) if getattr(v, "max", None) is not None else np.inf
-    return lo, hi
-
-
-def range_text(lo: float, hi: float, unit: str = "") -> str:
-    """'(0, inf) N.m' for min = 1e-60 (the Modelica way of writing > 0), else '[lo, hi]'."""
-    left = "(0" if 0.0 < lo <= 1e-30 else ("(-inf" if np.isneginf(lo) else f"[{lo:g}")
-    right = "inf)" if np.isposinf(hi) else f"{hi:g}]"
-    return f"{left}, {right}" + (f" {unit}" if unit and unit != "1" else "")
-
-
-def out_of_range(v, value: float) -> str | None:
-    """Why a Real value is outside the variable's min/max, or None if it is inside."""
-    lo, hi = parameter_range(v)
-    if lo <= value <= hi:
-        return None
-    return f"{value:g} is outside the allowed range {range_text(lo, hi, _unit(v))} (the FMU's modelDescription min/max)"
 
 
 def _sha256(path: Path) -> str:
@@ -279,7 +194,7 @@ class FMUComponent(Component):
             os.chdir(cwd)        # FMPy changes into the binary's directory and, on this error, stays there
             raise ConfigurationError(f"component '{name}': {self.fmu_path}: its binary does not load on this "
                                      f"machine ({' '.join(str(e).split())[-300:]}): rebuild the FMU for "
-                                     f"{_platform()}") from None
+                                     f"{platform_name()}") from None
         try:
             self.slave.instantiate(callbacks=self._callbacks, loggingOn=debug_logging)
         except Exception as e:

@@ -22,7 +22,7 @@ from typing import Any
 from cosim.master import FMUComponent, Master
 from cosim.master.component import name_problem
 from cosim.master.errors import ConfigurationError
-from cosim.master.fmu import load_model_description
+from cosim.master.fmu_file import load_model_description, unit_of
 from cosim.master.simtime import seconds_to_ns
 from fmus import units as U
 
@@ -119,7 +119,7 @@ def _check_unit(path: Path, where: str, given: str | None, md: Any, name: str) -
     variable = next((v for v in md.modelVariables if v.name == name), None)
     if variable is None or not given:
         return
-    declared = getattr(variable, "unit", None) or (variable.declaredType.unit if variable.declaredType else None) or ""
+    declared = unit_of(variable)
     if not _same_unit(given, declared):
         raise SspError(f"{path}: {where}: unit {given!r}, but the FMU's '{name}' is in {declared or 'no unit'!r} "
                        "(this importer converts no units: give the FMU's unit)")

@@ -223,7 +223,7 @@ _KINDS = {"number": "float", "whole": "int", "flag": "bool", "text": "str", "cho
 @functools.cache
 def actuator_parameters(typ: str) -> tuple[dict[str, str], dict[str, str]]:
     """(settable Real parameters, calculated parameters) of an actuator FMU: name -> description."""
-    from cosim.master.fmu import load_model_description
+    from cosim.master.fmu_file import load_model_description
 
     fmu = Path(S.__file__).resolve().parents[1] / "fmus" / "build" / f"{typ}.fmu"
     if not fmu.exists():

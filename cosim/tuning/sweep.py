@@ -85,7 +85,7 @@ def models_fingerprint() -> str:
     co-simulation's own code (cosim and can_bus: the assembly, the design and its
     defaults, the checks), so that a resumed sweep reruns the points a change may move."""
     from cosim.assembly import FMU_DIR
-    from cosim.master.fmu import load_model_description
+    from cosim.master.fmu_file import load_model_description
     from cosim.robot.compiled import source_hash
 
     guids = {}
