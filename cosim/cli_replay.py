@@ -44,11 +44,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def main(ns: argparse.Namespace) -> int:
     from can_bus.replay import ReplayError, format_report
 
-    from .command import check_output_dir
     from .replay import replay
+    from .run_dir import check_run_output
 
     if ns.out is not None:
-        check_output_dir(ns.out)   # an unwritable --out is refused before the run (exit 2)
+        check_run_output(ns.out)   # an unwritable or foreign --out is refused before the run (exit 2)
     try:
         result = replay(ns.log, ns.scenario, out_dir=ns.out, tolerance=ns.tolerance,
                         duration_s=ns.duration, offset_s=ns.offset)

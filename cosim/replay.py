@@ -7,6 +7,7 @@ placed in time and compared).
 """
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,6 +24,7 @@ from cosim.assembly import build
 from cosim.master import Master
 from cosim.master.results import write_json
 from cosim.run import CSV_EVERY
+from cosim.run_dir import run_dir
 from cosim.scenario import Scenario, ScenarioError, load
 
 
@@ -69,20 +71,20 @@ def replay(log: str | Path, scenario: Scenario | str | Path, *, out_dir: str | P
     assert net is not None   # CAN is enabled above
     p = can_replay.plan(log, stamped, net, scn.name, scn.step_ns, int(round(scn.duration_s * 1e9)),
                         duration_s, offset_s)
-    out = Path(out_dir) if out_dir is not None else None
     gauss_seidel = scn.scenario.order == "gauss-seidel"
-    try:
-        master = Master(asm.components, asm.connections, step_ns=scn.step_ns, order=scn.scenario.order,
-                        fixed_inputs=asm.fixed_inputs, host=asm.host,
-                        gauss_seidel_order=asm.order if gauss_seidel else None)
-        with master:
-            res = master.run(p.stop_ns, out_dir=out, csv_every=CSV_EVERY, tqdm=False,
-                             config={"scenario": scn.tables(), "replay_of": str(log)})
-    except ConfigError as exc:
-        raise ReplayError(f"scenario {scn.name}: {exc}") from None
-    report = can_replay.report(p, net, scn.name, tolerance)
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        write_json(out / "replay.json", report)
-        net.write_log(out / "can.log")
+    # a run's directory: never one of others' files, one writer at a time
+    with run_dir(Path(out_dir)) if out_dir is not None else contextlib.nullcontext() as out:
+        try:
+            master = Master(asm.components, asm.connections, step_ns=scn.step_ns, order=scn.scenario.order,
+                            fixed_inputs=asm.fixed_inputs, host=asm.host,
+                            gauss_seidel_order=asm.order if gauss_seidel else None)
+            with master:
+                res = master.run(p.stop_ns, out_dir=out, csv_every=CSV_EVERY, tqdm=False,
+                                 config={"scenario": scn.tables(), "replay_of": str(log)})
+        except ConfigError as exc:
+            raise ReplayError(f"scenario {scn.name}: {exc}") from None
+        report = can_replay.report(p, net, scn.name, tolerance)
+        if out is not None:
+            write_json(out / "replay.json", report)
+            net.write_log(out / "can.log")
     return ReplayResult(report, res.data, net, p.recorded)

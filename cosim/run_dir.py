@@ -22,7 +22,7 @@ from cosim.command import OutputError, check_output_dir
 PLOT_FILES = ("robot_in_pipe.png", "robot_snapshots.png", "position_speed.png", "contact_forces.png",
               "actuators.png")
 RUN_FILES = ("results.h5", "results.csv", "results.npz", "config.json", "versions.json", "status.json",
-             "summary.json", "report.html", "can.log", "can.asc", "can.blf", *PLOT_FILES)
+             "summary.json", "report.html", "can.log", "can.asc", "can.blf", "replay.json", *PLOT_FILES)
 LOCK_NAME = ".cosim-run.lock"
 STATUSES = ("running", "completed", "terminated", "failed", "invalid", "interrupted", "disk_full")
 
@@ -36,8 +36,17 @@ def is_run_dir(out: Path) -> bool:
     return isinstance(status, dict) and status.get("status") in STATUSES
 
 
+# What a run writes before its status.json (the lock, the CAN logs it streams): all a
+# directory of a run cut off that early can hold.
+BEFORE_STATUS = (LOCK_NAME, "can.log", "can.asc", "can.blf")
+
+
 def _ours(name: str) -> bool:
-    return name in RUN_FILES or name == LOCK_NAME or (name.startswith(".") and name.endswith(".part"))
+    return name in RUN_FILES or name == LOCK_NAME or _partial(name)
+
+
+def _partial(name: str) -> bool:
+    return name.startswith(".") and name.endswith(".part")
 
 
 def check_run_dir(out: Path) -> None:
@@ -45,11 +54,21 @@ def check_run_dir(out: Path) -> None:
     that are not an earlier run's."""
     if not out.is_dir() or is_run_dir(out):       # an earlier run's: only its files go
         return
-    foreign = sorted(p.name for p in out.iterdir() if not _ours(p.name))
-    if foreign:                                   # (a run cut off before its status.json has only ours)
+    # a directory without a run's status.json is ours only if it holds what a run writes
+    # before it (a config.json alone may be anybody's)
+    foreign = sorted(p.name for p in out.iterdir() if p.name not in BEFORE_STATUS and not _partial(p.name))
+    if foreign:
         shown = ", ".join(foreign[:5]) + (f" and {len(foreign) - 5} more" if len(foreign) > 5 else "")
         raise OutputError(f"output directory {out} holds files that are not a run's ({shown}): a run writes only into "
                           "a new or empty directory or an earlier run's; choose another --out")
+
+
+def check_run_output(out: Path | str, option: str = "--out") -> Path:
+    """An --out a run may write, checked before the work (OutputError): writable, and
+    new, empty or an earlier run's; run_dir then holds it for the run."""
+    out = check_output_dir(out, option)
+    check_run_dir(out)
+    return out
 
 
 @contextlib.contextmanager

@@ -12,7 +12,7 @@ import pytest
 from master_helpers import vertical
 
 from cosim.command import OutputError
-from cosim.run_dir import LOCK_NAME, PLOT_FILES, RUN_FILES, check_run_dir, run_dir
+from cosim.run_dir import LOCK_NAME, PLOT_FILES, check_run_dir, run_dir
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -60,14 +60,37 @@ def test_a_second_writer_is_refused_while_the_first_holds_the_directory(tmp_path
 
 
 def test_a_run_cut_off_before_its_status_is_still_ours(tmp_path):
+    """A run writes its lock and starts its CAN log before status.json, and everything
+    else after it: a directory of those is ours, a lone config.json anybody's."""
     out = tmp_path / "cut"
     out.mkdir()
+    (out / LOCK_NAME).write_text("")
+    (out / "can.log").write_text("")
+    check_run_dir(out)
     (out / "config.json").write_text("{}")
-    check_run_dir(out)                                                 # only a run's file names: allowed
-    (out / "thesis.tex").write_text("")
-    with pytest.raises(OutputError, match="thesis.tex"):
+    with pytest.raises(OutputError, match=r"\(config.json\)"):
         check_run_dir(out)
-    assert "status.json" in RUN_FILES
+    (out / "status.json").write_text('{"status": "running"}')
+    check_run_dir(out)                                                 # an earlier run's: allowed
+
+
+@pytest.mark.parametrize("command", [
+    ["replay", str(ROOT / "can_bus" / "examples" / "horizontal_0p5s.log"), "--scenario", "horizontal", "--out"],
+    ["ssp", "import", "{ssp}", "--stop", "0.01", "--out"],
+])
+def test_replay_and_ssp_import_refuse_a_users_directory(tmp_path, command):
+    user = tmp_path / "mine"
+    user.mkdir()
+    (user / "config.json").write_text('{"my": "settings"}')
+    ssp = tmp_path / "x.ssp"
+    if "{ssp}" in command:
+        from cosim.scenario import load
+        from cosim.ssp.export import export_ssp
+        export_ssp(load("vertical_acrylic"), ssp)
+    proc = cosim(*[str(ssp) if a == "{ssp}" else a for a in command], str(user))
+    assert proc.returncode == 2 and "holds files that are not a run's (config.json)" in proc.stderr, proc.stderr
+    assert sorted(p.name for p in user.iterdir()) == ["config.json"]
+    assert (user / "config.json").read_text() == '{"my": "settings"}'
 
 
 def test_two_scenarios_of_one_name_are_refused_before_either_runs(tmp_path):

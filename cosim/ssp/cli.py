@@ -12,7 +12,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from cosim.command import check_output_dir, check_output_file
+from cosim.command import check_output_file
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -56,10 +56,11 @@ def export_main(ns: argparse.Namespace) -> int:
 def import_main(ns: argparse.Namespace) -> int:
     from cosim.master import CosimError
     from cosim.master.simtime import seconds_to_ns
+    from cosim.run_dir import check_run_output, run_dir
 
     from .importer import SspError, load_ssp
 
-    out = check_output_dir(ns.out)
+    out = check_run_output(ns.out)
     for option, value in (("--stop", ns.stop), ("--step-ms", ns.step_ms)):
         if value is not None and not (math.isfinite(value) and value > 0):
             print(f"error: {option} {value:g}: must be a positive finite number", file=sys.stderr)
@@ -77,7 +78,7 @@ def import_main(ns: argparse.Namespace) -> int:
             print(f"error: {exc}", file=sys.stderr)
             return 2
         try:
-            with sim:
+            with run_dir(out), sim:
                 result = sim.run(seconds_to_ns(stop), start_time_ns=seconds_to_ns(system.start_s), out_dir=out)
         except CosimError as exc:
             print(f"error: {exc}", file=sys.stderr)
