@@ -76,9 +76,13 @@ def _time(path: Path, attribute: str, text: str | None, *, positive: bool = Fals
     return x
 
 
-def _experiment(path: Path) -> tuple[float, float | None, float | None]:
+def _ssd_root(path: Path) -> ET.Element:
+    """The SSD's XML (FMPy's reader keeps neither the connectors' units nor the OSP step)."""
     with zipfile.ZipFile(path) as z:
-        root = ET.fromstring(z.read("SystemStructure.ssd"))
+        return ET.fromstring(z.read("SystemStructure.ssd"))
+
+
+def _experiment(path: Path, root: ET.Element) -> tuple[float, float | None, float | None]:
     de = root.find("ssd:DefaultExperiment", NS)
     if de is None:
         return 0.0, None, None
@@ -92,10 +96,8 @@ def _experiment(path: Path) -> tuple[float, float | None, float | None]:
     return start, stop, step
 
 
-def _connector_units(path: Path) -> dict[tuple[str, str], str]:
+def _connector_units(root: ET.Element) -> dict[tuple[str, str], str]:
     """(component, connector) -> the unit its SSD connector declares (Real connectors that give one)."""
-    with zipfile.ZipFile(path) as z:
-        root = ET.fromstring(z.read("SystemStructure.ssd"))
     out = {}
     for comp in root.iterfind(".//ssd:Elements/ssd:Component", NS):
         for conn in comp.iterfind("ssd:Connectors/ssd:Connector", NS):
@@ -133,10 +135,12 @@ def load_ssp(path: Path | str, workdir: Path | str) -> SspSystem:
         problem = name_problem(c.name)
         if problem:
             raise SspError(f"{path}: {problem}")
+    root = _ssd_root(path)
+    start, stop, step = _experiment(path, root)   # before anything is extracted or loaded
+    units = _connector_units(root)
     workdir = Path(workdir)
     with zipfile.ZipFile(path) as z:
         z.extractall(workdir)
-    units = _connector_units(path)
     components, fixed = [], {}
     for c in system.elements:
         fmu = (workdir / c.source).resolve()
@@ -161,7 +165,6 @@ def load_ssp(path: Path | str, workdir: Path | str) -> SspSystem:
             raise SspError(f"{path}: connection {conn.startElement}.{conn.startConnector} -> {conn.endElement}."
                            f"{conn.endConnector} has a LinearTransformation, which this importer does not apply")
     conns = [f"{c.startElement}.{c.startConnector} -> {c.endElement}.{c.endConnector}" for c in system.connections]
-    start, stop, step = _experiment(path)
     return SspSystem(path, components, conns, fixed, start, stop, step)
 
 
