@@ -9,7 +9,7 @@ WORKERS  ?= $(shell nproc 2>/dev/null || echo 1)
 # where cosim, tune, elbow-map and replay write (make clean removes ./results only)
 RESULTS  ?= results
 
-.PHONY: setup lock fmus test test-fast lint cosim reproduce bench tune elbow-map replay clean
+.PHONY: setup lock fmus test test-fast lint cosim design-reports reproduce bench tune elbow-map replay clean
 
 setup: $(STAMP)
 
@@ -49,21 +49,33 @@ lint: $(STAMP)
 	$(PY) -m ruff check cosim can_bus fmus tests
 	$(PY) -m mypy
 
-# The main job: the quasi-static spring design of the paper (and with equal traction
-# sharing, which the scenarios' springs use), then every co-simulation scenario into
-# results/<scenario>/ with a summary table of the checks.
+# The quasi-static spring design of the paper (and with equal traction sharing, which the
+# scenarios' springs use) into $(RESULTS)/design/; their LPs are cached by input hash.
+DESIGN_REPORTS = mkdir -p $(RESULTS)/design && \
+	$(PY) -m cosim design vertical --pipe-diameter 0.075 --mu 0.5 --sharing optimal > $(RESULTS)/design/vertical_optimal.txt && \
+	$(PY) -m cosim design vertical --pipe-diameter 0.075 --mu 0.5 > $(RESULTS)/design/vertical_equal.txt && \
+	$(PY) -m cosim design mu-lim --pipe-diameter 0.075 --mu 0.5 > $(RESULTS)/design/mu_lim.txt && \
+	$(PY) -m cosim design bend --pipe-diameter 0.075 --inner-wall-radius 0.06 --steps 360 \
+		--plot $(RESULTS)/design/bend_stiffness.png --rc-sweep --rc-plot $(RESULTS)/design/bend_rc_sensitivity.png \
+		> $(RESULTS)/design/bend.txt
+
+design-reports: $(STAMP)
+	$(DESIGN_REPORTS)
+
+# The main job: every co-simulation scenario into $(RESULTS)/<scenario>/ with a summary
+# table of the checks (their plots drawn after it), and beside them the design reports,
+# whose summary ends the output.
 cosim: $(STAMP) fmus
 	$(PY) -m compileall -q cosim can_bus fmus
 	mkdir -p $(RESULTS)/design
-	$(PY) -m cosim design vertical --pipe-diameter 0.075 --mu 0.5 --sharing optimal > $(RESULTS)/design/vertical_optimal.txt
-	$(PY) -m cosim design vertical --pipe-diameter 0.075 --mu 0.5 > $(RESULTS)/design/vertical_equal.txt
-	$(PY) -m cosim design mu-lim --pipe-diameter 0.075 --mu 0.5 > $(RESULTS)/design/mu_lim.txt
-	$(PY) -m cosim design bend --pipe-diameter 0.075 --inner-wall-radius 0.06 --steps 360 --plot $(RESULTS)/design/bend_stiffness.png \
-		--rc-sweep --rc-plot $(RESULTS)/design/bend_rc_sensitivity.png > $(RESULTS)/design/bend.txt
-	@grep -h -E '^(Straight-pipe|objective|mu_lim \(|Circular-pipe|selected springs)' $(RESULTS)/design/vertical_optimal.txt \
-		$(RESULTS)/design/vertical_equal.txt $(RESULTS)/design/mu_lim.txt $(RESULTS)/design/bend.txt
-	@echo "(the quasi-static design's full output: $(RESULTS)/design/*.txt)"
-	$(PY) -m cosim run --all --keep-going --workers $(WORKERS) --out $(RESULTS)
+	@echo "the quasi-static design reports run beside the scenarios, into $(RESULTS)/design/"
+	@( $(DESIGN_REPORTS) ) > $(RESULTS)/design/log.txt 2>&1 & reports=$$!; \
+	$(PY) -m cosim run --all --keep-going --workers $(WORKERS) --out $(RESULTS); runs=$$?; \
+	if ! wait $$reports; then cat $(RESULTS)/design/log.txt; echo "error: the design reports failed"; exit 1; fi; \
+	echo; echo "quasi-static design:"; \
+	grep -h -E '^(Straight-pipe|objective|mu_lim \(|Circular-pipe|selected springs)' $(RESULTS)/design/vertical_optimal.txt \
+		$(RESULTS)/design/vertical_equal.txt $(RESULTS)/design/mu_lim.txt $(RESULTS)/design/bend.txt; \
+	echo "(the quasi-static design's full output: $(RESULTS)/design/*.txt)"; exit $$runs
 
 # Paper reproduction report (quasi-static design, paper Sections IV-V).
 reproduce: $(STAMP)

@@ -31,6 +31,7 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
+import math
 import os
 import platform
 import statistics
@@ -494,15 +495,17 @@ def _processes(r: dict[str, Any]) -> list[str]:
                   f"{_f(pr['with_plots_s'], ' s', '.2f')} with its five plots, {_f(pr['no_plots_s'], ' s', '.2f')} "
                   "with `--no-plots`. Its parts (medians):", "", "| part | s |", "| --- | --- |"]
         lines += [f"| {k} | {v:.2f} |" for k, v in pr["parts_s"].items()]
-        lines += ["", "Under 1.5 s the stepping alone would need about 5x real time, and the five plots "
-                      "(matplotlib's text and tick layout, most of their cost) would have to go to a process of "
-                      "their own or be drawn on request.", ""]
+        rest = pr["no_plots_s"]["median"] - pr["parts_s"]["stepping"]
+        need = 3.5 / (1.5 - rest) if rest < 1.5 else math.inf
+        lines += ["", f"Besides the stepping the process takes {rest:.2f} s; under 1.5 s its 3.5 s simulated "
+                      f"would have to step at {need:.1f}x real time. The plots are drawn after the verdict is "
+                      "printed, each figure laid out by hand and drawn once, the five of one run in worker "
+                      "processes on the machine's cores.", ""]
     mc = r.get("make_cosim")
     if mc:
-        lines += [f"`make cosim` (the design reports, then the 12 scenarios in worker processes with their "
-                  f"plots), set up: {mc['wall_s']:.1f} s, exit {mc['exit']}. The design reports run first, one "
-                  "after the other on one core (the bend sweep's LPs and plots most of it); then a scenario's "
-                  "plots cost more than its stepping, as the parts of the whole process above show."]
+        lines += [f"`make cosim` (the 12 scenarios in worker processes, the design reports beside them, then "
+                  f"every run's plots in the workers), set up (the design reports' LPs cached): "
+                  f"{mc['wall_s']:.1f} s, exit {mc['exit']}."]
     return lines
 
 

@@ -12,8 +12,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from cosim.checks import MODEL_CHECKS, NOT_APPLICABLE
+from cosim.command import OutputError
 from cosim.master import CosimError, Terminated
 from cosim.master.signals import terminate_raises
+from cosim.plot_job import PlotJob
+from cosim.run_dir import PLOT_FILES
 from cosim.scenario import ScenarioError, all_scenarios
 from cosim.workers import default_workers, execute
 
@@ -127,12 +130,12 @@ def _cause(c: dict) -> str:
     return f"{fmt(value)} {unit} against the limit {fmt(limit)} {unit} ({c.get('limit_source', '')})".replace("  ", " ")
 
 
-def _details(dirs: list[Path]) -> str:
-    """Where each run's summary.json is: one pattern when the runs share a parent."""
+def _details(dirs: list[Path], file: str = "summary.json") -> str:
+    """Where each run's file is: one pattern when the runs share a parent."""
     parents = {d.parent for d in dirs}
     if len(dirs) > 1 and len(parents) == 1:
-        return f"{parents.pop()}/<scenario>/summary.json ({', '.join(d.name for d in dirs)})"
-    return ", ".join(f"{d}/summary.json" for d in dirs)
+        return f"{parents.pop()}/<scenario>/{file} ({', '.join(d.name for d in dirs)})"
+    return ", ".join(f"{d}/{file}" for d in dirs)
 
 
 def out_dir(ns: argparse.Namespace, name: str, several: bool) -> Path:
@@ -157,20 +160,43 @@ class RunTask:
 
 
 def run_one(task: RunTask) -> dict:
-    """One scenario (in this process or a worker): its summary, or what went wrong as text
-    ('bad': the scenario is wrong, nothing ran; 'error': it failed on the way, its results
-    up to then are kept)."""
-    from cosim.run import run_scenario
+    """One scenario (in this process or a worker) up to its verdict: its summary and its
+    plots to draw, or what went wrong as text ('bad': the scenario is wrong, nothing ran;
+    'error': it failed on the way, its results up to then are kept)."""
+    from cosim.run import simulate
 
     res: dict = {"task": task}
     try:
         with terminate_raises():     # in a worker too: SIGTERM stops the run as in the parent
-            res["summary"] = run_scenario(task.name, task.out, plots=task.plots, tqdm=task.progress_bar)
+            res["summary"], job = simulate(task.name, task.out, tqdm=task.progress_bar)
+            if task.plots:
+                res["plots"] = job
     except (ScenarioError, ValueError) as exc:
         res["bad"] = str(exc)
     except CosimError as exc:
         res["error"] = str(exc)
     return res
+
+
+@dataclass(frozen=True)
+class PlotTask:
+    """Some of one run's plots (cosim.run_plots.PLOTS names), drawn after every verdict."""
+
+    job: PlotJob
+    only: tuple[str, ...]
+
+
+def plot_one(task: PlotTask) -> dict:
+    """Draw a PlotTask (in this process or a worker): {'task', and 'error' when its
+    run's directory was taken by another writer meanwhile}."""
+    from cosim.run import draw_plots
+
+    with terminate_raises():
+        try:
+            draw_plots(task.job, task.only)
+        except OutputError as exc:
+            return {"task": task, "error": str(exc)}
+    return {"task": task}
 
 
 def main(ns: argparse.Namespace) -> int:
@@ -201,7 +227,8 @@ def main(ns: argparse.Namespace) -> int:
     except (KeyboardInterrupt, Terminated):
         _print_table(results, len(tasks))       # a stopped batch still shows what completed
         raise
-    _print_table(results, len(tasks))
+    _print_table(results, len(tasks))           # the verdict, before the pictures
+    _draw_plots(results, len(tasks), ns.workers or default_workers())
     for line in failed:
         print(line)
     if any("bad" in r for r in results.values()):
@@ -209,24 +236,48 @@ def main(ns: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
-def _print_table(results: dict[int, dict], total: int) -> None:
-    """The table of the runs that have a summary, and their HTML pages: each run's
-    report.html, and the batch's index.html where its runs share a parent directory."""
+def _pages(results: dict[int, dict], total: int) -> Path | None:
+    """The HTML pages of the runs that have a summary: each run's report.html, and the
+    batch's index.html where its runs share a parent directory; returns the one to open."""
     runs = [results[k] for k in sorted(results) if "summary" in results[k]]
     if not runs:
-        return
+        return None
     summaries, dirs = [r["summary"] for r in runs], [r["task"].out for r in runs]
     from cosim.html_report import write_index, write_run_page
 
     parents = {d.parent for d in dirs}
-    report: Path | None = None
     if total > 1 and len(parents) == 1:
-        report = write_index(summaries, dirs, parents.pop())
-    else:                                       # several directories: each run's page in its own
-        pages = [write_run_page(s, d) for s, d in zip(summaries, dirs)]
-        report = pages[0] if len(pages) == 1 else None
+        return write_index(summaries, dirs, parents.pop())
+    pages = [write_run_page(s, d) for s, d in zip(summaries, dirs)]   # each run's page in its own directory
+    return pages[0] if len(pages) == 1 else None
+
+
+def _print_table(results: dict[int, dict], total: int) -> None:
+    """The table of the runs that have a summary, with their HTML pages."""
+    runs = [results[k] for k in sorted(results) if "summary" in results[k]]
+    if not runs:
+        return
+    report = _pages(results, total)
     print()
-    print(table(summaries, dirs, total, report), flush=True)
+    print(table([r["summary"] for r in runs], [r["task"].out for r in runs], total, report), flush=True)
+
+
+def _draw_plots(results: dict[int, dict], total: int, workers: int) -> None:
+    """Every run's plots, after the table: one task per plot, in worker processes when there
+    are several, then the HTML pages again, now showing them."""
+    todo = [PlotTask(r["plots"], (name,)) for k in sorted(results) if "plots" in (r := results[k])
+            for name in PLOT_FILES]
+    if not todo:
+        return
+    dirs = list(dict.fromkeys(t.job.out for t in todo))
+    print(f"drawing {len(todo)} plots of {len(dirs)} run{'s' if len(dirs) > 1 else ''}", flush=True)
+    try:
+        for res in execute(plot_one, todo, workers=min(workers, len(todo)), preload=("cosim.run", "cosim.run_plots")):
+            if "error" in res:
+                print(f"error: plots of {res['task'].job.title}: {res['error']}", file=sys.stderr)
+    finally:
+        _pages(results, total)
+    print("plots: " + _details(dirs, "*.png"), flush=True)
 
 
 def _run_tasks(tasks: list[RunTask], workers: int, keep_going: bool, results: dict[int, dict]) -> list[str]:

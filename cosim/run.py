@@ -19,10 +19,11 @@ from cosim.design.model import inclination_record
 from cosim.design.passage import free_passage, straight_crawl
 from cosim.design.vertical import friction_needed, module_forces
 from cosim.invariants import remedy
-from cosim.master import DiskFullError, InvariantViolation, Master, iter_results, read_results, results_info, write_json
+from cosim.master import DiskFullError, InvariantViolation, Master, iter_results, results_info, write_json
 from cosim.master.results import disk_full
 from cosim.master.signals import Terminated, deferred
-from cosim.run_dir import run_dir
+from cosim.plot_job import PlotJob, title_of
+from cosim.run_dir import held, run_dir
 from cosim.scenario import Scenario, load
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
@@ -32,11 +33,6 @@ SNAPSHOT_INTERVAL_S = 0.25
 CSV_EVERY = 50
 # Rows per block when the checks read a run (64 kB per column read).
 CHECK_BLOCK_ROWS = 8192
-# At most this many rows go into the plots (thinned evenly): enough for a plot, bounded
-# however long the run.
-PLOT_ROWS = 6000
-
-
 # Body poses kept for the plots: thinned to every other one when there are more.
 MAX_SNAPSHOTS = 64
 
@@ -79,19 +75,52 @@ def _close_logs(asm: Assembly, failing: bool) -> None:
 
 def run_scenario(scn: Scenario | str, out_dir: Path | None = None, *, tqdm: bool = True,
                  plots: bool = True) -> dict[str, Any]:
-    """Co-simulate a scenario into out_dir (default results/<name>) and return its summary.
+    """Co-simulate a scenario into out_dir (default results/<name>) and return its summary,
+    after drawing its plots (simulate, then draw_plots).
 
     Whatever ends the run (its end, an error, Ctrl-C, SIGTERM, a full disk), the results
     up to then, status.json and the CAN logs are in out_dir; summary.json and the plots
     follow a run that ended (completed, or invalid)."""
+    summary, job = simulate(scn, out_dir, tqdm=tqdm)
+    if plots:
+        draw_plots(job)
+    return summary
+
+
+def simulate(scn: Scenario | str, out_dir: Path | None = None, *, tqdm: bool = True
+             ) -> tuple[dict[str, Any], PlotJob]:
+    """The run up to its verdict: co-simulated, checked, summary.json written; returns
+    the summary and its plots to draw (draw_plots, here or in another process)."""
     scn = load(scn) if isinstance(scn, (str, Path)) else scn
     t_setup = time.perf_counter()
     asm = build(scn)   # bad input is refused before an earlier run's files are touched
     with run_dir(Path(out_dir) if out_dir is not None else RESULTS / scn.name) as out:
-        return _run(asm, out, t_setup, tqdm=tqdm, plots=plots)
+        return _run(asm, out, t_setup, tqdm=tqdm)
 
 
-def _run(asm: Assembly, out: Path, t_setup: float, *, tqdm: bool, plots: bool) -> dict[str, Any]:
+def draw_plots(job: PlotJob, only: tuple[str, ...] | None = None) -> list[Path]:
+    """A run's plots (cosim.run_plots.PLOTS names; default all) into its directory, held
+    against another run (not against its other plots); a stop while they are drawn marks
+    the run 'interrupted'."""
+    from cosim import run_plots
+
+    with held(job.out, shared=True):
+        try:
+            return run_plots.plot_run(job, only)
+        except (KeyboardInterrupt, Terminated):
+            _stopped_after_the_run(job.out)
+            raise
+
+
+def _plot_job(asm: Assembly, out: Path, snapshots: _Snapshots, invalid: dict | None) -> PlotJob:
+    return PlotJob(out=out, title=title_of(asm.scenario.name, invalid), net=asm.net, mirrored=asm.mirrored,
+                   drive_names=tuple(asm.drive_names), sea_names=tuple(asm.sea_names),
+                   sprocket_radius=asm.params.sprocket_radius,
+                   tau_max=asm.scenario.actuators.get("DriveMotor", {}).get("tau_max", 1.0),
+                   hinge_limit_deg=asm.scenario.checks.hinge_limit_deg, snapshots=tuple(snapshots))
+
+
+def _run(asm: Assembly, out: Path, t_setup: float, *, tqdm: bool) -> tuple[dict[str, Any], PlotJob]:
     """The run itself, into its prepared and held directory."""
     scn = asm.scenario
     snapshots = _Snapshots(asm.robot.robot)
@@ -128,15 +157,10 @@ def _run(asm: Assembly, out: Path, t_setup: float, *, tqdm: bool, plots: bool) -
         summary = summarize(asm, out, wall, invalid)  # the run itself (initialize + steps)
         summary["setup_time_s"] = setup_s  # loading the FMUs, compiling/loading the robot
         write_json(out / "summary.json", summary)
-        if plots:
-            from cosim import run_plots
-            rows = results_info(out)[0]
-            data = read_results(out, every=max(1, math.ceil(rows / PLOT_ROWS)))
-            run_plots.plot_run(asm, data, snapshots, out, summary.get("invalid"))
     except (KeyboardInterrupt, Terminated):
         _stopped_after_the_run(out)
         raise
-    return summary
+    return summary, _plot_job(asm, out, snapshots, summary.get("invalid"))
 
 
 def _stopped_after_the_run(out: Path) -> None:

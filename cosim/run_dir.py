@@ -77,16 +77,25 @@ def run_dir(out: Path) -> Iterator[Path]:
     others' files or another run is writing it, an earlier run's files removed."""
     check_output_dir(out, "output directory")
     check_run_dir(out)
+    with held(out):
+        _clear(out)
+        yield out
+
+
+@contextlib.contextmanager
+def held(out: Path, *, shared: bool = False) -> Iterator[Path]:
+    """out held by this writer (its files as they are), refused (OutputError) while
+    another one holds it. shared: one of several writers of distinct files (the plots of
+    a run, drawn after its verdict in several processes), refused only while a run holds it."""
     fd = os.open(out / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
     try:
         try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.flock(fd, (fcntl.LOCK_SH if shared else fcntl.LOCK_EX) | fcntl.LOCK_NB)
         except OSError as exc:
             if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
                 raise
             raise OutputError(f"output directory {out} is being written by another run: wait for it to end, or "
                               "choose another --out") from None
-        _clear(out)
         yield out
     finally:
         os.close(fd)                    # releases the lock

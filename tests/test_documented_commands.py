@@ -72,15 +72,18 @@ def _python_m(words: list[str]) -> tuple[str, list[str]] | None:
 
 
 def shell_commands(line: str) -> list[list[str]]:
-    """The simple commands of a shell line (split at |, &&, ;), each without its redirections."""
+    """The simple commands of a shell line (split at |, &&, ;, &, parentheses), each without its
+    redirections."""
     lex = shlex.shlex(line, posix=True, punctuation_chars=True)
     lex.whitespace_split = True
     out: list[list[str]] = [[]]
     redirect = False
     for tok in lex:
-        if tok in ("|", "||", "&&", ";", "&"):
+        if tok in ("|", "||", "&&", ";", "&", "(", ")"):
             out.append([])
-        elif tok in (">", ">>", "<", "2>"):
+        elif tok in (">", ">>", "<", ">&"):
+            if out[-1] and out[-1][-1].isdigit():     # 2>&1: the descriptor is no argument
+                out[-1].pop()
             redirect = True
         elif redirect:
             redirect = False

@@ -88,8 +88,8 @@ def test_the_key_covers_the_design_code(monkeypatch) -> None:
 
 @pytest.mark.parametrize("command", ["run", "design"])
 def test_a_command_imports_only_its_own_tools(command: str, tmp_path: Path) -> None:
-    """`cosim run`, its spring design cached, loads neither scipy nor the tuning tools
-    (python-control); `cosim design` loads scipy but not python-control."""
+    """`cosim run --no-plots`, its spring design cached, loads neither scipy nor the tuning
+    tools (python-control) nor matplotlib; `cosim design` loads scipy but not python-control."""
     env = {"COCRIP_CACHE_DIR": str(tmp_path / "cache")}
     scn = vertical(tmp_path, "short", duration=0.05)
     probe = ("import runpy, sys; sys.argv = ['cosim'] + sys.argv[1:]\n"
@@ -109,6 +109,7 @@ def test_a_command_imports_only_its_own_tools(command: str, tmp_path: Path) -> N
     mods = loaded()
     assert "control" not in mods
     assert ("scipy" in mods) is (command == "design")
+    assert "matplotlib" not in mods           # the run's plots are off, the design's not asked for
 
 
 def test_wall_rows_are_the_query_picked_per_side() -> None:
@@ -134,3 +135,22 @@ def test_wall_rows_are_the_query_picked_per_side() -> None:
             expect = [*w.point[k], *w.normal[k], *w.tangent[k],
                       wall_curvature(q.curvature[k], q.diameter[k], side[k]), w.mu[k]]
             assert rows[k].tolist() == [float(x) for x in expect]
+
+
+def test_the_bend_sweep_is_solved_once_per_input(tmp_path: Path, monkeypatch) -> None:
+    """The design reports' bend sweep comes from the cache the second time (no LP solved),
+    equal to what was solved; another mu is solved anew."""
+    import numpy as np
+
+    from cosim.design import lp, sweep
+
+    monkeypatch.setenv("COCRIP_CACHE_DIR", str(tmp_path))
+    solved = []
+    real = lp.spring_lp
+    monkeypatch.setattr(sweep, "spring_lp", lambda *a, **kw: solved.append(1) or real(*a, **kw))
+    first = sweep.bend_sweep(mu=0.7, steps=8)
+    again = sweep.bend_sweep(mu=0.7, steps=8, select_range=sweep.DEFAULT_SELECT_PHI)
+    assert len(solved) == 1
+    assert np.array_equal(again.stiffness, first.stiffness) and np.array_equal(again.holds, first.holds)
+    sweep.bend_sweep(mu=0.8, steps=8)
+    assert len(solved) == 2

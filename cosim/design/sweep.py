@@ -15,6 +15,7 @@ from typing import cast
 
 import numpy as np
 
+from .cache import disk_cached
 from .errors import InfeasibleError, ParameterError
 from .lp import fixed_spring_lp, robust_spring_lp, spring_lp
 from .model import Model, bend_gravity
@@ -182,7 +183,7 @@ def bend_sweep(params: RobotParams | None = None, mu: float = 0.7,
     """
     params = RobotParams() if params is None else params
     mu = check_mu(mu)
-    q0 = np.array(check_preload(preload))
+    q0 = check_preload(preload)
     if not (isinstance(steps, (int, np.integer)) and steps >= 2):
         raise ParameterError(f"steps must be an integer >= 2, got {steps!r}")
     lo, hi = (float(v) for v in select_range)
@@ -190,6 +191,16 @@ def bend_sweep(params: RobotParams | None = None, mu: float = 0.7,
         raise ParameterError(
             f"select range must satisfy 0 <= lo <= hi <= 360 deg, got "
             f"[{math.degrees(lo):g}, {math.degrees(hi):g}] deg")
+    return _bend_sweep(params, mu, float(inner_wall_radius), int(steps), (lo, hi), q0, bool(check), str(method))
+
+
+@disk_cached      # a few hundred LPs per sweep, the same ones on every `make cosim`
+def _bend_sweep(params: RobotParams, mu: float, inner_wall_radius: float, steps: int,
+                select_range: tuple[float, float], preload: tuple[float, ...], check: bool,
+                method: str) -> BendSweep:
+    """bend_sweep of checked arguments, each of which repr()s exactly (the cache's key)."""
+    q0 = np.array(preload)
+    lo, hi = select_range
     model = Model.bend(params, inner_wall_radius)
     eq = model.eq
     phi = 2 * math.pi * np.arange(steps) / steps

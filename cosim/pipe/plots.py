@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.collections import PolyCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
@@ -47,7 +48,8 @@ def draw_pipe(ax: Axes, network: Network, *, ds: float | None = None,
     mid = network.point(s)
     if fill_color is not None:
         ring = np.vstack([left, right[::-1]])
-        ax.fill(ring[:, 0], ring[:, 1], color=fill_color, lw=0, zorder=zorder)
+        # a collection, not ax.fill: a patch's data limits walk every Bezier segment of the ring
+        ax.add_collection(PolyCollection([ring], facecolors=fill_color, linewidths=0, zorder=zorder))
     ax.plot(left[:, 0], left[:, 1], color=wall_color, lw=1.4, zorder=zorder + 2,
             label="pipe wall")
     ax.plot(right[:, 0], right[:, 1], color=wall_color, lw=1.4, zorder=zorder + 2)
