@@ -14,8 +14,8 @@ Figures (each the median of `repeats` with its min..max):
   build       FMU build time of the Modelica package, cold and cached
   can_fuzz    100,000 random frames into the drive nodes: no exception, valid states
   sweep       tuning-sweep throughput (points per minute) with 1 and 2 workers
-  instructions  callgrind's instruction count per step of the full robot, with and
-              without CAN (repeatable, unlike seconds; needs valgrind)
+  instructions  callgrind's instruction count per step of the full robot's whole run,
+              by part, with and without CAN (repeatable, unlike seconds; needs valgrind)
   can_profile the bus's time by where it goes (cProfile shares)
   libcosim    the 15 actuator FMUs in libcosim and in our master, alternated
   process     a whole `python -m cosim run elbow45_roll_align` process, with and
@@ -44,7 +44,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from cosim import bench_process
+from cosim import bench_parts, bench_process
 from cosim.master.results import write_json
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -356,9 +356,11 @@ def _budget(r: dict[str, Any]) -> list[str]:
            f"leaves {b['budget_us']:.0f} us. From the figures of this run:", "",
            "| part | us per step |", "| --- | --- |"]
     out += [f"| {name} | {v:.0f} |" for name, v in rows]
-    out += ["", "The FMUs and the robot alone nearly fill the 20 us. The bus is still the largest part, "
-                f"{per_frame:.0f} us per frame for its {FRAMES_PER_CYCLE} frames per 10 ms cycle (15 RPDOs, 15 "
-                "TPDOs, a SYNC, heartbeats). Each frame already goes from the wire model straight to its "
+    compiled = b["fmus_us"] + b["robot_us"]
+    bus_share = "the largest part" if b["can_us"] >= max(v for _n, v in rows) else "a part"
+    out += ["", f"The FMUs and the robot alone take {compiled:.0f} us of the {b['budget_us']:.0f}. The bus is "
+                f"{bus_share}, {per_frame:.0f} us per frame for its {FRAMES_PER_CYCLE} frames per 10 ms cycle "
+                "(15 RPDOs, 15 TPDOs, a SYNC, heartbeats). Each frame already goes from the wire model straight to its "
                 "receivers (python-can's virtual bus only with `[can] transport = \"virtual\"`, which gives the "
                 "same frames) with its PDO packed by struct; what is left is Python logic per frame: the "
                 "receiving drive's CiA 402 state machine and object dictionary, the host's decoding and range "
@@ -367,17 +369,29 @@ def _budget(r: dict[str, Any]) -> list[str]:
                 "nodes kept as the reference the compiled ones are tested against), the elbow's wall queries "
                 "compiled beside the robot block, and the FMUs' own share cut by a stiff-aware integrator with "
                 "a longer substep."]
-    ins = r.get("instructions")
-    if ins:
-        out += ["", f"Instructions per 1 ms step of the same stepping, counted by callgrind over {ins['sim_s']:g} s "
-                    f"simulated (they repeat from run to run, unlike seconds): {ins['can'] / 1e3:.0f}k with the bus, "
-                    f"{ins['no_can'] / 1e3:.0f}k without, so {(ins['can'] - ins['no_can']) / 1e3:.0f}k for the bus."]
+    out += _instructions(r.get("instructions"))
     cp = r.get("can_profile")
     if cp:
         out += ["", f"The bus's time by where it goes (cProfile over {cp['sim_s']:g} s of the full robot's "
                     "stepping, the own time of the bus's functions; shares only, as the profiler slows Python "
                     "more than C):", "", "| part of the bus | share |", "| --- | --- |"]
         out += [f"| {g} | {v * 100:.0f} % |" for g, v in cp["share"].items()]
+    return out
+
+
+def _instructions(ins: dict[str, Any] | None) -> list[str]:
+    """The per-part instruction table (cosim.bench_parts), with and without CAN."""
+    if not ins:
+        return []
+    parts = [(p, what) for p, what, _t in bench_parts.PARTS] + [("bookkeeping", bench_parts.BOOKKEEPING)]
+    can, no_can = ins["can"]["per_step"], ins["no_can"]["per_step"]
+    out = ["", f"Instructions per 1 ms step of the whole run ({ins['can']['steps']} steps), counted by callgrind "
+               "(they repeat from run to run, unlike seconds), each part in its own row (cosim/bench_parts.py):",
+           "", "| part | k instr per step, CAN | no CAN |", "| --- | --- | --- |"]
+    out += [f"| {what} | {can[p] / 1e3:.0f} | {no_can[p] / 1e3:.0f} |" for p, what in parts]
+    out += [f"| the probe's own calls (calibrated in the run, taken off the parts) | {can['probe'] / 1e3:.0f} | "
+            f"{no_can['probe'] / 1e3:.0f} |",
+            f"| **total** | **{can['total'] / 1e3:.0f}** | **{no_can['total'] / 1e3:.0f}** |"]
     return out
 
 
@@ -539,7 +553,8 @@ def main(argv: list[str] | None = None) -> int:
         ("scaling", lambda: {"fmus": fmu_scaling((1, 3, 15, 60), repeats),
                              "step": step_scaling("vertical_acrylic", (0.5, 1.0, 2.0, 5.0), repeats)}),
     ]
-    steps += [("instructions", lambda: bench_process.instructions_per_step(0.2 if ns.quick else 1.0)),
+    steps += [("instructions", lambda: bench_parts.instructions_by_part(bench_process.FULL_ROBOT,
+                                                                         0.3 if ns.quick else None)),
               ("can_profile", lambda: bench_process.can_profile(0.5 if ns.quick else 1.0)),
               ("libcosim", lambda: bench_process.libcosim_side_by_side(repeats if ns.quick else max(repeats, 5))),
               ("process", lambda: bench_process.process_time(repeats))]

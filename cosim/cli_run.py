@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,7 +19,7 @@ from cosim.master.signals import terminate_raises
 from cosim.plot_job import PlotJob
 from cosim.run_dir import PLOT_FILES
 from cosim.scenario import ScenarioError, all_scenarios
-from cosim.workers import default_workers, execute
+from cosim.workers import default_workers, execute, start_server
 
 # Table columns: short name -> check name (printed as a legend under the table).
 COLUMNS = {"drive_torque_within_saturation": "torque", "no_slip": "slip", "hinge_within_limits": "hinge",
@@ -26,6 +27,10 @@ COLUMNS = {"drive_torque_within_saturation": "torque", "no_slip": "slip", "hinge
            "can_bus_within_design": "bus", "watchdog_stopped_drives": "watchdog",
            "robot_holds_on_springs": "holds", "host_saw_missing_heartbeat": "heartbeat",
            "bad_frames_rejected": "badframes"}
+
+
+# what the plots' worker processes import before they fork (the runs' workers fork from the same process)
+PLOT_PRELOAD = ("cosim.run", "cosim.run_plots")
 
 
 def register(subparsers) -> None:
@@ -221,6 +226,9 @@ def main(ns: argparse.Namespace) -> int:
                   "or run them apart with --out", file=sys.stderr)
             return 2
         seen[t.out] = t.name
+    plot_workers = min(ns.workers or default_workers(), 5 * len(tasks))
+    if plot_workers > 1 and not ns.no_plots:   # the plots' workers get matplotlib while the runs step
+        start_server(PLOT_PRELOAD)
     results: dict[int, dict] = {}
     try:
         failed = _run_tasks(tasks, workers, ns.keep_going, results)
@@ -228,7 +236,7 @@ def main(ns: argparse.Namespace) -> int:
         _print_table(results, len(tasks))       # a stopped batch still shows what completed
         raise
     _print_table(results, len(tasks))           # the verdict, before the pictures
-    _draw_plots(results, len(tasks), ns.workers or default_workers())
+    _draw_plots(results, len(tasks), plot_workers)
     for line in failed:
         print(line)
     if any("bad" in r for r in results.values()):
@@ -264,20 +272,31 @@ def _print_table(results: dict[int, dict], total: int) -> None:
 
 def _draw_plots(results: dict[int, dict], total: int, workers: int) -> None:
     """Every run's plots, after the table: one task per plot, in worker processes when there
-    are several, then the HTML pages again, now showing them."""
+    are several, then the HTML pages again, now showing them. Stopped, a run whose plots
+    are not all drawn is marked 'interrupted', as a run stopped while drawing them is."""
     todo = [PlotTask(r["plots"], (name,)) for k in sorted(results) if "plots" in (r := results[k])
             for name in PLOT_FILES]
     if not todo:
         return
-    dirs = list(dict.fromkeys(t.job.out for t in todo))
-    print(f"drawing {len(todo)} plots of {len(dirs)} run{'s' if len(dirs) > 1 else ''}", flush=True)
+    left = Counter(t.job.out for t in todo)          # plots still to draw, per run directory
+    print(f"drawing {len(todo)} plots of {len(left)} run{'s' if len(left) > 1 else ''}", flush=True)
     try:
-        for res in execute(plot_one, todo, workers=min(workers, len(todo)), preload=("cosim.run", "cosim.run_plots")):
+        for res in execute(plot_one, todo, workers=min(workers, len(todo)), preload=PLOT_PRELOAD):
+            left[res["task"].job.out] -= 1
             if "error" in res:
                 print(f"error: plots of {res['task'].job.title}: {res['error']}", file=sys.stderr)
+    except (KeyboardInterrupt, Terminated):
+        from cosim.run import stopped_after_the_run
+
+        cut = [d for d, n in left.items() if n > 0]
+        for d in cut:
+            stopped_after_the_run(d)
+        print(f"\nstopped while drawing the plots: {_details(cut, '*.png')} not all drawn (see status.json)",
+              file=sys.stderr)
+        raise
     finally:
         _pages(results, total)
-    print("plots: " + _details(dirs, "*.png"), flush=True)
+    print("plots: " + _details(list(left), "*.png"), flush=True)
 
 
 def _run_tasks(tasks: list[RunTask], workers: int, keep_going: bool, results: dict[int, dict]) -> list[str]:

@@ -108,7 +108,7 @@ def draw_plots(job: PlotJob, only: tuple[str, ...] | None = None) -> list[Path]:
         try:
             return run_plots.plot_run(job, only)
         except (KeyboardInterrupt, Terminated):
-            _stopped_after_the_run(job.out)
+            stopped_after_the_run(job.out)
             raise
 
 
@@ -158,12 +158,12 @@ def _run(asm: Assembly, out: Path, t_setup: float, *, tqdm: bool) -> tuple[dict[
         summary["setup_time_s"] = setup_s  # loading the FMUs, compiling/loading the robot
         write_json(out / "summary.json", summary)
     except (KeyboardInterrupt, Terminated):
-        _stopped_after_the_run(out)
+        stopped_after_the_run(out)
         raise
     return summary, _plot_job(asm, out, snapshots, summary.get("invalid"))
 
 
-def _stopped_after_the_run(out: Path) -> None:
+def stopped_after_the_run(out: Path) -> None:
     """status.json of a run stopped while its checks, summary or plots were made: the
     time series is whole, the run is 'interrupted' (what the command line says)."""
     with deferred(discard=True):

@@ -60,6 +60,16 @@ def _serial(fn: Callable, todo: Sequence[Any]) -> Iterator[Any]:
         yield fn(t)
 
 
+def start_server(preload: Sequence[str]) -> None:
+    """Start the process the workers fork from, with `preload` imported, now: it imports
+    beside whatever this process does until the first workers are needed. Once started
+    it keeps its modules: later preloads are not imported again."""
+    import multiprocessing.forkserver
+
+    multiprocessing.get_context("forkserver").set_forkserver_preload(list(preload))
+    multiprocessing.forkserver.ensure_running()
+
+
 def _processes(fn: Callable, todo: Sequence[Any], workers: int, preload: Sequence[str]) -> Iterator[Any]:
     # forkserver: workers fork from a clean process (not from one with threads, such as a
     # test's Dask cluster or the progress bar), with the co-simulation already imported.

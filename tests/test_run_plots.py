@@ -89,3 +89,32 @@ def test_the_verdict_is_printed_before_the_plots_are_drawn(tmp_path: Path, worke
         assert sorted(p.name for p in (out / name).glob("*.png")) == sorted(PLOT_FILES)
         page = (out / name / "report.html").read_text()
         assert all(f'src="{p}"' in page for p in PLOT_FILES)   # the pages written again, with the plots
+
+
+def test_a_stop_while_the_plots_are_drawn_marks_the_runs_whose_plots_are_not_all_drawn(simulated, tmp_path,
+                                                                                        monkeypatch):
+    import json
+    import shutil
+
+    from cosim import cli_run
+    from cosim.master import Terminated
+
+    summary, job = simulated
+    other = tmp_path / "other"
+    shutil.copytree(job.out, other)                  # a second run, its plots all drawn before the stop
+    jobs = {job.out: job, other: type(job)(**{**job.__dict__, "out": other})}
+
+    def stopped_after_other(fn, todo, **_kw):
+        for task in todo:
+            if task.job.out == other:
+                yield fn(task)
+        raise Terminated
+
+    monkeypatch.setattr(cli_run, "execute", stopped_after_other)
+    results = {k: {"task": cli_run.RunTask(k, d.name, d, True, False), "summary": summary, "plots": j}
+               for k, (d, j) in enumerate(jobs.items())}
+    with pytest.raises(Terminated):
+        cli_run._draw_plots(results, 2, 2)
+    status = {d: json.loads((d / "status.json").read_text())["status"] for d in jobs}
+    assert status == {job.out: "interrupted", other: "completed"}
+    assert sorted(p.name for p in other.glob("*.png")) == sorted(PLOT_FILES)

@@ -9,18 +9,14 @@ C compiler the master keeps the plain path.
 from __future__ import annotations
 
 import ctypes
-import hashlib
-import os
-import shutil
-import subprocess
 from ctypes import POINTER, c_double, c_int, c_longlong, c_size_t, c_uint, c_void_p
 from pathlib import Path
 
 import numpy as np
 
-HERE = Path(__file__).resolve().parent
-SOURCE = HERE / "c" / "fmu_batch.c"
-BUILD = HERE / "build"
+from .helper_so import compiled
+
+SOURCE = Path(__file__).resolve().parent / "c" / "fmu_batch.c"
 
 
 class _Member(ctypes.Structure):
@@ -37,18 +33,10 @@ def library():
     global _LIB
     if _LIB is not None:
         return _LIB or None
-    code = SOURCE.read_bytes()
-    so = BUILD / f"fmu_batch-{hashlib.sha256(code).hexdigest()[:12]}.so"
-    if not so.exists():
-        cc = os.environ.get("CC", "gcc")
-        if shutil.which(cc) is None:
-            _LIB = False
-            return None
-        BUILD.mkdir(parents=True, exist_ok=True)
-        part = so.with_name(so.name + f".{os.getpid()}.part")
-        subprocess.run([cc, "-O2", "-shared", "-fPIC", str(SOURCE), "-o", str(part)], check=True,
-                       capture_output=True)
-        os.replace(part, so)
+    so = compiled(SOURCE)
+    if so is None:
+        _LIB = False
+        return None
     lib = ctypes.CDLL(str(so))
     lib.fmu_batch_step.restype = c_int
     lib.fmu_batch_step.argtypes = [POINTER(_Member), c_int, POINTER(c_double), c_double, c_double,

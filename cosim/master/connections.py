@@ -11,6 +11,7 @@ up by name while stepping.
 """
 from __future__ import annotations
 
+import graphlib
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
@@ -247,6 +248,43 @@ class Wiring:
             problems.append(f"{what} '{name}': component '{comp}' has no input '{port}'"
                             + did_you_mean(port, [p.name for p in self.by_name[comp].inputs], "input"))
         return False
+
+    def initialization_order(self) -> list[tuple[str, int, int]]:
+        """('in', component, input index) and ('out', component, output index) in an order
+        where each connected input comes after the output that feeds it and each output
+        after the inputs it depends on at initialization; a cycle is an algebraic loop."""
+        w = self
+        graph: dict[tuple[str, int, int], list[tuple[str, int, int]]] = {}
+        problems = []
+        for i, c in enumerate(self.components):
+            deps = c.initial_dependencies()
+            if len(deps) != len(c.outputs):
+                problems.append(f"component '{c.name}': initial_dependencies gives {len(deps)} entries for "
+                                f"{len(c.outputs)} outputs")
+                continue
+            first_in, first_out = w.in_slices[i].start, w.out_slices[i].start
+            for local, d in enumerate(deps):
+                graph[("out", i, first_out + local)] = [("in", i, first_in + j) for j in d]
+        if problems:
+            raise ConfigurationError(problems)
+        owner = {k: i for i, sl in enumerate(w.out_slices) for k in range(sl.start, sl.stop)}
+        for i, sl in enumerate(w.in_slices):
+            for j in range(sl.start, sl.stop):
+                src = int(w.source_index[j])
+                if src < w.n_outputs:
+                    graph[("in", i, j)] = [("out", owner[src], src)]
+        try:
+            # only connected inputs (graph keys) and outputs with dependencies need visiting
+            return [node for node in graphlib.TopologicalSorter(graph).static_order() if graph.get(node)]
+        except graphlib.CycleError as e:
+            outs, ins = list(w.output_index), list(w.input_index)
+            names = [(outs if kind == "out" else ins)[index] for kind, _, index in e.args[1]]
+            raise ConfigurationError(
+                "algebraic loop at initialization: " + " -> ".join(names) + " (each input is fed by the output "
+                "before it, and each output depends on the input before it by the component's initial "
+                "dependencies, an FMU's ModelStructure/InitialUnknowns): no order gives every input its "
+                "source's value; break the loop with a component whose output does not depend on its input "
+                "at initialization") from None
 
     def describe(self) -> dict:
         return {"connections": [str(c) for c in self.connections],

@@ -17,10 +17,11 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from .errors import did_you_mean
+from .errors import ComponentError, ConfigurationError, did_you_mean
 
 HostFunction = Callable[[int, "SignalView"], "Mapping[str, float] | Sequence[float] | None"]
 
@@ -73,3 +74,50 @@ class HostController:
 
     def __call__(self, t_ns: int, outputs: SignalView):
         return self.function(t_ns, outputs)
+
+
+class HostInputs:
+    """Where the host's setpoints go: each host input's slot in the master's signals.
+
+    declared: the host's inputs were listed up front, so a setpoint for another input is
+    refused; otherwise an unconnected input a mapping names becomes a host input."""
+
+    def __init__(self, wiring: Any, *, declared: bool):
+        self.wiring, self.declared = wiring, declared
+        self.slots = {n: wiring.slot_index[n] for n in wiring.host_inputs}
+        self.slot_array = np.array([self.slots[n] for n in wiring.host_inputs], dtype=np.intp)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self.slots
+
+    def write(self, setpoints: Mapping[str, float] | Sequence[float], signals: np.ndarray, t: int) -> None:
+        """The setpoints of a host call at t into the signals."""
+        if isinstance(setpoints, Mapping):
+            slots = self.slots
+            for name, value in setpoints.items():
+                j = slots.get(name)
+                if j is None:
+                    j = self._resolve(name, t)
+                signals[j] = value
+            return
+        values = np.asarray(setpoints, dtype=float)
+        if values.shape != self.slot_array.shape:
+            raise ComponentError(f"the host controller returned {values.shape[0] if values.ndim else 1} values at "
+                                 f"t = {t / 1e9:.9g} s for {len(self.slot_array)} host inputs "
+                                 f"{list(self.wiring.host_inputs)}", component="host", time_s=t / 1e9)
+        signals[self.slot_array] = values
+
+    def _resolve(self, name: str, t: int) -> int:
+        w = self.wiring
+        where = f"the host controller set '{name}' at t = {t / 1e9:.9g} s"
+        if self.declared:
+            raise ConfigurationError(f"{where}, which is not in its declared inputs"
+                                     + did_you_mean(name, w.host_inputs, "host input"))
+        if name not in w.input_index:
+            raise ConfigurationError(f"{where}: no such input" + did_you_mean(name, w.input_index, "input"))
+        if name in w.driven_by:
+            raise ConfigurationError(f"{where}, but it is connected from '{w.driven_by[name]}'")
+        self.slots[name] = w.slot_index[name]
+        if name in w.unconnected:
+            w.unconnected.remove(name)
+        return self.slots[name]

@@ -27,16 +27,15 @@ and fails the run without it.
 """
 from __future__ import annotations
 
-import graphlib
 import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 
-from . import recording
+from . import diagnostics, recording, step_doubling
 from .batch import BatchMemberError
 from .component import Component
 from .connections import Wiring
@@ -46,10 +45,10 @@ from .errors import (
     CosimError,
     DiskFullError,
     FMUTerminated,
-    NonFiniteOutputError,
     did_you_mean,
 )
-from .host import HostController, HostFunction, SignalView
+from .host import HostController, HostFunction, HostInputs, SignalView
+from .plan import PlanEntry, batched
 from .progress import ProgressCallback
 from .recording import RunResult
 from .results import FLUSH_S, ResultWriter, disk_full
@@ -79,23 +78,6 @@ def _check_settings(step_ns: int, order: str, host: Any, host_period_ns: int | N
             problems.append(f"host_period_ns {host_period_ns} is not a multiple of step_ns {step_ns}")
     if problems:
         raise ConfigurationError(problems)
-
-
-def _noop(_values) -> None:
-    pass
-
-
-class PlanEntry(NamedTuple):
-    """One component's part of a step (or a batch of FMUs, under its first one's index):
-    what the stepping loop calls and the buffers it uses, unpacked as a tuple there."""
-
-    comp_index: int                 # the component's index in the master
-    set_inputs: Callable[[np.ndarray], None]
-    step: Callable[[int, int], None]
-    get_outputs: Callable[[], np.ndarray]
-    u: np.ndarray
-    y: np.ndarray
-    src: np.ndarray
 
 
 @dataclass
@@ -151,17 +133,15 @@ class Master:
             self._check_step_control(step_control)
         self._host = host
         self._host_period = host_period_ns
-        self._host_declared = host_inputs is not None
-        self._host_slots = {n: self.wiring.slot_index[n] for n in self.wiring.host_inputs}
-        self._host_slot_array = np.array([self._host_slots[n] for n in self.wiring.host_inputs], dtype=np.intp)
+        self._host_inputs = HostInputs(self.wiring, declared=host_inputs is not None)
         self._lay_out_buffers()
         # The hot loop walks these entries: bound methods and buffers, nothing looked up.
         self._plan = [PlanEntry(i, self.components[i].set_inputs, self.components[i].step,
                                 self.components[i].get_outputs, self._u_views[i], self._y_views[i], self._src[i])
                       for i in self._sequence]
         if batch_fmus:
-            self._plan = self._batched(self._plan)
-        self._init_order = self._initialization_order()
+            self._plan = batched(self._plan, self.components, self._signals, gauss_seidel=not self._jacobi)
+        self._init_order = self.wiring.initialization_order()
         self._ended: FMUTerminated | None = None
         self._t0 = 0
         self._t = 0
@@ -302,43 +282,6 @@ class Master:
         except Exception as e:
             raise self._component_error(i, t, 0, e, "initialization") from e
 
-    def _initialization_order(self) -> list[tuple[str, int, int]]:
-        """('in', component, input index) and ('out', component, output index) in an order
-        where each connected input comes after the output that feeds it and each output
-        after the inputs it depends on at initialization; a cycle is an algebraic loop."""
-        w = self.wiring
-        graph: dict[tuple[str, int, int], list[tuple[str, int, int]]] = {}
-        problems = []
-        for i, c in enumerate(self.components):
-            deps = c.initial_dependencies()
-            if len(deps) != len(c.outputs):
-                problems.append(f"component '{c.name}': initial_dependencies gives {len(deps)} entries for "
-                                f"{len(c.outputs)} outputs")
-                continue
-            first_in, first_out = w.in_slices[i].start, w.out_slices[i].start
-            for local, d in enumerate(deps):
-                graph[("out", i, first_out + local)] = [("in", i, first_in + j) for j in d]
-        if problems:
-            raise ConfigurationError(problems)
-        owner = {k: i for i, sl in enumerate(w.out_slices) for k in range(sl.start, sl.stop)}
-        for i, sl in enumerate(w.in_slices):
-            for j in range(sl.start, sl.stop):
-                src = int(w.source_index[j])
-                if src < w.n_outputs:
-                    graph[("in", i, j)] = [("out", owner[src], src)]
-        try:
-            # only connected inputs (graph keys) and outputs with dependencies need visiting
-            return [node for node in graphlib.TopologicalSorter(graph).static_order() if graph.get(node)]
-        except graphlib.CycleError as e:
-            outs, ins = list(w.output_index), list(w.input_index)
-            names = [(outs if kind == "out" else ins)[index] for kind, _, index in e.args[1]]
-            raise ConfigurationError(
-                "algebraic loop at initialization: " + " -> ".join(names) + " (each input is fed by the output "
-                "before it, and each output depends on the input before it by the component's initial "
-                "dependencies, an FMU's ModelStructure/InitialUnknowns): no order gives every input its "
-                "source's value; break the loop with a component whose output does not depend on its input "
-                "at initialization") from None
-
     def terminate(self) -> None:
         """Terminate every component (all of them, even if one fails) and free saved states."""
         self._free_saved()
@@ -457,42 +400,6 @@ class Master:
             if not -math.inf < s < math.inf:
                 self._check_outputs(t, h)
 
-    def _batched(self, plan: list[PlanEntry]) -> list[PlanEntry]:
-        """Consecutive FMU components of the plan stepped by one C call (batch.py).
-
-        The batch entry gathers, sets, steps and gets inside C, so its own set/get slots
-        are no-ops on empty buffers."""
-        from .batch import FMUBatch, library
-        from .fmu import FMUComponent
-
-        lib = library()
-        if lib is None:
-            return plan
-        out: list[PlanEntry] = []
-        run: list[PlanEntry] = []
-        empty = np.empty(0)
-        empty_src = np.empty(0, dtype=np.intp)
-
-        def flush() -> None:
-            if len(run) < 2:
-                out.extend(run)
-            else:
-                members = [(e.comp_index, self.components[e.comp_index], e.u, e.y, None if self._jacobi else e.src)
-                           for e in run]
-                batch = FMUBatch(lib, members, self._signals)
-                out.append(PlanEntry(run[0].comp_index, _noop, batch.step, lambda: empty, empty, empty, empty_src))
-            run.clear()
-
-        for entry in plan:
-            comp = self.components[entry.comp_index]
-            if type(comp) is FMUComponent and comp.batchable:
-                run.append(entry)
-            else:
-                flush()
-                out.append(entry)
-        flush()
-        return out
-
     def _fill_row(self, row: np.ndarray, outputs: bool, failed_at: int | None = None) -> None:
         ny = len(self._rec_y)
         if outputs:
@@ -513,7 +420,7 @@ class Master:
             raise ConfigurationError(f"stop time {stop_ns} ns is before the current time {self._t} ns")
         self._check_on_grid(stop_ns)
         if self.step_control is not None:
-            self._loop_controlled(self.step_control, stop_ns, writer, record_every, progress)
+            step_doubling.run(self, self.step_control, stop_ns, writer, record_every, progress)
             return
         h, t0 = self.step_ns, self._t0
         host = self._host
@@ -548,97 +455,6 @@ class Master:
                 f"(canHandleVariableCommunicationStepSize=\"false\"): stop at {below / 1e9:.9g} s or "
                 f"{(below + h) / 1e9:.9g} s")
 
-    def _loop_controlled(self, sc: StepControl, stop_ns: int, writer: ResultWriter | None, record_every: int,
-                         progress: Callable[[int], None] | None) -> None:
-        ncol = 0 if writer is None else len(writer.columns)
-        rows = [np.empty(ncol), np.empty(ncol)]
-        if self._saved is None:
-            self._saved = [None] * len(self.components)
-        while self._t < stop_ns:
-            t = self._t
-            if self._host is not None and t >= self._host_next and t != self._host_last:
-                self._call_host(t)
-            end = stop_ns if self._host_period is None else min(stop_ns, self._host_next)
-            planned = self._h_ctrl
-            h = sc.fit(planned, end - t)
-            if h < 2:  # too short to halve: take it as it is
-                self._record_step(t, h, writer, rows[0])
-                self._t = t + h
-                self.steps += 1
-                continue
-            err = self._step_doubled(sc, t, h, writer, rows)
-            accepted = err <= 1.0 or h <= sc.h_min_ns
-            if accepted:
-                self._accept_halves(t, h, writer, rows, record_every)
-                if progress is not None:
-                    progress(self._t)
-            else:
-                self.rejected_steps += 1
-                self._restore_saved()
-            self._h_ctrl = sc.next_step(h, planned, err, accepted)
-
-    def _step_doubled(self, sc: StepControl, t: int, h: int, writer: ResultWriter | None,
-                      rows: list[np.ndarray]) -> float:
-        """One step of h, then (from the saved states) two of h/2; the error estimate of
-        the controlled outputs, infinite when the coarse or a half step failed. A failure
-        of the halves at h_min fails the run, with their rows written."""
-        assert self._saved is not None
-        for j, c in enumerate(self.components):
-            self._saved[j] = c.get_state(self._saved[j])
-        np.copyto(self._saved_signals, self._signals)
-        coarse, failure = None, None
-        try:
-            self._step(t, h, None)
-            coarse = self._signals[sc.signal_index]
-        except ComponentError as e:
-            failure = e
-        self._restore_saved()
-        h1 = h // 2
-        done = 0
-        try:
-            self._step(t, h1, rows[0] if writer is not None else None)
-            done = 1
-            self._step(t + h1, h - h1, rows[1] if writer is not None else None)
-            done = 2
-        except ComponentError as e:
-            if h <= sc.h_min_ns:
-                if writer is not None:
-                    for r, tr in zip(rows[:done + 1], (t, t + h1)):
-                        writer.append(tr, r)
-                raise
-            failure = e
-        # no failure means the coarse step gave its outputs
-        return sc.error(self._signals[sc.signal_index], coarse) if failure is None and coarse is not None \
-            else math.inf
-
-    def _accept_halves(self, t: int, h: int, writer: ResultWriter | None, rows: list[np.ndarray],
-                       record_every: int) -> None:
-        h1 = h // 2
-        if writer is not None:
-            for r, tr in ((rows[0], t), (rows[1], t + h1)):
-                if self.steps % record_every == 0:
-                    writer.append(tr, r)
-                self.steps += 1
-        else:
-            self.steps += 2
-        self._t = t + h
-
-    def _restore_saved(self) -> None:
-        assert self._saved is not None   # the controlled loop saved every state before the step
-        for c, s in zip(self.components, self._saved):
-            c.set_state(s)
-        np.copyto(self._signals, self._saved_signals)
-
-    def _record_step(self, t: int, h: int, writer: ResultWriter | None, row: np.ndarray) -> None:
-        if writer is None:
-            self._step(t, h, None)
-            return
-        try:
-            self._step(t, h, row)
-        finally:
-            writer.append(t, row)
-
-    # -- host controller ----------------------------------------------------------------
     def _call_host(self, t: int) -> None:
         self._host_last = t
         self._host_next = t + self._host_period if self._host_period is not None else t + 1
@@ -650,87 +466,28 @@ class Master:
         except Exception as e:
             raise ComponentError(f"the host controller raised {type(e).__name__} at t = {t / 1e9:.9g} s: {e}",
                                  component="host", time_s=t / 1e9) from e
-        if setpoints is None:
-            return
-        sig = self._signals
-        if isinstance(setpoints, Mapping):
-            slots = self._host_slots
-            for name, value in setpoints.items():
-                j = slots.get(name)
-                if j is None:
-                    j = self._resolve_host_input(name, t)
-                sig[j] = value
-        else:
-            values = np.asarray(setpoints, dtype=float)
-            if values.shape != self._host_slot_array.shape:
-                raise ComponentError(f"the host controller returned {values.shape[0] if values.ndim else 1} values at "
-                                     f"t = {t / 1e9:.9g} s for {len(self._host_slot_array)} host inputs "
-                                     f"{list(self.wiring.host_inputs)}", component="host", time_s=t / 1e9)
-            sig[self._host_slot_array] = values
-
-    def _resolve_host_input(self, name: str, t: int) -> int:
-        w = self.wiring
-        where = f"the host controller set '{name}' at t = {t / 1e9:.9g} s"
-        if self._host_declared:
-            raise ConfigurationError(f"{where}, which is not in its declared inputs"
-                                     + did_you_mean(name, w.host_inputs, "host input"))
-        if name not in w.input_index:
-            raise ConfigurationError(f"{where}: no such input" + did_you_mean(name, w.input_index, "input"))
-        if name in w.driven_by:
-            raise ConfigurationError(f"{where}, but it is connected from '{w.driven_by[name]}'")
-        self._host_slots[name] = w.slot_index[name]
-        if name in w.unconnected:
-            w.unconnected.remove(name)
-        return self._host_slots[name]
+        if setpoints is not None:
+            self._host_inputs.write(setpoints, self._signals, t)
 
     # -- errors -------------------------------------------------------------------------
-    def _inputs_of(self, i: int) -> dict[str, float]:
-        c = self.components[i]
-        return {p.name: float(v) for p, v in zip(c.inputs, self._u_views[i])}
-
-    def _inputs_text(self, i: int) -> str:
-        c = self.components[i]
-        w = self.wiring
-        parts, notes = [], []
-        for p, v in zip(c.inputs, self._u_views[i]):
-            parts.append(f"{p.name} = {float(v):.9g}" + (f" [{p.unit}]" if p.unit else ""))
-            if not math.isfinite(v):
-                full = f"{c.name}.{p.name}"
-                src = w.driven_by.get(full)
-                notes.append(f"input '{p.name}' is {float(v)}, " + (
-                    f"from output '{src}'" if src else
-                    "set by the host controller" if full in self._host_slots else "its fixed value"))
-        text = ", ".join(parts) if parts else "(no inputs)"
-        return text + ("; " + "; ".join(notes) if notes else "")
-
     def _component_error(self, i: int, t: int, h: int, exc: BaseException, phase: str) -> ComponentError:
         if i < 0:
-            return ComponentError(f"the master failed at t = {t / 1e9:.9g} s: {type(exc).__name__}: {exc}",
-                                  time_s=t / 1e9)
-        c = self.components[i]
-        when = (f"in the step from t = {t / 1e9:.9g} s to {(t + h) / 1e9:.9g} s" if phase == "step"
-                else f"during {phase} at t = {t / 1e9:.9g} s")
-        msg = (f"component '{c.name}' failed {when}: {type(exc).__name__}: {exc}\n"
-               f"  inputs given: {self._inputs_text(i)}")
-        diag = c.diagnostics()
-        if diag:
-            msg += "\n  " + diag.replace("\n", "\n  ")
-        return ComponentError(msg, component=c.name, time_s=t / 1e9, inputs=self._inputs_of(i))
+            return diagnostics.master_error(t, exc)
+        return diagnostics.component_error(self.components[i], self._u_views[i], self._input_source, t, h, exc,
+                                           phase)
+
+    def _input_source(self, full: str) -> str:
+        """Where an input's value comes from, in words (for an error message)."""
+        src = self.wiring.driven_by.get(full)
+        return (f"from output '{src}'" if src else
+                "set by the host controller" if full in self._host_inputs else "its fixed value")
 
     def _check_outputs(self, t: int, h: int, initial: bool = False) -> None:
         for i in self._sequence:
-            c = self.components[i]
-            y = self._y_views[i]
-            bad = np.flatnonzero(~np.isfinite(y))
-            if bad.size:
-                p = c.outputs[int(bad[0])]
-                others = f" (and {bad.size - 1} more)" if bad.size > 1 else ""
-                when = (f"at the start t = {t / 1e9:.9g} s" if initial else
-                        f"after the step from t = {t / 1e9:.9g} s to {(t + h) / 1e9:.9g} s")
-                raise NonFiniteOutputError(
-                    f"component '{c.name}' output '{p.name}' is {float(y[bad[0]])}{others} {when}\n"
-                    f"  inputs given: {self._inputs_text(i)}",
-                    component=c.name, time_s=(t + h) / 1e9, variable=p.name, inputs=self._inputs_of(i))
+            err = diagnostics.non_finite_output(self.components[i], self._y_views[i], self._u_views[i],
+                                                self._input_source, t, h, initial)
+            if err is not None:
+                raise err
 
     # -- the run ------------------------------------------------------------------------
     def record_columns(self, record: Sequence[str] | None = None) -> tuple[list[str], list[str]]:
