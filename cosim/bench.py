@@ -203,22 +203,43 @@ LARGE_MODEL_STATES = 1000
 LARGE_MODEL_TARGET = {"wall_s": 60.0, "peak_rss_mb": 2048.0}
 
 
+# Runs `python -m MODULE ARGS` and writes, as it exits, the peak resident memory (kB) of its
+# own memory since its exec (VmHWM) or of the largest child it waited for (gcc), whichever
+# is larger. Not the wait4 figure of the child: Linux carries the RSS the child had when it
+# was forked, a copy of this (large) process, into that.
+_PEAK_PROBE = """import atexit, resource, runpy, sys
+out, module = sys.argv.pop(1), sys.argv.pop(1)
+def peak():
+    own = next(int(ln.split()[1]) for ln in open("/proc/self/status") if ln.startswith("VmHWM:"))
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    open(out, "w").write(str(max(own, kids)))
+atexit.register(peak)
+sys.argv[0] = module
+runpy.run_module(module, run_name="__main__", alter_sys=True)
+"""
+
+
+def peak_rss_run(module: str, args: Sequence[str]) -> dict[str, Any]:
+    """`python -m module args` (output discarded): wall time, exit code and peak RSS (MB)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        kb = Path(tmp) / "peak_kb"
+        t = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-c", _PEAK_PROBE, str(kb), module, *args], cwd=ROOT,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        wall = time.perf_counter() - t
+        peak = int(kb.read_text()) / 1024 if kb.is_file() else math.nan
+    return {"wall_s": wall, "peak_rss_mb": peak, "exit": proc.returncode}
+
+
 def large_model_build(states: int = LARGE_MODEL_STATES) -> dict[str, Any]:
     """`python -m fmus build` of a chain of `states` states, cold: wall time and the
     peak resident memory of the largest process (Python or gcc)."""
     with tempfile.TemporaryDirectory() as tmp:
         src = Path(tmp) / f"Chain{states}.mo"
         src.write_text(CHAIN_MODEL.format(n=states))
-        cmd = [sys.executable, "-m", "fmus", "build", f"Chain{states}", "--sources", str(src),
-               "-o", str(Path(tmp) / "o")]
-        proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        t = time.perf_counter()
-        _pid, status, usage = os.wait4(proc.pid, 0)
-        wall = time.perf_counter() - t
-        proc.returncode = os.waitstatus_to_exitcode(status)
-    out = {"states": states, "wall_s": wall, "peak_rss_mb": usage.ru_maxrss / 1024, "exit": proc.returncode,
-           "target": LARGE_MODEL_TARGET}
-    _progress(f"  {states} states: {wall:.1f} s, peak RSS {out['peak_rss_mb']:.0f} MB")
+        run = peak_rss_run("fmus", ["build", f"Chain{states}", "--sources", str(src), "-o", str(Path(tmp) / "o")])
+    out = {"states": states, **run, "target": LARGE_MODEL_TARGET}
+    _progress(f"  {states} states: {out['wall_s']:.1f} s, peak RSS {out['peak_rss_mb']:.0f} MB")
     return out
 
 
@@ -245,21 +266,15 @@ MEMORY_TARGET = 1.25   # peak RSS of the 240 s run over that of the 30 s run
 
 
 def memory(durations: Sequence[float] = (30.0, 240.0)) -> dict[str, Any]:
-    """Peak resident memory of a whole `cosim run` process (CAN, checks and plots
-    included) for a short and a long simulated climb; their ratio says whether memory
-    grows with the simulated time."""
+    """Peak resident memory of a whole `cosim run` process (CAN, checks; its plots drawn
+    in worker processes of their own) for a short and a long simulated climb; their ratio
+    says whether memory grows with the simulated time."""
     out: dict[str, Any] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for d in durations:
             scn = Path(tmp) / f"climb_{d:g}s.toml"
             scn.write_text(MEMORY_SCENARIO.format(duration=d, length=0.5 * d + 5.0))
-            cmd = [sys.executable, "-m", "cosim", "run", str(scn), "--out", str(Path(tmp) / scn.stem)]
-            proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-            t = time.perf_counter()
-            _pid, status, usage = os.wait4(proc.pid, 0)
-            out[f"{d:g}"] = {"peak_rss_mb": usage.ru_maxrss / 1024, "wall_s": time.perf_counter() - t,
-                             "exit": os.waitstatus_to_exitcode(status)}
-            proc.returncode = out[f"{d:g}"]["exit"]   # reaped by wait4: Popen must not wait again
+            out[f"{d:g}"] = peak_rss_run("cosim", ["run", str(scn), "--out", str(Path(tmp) / scn.stem)])
             _progress(f"  {d:g} s simulated: peak RSS {out[f'{d:g}']['peak_rss_mb']:.0f} MB")
     lo, hi = (out[f"{d:g}"]["peak_rss_mb"] for d in (durations[0], durations[-1]))
     return {"runs": out, "ratio": hi / lo, "target": MEMORY_TARGET}
@@ -358,7 +373,8 @@ def _budget(r: dict[str, Any]) -> list[str]:
     out += [f"| {name} | {v:.0f} |" for name, v in rows]
     compiled = b["fmus_us"] + b["robot_us"]
     bus_share = "the largest part" if b["can_us"] >= max(v for _n, v in rows) else "a part"
-    out += ["", f"The FMUs and the robot alone take {compiled:.0f} us of the {b['budget_us']:.0f}. The bus is "
+    out += ["", f"The FMUs and the robot alone take {compiled:.0f} us, against the {b['budget_us']:.0f} us that 50x "
+                "leaves. The bus is "
                 f"{bus_share}, {per_frame:.0f} us per frame for its {FRAMES_PER_CYCLE} frames per 10 ms cycle "
                 "(15 RPDOs, 15 TPDOs, a SYNC, heartbeats). Each frame already goes from the wire model straight to its "
                 "receivers (python-can's virtual bus only with `[can] transport = \"virtual\"`, which gives the "
@@ -476,7 +492,10 @@ def markdown(r: dict[str, Any]) -> str:
         runs = mem["runs"]
         lines += ["", "## Memory", "",
                   "Peak resident memory of a whole `cosim run` process (the full pipeline: CAN bus, results "
-                  "streamed to results.h5, the checks read back in blocks, plots), a vertical climb of:", "",
+                  "streamed to results.h5, the checks read back in blocks; the plots are drawn in worker "
+                  "processes of their own, from at most 6000 rows), as the process's own high-water mark "
+                  "(VmHWM; the wait4 figure would carry the bench's own size, which the child copies when it "
+                  "is forked), a vertical climb of:", "",
                   "| simulated | peak RSS | wall |", "| --- | --- | --- |"]
         lines += [f"| {d} s | {v['peak_rss_mb']:.0f} MB | {v['wall_s']:.0f} s |" for d, v in runs.items()]
         lines += ["", f"Ratio of the longest to the shortest: **{mem['ratio']:.2f}** (target {mem['target']:g} or "
