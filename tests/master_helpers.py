@@ -2,6 +2,9 @@
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +18,12 @@ BUILD = ROOT / "fmus" / "build"
 DRIVE = BUILD / "DriveMotor.fmu"
 SEA = BUILD / "HingeSEA.fmu"
 ROLL = BUILD / "RollMotor.fmu"
+
+
+def cosim(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
+    """`python -m cosim ARGS` from the checkout, its output captured (env: added variables)."""
+    return subprocess.run([sys.executable, "-m", "cosim", *args], capture_output=True, text=True, cwd=ROOT,
+                          env=None if env is None else {**os.environ, **env})
 
 
 class SpringLoad(Component):

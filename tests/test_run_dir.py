@@ -4,21 +4,15 @@ from __future__ import annotations
 
 import fcntl
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
-from master_helpers import vertical
+from master_helpers import cosim, vertical
 
 from cosim.command import OutputError
 from cosim.run_dir import LOCK_NAME, PLOT_FILES, check_run_dir, run_dir
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def cosim(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "cosim", *args], cwd=ROOT, capture_output=True, text=True)
 
 
 def test_a_users_directory_is_refused_and_left_as_it_was(tmp_path):

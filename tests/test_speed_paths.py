@@ -9,16 +9,11 @@ import sys
 from pathlib import Path
 
 import pytest
-from master_helpers import vertical
+from master_helpers import cosim, vertical
 
 from cosim.design import cache
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def cosim(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "cosim", *args], capture_output=True, text=True, cwd=ROOT,
-                          env=None if env is None else {**os.environ, **env})
 
 
 def _rows(out: Path) -> dict[str, dict]:

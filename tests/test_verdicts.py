@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from master_helpers import vertical
+from master_helpers import cosim, vertical
 
 from cosim import scenario as S
 from cosim.assembly import build, straight_length
@@ -19,10 +19,6 @@ from cosim.design import RobotParams
 from cosim.master import InvariantViolation, read_results
 
 ROOT = Path(__file__).resolve().parents[1]
-def cosim(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "cosim", *args], capture_output=True, text=True, cwd=ROOT)
-
-
 # -- runs that break physics -------------------------------------------------------------
 
 def test_a_robot_sliding_out_of_the_bottom_is_invalid(tmp_path: Path) -> None:

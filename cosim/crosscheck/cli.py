@@ -1,8 +1,11 @@
 """`python -m cosim crosscheck mujoco [--json]`: the quasi-static design and the planar
 dynamics against a planar MuJoCo model of the robot (cosim.crosscheck.mujoco_check).
-
 Exit codes: 0 the experiments ran (their answers are in the output, not in the code),
 1 MuJoCo is missing or a model failed, 2 bad input.
+
+`python -m cosim crosscheck substep SCENARIO... | --all`: the scenarios at the actuator
+FMUs' RK4 substep against a fine one (cosim.crosscheck.substep). Exit codes: 0 every
+scenario within the limit with the same verdicts, 1 not so, 2 bad input.
 """
 from __future__ import annotations
 
@@ -35,10 +38,29 @@ def _elbow_case(text: str) -> tuple[float, float]:
     return radius, _mu(mu)
 
 
+def _positive(what: str):
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not (math.isfinite(value) and value > 0):
+            raise argparse.ArgumentTypeError(f"{text!r}: expected {what}, > 0")
+        return value
+    return parse
+
+
+_seconds = _positive("a time step in seconds")
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
-    group = subparsers.add_parser("crosscheck", help="cross-checks of the models with another engine (mujoco)",
-                                  description="Cross-checks of the project's models with another multibody engine.")
-    p = group.add_subparsers(dest="engine", metavar="ENGINE", required=True).add_parser(
+    group = subparsers.add_parser("crosscheck", help="cross-checks of the models: another engine (mujoco), a finer "
+                                                     "solver step (substep)",
+                                  description="Cross-checks of the project's models: with another multibody engine, "
+                                              "or with a finer solver step in the actuator FMUs.")
+    engines = group.add_subparsers(dest="engine", metavar="CHECK", required=True)
+    _register_substep(engines)
+    p = engines.add_parser(
         "mujoco", help="vertical hold and 90 deg elbow runs in MuJoCo against the quasi-static design",
         description="Build a planar MuJoCo model of the robot from the design parameters and the springs "
                     "of the co-simulation (equal sharing at mu 0.5), hold it in a vertical pipe and drive it "
@@ -59,6 +81,55 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="an elbow map's JSON (cosim elbow-map --json, or its elbow_map.json) to compare MuJoCo "
                         "with the co-simulation there too (implies --map-grid)")
     p.set_defaults(handler=main)
+
+
+def _register_substep(engines: argparse._SubParsersAction) -> None:
+    from cosim.assembly import FMU_SUBSTEP_S
+
+    from .substep import FINE_RATIO, LIMIT
+
+    p = engines.add_parser(
+        "substep", help="scenarios at the actuator FMUs' RK4 substep against a fine one, output by output",
+        description="Run each scenario at the actuator FMUs' RK4 substep and at a fine one and compare every "
+                    "output of the actuators and of the robot: the largest deviation over the run against the "
+                    "fine run's span, and every check's verdict. Exit code 0: every scenario within the limit "
+                    "with the same verdicts; 1: not so; 2: bad input.")
+    p.add_argument("scenarios", nargs="*", help="scenario names or .toml paths")
+    p.add_argument("--all", action="store_true", help="every scenario in cosim/scenarios")
+    p.add_argument("--substep", type=_seconds, default=FMU_SUBSTEP_S,
+                   help=f"the RK4 substep under test, s (default {FMU_SUBSTEP_S:g}, the co-simulation's)")
+    p.add_argument("--fine", type=_seconds, default=None,
+                   help=f"the reference substep, s (default the substep / {FINE_RATIO})")
+    p.add_argument("--limit", type=_positive("a fraction of the span"), default=LIMIT,
+                   help=f"largest deviation allowed, as a fraction of each output's span (default {LIMIT:g})")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    p.set_defaults(handler=main_substep)
+
+
+def main_substep(ns: argparse.Namespace) -> int:
+    from cosim.scenario import ScenarioError, all_scenarios, load
+
+    from .substep import FINE_RATIO, substep_check, table
+
+    names = all_scenarios() if ns.all else ns.scenarios
+    fine = ns.fine if ns.fine is not None else ns.substep / FINE_RATIO
+    if not names:
+        print("error: name a scenario or use --all; scenarios: " + ", ".join(all_scenarios()), file=sys.stderr)
+        return 2
+    if fine >= ns.substep:
+        print(f"error: --fine {fine:g} s must be below --substep {ns.substep:g} s", file=sys.stderr)
+        return 2
+    try:
+        scenarios = [load(n) for n in names]
+    except ScenarioError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    results = []
+    for k, scn in enumerate(scenarios):
+        print(f"[{k + 1}/{len(scenarios)}] {scn.name}", file=sys.stderr, flush=True)
+        results.append(substep_check(scn, ns.substep, fine, ns.limit))
+    print(json.dumps([r.to_dict() for r in results], indent=2) if ns.json else table(results))
+    return 0 if all(r.converged for r in results) else 1
 
 
 def _map_doc(path: Path | None) -> dict | None:
