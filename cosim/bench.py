@@ -398,7 +398,8 @@ def _budget(r: dict[str, Any]) -> list[str]:
 def _instructions(ins: dict[str, Any] | None) -> list[str]:
     """The per-part instruction table (cosim.bench_parts), with and without CAN."""
     if not ins:
-        return []
+        return ["", "Instructions by part: not measured (they need valgrind with its callgrind.h, gcc and "
+                    "Python's headers)."]
     parts = [(p, what) for p, what, _t in bench_parts.PARTS] + [("bookkeeping", bench_parts.BOOKKEEPING)]
     can, no_can = ins["can"]["per_step"], ins["no_can"]["per_step"]
     out = ["", f"Instructions per 1 ms step of the whole run ({ins['can']['steps']} steps), counted by callgrind "

@@ -55,15 +55,19 @@ PARTS: tuple[tuple[str, str, tuple[tuple[str, str, str], ...]], ...] = (
 BOOKKEEPING = "master bookkeeping: the stepping loop, signal exchange, NaN check, progress"
 
 def probe_module() -> ModuleType | None:
-    """The probe (cosim/c/bench_probe.c), built on first use; None without gcc or
-    valgrind's callgrind.h."""
+    """The probe (cosim/c/bench_probe.c), built on first use; None without gcc, valgrind's
+    callgrind.h or Python's headers."""
     import sysconfig
 
     from cosim.master.helper_so import compiled
 
-    if not CALLGRIND_H.is_file():
+    include = Path(sysconfig.get_paths()["include"])
+    if not CALLGRIND_H.is_file() or not (include / "Python.h").is_file():
         return None
-    so = compiled(PROBE_SOURCE, ("-O1", f"-I{sysconfig.get_paths()['include']}"))
+    try:
+        so = compiled(PROBE_SOURCE, ("-O1", f"-I{include}"))
+    except subprocess.CalledProcessError:
+        return None
     if so is None:
         return None
     spec = importlib.util.spec_from_file_location("cosim_bench_probe", so)
