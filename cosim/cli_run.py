@@ -2,7 +2,8 @@
 
 Exit code: 0 when every scenario ran to its end and every check came out as its
 [expect] table says; 1 when one did not (a check other than expected, an invalid run, a
-run that failed on the way); 2 for bad input (nothing of that scenario ran).
+run that failed on the way, a plot that could not be drawn); 2 for bad input (nothing of
+that scenario ran).
 """
 from __future__ import annotations
 
@@ -192,8 +193,9 @@ class PlotTask:
 
 
 def plot_one(task: PlotTask) -> dict:
-    """Draw a PlotTask (in this process or a worker): {'task', and 'error' when its
-    run's directory was taken by another writer meanwhile}."""
+    """Draw a PlotTask (in this process or a worker): {'task', and 'error' when it could
+    not be drawn: its run's directory taken by another writer meanwhile, or a plot that
+    failed, which does not stop the others}."""
     from cosim.run import draw_plots
 
     with terminate_raises():
@@ -201,6 +203,8 @@ def plot_one(task: PlotTask) -> dict:
             draw_plots(task.job, task.only)
         except OutputError as exc:
             return {"task": task, "error": str(exc)}
+        except Exception as exc:     # a plot's own defect: the run's results and verdict stand
+            return {"task": task, "error": f"{', '.join(task.only)} failed: {type(exc).__name__}: {exc}"}
     return {"task": task}
 
 
@@ -236,7 +240,7 @@ def main(ns: argparse.Namespace) -> int:
         _print_table(results, len(tasks))       # a stopped batch still shows what completed
         raise
     _print_table(results, len(tasks))           # the verdict, before the pictures
-    _draw_plots(results, len(tasks), plot_workers)
+    failed += _draw_plots(results, len(tasks), plot_workers)
     for line in failed:
         print(line)
     if any("bad" in r for r in results.values()):
@@ -270,14 +274,16 @@ def _print_table(results: dict[int, dict], total: int) -> None:
     print(table([r["summary"] for r in runs], [r["task"].out for r in runs], total, report), flush=True)
 
 
-def _draw_plots(results: dict[int, dict], total: int, workers: int) -> None:
+def _draw_plots(results: dict[int, dict], total: int, workers: int) -> list[str]:
     """Every run's plots, after the table: one task per plot, in worker processes when there
-    are several, then the HTML pages again, now showing them. Stopped, a run whose plots
-    are not all drawn is marked 'interrupted', as a run stopped while drawing them is."""
+    are several, then the HTML pages again, now showing them; the lines of the plots that
+    failed. Stopped, a run whose plots are not all drawn is marked 'interrupted', as a run
+    stopped while drawing them is."""
     todo = [PlotTask(r["plots"], (name,)) for k in sorted(results) if "plots" in (r := results[k])
             for name in PLOT_FILES]
     if not todo:
-        return
+        return []
+    errors: list[str] = []
     left = Counter(t.job.out for t in todo)          # plots still to draw, per run directory
     print(f"drawing {len(todo)} plots of {len(left)} run{'s' if len(left) > 1 else ''}", flush=True)
     try:
@@ -285,6 +291,7 @@ def _draw_plots(results: dict[int, dict], total: int, workers: int) -> None:
             left[res["task"].job.out] -= 1
             if "error" in res:
                 print(f"error: plots of {res['task'].job.title}: {res['error']}", file=sys.stderr)
+                errors.append(f"ERROR {res['task'].job.title}: a plot was not drawn: {res['error']}")
     except (KeyboardInterrupt, Terminated):
         from cosim.run import stopped_after_the_run
 
@@ -297,6 +304,7 @@ def _draw_plots(results: dict[int, dict], total: int, workers: int) -> None:
     finally:
         _pages(results, total)
     print("plots: " + _details(list(left), "*.png"), flush=True)
+    return errors
 
 
 def _run_tasks(tasks: list[RunTask], workers: int, keep_going: bool, results: dict[int, dict]) -> list[str]:

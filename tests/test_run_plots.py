@@ -118,3 +118,25 @@ def test_a_stop_while_the_plots_are_drawn_marks_the_runs_whose_plots_are_not_all
     status = {d: json.loads((d / "status.json").read_text())["status"] for d in jobs}
     assert status == {job.out: "interrupted", other: "completed"}
     assert sorted(p.name for p in other.glob("*.png")) == sorted(PLOT_FILES)
+
+
+def test_a_plot_that_fails_is_named_and_the_others_are_drawn(simulated, tmp_path, monkeypatch):
+    import shutil
+
+    from cosim import cli_run, run_plots
+
+    summary, job = simulated
+    out = tmp_path / "copy"
+    shutil.copytree(job.out, out)
+    for png in out.glob("*.png"):                     # drawn by the tests before this one
+        png.unlink()
+    job = type(job)(**{**job.__dict__, "out": out})
+
+    def broken(*_args):
+        raise ValueError("no such column")
+
+    monkeypatch.setitem(run_plots.PLOTS, "contact_forces.png", (broken, True))
+    results = {0: {"task": cli_run.RunTask(0, "short", out, True, False), "summary": summary, "plots": job}}
+    lines = cli_run._draw_plots(results, 1, 1)
+    assert lines == ["ERROR short: a plot was not drawn: contact_forces.png failed: ValueError: no such column"]
+    assert sorted(p.name for p in out.glob("*.png")) == sorted(set(PLOT_FILES) - {"contact_forces.png"})
