@@ -51,6 +51,8 @@ def test_halving_the_substep_cuts_the_deviation_as_rk4_does(tmp_path):
 @pytest.mark.parametrize("args, message", [
     (["--fine", "0.001"], "error: --fine 0.001 s must be below --substep 0.00025 s"),
     (["--substep", "-1"], "argument --substep: '-1': expected a time step in seconds, > 0"),
+    (["--fine", "1e-12"], "error: --fine 1e-12 s: over 100000 RK4 substeps per 1 ms step of vertical_glossy; the "
+                          "fine step must be >= 1e-08 s"),
 ])
 def test_bad_input_gets_one_line(args, message):
     proc = cosim("crosscheck", "substep", "vertical_glossy", *args)

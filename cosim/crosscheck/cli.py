@@ -107,6 +107,7 @@ def _register_substep(engines: argparse._SubParsersAction) -> None:
 
 
 def main_substep(ns: argparse.Namespace) -> int:
+    from cosim.assembly import MAX_SUBSTEPS
     from cosim.scenario import ScenarioError, all_scenarios, load
 
     from .substep import FINE_RATIO, substep_check, table
@@ -124,6 +125,13 @@ def main_substep(ns: argparse.Namespace) -> int:
     except ScenarioError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    for scn in scenarios:
+        floor = scn.step_ns * 1e-9 / MAX_SUBSTEPS       # what a scenario's own solver_max_step may be
+        if fine < floor:
+            what = f"--fine {fine:g} s" if ns.fine is not None else f"--substep {ns.substep:g} s (its fine run a tenth)"
+            print(f"error: {what}: over {MAX_SUBSTEPS:g} RK4 substeps per {scn.step_ns * 1e-6:g} ms step of "
+                  f"{scn.name}; the fine step must be >= {floor:g} s", file=sys.stderr)
+            return 2
     results = []
     for k, scn in enumerate(scenarios):
         print(f"[{k + 1}/{len(scenarios)}] {scn.name}", file=sys.stderr, flush=True)
