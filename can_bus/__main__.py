@@ -6,7 +6,7 @@ import argparse
 import sys
 
 from can_bus import busload, dbc
-from cosim.command import add_debug, run_handler
+from cosim.command import finish_parsers, run_handler
 
 
 def _load(ns: argparse.Namespace) -> int:
@@ -97,7 +97,7 @@ def build_parser() -> argparse.ArgumentParser:
                                                                          "100000)")
     p.add_argument("--seed", type=_whole(0, 2**32 - 1), default=0, help="generator seed, 0 .. 2^32-1 (default 0)")
     p.set_defaults(handler=_fuzz)
-    add_debug(ap)
+    finish_parsers(ap)
     return ap
 
 

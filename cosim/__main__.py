@@ -15,7 +15,7 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-from cosim.command import add_debug, run_handler
+from cosim.command import finish_parsers, run_handler
 
 COMMANDS = {"design": "cosim.design.cli", "run": "cosim.cli_run", "sweep": "cosim.tuning.cli_sweep",
             "tune": "cosim.tuning.cli_tune", "elbow-map": "cosim.tuning.cli_elbow_map",
@@ -32,7 +32,7 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     command = next((a for a in args if not a.startswith("-")), None)
     for name in ([COMMANDS[command]] if command in COMMANDS else COMMANDS.values()):
         importlib.import_module(name).register(subparsers)
-    add_debug(parser)
+    finish_parsers(parser)
     return parser
 
 

@@ -45,14 +45,17 @@ def check_output_file(path: Path | str, option: str) -> Path:
     return path
 
 
-def add_debug(parser: argparse.ArgumentParser) -> None:
-    """--debug on every command and sub-command (argparse wants options after the command)."""
+def finish_parsers(parser: argparse.ArgumentParser) -> None:
+    """--debug on every command and sub-command (argparse wants options after the command),
+    and no abbreviated options on any of them: a misspelt option must fail, not silently
+    match another one (a sub-command's parser does not take its parent's allow_abbrev)."""
+    parser.allow_abbrev = False
     subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
     if not subs:
         parser.add_argument("--debug", action="store_true", help="show the traceback of an error")
         return
     for p in subs[0].choices.values():
-        add_debug(p)
+        finish_parsers(p)
 
 
 def run_handler(ns: argparse.Namespace) -> int:

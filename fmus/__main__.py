@@ -31,9 +31,10 @@ def build_parser() -> argparse.ArgumentParser:
     common.add_argument("--force", action="store_true", help="rebuild even when the cache says unchanged")
     common.add_argument("--compiler", choices=("pymoca", "omc"), default="pymoca",
                         help="pymoca (built in) or omc (OpenModelica, if on PATH)")
-    b = sub.add_parser("build", parents=[common], help="build the named classes")
+    b = sub.add_parser("build", parents=[common], allow_abbrev=False, help="build the named classes")
     b.add_argument("classes", nargs="+", help="fully qualified class names, e.g. COCrIP.Actuators.DriveMotor")
-    ba = sub.add_parser("build-all", parents=[common], help="build every model in the actuator and example packages")
+    ba = sub.add_parser("build-all", parents=[common], allow_abbrev=False,
+                        help="build every model in the actuator and example packages")
     ba.add_argument("--packages", nargs="+", default=B.DEFAULT_PACKAGES)
     return ap
 

@@ -163,3 +163,14 @@ def test_make_replay_replays_the_shipped_log(tmp_path):
                          capture_output=True, text=True)
     assert res.returncode == 0, res.stdout + res.stderr
     assert "feedback within tolerance" in res.stdout and (tmp_path / "replay" / "replay.json").is_file()
+
+
+@pytest.mark.parametrize("module, argv", [("cosim", ["run", "vertical_glossy", "--no-plot"]),
+                                          ("cosim", ["design", "vertical", "--pipe-diam", "0.075"]),
+                                          ("can_bus", ["load", "--rat", "100"]),
+                                          ("fmus", ["build-all", "--compil", "pymoca"])])
+def test_an_abbreviated_option_is_refused(module, argv):
+    """A misspelt option fails instead of matching the option it abbreviates."""
+    with pytest.raises(SystemExit) as exc:
+        _parser(module, argv).parse_args(argv)
+    assert exc.value.code == 2
