@@ -230,7 +230,7 @@ def main(ns: argparse.Namespace) -> int:
                   "or run them apart with --out", file=sys.stderr)
             return 2
         seen[t.out] = t.name
-    plot_workers = min(ns.workers or default_workers(), 5 * len(tasks))
+    plot_workers = min(ns.workers or default_workers(), len(PLOT_FILES) * len(tasks))
     if plot_workers > 1 and not ns.no_plots:   # the plots' workers get matplotlib while the runs step
         start_server(PLOT_PRELOAD)
     results: dict[int, dict] = {}

@@ -253,7 +253,6 @@ class Wiring:
         """('in', component, input index) and ('out', component, output index) in an order
         where each connected input comes after the output that feeds it and each output
         after the inputs it depends on at initialization; a cycle is an algebraic loop."""
-        w = self
         graph: dict[tuple[str, int, int], list[tuple[str, int, int]]] = {}
         problems = []
         for i, c in enumerate(self.components):
@@ -262,22 +261,22 @@ class Wiring:
                 problems.append(f"component '{c.name}': initial_dependencies gives {len(deps)} entries for "
                                 f"{len(c.outputs)} outputs")
                 continue
-            first_in, first_out = w.in_slices[i].start, w.out_slices[i].start
+            first_in, first_out = self.in_slices[i].start, self.out_slices[i].start
             for local, d in enumerate(deps):
                 graph[("out", i, first_out + local)] = [("in", i, first_in + j) for j in d]
         if problems:
             raise ConfigurationError(problems)
-        owner = {k: i for i, sl in enumerate(w.out_slices) for k in range(sl.start, sl.stop)}
-        for i, sl in enumerate(w.in_slices):
+        owner = {k: i for i, sl in enumerate(self.out_slices) for k in range(sl.start, sl.stop)}
+        for i, sl in enumerate(self.in_slices):
             for j in range(sl.start, sl.stop):
-                src = int(w.source_index[j])
-                if src < w.n_outputs:
+                src = int(self.source_index[j])
+                if src < self.n_outputs:
                     graph[("in", i, j)] = [("out", owner[src], src)]
         try:
             # only connected inputs (graph keys) and outputs with dependencies need visiting
             return [node for node in graphlib.TopologicalSorter(graph).static_order() if graph.get(node)]
         except graphlib.CycleError as e:
-            outs, ins = list(w.output_index), list(w.input_index)
+            outs, ins = list(self.output_index), list(self.input_index)
             names = [(outs if kind == "out" else ins)[index] for kind, _, index in e.args[1]]
             raise ConfigurationError(
                 "algebraic loop at initialization: " + " -> ".join(names) + " (each input is fed by the output "

@@ -17,11 +17,14 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import ComponentError, ConfigurationError, did_you_mean
+
+if TYPE_CHECKING:
+    from .connections import Wiring
 
 HostFunction = Callable[[int, "SignalView"], "Mapping[str, float] | Sequence[float] | None"]
 
@@ -82,7 +85,7 @@ class HostInputs:
     declared: the host's inputs were listed up front, so a setpoint for another input is
     refused; otherwise an unconnected input a mapping names becomes a host input."""
 
-    def __init__(self, wiring: Any, *, declared: bool):
+    def __init__(self, wiring: Wiring, *, declared: bool):
         self.wiring, self.declared = wiring, declared
         self.slots = {n: wiring.slot_index[n] for n in wiring.host_inputs}
         self.slot_array = np.array([self.slots[n] for n in wiring.host_inputs], dtype=np.intp)
