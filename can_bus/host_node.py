@@ -103,7 +103,7 @@ class HostNode:
     def reset(self) -> None:
         n = len(self.links)
         self.values: dict[str, float] = {}
-        self.view = MappingProxyType(self.values)
+        self.view: Mapping[str, float] = MappingProxyType(self.values)
         for lk in self.links:
             for _sig, key, _u, _kw in lk.feedback:
                 self.values[key] = math.nan  # unknown until the first TPDO

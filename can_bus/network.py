@@ -44,7 +44,7 @@ from typing import Any, cast
 import can
 import numpy as np
 
-from can_bus import busload, dbc, sdo
+from can_bus import busload, compiled, dbc, sdo
 from can_bus.busload import BusOverload, ConfigError
 from can_bus.cia402 import DriveNode, Mode
 from can_bus.cia402_words import State
@@ -59,7 +59,7 @@ from cosim.master.component import Component, Port, as_port
 __all__ = ["CanConfig", "CanNetwork", "BusLoadWarning", "BusOverload", "Drop", "Fault", "frame_kind"]
 
 from can_bus.frames import Frame, frame_kind  # noqa: E402  (re-exported)
-from can_bus.network_config import TRANSPORTS, BusLoadWarning, CanConfig  # noqa: E402  (re-exported)
+from can_bus.network_config import ENGINES, TRANSPORTS, BusLoadWarning, CanConfig  # noqa: E402  (re-exported)
 from can_bus.traffic import TrafficLog  # noqa: E402
 from can_bus.wire import Drop, DropPolicy, Wire  # noqa: E402  (re-exported)
 
@@ -121,6 +121,8 @@ class CanNetwork(Component):
         self.lost: list[tuple[int, int, int]] = []  # (t ns, bus, identifier)
         self._t0 = self._now = 0
         self._ready = False
+        self._engine: compiled.CompiledBus | None = None
+        self.engine_reason = compiled.unsupported(self)   # again at setup: the host may be replaced
 
     # -- construction -------------------------------------------------------------------
     def _check_config(self, bcfg: busload.BusConfig, step_ns: int | None) -> None:
@@ -131,6 +133,8 @@ class CanNetwork(Component):
             raise ConfigError(f"control period {self.period_ns} ns is not a multiple of the master step {step_ns} ns")
         if cfg.transport not in TRANSPORTS:
             raise ConfigError(f"transport {cfg.transport!r}: one of {', '.join(TRANSPORTS)}")
+        if cfg.engine not in ENGINES:
+            raise ConfigError(f"engine {cfg.engine!r}: one of {', '.join(ENGINES)}")
         if cfg.latency_s < 0 or cfg.heartbeat_s < 0:
             raise ConfigError("latency_s and heartbeat_s must be >= 0")
         if cfg.rpdo_timeout_ns < 0 or cfg.rpdo_timeout_ns > 0xFFFF * 1_000_000 or cfg.heartbeat_consumer_ns < 0:
@@ -254,12 +258,19 @@ class CanNetwork(Component):
         # when every FMU is initialized)
         self.params = ParameterBridge(self.links, self._param_access)
         self._params_read = False
+        self.engine_reason = compiled.unsupported(self)
+        self._engine = compiled.CompiledBus(self, start_time_ns) if self.engine_reason is None else None
+        if self._engine is not None:
+            self._engine.boot()
+            return
         for i, lk in enumerate(self.links):
             lk.node.boot()
             self._flush(i, start_time_ns)
         self._outputs()
 
     def terminate(self) -> None:
+        if self._engine is not None:
+            self._engine.pull()
         self._shutdown()
 
     def close(self) -> None:
@@ -287,7 +298,13 @@ class CanNetwork(Component):
         if not self._params_read:
             self.params.refresh()
             self._params_read = True
+            if self._engine is not None:
+                self._engine.dictionary()
         end = t_ns + h_ns
+        if self._engine is not None:
+            self._engine.step(end)
+            self._now = end
+            return
         wires = self.wires
         while True:
             T = self._next_cycle
@@ -510,6 +527,7 @@ class CanNetwork(Component):
             "checked": self._checked_step, "params_read": self._params_read,
             "interp": (self._from.copy(), self._to.copy(), self._t_from.copy()),
             "param_writes": len(self.params.writes),
+            "compiled": self._engine.snapshot() if self._engine is not None else None,
         }
 
     def set_state(self, state: Any) -> None:
@@ -541,6 +559,8 @@ class CanNetwork(Component):
         for dst, src in zip((self._from, self._to, self._t_from), s["interp"]):
             dst[:] = src
         del self.params.writes[s["param_writes"]:]
+        if self._engine is not None:
+            self._engine.restore(s["compiled"])
 
     # -- traffic ------------------------------------------------------------------------
     def stream_log(self, *paths: str | Path) -> list[Path]:
@@ -564,6 +584,8 @@ class CanNetwork(Component):
     def stats(self) -> dict[str, Any]:
         """Figures of the traffic so far: frames per second, measured and predicted load
         per bus, worst latency (queued to delivered) per frame kind, lost and bad frames."""
+        if self._engine is not None:
+            self._engine.pull()
         dur = (self._now - self._t0) / 1e9
         per_s = (lambda x: x / dur) if dur > 0 else (lambda x: math.nan)
         buses = []
@@ -642,13 +664,18 @@ class CanNetwork(Component):
                           for c in faults.corrupted[:50]],
         }
 
+    @property
+    def engine(self) -> str:
+        """Which path steps the network: 'compiled', or 'python' with the reason."""
+        return "compiled" if self.engine_reason is None else f"python ({self.engine_reason})"
+
     def describe(self) -> dict[str, Any]:
         c = self.config
         return {"kind": "can", "class": f"{type(self).__module__}.{type(self).__qualname__}",
                 "drives": {lk.fmu: {"node_id": lk.drive.node_id, "bus": lk.bus + 1, "mode": lk.mode.name}
                            for lk in self.links},
                 "bitrate": c.bitrate, "rate_hz": c.rate_hz, "buses": c.buses, "heartbeat_s": c.heartbeat_s,
-                "latency_s": c.latency_s, "stuffing": c.stuffing,
+                "latency_s": c.latency_s, "stuffing": c.stuffing, "engine": self.engine,
                 "predicted_load": [ld.utilization_worst for ld in self.predicted]}
 
 

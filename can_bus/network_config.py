@@ -15,6 +15,7 @@ from can_bus.layout import DEFAULT_MODES
 from can_bus.wire import Drop
 
 TRANSPORTS = ("direct", "virtual")
+ENGINES = ("compiled", "python")
 
 
 class BusLoadWarning(UserWarning):
@@ -38,7 +39,9 @@ class CanConfig:
     periods, 0: off); interpolate: the drives ramp linearly from the setpoint they run to
     a new one over one control period (CiA 402 interpolation time period 0x60C2) instead
     of stepping to it; transport: 'direct' or 'virtual' (a python-can virtual bus, see the
-    module's docstring), the same frames either way."""
+    module's docstring), the same frames either way; engine: 'compiled' (can_bus.compiled,
+    where the configuration allows it) or 'python' (the reference nodes), the same frames
+    either way."""
 
     nodes: Mapping[str, int] = field(default_factory=lambda: dict(DEFAULT_NODES))
     bitrate: int = 1_000_000
@@ -56,6 +59,7 @@ class CanConfig:
     heartbeat_consumer_s: float | None = None
     interpolate: bool = False
     transport: str = "direct"
+    engine: str = "compiled"
 
     @property
     def rpdo_timeout_ns(self) -> int:

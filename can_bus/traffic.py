@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 from collections import Counter
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +37,26 @@ class TrafficLog:
             return
         for sink in self._sinks:
             sink.on_message_received(msg)
+        self._flush_sinks()
+
+    def record_lines(self, lines: str, messages: Callable[[], list[can.Message]]) -> None:
+        """Frames as their candump -l lines (the compiled bus formats them as python-can's
+        writer does): written as they are to .log files; any other log, and the frames
+        kept in memory, get the messages. The kinds are counted by the caller."""
+        if not self._sinks or self._pinned:
+            self.frames.extend(messages())
+            return
+        msgs = None
+        for sink in self._sinks:
+            if isinstance(sink, can.CanutilsLogWriter):
+                sink.file.write(lines)
+            else:
+                msgs = messages() if msgs is None else msgs
+                for msg in msgs:
+                    sink.on_message_received(msg)
+        self._flush_sinks()
+
+    def _flush_sinks(self) -> None:
         now = time.monotonic()
         if now >= self._sink_flush:        # on disk within a second, as the results
             self._sink_flush = now + LOG_FLUSH_S

@@ -397,7 +397,7 @@ def _add_can(asm: Assembly) -> None:
                              faults=parse_faults(c.fault), seed=c.seed,
                              rpdo_timeout_s=ms(c.rpdo_timeout_ms),
                              heartbeat_consumer_s=ms(c.heartbeat_consumer_ms),
-                             interpolate=c.interpolate, transport=c.transport)
+                             interpolate=c.interpolate, transport=c.transport, engine=c.engine)
     roll0 = math.radians(asm.scenario.robot.roll_start_deg)
     fmus = {f.name: f for f in asm.fmus}
     access = ParameterAccess(lambda fmu, names: fmus[fmu].get_reals(names),

@@ -124,7 +124,9 @@ def process_time(repeats: int) -> dict[str, Any]:
 
 
 # Where the bus's own time goes, by the module that spends it (cProfile's own time).
-CAN_GROUPS = (("event loop, wire, frames (can_bus.network, can_bus.wire)", ("can_bus/network.py", "can_bus/wire.py")),
+CAN_GROUPS = (("the compiled bus: its C call, the events and log lines it hands over (can_bus.compiled, "
+               "can_bus.traffic)", ("can_bus/compiled.py", "can_bus/traffic.py")),
+              ("event loop, wire, frames (can_bus.network, can_bus.wire)", ("can_bus/network.py", "can_bus/wire.py")),
               ("drive nodes (CiA 402 state machine, object dictionary)",
                ("can_bus/cia402", "can_bus/od.py", "can_bus/parameters.py", "can_bus/sdo.py")),
               ("host node (TPDOs in, RPDOs out, heartbeats)", ("can_bus/host_node.py",)),

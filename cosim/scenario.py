@@ -145,6 +145,10 @@ class CanTable:
     transport: str = choice("direct", ("direct", "virtual"),
                             help="how a frame reaches its receivers: handed over directly, or through a python-can "
                                  "virtual bus (the same frames, slower)")
+    engine: str = choice("compiled", ("compiled", "python"),
+                         help="what steps the bus: its default path compiled in C (a run with faults, SDO writes or "
+                              "the virtual transport steps in Python), or the Python reference nodes; the same "
+                              "frames either way")
     # the [[can.fault]] and [[can.sdo]] tables, validated by can_bus.faults and can_bus.parameters
     fault: list[dict[str, Any]] = field(default_factory=list)
     sdo: list[dict[str, Any]] = field(default_factory=list)
