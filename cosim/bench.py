@@ -372,19 +372,16 @@ def _budget(r: dict[str, Any]) -> list[str]:
            "| part | us per step |", "| --- | --- |"]
     out += [f"| {name} | {v:.0f} |" for name, v in rows]
     compiled = b["fmus_us"] + b["robot_us"]
-    bus_share = "the largest part" if b["can_us"] >= max(v for _n, v in rows) else "a part"
     out += ["", f"The FMUs and the robot alone take {compiled:.0f} us, against the {b['budget_us']:.0f} us that 50x "
-                "leaves. The bus is "
-                f"{bus_share}, {per_frame:.0f} us per frame for its {FRAMES_PER_CYCLE} frames per 10 ms cycle "
-                "(15 RPDOs, 15 TPDOs, a SYNC, heartbeats). Each frame already goes from the wire model straight to its "
-                "receivers (python-can's virtual bus only with `[can] transport = \"virtual\"`, which gives the "
-                "same frames) with its PDO packed by struct; what is left is Python logic per frame: the "
-                "receiving drive's CiA 402 state machine and object dictionary, the host's decoding and range "
-                "checks, arbitration and the log writer. What would close the gap: that logic compiled (drive "
-                "nodes, host PDO handling and wire in C, built by the FMUs' gcc pipeline, with the Python "
-                "nodes kept as the reference the compiled ones are tested against), the elbow's wall queries "
-                "compiled beside the robot block, and the FMUs' own share cut by a stiff-aware integrator with "
-                "a longer substep."]
+                f"leaves. The bus takes {per_frame:.1f} us per frame for its {FRAMES_PER_CYCLE} frames per 10 ms "
+                "cycle (15 RPDOs, 15 TPDOs, a SYNC, heartbeats): its drive nodes, host PDO handling, wire and "
+                "candump lines step in C (can_bus/c/bus.c, one call per master step, the host function in "
+                "Python), byte-identical to the Python nodes it was written from. What is left is Python around "
+                "the compiled parts: the master's loop and exchange, the gait, the elbow's wall queries (numpy), "
+                "the invariants and the results writer. What would close the gap: the wall queries compiled "
+                "beside the robot block, a stepping kernel in C that runs bus, robot, FMUs, invariants and the "
+                "row buffer without returning to Python, and the FMUs' own share cut by a stiff-aware integrator "
+                "with a longer substep."]
     out += _instructions(r.get("instructions"))
     cp = r.get("can_profile")
     if cp:
@@ -552,10 +549,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--skip-make-cosim", action="store_true", help="do not time `make cosim` (it rewrites results/)")
     ap.add_argument("--out-json", type=Path, default=OUT_JSON)
     ap.add_argument("--out-md", type=Path, default=OUT_MD)
+    ap.add_argument("--markdown-from", type=Path, metavar="JSON",
+                    help="measure nothing: write --out-md from the figures of an earlier run's bench.json")
     ap.add_argument("scenarios", nargs="*", help="default: every scenario")
     ns = ap.parse_args(argv)
     if ns.repeats < 1:
         ap.error("--repeats must be >= 1")
+    if ns.markdown_from is not None:
+        return _markdown_from(ns.markdown_from, ns.out_md)
     from cosim.scenario import all_scenarios
 
     repeats = 1 if ns.quick else ns.repeats
@@ -592,6 +593,22 @@ def main(argv: list[str] | None = None) -> int:
     ns.out_md.write_text(markdown(r))
     print(markdown(r))
     print(f"written: {ns.out_json}, {ns.out_md}")
+    return 0
+
+
+def _markdown_from(path: Path, out_md: Path) -> int:
+    """The document of an earlier run's figures (its text changed, its figures not)."""
+    try:
+        r = json.loads(path.read_text())
+        text = markdown(r)
+    except (OSError, ValueError) as exc:
+        print(f"{path}: not a bench.json ({exc})", file=sys.stderr)
+        return 2
+    except (KeyError, TypeError) as exc:
+        print(f"{path}: not a bench.json of `make bench` (no figure {exc})", file=sys.stderr)
+        return 2
+    out_md.write_text(text)
+    print(f"written: {out_md} (figures of {r.get('date', '?')})")
     return 0
 
 

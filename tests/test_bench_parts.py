@@ -40,3 +40,4 @@ def test_a_short_run_under_callgrind_adds_up():
         assert rows["fmus"] > 0 and rows["robot"] > 0 and rows["writer"] > 0 and rows["bookkeeping"] > 0
         assert sum(v for k, v in rows.items() if k != "total") == pytest.approx(rows["total"])
     assert got["can"]["per_step"]["bus"] > 0 and got["no_can"]["per_step"]["bus"] == 0
+
