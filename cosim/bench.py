@@ -376,12 +376,12 @@ def _budget(r: dict[str, Any]) -> list[str]:
                 f"leaves. The bus takes {per_frame:.1f} us per frame for its {FRAMES_PER_CYCLE} frames per 10 ms "
                 "cycle (15 RPDOs, 15 TPDOs, a SYNC, heartbeats): its drive nodes, host PDO handling, wire and "
                 "candump lines step in C (can_bus/c/bus.c, one call per master step, the host function in "
-                "Python), byte-identical to the Python nodes it was written from. What is left is Python around "
-                "the compiled parts: the master's loop and exchange, the gait, the elbow's wall queries (numpy), "
-                "the invariants and the results writer. What would close the gap: the wall queries compiled "
-                "beside the robot block, a stepping kernel in C that runs bus, robot, FMUs, invariants and the "
-                "row buffer without returning to Python, and the FMUs' own share cut by a stiff-aware integrator "
-                "with a longer substep."]
+                "Python), byte-identical to the Python nodes it was written from; the elbow's wall queries are "
+                "compiled too (cosim/pipe/c/walls.c). What is left is Python around the compiled parts: the "
+                "master's loop and exchange, the gait, the robot's use of the wall queries, the invariants and "
+                "the results writer. What would close the gap: a stepping kernel in C that runs bus, robot, "
+                "FMUs, invariants and the row buffer without returning to Python, and the FMUs' own share cut by "
+                "a stiff-aware integrator with a longer substep."]
     out += _instructions(r.get("instructions"))
     cp = r.get("can_profile")
     if cp:

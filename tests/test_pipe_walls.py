@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from cosim.pipe import Cone, Elbow, Network, Straight, reducer_network
+from cosim.pipe import Cone, Elbow, Network, PipeSpecError, Straight, reducer_network
 
 D = 0.075
 RNG = np.random.default_rng(20240607)
@@ -331,3 +331,88 @@ def test_query_input_shapes():
     for small_or_long in (reducer_network(), serpentine(4)):   # searched whole, windowed
         with pytest.raises(ValueError, match="s_guess"):
             small_or_long.query(np.zeros((3, 2)), np.zeros(2))
+
+
+# ------------------------------------------------------------------ the compiled query
+def random_network(seed: int) -> Network:
+    """Straights, cones and elbows of random sizes and turns, diameters continuous (drawn
+    again where the pipe would run into itself)."""
+    rng = np.random.default_rng(seed)
+    while True:
+        try:
+            return _random_segments(rng)
+        except PipeSpecError:
+            continue
+
+
+def _random_segments(rng: np.random.Generator) -> Network:
+    d, segs = rng.uniform(0.05, 0.1), []
+    for _ in range(int(rng.integers(1, 14))):
+        kind = rng.choice(["straight", "cone", "elbow"])
+        mu = float(rng.uniform(0.3, 0.9))
+        if kind == "straight":
+            segs.append(Straight(float(rng.uniform(0.02, 0.4)), d, mu))
+        elif kind == "cone":
+            d1 = float(np.clip(d * rng.uniform(0.7, 1.3), 0.04, 0.12))
+            segs.append(Cone(float(rng.uniform(0.03, 0.2)), d, d1, mu))
+            d = d1
+        else:
+            segs.append(Elbow(float(rng.choice([-1, 1]) * rng.uniform(0.1, 2.6)), float(rng.uniform(1.0, 3.0) * d),
+                              d, mu))
+    return Network(segs, start=tuple(rng.uniform(-1, 1, 2)), direction=float(rng.uniform(-math.pi, math.pi)))
+
+
+def both(net: Network, points, guess) -> tuple[dict, dict]:
+    t = net._walls
+    args = t._inputs(points, guess)
+    return fields(t.reference_query(*args)), fields(t.compiled.query(*args))
+
+
+@pytest.mark.skipif(mixed()._walls.compiled is None, reason="no C compiler for cosim/pipe/c/walls.c")
+@pytest.mark.parametrize("seed", range(16))
+def test_the_compiled_query_gives_the_references_bits(seed):
+    """c/walls.c against walls.py's numpy query: random networks, points inside, on and
+    far outside the walls, good, poor and missing guesses."""
+    net = random_network(seed)
+    rng = np.random.default_rng(seed)
+    s = rng.uniform(-0.05, net.total_length + 0.05, 300)
+    lateral = rng.choice([0.0, 0.5, -0.5, 0.3, 3.0], s.size) * net.diameter(np.clip(s, 0, net.total_length))
+    lateral += rng.normal(0, 0.01, s.size) * (rng.random(s.size) < 0.7)
+    lateral += rng.choice([0.0, 1e-10, -1e-10, 1e-13], s.size)   # about the 1e-12 m of "on the wall"
+    sc = np.clip(s, 0, net.total_length)
+    points = net.point(sc) + lateral[:, None] * net.normal(sc)
+    for guess in (None, sc, sc + rng.normal(0, 0.1, s.size), float(rng.uniform(0, net.total_length)),
+                  np.where(rng.random(s.size) < 0.1, np.nan, sc)):
+        ref, fast = both(net, points, guess)
+        for key in ref:
+            assert ref[key].tobytes() == fast[key].tobytes(), key
+        assert np.array_equal(net._walls.reference_query(*net._walls._inputs(points, guess)).fallback,
+                              net.query(points, guess).fallback)
+
+
+def test_without_a_compiler_the_reference_answers(monkeypatch):
+    from cosim.pipe import compiled_walls
+
+    monkeypatch.setattr(compiled_walls, "_LIB", False)
+    net = mixed()
+    assert net._walls.compiled is None
+    p, s = inside_points(net, 50)
+    monkeypatch.undo()
+    q_ref = fields(net.query(p, s))
+    q_c = fields(mixed().query(p, s))
+    for key in q_ref:
+        assert q_ref[key].tobytes() == q_c[key].tobytes(), key
+
+
+def test_a_network_pickles_with_its_compiled_query():
+    """A run's plots go to worker processes with the network: pickled, the copy builds
+    its own compiled query and answers the same."""
+    import pickle
+
+    net = mixed()
+    copy = pickle.loads(pickle.dumps(net))
+    assert (copy._walls.compiled is None) == (net._walls.compiled is None)
+    p, s = inside_points(net, 20)
+    a, b = fields(net.query(p, s)), fields(copy.query(p, s))
+    for key in a:
+        assert a[key].tobytes() == b[key].tobytes(), key

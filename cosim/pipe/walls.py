@@ -14,17 +14,23 @@ the sign is taken from the piece's own inward normal at its end, which is right 
 below 90 deg (a cone wall always tilts less). The wall normal there is the direction
 vertex -> point, so it turns continuously around a convex kink.
 
-Speed: positions are complex numbers, and one call is about 50 numpy operations on
-(curve, point, candidate) arrays whatever the number of points; a warm start looks at 5
-candidate segments per point (the guess's segment and two each side), the global search
-at all of them.
+One arithmetic, whatever the machine: a query is written in real operations that IEEE 754
+rounds exactly (+, -, *, /, sqrt, comparisons and selections) and libm's atan2, cos and
+sin, never numpy's complex or transcendental loops, whose results depend on the CPU's
+vector unit (fused multiply-adds, SVML). The compiled query (c/walls.c, the default) and
+this module's numpy one, its reference, give the same bits (tests/test_pipe_walls.py).
+A warm start looks at 5 candidate segments per point (the guess's segment and two each
+side), the global search at all of them.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+
+from .compiled_walls import compiled_walls
 
 if TYPE_CHECKING:
     from .network import Network
@@ -34,7 +40,7 @@ _OUTER = np.abs(WINDOW) == 2                # window columns that cannot vouch f
 # Curve rows: 0 centre-line, 1 left wall, 2 right wall.
 _NL = np.array([1j, -1j, 1j])               # straight: left normal / inward normals, local
 _SGC = np.array([-1.0, 1.0, -1.0])          # elbow: the same as multiples of sgn * radial
-_TF = np.array([-1j, 1j, -1j])[:, None]     # normal -> tangent along increasing s
+_TF = np.array([-1.0, 1.0, -1.0])[:, None]  # normal -> tangent along increasing s: (-tf ny, tf nx)
 _TINY = 1e-12                               # m; closer than this the piece normal is used
 
 
@@ -113,6 +119,94 @@ class WallTables:
         self._cache: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
         self._all: dict[int, np.ndarray] = {}
 
+        # The same tables in real rows for the kernels: the solve's (origin, frame, curve
+        # origins and directions as re rows then im rows, then sr) and the finish's.
+        self.solve_table = np.ascontiguousarray(np.vstack([self.sc.real, self.sc.imag, self.sr]))   # (23, M)
+        self.finish_table = np.ascontiguousarray(np.vstack([self.pc.real, self.pc.imag, self.pr]))  # (12, 3M)
+        self.compiled = compiled_walls(self)
+
+    def __getstate__(self) -> dict:
+        # the compiled query holds the tables' addresses: built again where unpickled
+        return {k: v for k, v in vars(self).items() if k != "compiled"}
+
+    def __setstate__(self, state: dict) -> None:
+        vars(self).update(state)
+        self.compiled = compiled_walls(self)
+
+    def _all_idx(self, n: int) -> np.ndarray:
+        if n not in self._all:
+            self._all[n] = np.ascontiguousarray(np.broadcast_to(np.arange(self.m), (n, self.m)))
+        return self._all[n]
+
+    def query(self, points: np.ndarray, s_guess: np.ndarray | float | None = None) -> WallQuery:
+        p, guess = self._inputs(points, s_guess)
+        if self.compiled is not None:
+            return self.compiled.query(p, guess)
+        return self.reference_query(p, guess)
+
+    def _inputs(self, points: np.ndarray, s_guess: np.ndarray | float | None) -> tuple[np.ndarray, np.ndarray | None]:
+        """Points (N, 2) contiguous float64 and the guesses (N,) or None."""
+        if (type(points) is np.ndarray and points.dtype == np.float64 and points.ndim == 2 and points.shape[1] == 2
+                and points.flags.c_contiguous and type(s_guess) is np.ndarray and s_guess.dtype == np.float64
+                and s_guess.shape == (points.shape[0],) and s_guess.flags.c_contiguous):
+            return points, s_guess   # the robot's every query: nothing to convert
+        pts = np.asarray(points, dtype=np.float64)
+        if pts.ndim == 1:
+            pts = pts[None, :]
+        if pts.ndim != 2 or pts.shape[1] != 2:
+            raise ValueError(f"points must have shape (N, 2), got {np.shape(points)}")
+        n = pts.shape[0]
+        if s_guess is not None and np.ndim(s_guess) and np.shape(s_guess) != (n,):
+            raise ValueError(f"s_guess must be a scalar or have shape ({n},), "
+                             f"got {np.shape(s_guess)}")
+        guess = None if s_guess is None else np.ascontiguousarray(np.broadcast_to(s_guess, (n,)), dtype=np.float64)
+        return np.ascontiguousarray(pts), guess
+
+    # ------------------------------------------------------------------ reference kernel
+    def reference_query(self, p: np.ndarray, guess: np.ndarray | None) -> WallQuery:
+        """The query in numpy (the reference of c/walls.c, and its stand-in without gcc)."""
+        n = p.shape[0]
+        px, py = p[:, 0], p[:, 1]
+        if guess is None or self.m <= WINDOW.size:
+            # A short network is searched whole: as cheap as a window, nothing to vouch for.
+            fallback = np.full(n, guess is None)
+            r = self._solve(px, py, self._all_idx(n))
+        else:
+            jg = np.searchsorted(self.joints, guess, side="right")
+            r = self._solve(px, py, self.window.take(jg, axis=0))
+            j, dist, kk = r[0], r[3], r[8]
+            # The window cannot vouch for a minimum on its outer segments (the minimum
+            # may continue beyond), nor for a point far outside the pipe.
+            fallback = ((_OUTER.take(kk) & self.interior.take(j)).any(axis=0)
+                        | (dist[0] > self.dmax.take(j[0])))
+            if fallback.any():
+                f = np.flatnonzero(fallback)
+                for full, part in zip(r, self._solve(px[f], py[f], self._all_idx(f.size))):
+                    full[..., f] = part
+        return self._finish(px, py, r, fallback)
+
+    def _solve(self, px: np.ndarray, py: np.ndarray, idx: np.ndarray) -> list[np.ndarray]:
+        """Closest points of the three curves among candidate segments idx (n, K): per
+        curve and point the segment, the point minus its foot (x, y, local axes), the
+        distance, the line and elbow parameters, the elbow's radial unit, the column."""
+        n, k = idx.shape
+        g = self.solve_table.take(idx.reshape(-1), axis=1).reshape(23, n, k)
+        dx, dy = px[:, None] - g[0], py[:, None] - g[8]
+        zr, zi = dx * g[1] - dy * g[9], dx * g[9] + dy * g[1]          # point in each segment's frame
+        h = g[16]
+        bc = _clip(_ATAN2(zi, zr).astype(np.float64), -h, h)          # elbow angle
+        ec, es = _COS(bc).astype(np.float64), _SIN(bc).astype(np.float64)   # radial unit at the foot
+        ar, ai = zr - g[2:5], zi - g[10:13]                            # straight: along each curve
+        qr, qi = ar * g[5:8] - ai * g[13:16], ar * g[13:16] + ai * g[5:8]
+        uw = _clip(qr, 0.0, g[17:20])
+        xr, xi = qr - (uw + g[20:23] * ec), qi - g[20:23] * es         # point minus foot
+        d = np.sqrt(xr * xr + xi * xi)
+        kk = d.argmin(axis=-1)                                         # (3, n)
+        b2, b3 = self._bases(n, k)
+        f2, f3 = b2 + kk, b3 + kk
+        return [idx.take(f2), xr.take(f3), xi.take(f3), d.take(f3), uw.take(f3), bc.take(f2), ec.take(f2),
+                es.take(f2), kk]
+
     def _bases(self, n: int, k: int) -> tuple[np.ndarray, np.ndarray]:
         key = (n, k)
         if key not in self._cache:
@@ -120,95 +214,35 @@ class WallTables:
                                 (np.arange(3 * n) * k).reshape(3, n))
         return self._cache[key]
 
-    def _all_idx(self, n: int) -> np.ndarray:
-        if n not in self._all:
-            self._all[n] = np.ascontiguousarray(np.broadcast_to(np.arange(self.m), (n, self.m)))
-        return self._all[n]
-
-    # ------------------------------------------------------------------ kernel
-    def _solve(self, p: np.ndarray, idx: np.ndarray) -> list[np.ndarray]:
-        """Closest points of the three curves among candidate segments idx (n, K)."""
-        n, k = idx.shape
-        flat = idx.reshape(-1)
-        gc = self.sc.take(flat, axis=1).reshape(8, n, k)
-        gr = self.sr.take(flat, axis=1).reshape(7, n, k)
-        z = (p[:, None] - gc[0]) * gc[1]                  # point in each segment's frame
-        h = gr[0]
-        bc = np.minimum(np.maximum(np.arctan2(z.imag, z.real), -h), h)  # elbow angle
-        e = np.exp(1j * bc)                               # radial unit at the elbow foot
-        q = (z - gc[2:5]) * gc[5:8]                       # straight: along each curve
-        uw = np.minimum(np.maximum(q.real, 0.0), gr[1:4])
-        diff = q - (uw + gr[4:7] * e)                     # point minus foot, local axes
-        d = np.abs(diff)
-        kk = d.argmin(axis=-1)                            # (3, n)
-        b2, b3 = self._bases(n, k)
-        f2, f3 = b2 + kk, b3 + kk
-        return [idx.take(f2), diff.take(f3), d.take(f3), uw.take(f3), bc.take(f2),
-                e.take(f2), kk]
-
-    def query(self, points: np.ndarray, s_guess: np.ndarray | float | None = None
-              ) -> WallQuery:
-        pts = np.asarray(points, dtype=np.float64)
-        if pts.ndim == 1:
-            pts = pts[None, :]
-        if pts.ndim != 2 or pts.shape[1] != 2:
-            raise ValueError(f"points must have shape (N, 2), got {np.shape(points)}")
-        if not pts.flags.c_contiguous:
-            pts = np.ascontiguousarray(pts)
-        p = pts.view(np.complex128)[:, 0]
-        n = p.shape[0]
-        if s_guess is not None and np.ndim(s_guess) and np.shape(s_guess) != (n,):
-            raise ValueError(f"s_guess must be a scalar or have shape ({n},), "
-                             f"got {np.shape(s_guess)}")
-        if s_guess is None or self.m <= WINDOW.size:
-            # A short network is searched whole: as cheap as a window, nothing to vouch for.
-            fallback = np.full(n, s_guess is None)
-            r = self._solve(p, self._all_idx(n))
-        else:
-            jg = np.searchsorted(self.joints, s_guess, side="right")
-            if jg.ndim == 0:
-                jg = np.full(n, jg)
-            r = self._solve(p, self.window.take(jg, axis=0))
-            j, dist, kk = r[0], r[2], r[6]
-            # The window cannot vouch for a minimum on its outer segments (the minimum
-            # may continue beyond), nor for a point far outside the pipe.
-            fallback = ((_OUTER.take(kk) & self.interior.take(j)).any(axis=0)
-                        | (dist[0] > self.dmax.take(j[0])))
-            if fallback.any():
-                f = np.flatnonzero(fallback)
-                for full, part in zip(r, self._solve(p[f], self._all_idx(f.size))):
-                    full[..., f] = part
-        return self._finish(p, r, fallback)
-
-    def _finish(self, p: np.ndarray, r: list[np.ndarray], fallback: np.ndarray) -> WallQuery:
-        j, diff, dist, uw, bc, e, _ = r
-        j3 = j + self._curve
-        gc = self.pc.take(j3, axis=1)
-        gr = self.pr.take(j3, axis=1)
-        frame = gc[0]
-        nloc = gc[1] * e                                   # local normal of the piece
-        dot = (diff * nloc.conj()).real
+    def _finish(self, px: np.ndarray, py: np.ndarray, r: list[np.ndarray], fallback: np.ndarray) -> WallQuery:
+        j, xr, xi, dist, uw, bc, ec, es, _ = r
+        g = self.finish_table.take(j + self._curve, axis=1)            # (12, 3, n)
+        fr, fi, mr, mi = g[0], g[2], g[1], g[3]                        # frame, piece-normal multiplier
+        nr, ni = mr * ec - mi * es, mr * es + mi * ec                  # local normal of the piece
+        dot = xr * nr + xi * ni
         side = np.copysign(1.0, dot)
-        if dist.min() > _TINY:
-            unit = diff * (side / dist)
-        else:   # a point on a wall: the piece normal (the direction is undefined)
-            ok = dist > _TINY
-            unit = np.where(ok, side * diff / np.where(ok, dist, 1.0), nloc)
-        # On a smooth piece unit equals nloc; at a kink vertex it is vertex -> point.
-        unit[0] = nloc[0]
-        normal = unit * frame
-        tangent = _TF * normal
-        foot = p - diff * frame
-        u = uw * gr[0] + bc * gr[2] + gr[3]               # arc length inside the segment
-        s = gr[1] + u
-        n = p.shape[0]
-        nrm = normal.view(np.float64).reshape(3, n, 2)
-        tan = tangent.view(np.float64).reshape(3, n, 2)
-        ft = foot.view(np.float64).reshape(3, n, 2)
+        ok = dist > _TINY   # on a wall the direction is undefined: the piece normal
+        scale = side / np.where(ok, dist, 1.0)
+        ur, ui = np.where(ok, xr * scale, nr), np.where(ok, xi * scale, ni)
+        # On a smooth piece unit equals the piece normal; at a kink vertex it is vertex -> point.
+        ur[0], ui[0] = nr[0], ni[0]
+        normal = np.stack([ur * fr - ui * fi, ur * fi + ui * fr], axis=-1)   # (3, n, 2)
+        tangent = np.stack([-_TF * normal[..., 1], _TF * normal[..., 0]], axis=-1)
+        foot = np.stack([px - (xr * fr - xi * fi), py - (xr * fi + xi * fr)], axis=-1)
+        u = uw * g[4] + bc * g[6] + g[7]                               # arc length inside the segment
+        s = g[5] + u
         clear = side * dist
-        mu = gr[4]
-        j0 = j[0]
-        left = WallSide(clear[1], nrm[1], tan[1], ft[1], s[1], j[1], mu[1])
-        right = WallSide(clear[2], nrm[2], tan[2], ft[2], s[2], j[2], mu[2])
-        return WallQuery(s[0], j0, dot[0], dist[0], ft[0], tan[0], nrm[0], gr[7][0],
-                         gr[5][0] + gr[6][0] * u[0], left, right, fallback)
+        mu = g[8]
+        left = WallSide(clear[1], normal[1], tangent[1], foot[1], s[1], j[1], mu[1])
+        right = WallSide(clear[2], normal[2], tangent[2], foot[2], s[2], j[2], mu[2])
+        return WallQuery(s[0], j[0], dot[0], dist[0], foot[0], tangent[0], normal[0], g[11][0],
+                         g[9][0] + g[10][0] * u[0], left, right, fallback)
+
+
+def _clip(x: np.ndarray, lo: np.ndarray | float, hi: np.ndarray | float) -> np.ndarray:
+    """min(max(x, lo), hi) by comparison and selection, as c/walls.c writes it."""
+    return np.where(x < lo, lo, np.where(x > hi, hi, x))
+
+
+# libm's functions, element by element (numpy's own loops differ by CPU)
+_ATAN2, _COS, _SIN = np.frompyfunc(math.atan2, 2, 1), np.frompyfunc(math.cos, 1, 1), np.frompyfunc(math.sin, 1, 1)

@@ -1,0 +1,78 @@
+"""The wall query compiled (c/walls.c): the reference query of walls.py point by point in
+C, the same bits. Built with gcc on first use like the master's helpers; without a C
+compiler the network answers with the reference."""
+from __future__ import annotations
+
+import ctypes
+from ctypes import c_int64, c_void_p
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from cosim.master.helper_so import compiled
+
+if TYPE_CHECKING:
+    from .walls import WallQuery, WallTables
+
+SOURCE = Path(__file__).resolve().parent / "c" / "walls.c"
+FLAGS = ("-O2", "-ffp-contract=off")   # no fused multiply-add: the reference's roundings
+
+class Tables(ctypes.Structure):
+    """The tables of one network as c/walls.c reads them (tables_t)."""
+    _fields_ = [("solve", c_void_p), ("finish", c_void_p), ("window", c_void_p), ("interior", c_void_p),
+                ("dmax", c_void_p), ("joints", c_void_p), ("all", c_void_p), ("m", c_int64)]
+
+
+# per point: 31 doubles, 3 segment indices (int64), the fallback flag (1 byte)
+BYTES_PER_POINT = 31 * 8 + 3 * 8 + 1
+
+_LIB: Any = None
+
+
+def library() -> Any:
+    global _LIB
+    if _LIB is None:
+        so = compiled(SOURCE, FLAGS)
+        if so is None:
+            _LIB = False
+        else:
+            _LIB = ctypes.CDLL(str(so))
+            _LIB.walls_query.restype = None
+            _LIB.walls_query.argtypes = [ctypes.POINTER(Tables), c_int64, c_void_p, c_void_p, c_void_p]
+    return _LIB or None
+
+
+def compiled_walls(tables: WallTables) -> CompiledWalls | None:
+    lib = library()
+    return None if lib is None else CompiledWalls(lib, tables)
+
+
+class CompiledWalls:
+    """WallTables.query in one C call."""
+
+    def __init__(self, lib: Any, t: WallTables):
+        self.fn, self.m = lib.walls_query, t.m
+        # the arrays the C side reads, kept alive here
+        self._keep = [t.solve_table, t.finish_table, np.ascontiguousarray(t.window, dtype=np.int64),
+                      np.ascontiguousarray(t.interior, dtype=np.uint8), np.ascontiguousarray(t.dmax, dtype=np.float64),
+                      np.ascontiguousarray(t.joints, dtype=np.float64), np.arange(t.m, dtype=np.int64)]
+        self._tables = ctypes.byref(Tables(*[a.ctypes.data for a in self._keep], t.m))
+
+    def query(self, p: np.ndarray, guess: np.ndarray | None) -> WallQuery:
+        from .walls import WallQuery, WallSide
+
+        n = p.shape[0]
+        block = np.empty(n * BYTES_PER_POINT, dtype=np.uint8)
+        self.fn(self._tables, n, p.ctypes.data, None if guess is None else guess.ctypes.data, block.ctypes.data)
+        out = block[:31 * 8 * n].view(np.float64)
+        j = block[31 * 8 * n:34 * 8 * n].view(np.int64).reshape(3, n)
+        fallback = block[34 * 8 * n:].view(bool)
+        clear, s, mu = out[:3 * n].reshape(3, n), out[21 * n:24 * n].reshape(3, n), out[24 * n:27 * n].reshape(3, n)
+        normal = out[3 * n:9 * n].reshape(3, n, 2)
+        tangent = out[9 * n:15 * n].reshape(3, n, 2)
+        foot = out[15 * n:21 * n].reshape(3, n, 2)
+        left = WallSide(clear[1], normal[1], tangent[1], foot[1], s[1], j[1], mu[1])
+        right = WallSide(clear[2], normal[2], tangent[2], foot[2], s[2], j[2], mu[2])
+        return WallQuery(s[0], j[0], out[27 * n:28 * n], out[28 * n:29 * n], foot[0], tangent[0], normal[0],
+                         out[29 * n:30 * n], out[30 * n:31 * n], left, right, fallback)
