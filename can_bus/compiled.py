@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING, Any
 import can
 import numpy as np
 
+from can_bus import dbc
 from can_bus.cia402 import SUPPORTED_MODES, Rx
 from can_bus.cia402_words import State
 from can_bus.frames import Frame
@@ -123,7 +124,8 @@ def unsupported(net: CanNetwork) -> str | None:
         return "no C compiler"
     lim = _limits(lib)
     fits = [(len(net.links), lim["drives"], "drives"), (len(net.host.values), lim["values"], "host values"),
-            (len(net.host.sensors), lim["sensors"], "host sensors")]
+            (len(net.host.sensors), lim["sensors"], "host sensors"),
+            (max(map(len, net._actuals), default=0), lim["actuals"], "actual values of a drive")]
     for n, most, what in fits:
         if n > most:
             return f"{n} {what} (the compiled bus holds {most})"
@@ -203,8 +205,6 @@ class CompiledBus:
                          (c_int32 * n)(*[self._slots[name] for name in host.sensors]))
 
     def _drive_ints(self, i: int, lk: Any) -> list[int]:
-        from can_bus import dbc
-
         net, node = self.net, lk.node
         setpoint = []
         kind = lk.drive.kind
