@@ -40,6 +40,7 @@ if TYPE_CHECKING:
 SOURCE = Path(__file__).resolve().parent / "c" / "bus.c"
 # floating point as Python does it: no fused multiply-add
 FLAGS = ("-O2", "-ffp-contract=off")
+DEFINES: tuple[str, ...] = ()   # -D definitions of the build the networks use
 
 # The C side's enumerations (bus.c), in its order.
 NODE_COUNTERS = ("bad_length", "out_of_range", "not_for_node", "not_operational", "wrong_mode", "tpdo_saturated",
@@ -56,7 +57,6 @@ _TPDO_KEYWORD = {"PositionActual": 0, "VelocityActual": 1, "TorqueActual": 2, "C
 NODE_VALUES = ((0x6040, int), (0x6041, int), (0x60FF, float), (0x6071, float), (0x607A, float), (0x6064, float),
                (0x606C, float), (0x6077, float), (0x6078, float), (0x1001, int), (0x603F, int))
 DONE, HOST, FULL = 0, 1, 2
-OUT_CAP = 256   # frames and events per call (bus.c)
 _ERRORS = {-1: "a frame the compiled bus does not serve (an SDO request other than the modes of operation, "
                "or an NMT reset of a node): run it with [can] engine = \"python\"",
            -2: "a queue of the compiled bus overflowed (more frames waiting than it holds)",
@@ -67,16 +67,16 @@ DICTIONARY = ((0x6007, 0), (0x605A, 0), (0x1400, 2), (0x1400, 5), (0x1401, 2), (
 EVENT = np.dtype([("t", "<i8"), ("a", "<i8"), ("b", "<i8"), ("kind", "<i4"), ("who", "<i4"), ("len", "<i4"),
                   ("has_t", "<i4"), ("data", "u1", (8,))])
 
-_LIB: Any = None
+_LIBS: dict[tuple[str, ...], Any] = {}
 
 
-def library() -> Any:
-    """The compiled bus, or None where no C compiler is available."""
-    global _LIB
-    if _LIB is None:
-        so = compiled(SOURCE, FLAGS)
-        _LIB = False if so is None else _bind(ctypes.CDLL(str(so)))
-    return _LIB or None
+def library(defines: tuple[str, ...] = ()) -> Any:
+    """The compiled bus (built with these -D definitions), or None where no C compiler is
+    available."""
+    if defines not in _LIBS:
+        so = compiled(SOURCE, FLAGS + tuple(f"-D{d}" for d in defines))
+        _LIBS[defines] = False if so is None else _bind(ctypes.CDLL(str(so)))
+    return _LIBS[defines] or None
 
 
 def _bind(lib: Any) -> Any:
@@ -105,7 +105,7 @@ def _bind(lib: Any) -> Any:
 def _limits(lib: Any) -> dict[str, int]:
     out = (c_int32 * 8)()
     lib.cbus_limits(out)
-    return dict(zip(("drives", "buses", "signals", "values", "sensors", "actuals"), out))
+    return dict(zip(("drives", "buses", "signals", "values", "sensors", "actuals", "out"), out))
 
 
 def unsupported(net: CanNetwork) -> str | None:
@@ -119,7 +119,7 @@ def unsupported(net: CanNetwork) -> str | None:
     for hit, why in reasons:
         if hit:
             return why
-    lib = library()
+    lib = library(DEFINES)
     if lib is None:
         return "no C compiler"
     lim = _limits(lib)
@@ -169,7 +169,9 @@ class CompiledBus:
 
     def __init__(self, net: CanNetwork, start_time_ns: int):
         self.net = net
-        self.lib = lib = library()
+        self.lib = lib = library(DEFINES)
+        self._cap = _limits(lib)["out"]   # frames and events per call
+        self.calls = 0                     # C calls so far (more than steps where the out struct filled)
         self._state = ctypes.create_string_buffer(lib.cbus_size())
         self._out = ctypes.create_string_buffer(lib.cbus_out_size())
         self.s, self.o = ctypes.addressof(self._state), ctypes.addressof(self._out)
@@ -235,15 +237,16 @@ class CompiledBus:
         """numpy views of the C arrays the Python side reads or writes in place."""
         lib, net, n = self.lib, self.net, len(self.net.links)
         self._counts = np.ctypeslib.as_array(lib.cbus_out_counts(self.o), shape=(4,))
-        self._events = np.frombuffer(memoryview((ctypes.c_char * (EVENT.itemsize * (OUT_CAP + 1))).from_address(
+        cap = self._cap
+        self._events = np.frombuffer(memoryview((ctypes.c_char * (EVENT.itemsize * (cap + 1))).from_address(
             lib.cbus_out_events(self.o))), dtype=EVENT)
         self._text_at = lib.cbus_out_text(self.o)
         ptrs = (c_void_p * 5)()
         lib.cbus_out_frames(self.o, ptrs)
         frame = lambda k, typ, shape: np.ctypeslib.as_array(ctypes.cast(c_void_p(ptrs[k]), POINTER(typ)),  # noqa: E731
                                                             shape=shape)
-        self._frames = (frame(0, c_int64, (OUT_CAP,)), frame(1, c_int32, (OUT_CAP,)), frame(2, c_int32, (OUT_CAP,)),
-                        frame(3, c_int32, (OUT_CAP,)), frame(4, c_uint8, (OUT_CAP, 8)))
+        self._frames = (frame(0, c_int64, (cap,)), frame(1, c_int32, (cap,)), frame(2, c_int32, (cap,)),
+                        frame(3, c_int32, (cap,)), frame(4, c_uint8, (cap, 8)))
         values = np.ctypeslib.as_array(lib.cbus_host_values(self.s), shape=(len(self._slots),))
         host = net.host
         host.view = _Values(self._slots, values)
@@ -259,6 +262,7 @@ class CompiledBus:
         lib, s, o, u, y = self.lib, self.s, self.o, self._u_ptr, self._y_ptr
         while True:
             rc = lib.cbus_run(s, o, u, y, end_ns)
+            self.calls += 1
             if self._counts[0] or self._counts[1]:
                 self._drain()
             if rc == DONE:

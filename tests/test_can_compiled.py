@@ -146,6 +146,21 @@ def test_a_fuzzed_network_gives_the_same_frames_outputs_and_reports(seed):
     assert len(frames_a) > 50
 
 
+@pytest.mark.parametrize("seed", [0, 5])
+def test_a_compiled_bus_that_must_hand_over_often_gives_the_same(seed, monkeypatch):
+    """Built with room for 72 frames and events per call (256 by default), the bus
+    returns to be drained in the middle of a step: the run is the same as with the
+    default build (which the test above holds to the Python nodes)."""
+    a_net, *a = fuzz_run(seed, "compiled")
+    monkeypatch.setattr(compiled, "DEFINES", ("OUT_CAP=72",))
+    b_net, *b = fuzz_run(seed, "compiled")
+    assert a_net._engine is not None and b_net._engine is not None
+    assert b_net._engine.calls > a_net._engine.calls   # it did hand over mid-step
+    for x, y in zip(a[:-1], b[:-1]):
+        assert (x.tobytes() == y.tobytes()) if isinstance(x, np.ndarray) else x == y
+    assert a[-1] == b[-1]
+
+
 def test_the_fuzzed_set_reaches_the_watchdog_the_heartbeat_consumer_and_clipping():
     """The set above is worth its name: between them its networks fire RPDO watchdogs,
     lose and regain heartbeats, clip and refuse setpoints and ramp a restarted drive."""

@@ -28,7 +28,9 @@
 #define MAX_SENSORS 16
 #define QUEUE_CAP 512
 #define OUTBOX_CAP 8
+#ifndef OUT_CAP               /* (a test builds it smaller, to drain often) */
 #define OUT_CAP 256        /* frames and events per call before Python drains them */
+#endif
 #define OUT_MARGIN 64      /* one event time never adds more than this */
 
 enum { CBUS_DONE = 0, CBUS_HOST = 1, CBUS_FULL = 2, CBUS_UNSUPPORTED = -1, CBUS_OVERFLOW = -2, CBUS_NAN = -3 };
@@ -1113,8 +1115,8 @@ void cbus_figures(const cbus_t *s, int64_t *out) {
 
 int cbus_limits(int32_t *out) {   /* for the Python side's checks */
     out[0] = MAX_DRIVES, out[1] = MAX_BUSES, out[2] = MAX_SIGNALS, out[3] = MAX_VALUES, out[4] = MAX_SENSORS;
-    out[5] = MAX_ACTUALS;
-    return 6;
+    out[5] = MAX_ACTUALS, out[6] = OUT_CAP;
+    return 7;
 }
 
 int64_t cbus_resume_t(const cbus_t *s) { return s->resume_t; }
