@@ -42,8 +42,9 @@ def fields(q) -> dict[str, np.ndarray]:
                                       "normal", "curvature", "diameter")}
     for side in ("left", "right"):
         w = getattr(q, side)
-        for k in ("clearance", "normal", "tangent", "point", "s", "segment", "mu"):
+        for k in ("clearance", "normal", "tangent", "point", "s", "segment", "mu", "curvature"):
             out[f"{side}.{k}"] = getattr(w, k)
+    out["rows"] = np.stack(q.rows, axis=1)   # (N, 2, 8): per point its left and right row
     return out
 
 
@@ -416,3 +417,15 @@ def test_a_network_pickles_with_its_compiled_query():
     a, b = fields(net.query(p, s)), fields(copy.query(p, s))
     for key in a:
         assert a[key].tobytes() == b[key].tobytes(), key
+
+
+def test_a_wall_row_is_the_robots_wall_row():
+    """NetworkWalls hands the query's rows to the robot as they are: the same fields in
+    the same order (the robot calls the curvature kappa)."""
+    from cosim.pipe.walls import ROW_FIELDS
+    from cosim.robot.bodies import WALL_FIELDS
+
+    assert WALL_FIELDS == tuple("kappa" if f == "curvature" else f for f in ROW_FIELDS)
+    q = mixed().query(inside_points(mixed(), 10)[0])
+    for w, rows in zip((q.left, q.right), q.rows):
+        assert np.array_equal(rows, np.column_stack([w.point, w.normal, w.tangent, w.curvature, w.mu]))

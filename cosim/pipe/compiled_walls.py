@@ -68,11 +68,10 @@ class CompiledWalls:
         out = block[:31 * 8 * n].view(np.float64)
         j = block[31 * 8 * n:34 * 8 * n].view(np.int64).reshape(3, n)
         fallback = block[34 * 8 * n:].view(bool)
-        clear, s, mu = out[:3 * n].reshape(3, n), out[21 * n:24 * n].reshape(3, n), out[24 * n:27 * n].reshape(3, n)
-        normal = out[3 * n:9 * n].reshape(3, n, 2)
-        tangent = out[9 * n:15 * n].reshape(3, n, 2)
-        foot = out[15 * n:21 * n].reshape(3, n, 2)
-        left = WallSide(clear[1], normal[1], tangent[1], foot[1], s[1], j[1], mu[1])
-        right = WallSide(clear[2], normal[2], tangent[2], foot[2], s[2], j[2], mu[2])
-        return WallQuery(s[0], j[0], out[27 * n:28 * n], out[28 * n:29 * n], foot[0], tangent[0], normal[0],
-                         out[29 * n:30 * n], out[30 * n:31 * n], left, right, fallback)
+        rows = out[:16 * n].reshape(2, n, 8)
+        centre = out[16 * n:22 * n].reshape(3, n, 2)        # point, tangent, normal
+        clear, s = out[27 * n:29 * n].reshape(2, n), out[29 * n:31 * n].reshape(2, n)
+        left, right = (WallSide(clear[c], r[:, 2:4], r[:, 4:6], r[:, 0:2], s[c], j[c + 1], r[:, 7], r[:, 6])
+                       for c, r in enumerate(rows))
+        return WallQuery(out[22 * n:23 * n], j[0], out[23 * n:24 * n], out[24 * n:25 * n], centre[0], centre[1],
+                         centre[2], out[25 * n:26 * n], out[26 * n:27 * n], left, right, fallback, (rows[0], rows[1]))

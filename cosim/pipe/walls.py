@@ -55,6 +55,11 @@ class WallSide:
     s: np.ndarray           # centre-line arc length of that wall point
     segment: np.ndarray     # segment holding it
     mu: np.ndarray          # wall friction coefficient there
+    curvature: np.ndarray   # signed curvature of this wall seen from inside the pipe, > 0 concave (1/m)
+
+
+# A wall as one row per point (WallQuery.rows): point, normal, tangent, curvature, mu.
+ROW_FIELDS = ("px", "py", "nx", "ny", "tx", "ty", "curvature", "mu")
 
 
 @dataclass(slots=True)
@@ -73,6 +78,16 @@ class WallQuery:
     left: WallSide          # wall on the +normal side
     right: WallSide         # wall on the -normal side
     fallback: np.ndarray    # True where the global search was used (bool)
+    rows: tuple[np.ndarray, np.ndarray]   # left and right wall as (N, 8) rows of ROW_FIELDS
+
+
+def side_curvatures(centre_curvature: np.ndarray, diameter: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Signed curvature of the left and of the right wall seen from inside the pipe (> 0
+    concave) from the centre-line's: a left turn (c > 0) puts the bend centre on the left,
+    so the left wall is the convex inner one, radius 1/c - D/2, the right wall the concave
+    outer one."""
+    c, half = np.asarray(centre_curvature), np.asarray(diameter) / 2
+    return -c / (1 - c * half), c / (1 + c * half)
 
 
 class WallTables:
@@ -233,10 +248,14 @@ class WallTables:
         s = g[5] + u
         clear = side * dist
         mu = g[8]
-        left = WallSide(clear[1], normal[1], tangent[1], foot[1], s[1], j[1], mu[1])
-        right = WallSide(clear[2], normal[2], tangent[2], foot[2], s[2], j[2], mu[2])
-        return WallQuery(s[0], j[0], dot[0], dist[0], foot[0], tangent[0], normal[0], g[11][0],
-                         g[9][0] + g[10][0] * u[0], left, right, fallback)
+        diameter = g[9][0] + g[10][0] * u[0]
+        kappa = side_curvatures(g[11][0], diameter)
+        rows = tuple(np.concatenate([foot[c], normal[c], tangent[c], kappa[c - 1][:, None], mu[c][:, None]], axis=1)
+                     for c in (1, 2))
+        left, right = (WallSide(clear[c], r[:, 2:4], r[:, 4:6], r[:, 0:2], s[c], j[c], r[:, 7], r[:, 6])
+                       for c, r in zip((1, 2), rows))
+        return WallQuery(s[0], j[0], dot[0], dist[0], foot[0], tangent[0], normal[0], g[11][0], diameter, left, right,
+                         fallback, (rows[0], rows[1]))
 
 
 def _clip(x: np.ndarray, lo: np.ndarray | float, hi: np.ndarray | float) -> np.ndarray:

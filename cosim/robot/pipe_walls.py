@@ -12,6 +12,7 @@ import numpy as np
 
 from cosim.design import Posture
 from cosim.pipe import Network, WallQuery
+from cosim.pipe.walls import side_curvatures
 
 from .bodies import WALL_FIELDS
 from .errors import RobotParameterError
@@ -25,12 +26,6 @@ def wall_curvature(centre_curvature: np.ndarray, diameter: np.ndarray, side: np.
     """
     left, right = side_curvatures(centre_curvature, diameter)
     return np.where(side > 0, left, right)
-
-
-def side_curvatures(centre_curvature: np.ndarray, diameter: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """wall_curvature of the left and of the right wall."""
-    c, half = np.asarray(centre_curvature), np.asarray(diameter) / 2
-    return -c / (1 - c * half), c / (1 + c * half)
 
 
 class NetworkWalls:
@@ -55,12 +50,7 @@ class NetworkWalls:
             q = self._q = self.net.query(points, guess)
             self._s_guess = q.s
             self._points = points.copy()
-            rows = []
-            for w, kappa in zip((q.left, q.right), side_curvatures(q.curvature, q.diameter)):
-                r = np.empty((len(points), len(WALL_FIELDS)))
-                r[:, 0:2], r[:, 2:4], r[:, 4:6], r[:, 6], r[:, 7] = w.point, w.normal, w.tangent, kappa, w.mu
-                rows.append(r)
-            self._rows = (rows[0], rows[1])
+            self._rows = q.rows   # the pipe's ROW_FIELDS are the robot's WALL_FIELDS (kappa: curvature)
 
     def local_walls(self, points: np.ndarray, sides: np.ndarray) -> np.ndarray:
         self._query(np.asarray(points, dtype=float))

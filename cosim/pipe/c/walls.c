@@ -70,10 +70,11 @@ static int64_t guess_row(const tables_t *t, double s) {   /* np.searchsorted(joi
     return lo;
 }
 
-/* Outputs per point i (n points) in one block: f64 rows, each n or 2n long, clear[3],
- * normal[3] (x, y pairs), tangent[3], foot[3], s[3], mu[3], then offset, distance,
- * curvature, diameter of the centre-line (31 n doubles); seg[3] (3 n int64); fallback
- * (n bytes). */
+/* Outputs per point i (n points) in one block of doubles: the left and the right wall as
+ * rows of 8 (point, normal, tangent, curvature seen from inside, mu: walls.py ROW_FIELDS),
+ * 16 n; the centre-line's point, tangent, normal (x, y pairs), s, offset, distance,
+ * curvature, diameter, 11 n; the walls' clearance and s, 4 n; then seg[3] (3 n int64)
+ * and fallback (n bytes). */
 void walls_query(const tables_t *tp, int64_t n, const double *p, const double *guess, double *out) {
     tables_t t = *tp;
     int64_t m = t.m, *seg = (int64_t *)(out + 31 * n);
@@ -82,9 +83,9 @@ void walls_query(const tables_t *tp, int64_t n, const double *p, const double *g
     const uint8_t *interior = t.interior;
     const double *dmax = t.dmax;
     uint8_t *fallback = (uint8_t *)(seg + 3 * n);
-    double *clear = out, *normal = out + 3 * n, *tangent = out + 9 * n, *foot = out + 15 * n, *s = out + 21 * n;
-    double *mu = out + 24 * n, *offset = out + 27 * n, *dist0 = out + 28 * n, *curv = out + 29 * n;
-    double *diam = out + 30 * n;
+    double *rows = out, *foot0 = out + 16 * n, *tangent0 = out + 18 * n, *normal0 = out + 20 * n;
+    double *s0 = out + 22 * n, *offset = out + 23 * n, *dist0 = out + 24 * n, *curv = out + 25 * n;
+    double *diam = out + 26 * n, *clear = out + 27 * n, *s_wall = out + 29 * n;
     const double *F = t.finish;
     int64_t m3 = 3 * m;
     for (int64_t i = 0; i < n; i++) {
@@ -114,15 +115,22 @@ void walls_query(const tables_t *tp, int64_t n, const double *p, const double *g
                 ur = f[c].xr * scale, ui = f[c].xi * scale;
             }
             double nx = ur * fr - ui * fi, ny = ur * fi + ui * fr, tf = c == 1 ? 1.0 : -1.0;
-            normal[2 * k] = nx, normal[2 * k + 1] = ny;
-            tangent[2 * k] = -tf * ny, tangent[2 * k + 1] = tf * nx;
-            foot[2 * k] = px - (f[c].xr * fr - f[c].xi * fi), foot[2 * k + 1] = py - (f[c].xr * fi + f[c].xi * fr);
+            double tx = -tf * ny, ty = tf * nx;
+            double fx = px - (f[c].xr * fr - f[c].xi * fi), fy = py - (f[c].xr * fi + f[c].xi * fr);
             double u = f[c].uw * H(4) + f[c].bc * H(6) + H(7);
-            s[k] = H(5) + u;
-            clear[k] = side * f[c].d;
-            mu[k] = H(8);
+            if (c == 0) {
+                foot0[2 * i] = fx, foot0[2 * i + 1] = fy, tangent0[2 * i] = tx, tangent0[2 * i + 1] = ty;
+                normal0[2 * i] = nx, normal0[2 * i + 1] = ny;
+                s0[i] = H(5) + u, offset[i] = dot, dist0[i] = f[0].d, curv[i] = H(11), diam[i] = H(9) + H(10) * u;
+            } else {   /* walls.py side_curvatures from the centre-line's (c = 0 came first) */
+                double k0 = curv[i], half = diam[i] / 2, *r = rows + 8 * ((c - 1) * n + i);
+                r[0] = fx, r[1] = fy, r[2] = nx, r[3] = ny, r[4] = tx, r[5] = ty;
+                r[6] = c == 1 ? -k0 / (1 - k0 * half) : k0 / (1 + k0 * half);
+                r[7] = H(8);
+                clear[(c - 1) * n + i] = side * f[c].d;
+                s_wall[(c - 1) * n + i] = H(5) + u;
+            }
             seg[k] = f[c].j;
-            if (c == 0) offset[i] = dot, dist0[i] = f[0].d, curv[i] = H(11), diam[i] = H(9) + H(10) * u;
 #undef H
         }
     }
