@@ -15,6 +15,11 @@ threads, no wall clock). Both give the same frames, bit for bit (tests/test_can_
 'virtual' shows the frames crossing python-can's own bus and costs a copy and two queue
 operations per frame.
 
+Engine (CanConfig.engine): this module's Python loop over the Python nodes is the
+reference; 'compiled' (the default) steps a run it can carry on the same nodes written in
+C (can_bus.compiled), with the same frames, outputs and reports, byte for byte.
+`engine` says which one a set-up network runs and why.
+
 Cyclic synchronous operation: every control period the host sends SYNC and its RPDOs; a
 drive takes an RPDO into effect at the next SYNC it receives, and answers each SYNC with
 its TPDO sampled from the actual values the master gave at the start of that step. So a

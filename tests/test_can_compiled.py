@@ -206,3 +206,18 @@ def test_an_unknown_engine_is_refused():
 
     with pytest.raises(ConfigError, match="engine 'c': one of compiled, python"):
         CanNetwork(CanConfig(nodes={"M1L": 1}, engine="c"), None, [])
+
+
+def test_an_actual_value_that_is_not_finite_stops_both_engines_alike():
+    """A NaN the drive is to send in its TPDO: the Python codec cannot round it, nor can
+    the C one; both say so the same way."""
+    for engine in ("python", "compiled"):
+        net = CanNetwork(CanConfig(nodes={"M1L": 1}, engine=engine), lambda t, r: [1.0], ["drive_M1L.w_ref"])
+        u, y = np.zeros(len(net.inputs)), np.zeros(len(net.outputs))
+        net.bind(u, y)
+        net.setup(0)
+        assert net.engine.startswith(engine)
+        u[:] = math.nan
+        with pytest.raises(ValueError, match="cannot convert float NaN to integer"):
+            for k in range(30):
+                net.step(k * MS, MS)
