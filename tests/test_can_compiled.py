@@ -16,7 +16,8 @@ from can_helpers import MS, assemble, frames
 from can_bus import compiled
 from can_bus.busload import BusOverload
 from can_bus.cia402_words import Mode
-from can_bus.drives import DEFAULT_NODES, DriveKind
+from can_bus.drives import DEFAULT_NODES, DriveKind, drives
+from can_bus.layout import SETPOINT_PORT, fmu_name
 from can_bus.network import CanConfig, CanNetwork, Drop
 from cosim import scenario as S
 from cosim.run import simulate
@@ -126,9 +127,6 @@ def fuzz_run(seed: int, engine: str):
 
 
 def _setpoints(nodes, modes) -> list[str]:
-    from can_bus.drives import drives
-    from can_bus.layout import SETPOINT_PORT, fmu_name
-
     return [f"{fmu_name(d)}.{SETPOINT_PORT[(d.kind, modes[d.kind])][0]}" for d in drives(nodes)]
 
 
@@ -199,6 +197,15 @@ def test_a_log_streamed_by_the_compiled_bus_is_python_cans(tmp_path):
 def test_what_the_compiled_path_does_not_carry_runs_on_the_python_one(kw, reason):
     net = CanNetwork(CanConfig(nodes={"M1L": 1}, **kw), None, [])
     assert net.engine == f"python ({reason})"
+
+
+def test_the_scenario_offers_the_networks_engines_and_transports():
+    """[can] engine and transport are checked by the scenario loader without importing the
+    bus; their choices are the network's own."""
+    from can_bus.network_config import ENGINES, TRANSPORTS
+
+    assert S.SCHEMA["can"]["engine"].choices == ENGINES
+    assert S.SCHEMA["can"]["transport"].choices == TRANSPORTS
 
 
 def test_an_unknown_engine_is_refused():

@@ -212,8 +212,6 @@ static double py_clip(double v, double lo, double hi) {   /* min(max(v, lo), hi)
     return hi < c ? hi : c;
 }
 
-static double py_abs(double x) { return fabs(x); }
-
 /* -- the message codec (can_bus.pdo_codec over cantools' conversions) ------------------ */
 static int64_t to_raw(const signal_t *g, double v, int *bad) {
     double r = g->scale == 0.0 ? v : v / g->scale;
@@ -426,7 +424,7 @@ static void start_quick_stop(node_t *n) {
 
 static double quick_stop_velocity(const node_t *n) {
     if (!n->qs_set || !n->qs_t0_set || !n->now_set) return 0.0;
-    double left = py_abs(n->qs_v0) - n->qs_decel * (double)(n->now_ns - n->qs_t0) / 1e9;
+    double left = fabs(n->qs_v0) - n->qs_decel * (double)(n->now_ns - n->qs_t0) / 1e9;
     return left > 0 ? copysign(left, n->qs_v0) : 0.0;
 }
 
@@ -539,15 +537,15 @@ static int watchdog(cbus_t *s, cbus_out_t *o, int i, int64_t t) {   /* 1: fired 
     return rc < 0 ? rc : 1;
 }
 
-static int standstill(const node_t *n) { return py_abs(n->act[KW_VELOCITY]) <= n->vel_window; }
+static int standstill(const node_t *n) { return fabs(n->act[KW_VELOCITY]) <= n->vel_window; }
 
 static int target_reached(const node_t *n) {
     if (n->state != S_OE) return 0;
     if (n->cw & CW_HALT) return standstill(n);
     if (!n->follows) return 0;
-    if (n->mode == M_CSV) return py_abs(n->act[KW_VELOCITY] - n->sp_vel) <= n->vel_window;
-    if (n->mode == M_CST) return py_abs(n->act[KW_TORQUE] - n->sp_tor) <= n->tor_window;
-    return py_abs(n->act[KW_POSITION] - n->sp_pos) <= n->pos_window;
+    if (n->mode == M_CSV) return fabs(n->act[KW_VELOCITY] - n->sp_vel) <= n->vel_window;
+    if (n->mode == M_CST) return fabs(n->act[KW_TORQUE] - n->sp_tor) <= n->tor_window;
+    return fabs(n->act[KW_POSITION] - n->sp_pos) <= n->pos_window;
 }
 
 static int statusword(node_t *n) {
@@ -763,7 +761,7 @@ static double restart_ramp(host_t *h, int i, double value, double dt) {
     double r = h->restart[i];
     if (isnan(r)) return value;
     double step = h->restart_accel * dt;
-    r = py_abs(value - r) <= step ? value : r + copysign(step, value - r);
+    r = fabs(value - r) <= step ? value : r + copysign(step, value - r);
     h->restart[i] = r == value ? NAN : r;
     return r;
 }

@@ -12,8 +12,10 @@ import numpy as np
 
 from cosim.master.helper_so import compiled
 
+from .walls import WallQuery, WallSide
+
 if TYPE_CHECKING:
-    from .walls import WallQuery, WallTables
+    from .walls import WallTables
 
 SOURCE = Path(__file__).resolve().parent / "c" / "walls.c"
 FLAGS = ("-O2", "-ffp-contract=off")   # no fused multiply-add: the reference's roundings
@@ -60,8 +62,6 @@ class CompiledWalls:
         self._tables = ctypes.byref(Tables(*[a.ctypes.data for a in self._keep], t.m))
 
     def query(self, p: np.ndarray, guess: np.ndarray | None) -> WallQuery:
-        from .walls import WallQuery, WallSide
-
         n = p.shape[0]
         block = np.empty(n * BYTES_PER_POINT, dtype=np.uint8)
         self.fn(self._tables, n, p.ctypes.data, None if guess is None else guess.ctypes.data, block.ctypes.data)

@@ -30,9 +30,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .compiled_walls import compiled_walls
-
 if TYPE_CHECKING:
+    from .compiled_walls import CompiledWalls
     from .network import Network
 
 WINDOW = np.arange(-2, 3)                   # candidate segments around the guess's one
@@ -138,7 +137,7 @@ class WallTables:
         # origins and directions as re rows then im rows, then sr) and the finish's.
         self.solve_table = np.ascontiguousarray(np.vstack([self.sc.real, self.sc.imag, self.sr]))   # (23, M)
         self.finish_table = np.ascontiguousarray(np.vstack([self.pc.real, self.pc.imag, self.pr]))  # (12, 3M)
-        self.compiled = compiled_walls(self)
+        self.compiled = _compiled(self)
 
     def __getstate__(self) -> dict:
         # the compiled query holds the tables' addresses: built again where unpickled
@@ -146,7 +145,7 @@ class WallTables:
 
     def __setstate__(self, state: dict) -> None:
         vars(self).update(state)
-        self.compiled = compiled_walls(self)
+        self.compiled = _compiled(self)
 
     def _all_idx(self, n: int) -> np.ndarray:
         if n not in self._all:
@@ -256,6 +255,13 @@ class WallTables:
                        for c, r in zip((1, 2), rows))
         return WallQuery(s[0], j[0], dot[0], dist[0], foot[0], tangent[0], normal[0], g[11][0], diameter, left, right,
                          fallback, (rows[0], rows[1]))
+
+
+def _compiled(tables: WallTables) -> CompiledWalls | None:
+    # imported here: compiled_walls builds on this module's classes
+    from .compiled_walls import compiled_walls
+
+    return compiled_walls(tables)
 
 
 def _clip(x: np.ndarray, lo: np.ndarray | float, hi: np.ndarray | float) -> np.ndarray:
