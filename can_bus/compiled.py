@@ -32,6 +32,7 @@ from can_bus.cia402_words import State
 from can_bus.frames import Frame
 from can_bus.host_node import HostNode
 from can_bus.protocol import NMTState
+from cosim.master import kernel
 from cosim.master.helper_so import compiled
 
 if TYPE_CHECKING:
@@ -89,7 +90,8 @@ def _bind(lib: Any) -> Any:
         "cbus_dictionary": (None, [p, c_int, POINTER(c_double)]),
         "cbus_sensors": (None, [p, c_int, POINTER(i32), POINTER(i32)]),
         "cbus_boot": (c_int, [p, p, p, p]), "cbus_run": (c_int, [p, p, p, p, i64]),
-        "cbus_resume_t": (i64, [p]), "cbus_figures": (None, [p, POINTER(i64)]),
+        "cbus_resume_t": (i64, [p]), "cbus_now": (i64, [p]), "cbus_clear": (None, [p]),
+        "cbus_figures": (None, [p, POINTER(i64)]),
         "cbus_limits": (c_int, [POINTER(i32)]), "cbus_event_size": (ctypes.c_size_t, []),
         "cbus_host_values": (POINTER(c_double), [p]), "cbus_host_setpoint": (POINTER(c_double), [p]),
         "cbus_host_heartbeat_ns": (POINTER(i64), [p]),
@@ -256,34 +258,44 @@ class CompiledBus:
     # -- running ------------------------------------------------------------------------
     def boot(self) -> None:
         self._check(self.lib.cbus_boot(self.s, self.o, self._u_ptr, self._y_ptr))
-        self._drain()
+        self.drain()
 
     def step(self, end_ns: int) -> None:
         lib, s, o, u, y = self.lib, self.s, self.o, self._u_ptr, self._y_ptr
         while True:
             rc = lib.cbus_run(s, o, u, y, end_ns)
             self.calls += 1
-            if self._counts[0] or self._counts[1]:
-                self._drain()
+            self.drain()
             if rc == DONE:
                 return
             if rc == HOST:
-                self.net.host._run_function(int(lib.cbus_resume_t(s)))
+                self.run_host()
             elif rc != FULL:
                 self._check(rc)
+
+    def run_host(self) -> None:
+        """The host function at the control cycle the C side stopped at (CBUS_HOST)."""
+        self.net.host._run_function(int(self.lib.cbus_resume_t(self.s)))
 
     @staticmethod
     def _check(rc: int) -> None:
         if rc < 0:
-            raise (ValueError if rc == -3 else RuntimeError)(_ERRORS.get(rc, f"compiled bus error {rc}"))
+            raise bus_error(rc)
 
-    def _drain(self) -> None:
+    def drain(self) -> None:
+        """The frames, log lines and events the C side holds, to Python's objects; then
+        its out struct is empty."""
         n_frames, n_events, n_text, _err = (int(x) for x in self._counts)
-        if n_events:
-            self._apply(self._events[:n_events].copy())
-        if n_frames:
-            lines = ctypes.string_at(self._text_at, n_text).decode("ascii")
-            self.net.traffic.record_lines(lines, lambda: self._messages(n_frames))
+        if not (n_frames or n_events):
+            return
+        try:
+            if n_events:
+                self._apply(self._events[:n_events].copy())
+            if n_frames:
+                lines = ctypes.string_at(self._text_at, n_text).decode("ascii")
+                self.net.traffic.record_lines(lines, lambda: self._messages(n_frames))
+        finally:
+            self.lib.cbus_clear(self.o)
 
     def _messages(self, n: int) -> list[can.Message]:
         t, bus, fid, length, data = self._frames
@@ -321,11 +333,46 @@ class CompiledBus:
         net.traffic.kinds = Counter({k: c for k, c in zip(KINDS, counts) if c})
         net._worst_latency = {k: w for k, w in zip(KINDS, worst) if w >= 0}
 
+    def kernel_stage(self) -> _KernelStage:
+        return _KernelStage(self)
+
     def snapshot(self) -> bytes:
         return self._state.raw
 
     def restore(self, snap: bytes) -> None:
         ctypes.memmove(self._state, snap, len(snap))
+
+
+class _KernelStage(kernel.Stage):
+    """The compiled bus in the stepping kernel: cbus_run once per step (more where the
+    host function is due or the out struct fills, which Python handles)."""
+
+    kind = kernel.BUS
+
+    def __init__(self, bus: CompiledBus):
+        self.bus = bus
+        self.ctx = kernel.BusContext(ctypes.cast(bus.lib.cbus_run, c_void_p).value, bus.s, bus.o, 0)
+
+    def pull(self) -> None:
+        bus = self.bus
+        bus.calls += self.ctx.calls
+        self.ctx.calls = 0
+        bus.net._now = int(bus.lib.cbus_now(bus.s))
+        bus.drain()
+
+    def handle(self, code: int, t_ns: int, end_ns: int) -> None:
+        if code == kernel.BUS_HOST:
+            self.bus.run_host()
+        elif code != kernel.BUS_FULL:   # drained by pull
+            super().handle(code, t_ns, end_ns)
+
+    def failure(self, k: Any) -> Exception:
+        return bus_error(k.failed_status)
+
+
+def bus_error(rc: int) -> Exception:
+    """What a negative return of the C side means, as the Python nodes would raise it."""
+    return (ValueError if rc == -3 else RuntimeError)(_ERRORS.get(rc, f"compiled bus error {rc}"))
 
 
 _HOST_EVENTS = frozenset({EV_HOST_STATE, EV_HOST_EMCY, EV_HOST_HEARTBEAT, EV_HOST_SDO_ABORT})

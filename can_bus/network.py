@@ -329,6 +329,13 @@ class CanNetwork(Component):
         self._now = end
         self._outputs()
 
+    def kernel_stage(self) -> Any:
+        """The network's part in the master's stepping kernel (cosim.master.kernel): the
+        compiled engine's, once the first step has read the drives' parameters; else None."""
+        if self._engine is None or not (self._checked_step and self._params_read):
+            return None
+        return self._engine.kernel_stage()
+
     def _event(self, T: int) -> None:
         """Everything due at T: frames leaving the wire, deliveries, the control cycle,
         heartbeats, then arbitration on idle buses."""

@@ -17,13 +17,13 @@ from cosim.design import RobotParams, VerticalDesign, straight_posture, vertical
 from cosim.design.cache import disk_cached
 from cosim.design.chain import CONTACT_STIFFNESS, HingeLoop
 from cosim.design.folds import hinge_places, straight_length, track_scales, wall_following_folds
-from cosim.invariants import PipeInvariants
 from cosim.master import Component, FMUComponent, HostController, Port
 from cosim.pipe import Network, Straight, network_from_dict
 from cosim.robot import DynamicsParams, RobotComponent
 from cosim.robot.errors import RobotParameterError
 from cosim.robot.params import Springs
 from cosim.robot.pipe_walls import NetworkWalls, place_posture
+from cosim.robot_in_pipe import RobotInPipe
 from cosim.scenario import Scenario, ScenarioError
 from fmus import BUILD_DIR
 
@@ -55,48 +55,6 @@ MAX_SUBSTEPS = 1e5
 # The scenario's spring design, the same on every run of it: kept on disk (one LP less
 # and no scipy import at start-up).
 _vertical_design = disk_cached(vertical_design)
-
-
-class RobotInPipe(Component):
-    """The robot model as a master component, its walls refreshed from the pipe network.
-
-    Walls are exact lines/circles per segment, so they only need refreshing when a contact
-    may have moved onto another segment: every `refresh_every` steps (never in a uniform
-    straight pipe). After every step the physical invariants are checked
-    (cosim.invariants): a robot outside its pipe ends the run as invalid."""
-
-    def __init__(self, robot: RobotComponent, walls: NetworkWalls, refresh_every: int):
-        super().__init__(robot.name, [Port(n, u) for n, u in robot.inputs], [Port(n, u) for n, u in robot.outputs])
-        self.robot, self.walls, self.refresh_every = robot, walls, refresh_every
-        self.invariants = PipeInvariants(robot, walls.net, robot.name)
-        self._k = 0
-
-    def setup(self, start_time_ns: int) -> None:
-        self.robot.setup(start_time_ns)
-        self._k = 0
-
-    def set_inputs(self, values: np.ndarray) -> None:
-        self.robot.set_inputs(values)
-
-    def step(self, t_ns: int, h_ns: int) -> None:
-        if self.refresh_every and self._k % self.refresh_every == 0:
-            self.robot.refresh_walls(self.walls)
-        self._k += 1
-        self.robot.step(t_ns, h_ns)
-        self.invariants.check(t_ns + h_ns)
-
-    def get_outputs(self) -> np.ndarray:
-        return self.robot.get_outputs()
-
-    def get_state(self, reuse=None):
-        return (self.robot.get_state(), self._k)
-
-    def set_state(self, state) -> None:
-        self.robot.set_state(state[0])
-        self._k = state[1]
-
-    def terminate(self) -> None:
-        self.robot.terminate()
 
 
 @dataclass

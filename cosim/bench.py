@@ -397,7 +397,7 @@ def _instructions(ins: dict[str, Any] | None) -> list[str]:
     if not ins:
         return ["", "Instructions by part: not measured (they need valgrind with its callgrind.h, gcc and "
                     "Python's headers)."]
-    parts = [(p, what) for p, what, _t in bench_parts.PARTS] + [("bookkeeping", bench_parts.BOOKKEEPING)]
+    parts = [(p, what) for p, what, _t, _c in bench_parts.PARTS] + [("bookkeeping", bench_parts.BOOKKEEPING)]
     can, no_can = ins["can"]["per_step"], ins["no_can"]["per_step"]
     out = ["", f"Instructions per 1 ms step of the whole run ({ins['can']['steps']} steps), counted by callgrind "
                "(they repeat from run to run, unlike seconds), each part in its own row (cosim/bench_parts.py):",

@@ -36,21 +36,21 @@ PROBE_SOURCE = Path(__file__).resolve().parent / "c" / "bench_probe.c"
 CALLGRIND_H = Path("/usr/include/valgrind/callgrind.h")
 CALIBRATION_CALLS = 20000
 
-# (part, what it is, the methods whose calls are the part: (module, class, method))
-PARTS: tuple[tuple[str, str, tuple[tuple[str, str, str], ...]], ...] = (
-    ("fmus", "15 actuator FMUs: their RK4 work and the batch's C call",
-     (("cosim.master.batch", "FMUBatch", "step"), ("cosim.master.fmu", "FMUComponent", "step"))),
-    ("robot", "robot block: chain dynamics and contacts (compiled), its substeps",
-     (("cosim.robot.component", "RobotComponent", "step"),)),
+# (part, what it is, the methods whose calls are the part: (module, class, method), the
+# C functions whose inclusive counts are the part: what the stepping kernel calls)
+PARTS: tuple[tuple[str, str, tuple[tuple[str, str, str], ...], tuple[str, ...]], ...] = (
+    ("fmus", "15 actuator FMUs: their RK4 work and the batch's C call", (), ("fmu_batch_step",)),
+    ("robot", "robot block: chain dynamics and contacts (compiled), its substeps", (), ("robot_block",)),
     ("walls", "wall queries of the pipe (every 5th step in a bend)",
-     (("cosim.robot.component", "RobotComponent", "refresh_walls"),)),
-    ("invariants", "physical invariants, after every step", (("cosim.invariants", "PipeInvariants", "check"),)),
+     (("cosim.robot.component", "RobotComponent", "refresh_walls"),), ()),
+    ("invariants", "physical invariants, after every step (the kernel's screen, Python's check)",
+     (("cosim.invariants", "PipeInvariants", "check"),), ("invariant_screen",)),
     ("bus", "CAN network: drive nodes, host node, wire, log writer",
-     (("can_bus.network", "CanNetwork", "step"),)),
-    ("gait", "gait (the host's function, every 10 ms)", (("cosim.assembly", "Gait", "__call__"),)),
+     (("can_bus.compiled", "CompiledBus", "drain"),), ("cbus_run",)),
+    ("gait", "gait (the host's function, every 10 ms)", (("cosim.assembly", "Gait", "__call__"),), ()),
     ("writer", "results writer: rows, HDF5, CSV",
      (("cosim.master.results", "ResultWriter", "next_row"), ("cosim.master.results", "ResultWriter", "commit"),
-      ("cosim.master.results", "ResultWriter", "flush"))),
+      ("cosim.master.results", "ResultWriter", "flush")), ()),
 )
 BOOKKEEPING = "master bookkeeping: the stepping loop, signal exchange, NaN check, progress"
 
@@ -119,7 +119,7 @@ def measure(name: str, mode: str, out_json: Path, duration_s: float | None = Non
     if probe is None:
         sys.exit("the probe cannot be built (gcc and valgrind's callgrind.h are needed)")
     calls = _Calls()
-    for part, _what, targets in PARTS:
+    for part, _what, targets, _c in PARTS:
         for module, cls, method in targets:
             owner = getattr(importlib.import_module(module), cls)
             setattr(owner, method, _in_part(probe, part, getattr(owner, method), calls))
@@ -170,18 +170,22 @@ def _calibrate(probe: ModuleType) -> None:
     _in_part(probe, "calibration_loop", many, spare)()
 
 
-_INCLUSIVE = re.compile(r"^\s*([\d,]+)\s.*?\b(part_\w+|PROGRAM TOTALS)")
+_C_PARTS = {fn: part for part, _w, _t, functions in PARTS for fn in functions}
+_INCLUSIVE = re.compile(r"^\s*([\d,]+)\s.*?[\s:](part_\w+|PROGRAM TOTALS|" + "|".join(_C_PARTS) + r")\b")
 
 
 def inclusive_counts(callgrind_out: Path) -> dict[str, int]:
-    """Inclusive instruction counts of the trampolines ('fmus', ...) and 'total'."""
+    """Inclusive instruction counts of the trampolines ('fmus', ...), of the C functions
+    of the parts ('c:fmu_batch_step', ...) and 'total'."""
     text = subprocess.run(["callgrind_annotate", "--inclusive=yes", "--threshold=100", str(callgrind_out)],
                           capture_output=True, text=True, check=True).stdout
     counts: dict[str, int] = {}
     for line in text.splitlines():
         m = _INCLUSIVE.match(line)
         if m:
-            key = "total" if m.group(2) == "PROGRAM TOTALS" else m.group(2)[len("part_"):]
+            name = m.group(2)
+            key = "total" if name == "PROGRAM TOTALS" else name[len("part_"):] if name.startswith("part_") \
+                else f"c:{name}"
             counts.setdefault(key, int(m.group(1).replace(",", "")))
     return counts
 
@@ -196,16 +200,19 @@ def per_step(counts: dict[str, int], run: dict[str, Any]) -> dict[str, float]:
     n = Counter[str]()
     for part, _parent, c in run["calls"]:
         n[part] += c
-    own = {p: counts.get(p, 0) - n[p] * inner for p, _w, _t in PARTS}
+    own = {p: counts.get(p, 0) - n[p] * inner for p, _w, _t, _c in PARTS}
     rest = counts["total"] - counts.get("calibration_loop", 0)   # the stepping
     stepping = rest
+    for fn, part in _C_PARTS.items():      # called by the kernel, outside every trampoline
+        own[part] += counts.get(f"c:{fn}", 0)
+        rest -= counts.get(f"c:{fn}", 0)
     for part, parent, c in run["calls"]:
         share = counts.get(part, 0) * c / n[part]                 # these calls' inclusive count
         if parent:                                                 # a part called from another part
             own[parent] -= share + c * outer
         else:
             rest -= share + c * outer
-    rows = {p: own[p] / run["steps"] for p, _w, _t in PARTS}
+    rows = {p: own[p] / run["steps"] for p, _w, _t, _c in PARTS}
     rows["bookkeeping"] = rest / run["steps"]
     rows["probe"] = sum(c for _p, _q, c in run["calls"]) * (inner + outer) / run["steps"]
     rows["total"] = stepping / run["steps"]

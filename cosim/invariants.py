@@ -34,6 +34,9 @@ MAX_PENETRATION_M = 2.0e-3
 # The fastest approach of a ball to a wall the contact law is meant for: the gait's top
 # speed (cosim.scenario: |speed_m_s| <= 1 m/s).
 MAX_APPROACH_SPEED = 1.0
+# How near an open end the stepping kernel's screen hands the check to Python: a rounding
+# of the chain's length sums (1e-16 m) is far inside it, a millimetre far outside.
+SCREEN_MARGIN_M = 1e-9
 
 
 def normal_force_limit(dyn: DynamicsParams) -> float:
@@ -89,6 +92,21 @@ class PipeInvariants:
         for which, (px, py), (ox, oy), radius in self._ends:
             if (x0 - px) * ox + (y0 - py) * oy > -self._reach:   # else no part of the robot can be past it
                 self._past_end(t_ns, which, (px, py), (ox, oy), radius)
+
+    def screen(self, ctx: Any) -> None:
+        """These invariants' screen in a kernel's robot context (cosim.master.kernel):
+        the kernel stops for `check` whenever it might fail. Its contact tests are
+        check's own; the chain's ends count within SCREEN_MARGIN_M of an open end, because
+        its sums of the chain may round differently from numpy's."""
+        from cosim.master.kernel import Span
+
+        for name, idx in (("clear", self._clear_idx), ("normal", self._normal_idx)):
+            step = idx[1] - idx[0] if len(idx) > 1 else 1
+            setattr(ctx, name, Span(idx[0], idx[-1], step) if idx else Span(0, -1, 1))
+        ctx.min_clearance, ctx.force_limit = -MAX_PENETRATION_M, self.force_limit
+        ctx.reach, ctx.margin, ctx.n_ends = self._reach, SCREEN_MARGIN_M, len(self._ends)
+        for e, (_which, (px, py), (ox, oy), radius) in enumerate(self._ends):
+            ctx.ends[e][:] = (px, py, ox, oy, radius)
 
     def _past_end(self, t_ns: int, which: str, p: tuple, out: tuple, radius: float) -> None:
         for body, (x, y) in zip(self._chain, self.robot.chain_ends()):

@@ -26,6 +26,11 @@ def test_the_parts_are_taken_apart_as_worked_by_hand():
     others = sum(v for k, v in rows.items() if k not in ("total",))
     assert others == pytest.approx(rows["total"])          # the rows add up to the stepping
     assert rows["bookkeeping"] == pytest.approx(10_000 - 300 - 2000 - 200 - 22 * 25 / 10)
+    # the stepping kernel's C calls of a part count as the part, outside every trampoline
+    kernel = {**counts, "total": counts["total"] + 40_000, "c:cbus_run": 30_000, "c:robot_block": 10_000}
+    rows_k = bench_parts.per_step(kernel, run)
+    assert rows_k["bus"] == pytest.approx(2000 + 3000) and rows_k["robot"] == pytest.approx(1000)
+    assert rows_k["bookkeeping"] == pytest.approx(rows["bookkeeping"]) and rows_k["total"] == pytest.approx(14_000)
 
 
 @pytest.mark.slow

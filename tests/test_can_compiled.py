@@ -20,6 +20,7 @@ from can_bus.drives import DEFAULT_NODES, DriveKind, drives
 from can_bus.layout import SETPOINT_PORT, fmu_name
 from can_bus.network import CanConfig, CanNetwork, Drop
 from cosim import scenario as S
+from cosim.master import kernel
 from cosim.run import simulate
 
 pytestmark = [pytest.mark.skipif(compiled.library() is None, reason="no C compiler for can_bus/c/bus.c"),
@@ -43,17 +44,24 @@ def _datasets(path: Path) -> dict[str, bytes]:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", SHIPPED)
-def test_a_shipped_scenario_gives_the_same_bytes_on_both_engines(name, tmp_path):
+def test_a_shipped_scenario_gives_the_same_bytes_on_both_engines(name, tmp_path, monkeypatch):
+    # the Python nodes in the master's Python loop, the compiled bus in it, the compiled bus
+    # in the stepping kernel (cosim/master/kernel.py), which the default run uses
     runs = {}
-    for engine in ("python", "compiled"):
-        summary, _plots = simulate(_with_engine(name, engine), tmp_path / engine, tqdm=False)
-        runs[engine] = summary
-    py, c = tmp_path / "python", tmp_path / "compiled"
-    for f in ("can.log", "results.csv"):
-        assert (py / f).read_bytes() == (c / f).read_bytes(), f
-    assert _datasets(py / "results.h5") == _datasets(c / "results.h5")
-    assert runs["python"]["checks"] == runs["compiled"]["checks"]
-    assert runs["python"]["can"] == runs["compiled"]["can"]
+    for engine, loop in (("python", "loop"), ("compiled", "loop"), ("compiled", "kernel")):
+        with monkeypatch.context() as mp:
+            if loop == "loop":
+                mp.setattr(kernel.Kernel, "for_master", classmethod(lambda cls, m: None))
+            summary, _plots = simulate(_with_engine(name, engine), tmp_path / f"{engine}-{loop}", tqdm=False)
+        runs[f"{engine}-{loop}"] = summary
+    py = tmp_path / "python-loop"
+    for other in ("compiled-loop", "compiled-kernel"):
+        c = tmp_path / other
+        for f in ("can.log", "results.csv"):
+            assert (py / f).read_bytes() == (c / f).read_bytes(), (other, f)
+        assert _datasets(py / "results.h5") == _datasets(c / "results.h5"), other
+        assert runs["python-loop"]["checks"] == runs[other]["checks"]
+        assert runs["python-loop"]["can"] == runs[other]["can"]
     engine = json.loads((c / "versions.json").read_text())["components"]["can"]["engine"]
     faults = bool(tomllib.loads((S.SCENARIO_DIR / f"{name}.toml").read_text()).get("can", {}).get("fault"))
     assert engine == ("python (injected faults)" if faults else "compiled")

@@ -995,9 +995,9 @@ int cbus_boot(cbus_t *s, cbus_out_t *o, const double *u, double *y) {
 }
 
 /* Advance to end_ns. CBUS_HOST: the host function is due (Python runs it, writes the
- * setpoints and calls again); CBUS_FULL: drain the out struct and call again. */
+ * setpoints and calls again); CBUS_FULL: drain the out struct and call again. The out
+ * struct fills over calls until Python drains and clears it (cbus_clear). */
 int cbus_run(cbus_t *s, cbus_out_t *o, const double *u, double *y, int64_t end_ns) {
-    clear(o);
     if (s->resume) {
         s->resume = 0;
         int rc = finish_cycle(s, s->resume_t, 1);
@@ -1118,6 +1118,8 @@ int cbus_limits(int32_t *out) {   /* for the Python side's checks */
 }
 
 int64_t cbus_resume_t(const cbus_t *s) { return s->resume_t; }
+int64_t cbus_now(const cbus_t *s) { return s->now; }
+void cbus_clear(cbus_out_t *o) { clear(o); }
 size_t cbus_event_size(void) { return sizeof(event_t); }
 int32_t *cbus_out_counts(cbus_out_t *o) { return &o->n_frames; }   /* n_frames, n_events, text_len, error */
 event_t *cbus_out_events(cbus_out_t *o) { return o->events; }

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import kernel
 from .helper_so import compiled
 
 SOURCE = Path(__file__).resolve().parent / "c" / "fmu_batch.c"
@@ -95,8 +96,30 @@ class FMUBatch:
         k = self._lib.fmu_batch_step(self._arr, self._n, self._sig, t_ns / 1e9, h_ns / 1e9,
                                      self._stage_p, self._status_p)
         if k >= 0:
-            comp = self._comps[k]
-            try:
-                comp._raise(self._CALLS[self._stage.value], self._status.value)
-            except Exception as e:
-                raise BatchMemberError(self._index[k], e) from e
+            raise self.error(k, self._stage.value, self._status.value)
+
+    def error(self, k: int, stage: int, status: int) -> BatchMemberError:
+        """The failure of member k in its call `stage` (0 set, 1 step, 2 get) with `status`."""
+        comp = self._comps[k]
+        try:
+            comp._raise(self._CALLS[stage], status)
+        except Exception as e:
+            return BatchMemberError(self._index[k], e)
+        return BatchMemberError(self._index[k], RuntimeError(f"{self._CALLS[stage]} returned {status}"))
+
+    def kernel_stage(self) -> _KernelStage:
+        return _KernelStage(self)
+
+
+class _KernelStage(kernel.Stage):
+    """The batch in the stepping kernel: one fmu_batch_step call per step."""
+
+    kind = kernel.FMUS
+
+    def __init__(self, batch: FMUBatch):
+        self.batch = batch
+        self.ctx = kernel.FmusContext(ctypes.cast(batch._lib.fmu_batch_step, c_void_p).value,
+                                      ctypes.addressof(batch._arr), batch._n)
+
+    def failure(self, k) -> Exception:
+        return self.batch.error(k.failed_member, k.failed_call, k.failed_status)

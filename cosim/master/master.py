@@ -31,7 +31,7 @@ import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -48,8 +48,9 @@ from .errors import (
     did_you_mean,
 )
 from .host import HostController, HostFunction, HostInputs, SignalView
+from .kernel import Kernel
 from .plan import PlanEntry, batched
-from .progress import ProgressCallback
+from .progress import Notifier, ProgressCallback
 from .recording import RunResult
 from .results import FLUSH_S, ResultWriter, disk_full
 from .stepcontrol import StepControl
@@ -105,6 +106,8 @@ class Master:
         often it runs (None: every step)
     step_control: a StepControl to vary the step with rollback (off by default)
     check_finite: stop on a NaN/inf output, naming the component and output
+    batch_fmus, kernel: step consecutive FMUs in one C call (batch.py), and the whole loop
+        in C where every entry can (kernel.py); both give the plain Python loop's bits
     """
 
     def __init__(self, components: Sequence[Component], connections: Iterable = (), *,
@@ -114,7 +117,7 @@ class Master:
                  host: HostFunction | HostController | None = None,
                  host_inputs: Sequence[str] | None = None, host_period_ns: int | None = None,
                  step_control: StepControl | None = None, check_finite: bool = True,
-                 batch_fmus: bool = True):
+                 batch_fmus: bool = True, kernel: bool = True):
         if isinstance(host, HostController):
             if host_inputs is not None or host_period_ns is not None:
                 raise ConfigurationError("give host_inputs/host_period_ns inside the HostController, not twice")
@@ -153,6 +156,8 @@ class Master:
         self._saved_signals = np.empty_like(self._signals)
         self.steps = self.rejected_steps = self.component_steps = 0
         self._rec_y = self._rec_u = np.empty(0, dtype=np.intp)   # the recorded outputs and inputs
+        self._kernel: Kernel | Literal[False] | None = None   # built after the first step (kernel.py)
+        self._use_kernel = kernel
 
     def _stepping_sequence(self, order: str, gauss_seidel_order: Sequence[str] | None) -> list[int]:
         """The components' indices in the order they step (gauss_seidel_order by name)."""
@@ -257,6 +262,7 @@ class Master:
         self._ended = None
         self.steps = self.rejected_steps = self.component_steps = 0
         self._initialized = True
+        self._kernel = None if self._use_kernel else False
         if self.check_finite:
             self._check_outputs(start_time_ns, 0, initial=True)
 
@@ -379,26 +385,31 @@ class Master:
                 if row is not None:
                     self._fill_row(row, outputs=False)
         except Exception as e:
-            if isinstance(e, BatchMemberError):  # name the FMU that failed, not the batch
-                i, e = e.index, e.error
-            if row is not None and not self._jacobi:
-                self._fill_row(row, outputs=False, failed_at=i)
-            if isinstance(e, FMUTerminated):
-                e.step_ns, e.index = (t, h), i
-                raise e from None
-            if isinstance(e, CosimError):
-                raise
-            if disk_full(e):   # a component writing its own files (a CAN log) found the disk full
-                name = self.components[i].name if i >= 0 else "the master"
-                raise DiskFullError(f"the disk is full ({name} writing at t = {t / 1e9:.9g} s): {e}",
-                                    component=name, time_s=t / 1e9) from e
-            raise self._component_error(i, t, h, e, "step") from e
+            self._step_failed(e, i, t, h, row)
         finally:
             self.component_steps += 1
         if self.check_finite and self._y_all.size:
             s = _add_reduce(self._y_all)  # a NaN/inf anywhere makes the sum non-finite
             if not -math.inf < s < math.inf:
                 self._check_outputs(t, h)
+
+    def _step_failed(self, e: Exception, i: int, t: int, h: int, row: np.ndarray | None) -> None:
+        """Raise what the failure `e` of component i (-1: the master) in the step from t
+        by h means, the step's row (if recorded) filled as far as the step got."""
+        if isinstance(e, BatchMemberError):  # name the FMU that failed, not the batch
+            i, e = e.index, e.error
+        if row is not None and not self._jacobi:
+            self._fill_row(row, outputs=False, failed_at=i)
+        if isinstance(e, FMUTerminated):
+            e.step_ns, e.index = (t, h), i
+            raise e from None
+        if isinstance(e, CosimError):
+            raise e
+        if disk_full(e):   # a component writing its own files (a CAN log) found the disk full
+            name = self.components[i].name if i >= 0 else "the master"
+            raise DiskFullError(f"the disk is full ({name} writing at t = {t / 1e9:.9g} s): {e}",
+                                component=name, time_s=t / 1e9) from e
+        raise self._component_error(i, t, h, e, "step") from e
 
     def _fill_row(self, row: np.ndarray, outputs: bool, failed_at: int | None = None) -> None:
         ny = len(self._rec_y)
@@ -415,7 +426,7 @@ class Master:
             row[ny + cols] = math.nan
 
     def _loop(self, stop_ns: int, writer: ResultWriter | None, record_every: int,
-              progress: Callable[[int], None] | None) -> None:
+              progress: Notifier | None) -> None:
         if stop_ns < self._t:
             raise ConfigurationError(f"stop time {stop_ns} ns is before the current time {self._t} ns")
         self._check_on_grid(stop_ns)
@@ -425,6 +436,12 @@ class Master:
         h, t0 = self.step_ns, self._t0
         host = self._host
         while self._t < stop_ns:
+            if self.steps and self._kernel is None:
+                self._kernel = Kernel.for_master(self) or False
+            if self._kernel:
+                self._kernel.run(stop_ns, writer, record_every, progress)
+                if self._t >= stop_ns:
+                    break
             t = self._t
             k = (t - t0) // h
             t_next = min(t0 + (k + 1) * h, stop_ns)

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .errors import ConfigurationError, CosimError, DiskFullError, FMUTerminated, InvariantViolation
-from .progress import ProgressCallback, progress_notifier
+from .progress import Notifier, ProgressCallback, progress_notifier
 from .results import STATUS_RESERVE, ResultWriter, disk_full, read_results, versions, write_json
 from .signals import Terminated, deferred, terminate_raises
 from .simtime import format_ns
@@ -87,7 +87,7 @@ def run(m: Master, stop_time_ns: int, *, start_time_ns: int, out_dir: str | Path
                                    columns, units, config, flush_s)
     else:
         writer = ResultWriter(columns, units, None, csv=csv, csv_every=csv_every, flush_s=flush_s)
-    notify, bar, shown = progress_notifier(start_time_ns, stop_time_ns, progress, progress_interval_ns, tqdm)
+    notify, bar = progress_notifier(start_time_ns, stop_time_ns, progress, progress_interval_ns, tqdm)
     wall0 = time.perf_counter()
     status = "failed"
     error: BaseException | None = None
@@ -105,7 +105,7 @@ def run(m: Master, stop_time_ns: int, *, start_time_ns: int, out_dir: str | Path
         with deferred(discard=status == "interrupted"):
             wall = time.perf_counter() - wall0
             _finish(m, out, writer, status, error, bar, start_time_ns, wall)
-    if progress is not None and shown.get("last") != m._t:
+    if progress is not None and notify is not None and notify.last != m._t:
         progress(m._t, stop_time_ns)
     return RunResult(status, start_time_ns, stop_time_ns, m._t, m.steps, m.rejected_steps,
                      m.component_steps, wall, out, columns, m.unconnected_inputs,
@@ -145,7 +145,7 @@ def _open_results(m: Master, out: Path, start_ns: int, stop_ns: int, record_ever
 
 
 def _simulate(m: Master, start_ns: int, stop_ns: int, writer: ResultWriter, record_every: int,
-              notify: Callable[[int], None] | None) -> None:
+              notify: Notifier | None) -> None:
     """Initialize and step to the stop time (or to where an FMU asked to end), then
     the last row."""
     m.initialize(start_ns)

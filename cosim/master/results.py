@@ -142,6 +142,18 @@ class ResultWriter:
         if self._pos == len(self._t) or time.monotonic() >= self._deadline:
             self.flush()
 
+    def free_rows(self) -> tuple[np.ndarray, np.ndarray]:
+        """The buffer's rows after the committed ones (times, values): a stepping kernel
+        fills some of them in order, then commits them with commit_rows."""
+        return self._t[self._pos:], self._v[self._pos:]
+
+    def commit_rows(self, n: int) -> None:
+        """The first n of free_rows() are filled."""
+        self._pos += n
+        self.rows += n
+        if self._pos == len(self._t) or time.monotonic() >= self._deadline:
+            self.flush()
+
     def append(self, t_ns: int, row: np.ndarray) -> None:
         self.next_row()[:] = row
         self.commit(t_ns)

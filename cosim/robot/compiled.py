@@ -162,6 +162,15 @@ class CompiledBlock(_Buffers):
             raise CompileError(f"{_FUNC} returned an error")
         self._cur ^= 1
 
+    def kernel_fields(self, ctx: Any) -> None:
+        """The block's function, argument sets and buffers in a kernel's robot context
+        (cosim.master.kernel.RobotContext)."""
+        ctx.fn, ctx.iw, ctx.w = ctypes.cast(self._fn, ctypes.c_void_p).value, ctypes.addressof(self._iw), \
+            self._w.ctypes.data
+        for i, (arg, res, _, _) in enumerate(self._sets):
+            ctx.arg[i], ctx.res[i] = ctypes.addressof(arg), ctypes.addressof(res)
+        ctx.u_blk, ctx.h_blk, ctx.y_blk = self.u.ctypes.data, self.h.ctypes.data, self.y.ctypes.data
+
     def evaluate(self, h: float) -> None:
         """Outputs at the current state without advancing it (h = 0 semantics for h)."""
         self.h[0] = h

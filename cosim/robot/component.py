@@ -25,11 +25,12 @@ from pathlib import Path
 import numpy as np
 
 from cosim.design import Posture, RobotParams, straight_posture
+from cosim.master import kernel
 
 from .bodies import Layout, coordinates_from_posture, param_layout, param_vector
 from .compiled import CasadiBlock, CompiledBlock
 from .contact import StraightPipe, WallProvider, check_walls, frame_array
-from .errors import RobotInputError, RobotParameterError
+from .errors import CompileError, RobotInputError, RobotParameterError
 from .params import DynamicsParams, Springs, check_geometry
 
 
@@ -78,6 +79,9 @@ class RobotComponent:
         self._t_ns = 0
         self._h_block_max = self.dyn.substeps * self.dyn.substep
         self._y_acc = np.zeros(lay.ny)
+        # averaged over the blocks of a long step (loads and forces); the rest are end values
+        self._mean = np.array([n.endswith((".tau_load", ".N", ".F", ".slide", ".v_slip")) for n in self.output_names],
+                              dtype=np.uint8)
         self.reset()
 
     # setup ----------------------------------------------------------------------------
@@ -120,7 +124,7 @@ class RobotComponent:
         check_geometry(robot)
         springs = self.springs if springs is None else springs
         self._blk.p[:] = param_vector(self.layout, robot, dyn, springs)
-        self._lengths = self._blk.p[param_layout(self.layout).slices["length"]].copy()
+        self._lengths[:] = self._blk.p[param_layout(self.layout).slices["length"]]
         self.robot, self.dyn, self.springs = robot, dyn, springs
         self._h_block_max = dyn.substeps * dyn.substep
 
@@ -191,10 +195,32 @@ class RobotComponent:
         self._t_ns = int(t_ns) + int(h_ns)
 
     def _merge_outputs(self, mean: np.ndarray) -> None:
-        y = self._blk.y
-        for k, (name, _) in enumerate(self.outputs):
-            if name.endswith((".tau_load", ".N", ".F", ".slide", ".v_slip")):
-                y[k] = mean[k]
+        np.copyto(self._blk.y, mean, where=self._mean.view(bool))
+
+    # the stepping kernel (cosim.master.kernel) ----------------------------------------
+    def kernel_context(self) -> kernel.RobotContext | None:
+        """The compiled block's part of the kernel's robot context (None: casadi backend)."""
+        if not isinstance(self._blk, CompiledBlock):
+            return None
+        ctx = kernel.RobotContext()
+        self._blk.kernel_fields(ctx)
+        ctx.acc, ctx.mean = self._y_acc.ctypes.data, self._mean.ctypes.data
+        ctx.nu, ctx.ny = self._nu, self.layout.ny
+        ctx.lengths, ctx.n_bodies = self._lengths.ctypes.data, self._lengths.size
+        return ctx
+
+    def kernel_push(self, ctx: kernel.RobotContext) -> None:
+        assert isinstance(self._blk, CompiledBlock)   # a kernel context is made for it only
+        ctx.cur, ctx.t_ns, ctx.h_block_max = self._blk._cur, self._t_ns, self._h_block_max
+
+    def kernel_pull(self, ctx: kernel.RobotContext) -> None:
+        assert isinstance(self._blk, CompiledBlock)
+        self._blk._cur, self._t_ns = ctx.cur, ctx.t_ns
+
+    def block_error(self) -> Exception:
+        """What a block that failed in the kernel raises in Python."""
+        where = self._blk.path.name if isinstance(self._blk, CompiledBlock) else "robot block"
+        return CompileError(f"{where}: the robot block returned an error")
 
     def get_outputs(self) -> np.ndarray:
         return self._blk.y.copy()
