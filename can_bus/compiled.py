@@ -91,6 +91,8 @@ def _bind(lib: Any) -> Any:
         "cbus_sensors": (None, [p, c_int, POINTER(i32), POINTER(i32)]),
         "cbus_boot": (c_int, [p, p, p, p]), "cbus_run": (c_int, [p, p, p, p, i64]),
         "cbus_resume_t": (i64, [p]), "cbus_now": (i64, [p]), "cbus_clear": (None, [p]),
+        "cbus_host_setpoints": (None, [p, c_int, POINTER(i32), POINTER(c_double), POINTER(c_double)]),
+        "cbus_host_result": (None, [p, POINTER(c_double)]), "cbus_host_counts": (None, [p, POINTER(i64)]),
         "cbus_figures": (None, [p, POINTER(i64)]),
         "cbus_limits": (c_int, [POINTER(i32)]), "cbus_event_size": (ctypes.c_size_t, []),
         "cbus_host_values": (POINTER(c_double), [p]), "cbus_host_setpoint": (POINTER(c_double), [p]),
@@ -204,6 +206,9 @@ class CompiledBus:
             request = net.host._download(lk, 0x6060, 0, int(lk.mode))
             lib.cbus_drive(self.s, i, (c_int32 * len(ints))(*ints), (c_uint8 * 8)(*request))
         host = net.host
+        lib.cbus_host_setpoints(self.s, len(host._sp_index), (c_int32 * len(host._sp_index))(*host._sp_index.tolist()),
+                                (c_double * len(net.links))(*[lk.lo for lk in net.links]),
+                                (c_double * len(net.links))(*[lk.hi for lk in net.links]))
         n = len(host.sensors)
         lib.cbus_sensors(self.s, n, (c_int32 * n)(*net._sensor_in.tolist()),
                          (c_int32 * n)(*[self._slots[name] for name in host.sensors]))
@@ -345,13 +350,28 @@ class CompiledBus:
 
 class _KernelStage(kernel.Stage):
     """The compiled bus in the stepping kernel: cbus_run once per step (more where the
-    host function is due or the out struct fills, which Python handles)."""
+    host function is due or the out struct fills). A host function with a C version
+    (`kernel_host(slots)`, the gait's) runs inside the kernel; else Python runs it."""
 
     kind = kernel.BUS
 
     def __init__(self, bus: CompiledBus):
         self.bus = bus
-        self.ctx = kernel.BusContext(ctypes.cast(bus.lib.cbus_run, c_void_p).value, bus.s, bus.o, 0)
+        lib = bus.lib
+        ctx = self.ctx = kernel.BusContext(ctypes.cast(lib.cbus_run, c_void_p).value, bus.s, bus.o, 0)
+        self._function: Any = bus.net.host.function
+        offer = getattr(self._function, "kernel_host", None)
+        self._host = offer(bus._slots) if offer is not None else None
+        if self._host is not None:
+            self._results = np.zeros(len(bus.net.host._sp_index))
+            ctx.host, ctx.host_ctx = self._host[0], ctypes.addressof(self._host[1])
+            address = lambda f: ctypes.cast(f, c_void_p).value  # noqa: E731
+            ctx.resume_t, ctx.result = address(lib.cbus_resume_t), address(lib.cbus_host_result)
+            ctx.values, ctx.results = address(lib.cbus_host_values(bus.s)), self._results.ctypes.data
+
+    def push(self) -> None:
+        if self._host is not None:
+            self._function.kernel_push(self._host[1])
 
     def pull(self) -> None:
         bus = self.bus
@@ -359,6 +379,15 @@ class _KernelStage(kernel.Stage):
         self.ctx.calls = 0
         bus.net._now = int(bus.lib.cbus_now(bus.s))
         bus.drain()
+        if self._host is not None:
+            host = bus.net.host
+            self._function.kernel_pull(self._host[1])
+            counts = (c_int64 * 3)()
+            bus.lib.cbus_host_counts(bus.s, counts)
+            host.calls += counts[0]
+            for name, n in zip(("setpoint_not_finite", "setpoint_clipped"), counts[1:]):
+                if n:
+                    host.counters[name] += n
 
     def handle(self, code: int, t_ns: int, end_ns: int) -> None:
         if code == kernel.BUS_HOST:

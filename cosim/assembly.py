@@ -11,12 +11,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
 from cosim.design import RobotParams, VerticalDesign, straight_posture, vertical_design
 from cosim.design.cache import disk_cached
 from cosim.design.chain import CONTACT_STIFFNESS, HingeLoop
-from cosim.design.folds import hinge_places, straight_length, track_scales, wall_following_folds
+from cosim.design.folds import straight_length
+from cosim.gait import Gait
 from cosim.master import Component, FMUComponent, HostController, Port
 from cosim.pipe import Network, Straight, network_from_dict
 from cosim.robot import DynamicsParams, RobotComponent
@@ -385,74 +384,3 @@ def _add_can(asm: Assembly) -> None:
     asm.connections += conns
     asm.can = net
     asm.host = None
-
-
-class Gait:
-    """The host's gait.
-
-    Drives: ramp to the crawl speed, stop after a distance. Roll: every module to the
-    alignment angle at a given time. Hinges (foldable modules): each SEA holds the fold
-    that puts its two submodules on the pipe's wall circle at the hinge's place (paper:
-    submodule centres on R_cin / R_cout), zero in straight pipe, projected on the hinge
-    plane the module's roll selects.
-    """
-
-    def __init__(self, scn: Scenario, params: RobotParams, net: Network, drives: list[str],
-                 seas: list[str], rolls: list[str]):
-        g = scn.gait
-        self.speed, self.ramp, self.t_start = g.speed_m_s, g.ramp_s, g.start_s
-        self.stop_after = g.stop_after_m
-        self.roll = math.radians(g.roll_align_deg)
-        self.roll_at = g.roll_at_s if g.roll_at_s is not None else 0.0
-        self.roll_start = math.radians(scn.robot.roll_start_deg)
-        self.r = params.sprocket_radius
-        self.n_drives, self.n_rolls = len(drives), len(rolls)
-        self.net = net
-        self.s0: float | None = None
-        self.stopped_at: float | None = None
-        self.v_at_stop = 0.0
-        self.params = params
-        # Arc length of every hinge behind M1's leading end in the straight zig-zag, and its
-        # module's wall side (+1 left: M1, M3; -1 right: M2), for the SEAs the run has.
-        offsets, sides = hinge_places(params)
-        self._modules = [int(h[5]) - 1 for h in seas]     # names sea_M<i>H<k>
-        chosen = [m * (params.submodules - 1) + int(h[7]) - 1 for m, h in zip(self._modules, seas)]
-        self._offsets, self._sides = offsets[chosen], sides[chosen]
-        self.drive_module = [int(d[7]) - 1 for d in drives]   # names drive_M<i><L/R>
-
-    def command(self, t: float, s: float) -> float:
-        """Track speed command at time t with the robot at arc length s."""
-        if self.s0 is None:
-            self.s0 = s
-        if self.stop_after is not None and self.stopped_at is None and abs(s - self.s0) >= self.stop_after:
-            self.stopped_at, self.v_at_stop = t, self._ramped(t)
-        if self.stopped_at is not None:   # without a ramp it stops at once
-            frac = 0.0 if self.ramp <= 0 else max(0.0, 1.0 - (t - self.stopped_at) / self.ramp)
-            return self.v_at_stop * frac
-        return self._ramped(t)
-
-    def _ramped(self, t: float) -> float:
-        if t < self.t_start:
-            return 0.0
-        if self.ramp <= 0:
-            return self.speed
-        return self.speed * min(1.0, (t - self.t_start) / self.ramp)
-
-    def folds(self, s_lead: float) -> np.ndarray:
-        """In-plane hinge angles that follow the wall circles at the hinges (0 when straight)."""
-        return wall_following_folds(self.net.direction_at, s_lead, self._offsets, self._sides, self.params,
-                                    self.net.total_length)
-
-    def track_scale(self, s_lead: float) -> np.ndarray:
-        """Track speed of each module over the crawl speed of the pipe's centre line
-        (cosim.design.folds.track_scales)."""
-        return track_scales(self.net.direction_at, self.net.diameter, s_lead, self.params, self.net.total_length)
-
-    def __call__(self, t_ns: int, outputs) -> list[float]:
-        t = t_ns * 1e-9
-        s = outputs["robot.ref.s"]
-        v = self.command(t, s)
-        roll = self.roll if t >= self.roll_at else self.roll_start
-        q = self.folds(s) * np.cos([outputs[f"roll_M{i + 1}.phi"] for i in self._modules])
-        w = v / self.r * self.track_scale(s)
-        return [float(w[m]) for m in self.drive_module] + [roll] * self.n_rolls + list(q)

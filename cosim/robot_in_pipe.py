@@ -59,6 +59,9 @@ class RobotInPipe(Component):
             return None
         self.invariants.screen(ctx)
         ctx.refresh_every = self.refresh_every
+        walls = self.walls.kernel_context(*self.robot.wall_buffers()) if self.refresh_every else None
+        if walls is not None:       # else Python refreshes them (kernel.WALLS)
+            ctx.walls = walls
         return _KernelStage(self, ctx)
 
 
@@ -72,10 +75,14 @@ class _KernelStage(kernel.Stage):
     def push(self) -> None:
         self.owner.robot.kernel_push(self.ctx)
         self.ctx.k = self.owner._k
+        if self.ctx.walls.fn:
+            self.owner.walls.kernel_push(self.ctx.walls)
 
     def pull(self) -> None:
         self.owner.robot.kernel_pull(self.ctx)
         self.owner._k = self.ctx.k
+        if self.ctx.walls.fn:
+            self.owner.walls.kernel_pull(self.ctx.walls)
 
     def handle(self, code: int, t_ns: int, end_ns: int) -> None:
         if code == kernel.WALLS:

@@ -138,6 +138,11 @@ typedef struct {
     int32_t started, cycles_enabled, last_cycle_set;
     int64_t last_cycle_ns, calls;
     double restart_accel;
+    /* a host function in C (the stepping kernel's): where its results go, their ranges,
+     * and the calls and refused values since Python last counted them */
+    int32_t n_results, result_link[MAX_DRIVES];
+    double lo[MAX_DRIVES], hi[MAX_DRIVES];
+    int64_t function_calls, not_finite, clipped;
 } host_t;
 
 typedef struct {
@@ -1119,6 +1124,41 @@ int cbus_limits(int32_t *out) {   /* for the Python side's checks */
 
 int64_t cbus_resume_t(const cbus_t *s) { return s->resume_t; }
 int64_t cbus_now(const cbus_t *s) { return s->now; }
+
+/* -- a host function in C ------------------------------------------------------------ */
+void cbus_host_setpoints(cbus_t *s, int n, const int32_t *link, const double *lo, const double *hi) {
+    host_t *h = &s->host;
+    h->n_results = n;
+    for (int k = 0; k < n; k++) h->result_link[k] = link[k];
+    for (int i = 0; i < s->n_drives; i++) h->lo[i] = lo[i], h->hi[i] = hi[i];
+}
+
+/* HostNode._run_function once the function returned x: a value that is not finite keeps
+ * the last setpoint, one out of its link's range is clipped, each counted */
+void cbus_host_result(cbus_t *s, const double *x) {
+    host_t *h = &s->host;
+    h->function_calls++;
+    for (int k = 0; k < h->n_results; k++) {
+        double v = x[k];
+        int j = h->result_link[k];
+        if (!isfinite(v)) {
+            h->not_finite++;
+            continue;
+        }
+        if (!(h->lo[j] <= v && v <= h->hi[j])) {
+            h->clipped++;
+            v = v < h->lo[j] ? h->lo[j] : h->hi[j];
+        }
+        h->setpoint[j] = v;
+    }
+}
+
+/* the function's calls, values not finite and values clipped since the last call */
+void cbus_host_counts(cbus_t *s, int64_t *out) {
+    host_t *h = &s->host;
+    out[0] = h->function_calls, out[1] = h->not_finite, out[2] = h->clipped;
+    h->function_calls = h->not_finite = h->clipped = 0;
+}
 void cbus_clear(cbus_out_t *o) { clear(o); }
 size_t cbus_event_size(void) { return sizeof(event_t); }
 int32_t *cbus_out_counts(cbus_out_t *o) { return &o->n_frames; }   /* n_frames, n_events, text_len, error */

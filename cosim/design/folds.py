@@ -45,8 +45,13 @@ def wall_fold(curvature: np.ndarray, sides: np.ndarray, p: RobotParams) -> np.nd
     bent = np.abs(c) > 1e-9
     if np.any(bent):
         radius = 1.0 / np.abs(c[bent]) - np.sign(c[bent]) * np.asarray(sides, dtype=float)[bent] * half_gap
-        out[bent] = -np.sign(c[bent]) * 2.0 * np.arcsin(np.minimum(1.0, l_sub / (2.0 * radius)))
+        out[bent] = -np.sign(c[bent]) * 2.0 * _asin(np.minimum(1.0, l_sub / (2.0 * radius))).astype(float)
     return out
+
+
+# libm's asin through Python's math: numpy's own on some CPUs (SVML on AVX-512) rounds
+# differently, and the gait in C (cosim/c/gait.c) uses libm's
+_asin = np.frompyfunc(math.asin, 1, 1)
 
 
 def mean_curvature(heading: Callable[[np.ndarray], np.ndarray], a: np.ndarray, b: np.ndarray) -> np.ndarray:

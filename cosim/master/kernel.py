@@ -35,19 +35,30 @@ class Span(ctypes.Structure):
     _fields_ = [("lo", c_int64), ("hi", c_int64), ("stride", c_int64)]
 
 
+class WallsContext(ctypes.Structure):
+    """The robot's pipe walls as the kernel refreshes them (kernel.c's walls_t)."""
+    _fields_ = [("fn", c_void_p), ("tables", c_void_p), ("block", c_void_p * 2), ("next", c_int),
+                ("last_block", c_int), ("has_query", c_int), ("n", c_int64), ("queried", c_int64),
+                ("centres", c_void_p), ("last", c_void_p), ("rows", c_void_p * 2), ("point", c_void_p),
+                ("tangent", c_void_p), ("s", c_void_p), ("sides", c_void_p), ("walls", c_void_p)]
+
+
 class FmusContext(ctypes.Structure):
     _fields_ = [("fn", c_void_p), ("members", c_void_p), ("n", c_int)]
 
 
 class BusContext(ctypes.Structure):
-    _fields_ = [("fn", c_void_p), ("s", c_void_p), ("o", c_void_p), ("calls", c_int64)]
+    _fields_ = [("fn", c_void_p), ("s", c_void_p), ("o", c_void_p), ("calls", c_int64), ("host", c_void_p),
+                ("host_ctx", c_void_p), ("resume_t", c_void_p), ("result", c_void_p), ("values", c_void_p),
+                ("results", c_void_p)]
 
 
 class RobotContext(ctypes.Structure):
     _fields_ = [("fn", c_void_p), ("arg", c_void_p * 2), ("res", c_void_p * 2), ("iw", c_void_p), ("w", c_void_p),
                 ("cur", c_int), ("u_blk", c_void_p), ("h_blk", c_void_p), ("y_blk", c_void_p), ("acc", c_void_p),
                 ("mean", c_void_p), ("nu", c_int64), ("ny", c_int64), ("h_block_max", c_double),
-                ("refresh_every", c_int64), ("k", c_int64), ("walls_done", c_int), ("t_ns", c_int64), ("clear", Span),
+                ("refresh_every", c_int64), ("k", c_int64), ("walls_done", c_int), ("walls", WallsContext),
+                ("t_ns", c_int64), ("clear", Span),
                 ("normal", Span), ("min_clearance", c_double), ("force_limit", c_double), ("reach", c_double),
                 ("margin", c_double), ("n_ends", c_int), ("ends", (c_double * 5) * 2), ("lengths", c_void_p),
                 ("n_bodies", c_int64)]

@@ -59,12 +59,23 @@ class CompiledWalls:
         self._keep = [t.solve_table, t.finish_table, np.ascontiguousarray(t.window, dtype=np.int64),
                       np.ascontiguousarray(t.interior, dtype=np.uint8), np.ascontiguousarray(t.dmax, dtype=np.float64),
                       np.ascontiguousarray(t.joints, dtype=np.float64), np.arange(t.m, dtype=np.int64)]
-        self._tables = ctypes.byref(Tables(*[a.ctypes.data for a in self._keep], t.m))
+        self._struct = Tables(*[a.ctypes.data for a in self._keep], t.m)
+        self._tables = ctypes.byref(self._struct)
+
+    def addresses(self) -> tuple[int, int]:
+        """The query function's and the tables' addresses (for the stepping kernel, which
+        calls it itself)."""
+        return ctypes.cast(self.fn, c_void_p).value or 0, ctypes.addressof(self._struct)
 
     def query(self, p: np.ndarray, guess: np.ndarray | None) -> WallQuery:
         n = p.shape[0]
         block = np.empty(n * BYTES_PER_POINT, dtype=np.uint8)
         self.fn(self._tables, n, p.ctypes.data, None if guess is None else guess.ctypes.data, block.ctypes.data)
+        return self.result(block, n)
+
+    @staticmethod
+    def result(block: np.ndarray, n: int) -> WallQuery:
+        """The query of n points whose answer the C side laid out in `block` (views of it)."""
         out = block[:31 * 8 * n].view(np.float64)
         j = block[31 * 8 * n:34 * 8 * n].view(np.int64).reshape(3, n)
         fallback = block[34 * 8 * n:].view(bool)

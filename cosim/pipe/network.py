@@ -10,13 +10,16 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
 from .errors import PipeSpecError
 from .segments import Cone, Elbow, Segment, Straight
 from .walls import WallQuery, WallTables
+
+if TYPE_CHECKING:
+    from .compiled_walls import CompiledWalls
 
 # Diameters of consecutive segments may differ by this much (m) without a reducer:
 # a rounding-level mismatch, far below any real step in a pipe.
@@ -314,6 +317,11 @@ class Network:
         return np.concatenate(parts)
 
     # ---------------------------------------------------------------- wall queries
+    @property
+    def compiled_walls(self) -> CompiledWalls | None:
+        """The compiled wall query (cosim/pipe/c/walls.c), None without a C compiler."""
+        return self._walls.compiled
+
     def query(self, points: np.ndarray, s_guess: np.ndarray | float | None = None
               ) -> WallQuery:
         """Closest centre-line point and both walls for points (N, 2) (or one (2,)).

@@ -209,6 +209,11 @@ class RobotComponent:
         ctx.lengths, ctx.n_bodies = self._lengths.ctypes.data, self._lengths.size
         return ctx
 
+    def wall_buffers(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What a refresh of the walls reads and writes: the contact centres (nc, 2), the
+        contacts' sides (+1: the own wall is the left one) and the block's walls array."""
+        return self._blk.centres.reshape(-1, 2), self._sides, self._blk.walls
+
     def kernel_push(self, ctx: kernel.RobotContext) -> None:
         assert isinstance(self._blk, CompiledBlock)   # a kernel context is made for it only
         ctx.cur, ctx.t_ns, ctx.h_block_max = self._blk._cur, self._t_ns, self._h_block_max

@@ -11,7 +11,9 @@ import dataclasses
 import numpy as np
 
 from cosim.design import Posture
+from cosim.master.kernel import WallsContext
 from cosim.pipe import Network, WallQuery
+from cosim.pipe.compiled_walls import BYTES_PER_POINT, CompiledWalls
 from cosim.pipe.walls import side_curvatures
 
 from .bodies import WALL_FIELDS
@@ -73,6 +75,41 @@ class NetworkWalls:
         out = np.empty(5)
         out[0:2], out[2:4], out[4] = q.point[k], q.tangent[k], q.s[k]
         return out
+
+    # -- in the stepping kernel (cosim.master.kernel.WallsContext) -----------------------
+    def kernel_context(self, centres: np.ndarray, sides: np.ndarray, walls: np.ndarray) -> WallsContext | None:
+        """The kernel's refresh of these walls at the robot's contact centres (n, 2) into its
+        walls array; None without the compiled query."""
+        compiled = self.net.compiled_walls
+        if compiled is None:
+            return None
+        n = len(centres)
+        ctx = WallsContext()
+        ctx.fn, ctx.tables = compiled.addresses()
+        self._blocks = [np.empty(n * BYTES_PER_POINT, dtype=np.uint8) for _ in range(2)]
+        self._last = np.zeros((n, 2))
+        self._sides = np.ascontiguousarray(sides, dtype=np.int64)
+        ctx.block[0], ctx.block[1] = (b.ctypes.data for b in self._blocks)
+        ctx.n, ctx.centres, ctx.last, ctx.sides, ctx.walls = (n, centres.ctypes.data, self._last.ctypes.data,
+                                                              self._sides.ctypes.data, walls.ctypes.data)
+        return ctx
+
+    def kernel_push(self, ctx: WallsContext) -> None:
+        """The current query (if any) as the kernel's: it re-queries only points that moved."""
+        q = self._q
+        ctx.has_query = int(q is not None and self._points is not None and self._points.shape == self._last.shape)
+        if q is not None and ctx.has_query:
+            self._last[:] = self._points
+            self._current = [np.ascontiguousarray(a) for a in (*q.rows, q.point, q.tangent, q.s)]
+            ctx.rows[0], ctx.rows[1], ctx.point, ctx.tangent, ctx.s = (a.ctypes.data for a in self._current)
+        ctx.queried = 0
+
+    def kernel_pull(self, ctx: WallsContext) -> None:
+        """The kernel's last query as this provider's."""
+        if ctx.queried:
+            q = self._q = CompiledWalls.result(self._blocks[ctx.last_block], ctx.n)
+            self._rows, self._s_guess, self._points = q.rows, q.s, self._last.copy()
+            ctx.queried = 0
 
     def arc_length(self, point: np.ndarray) -> float:
         return float(self.net.query(np.asarray(point, dtype=float).reshape(1, 2)).s[0])

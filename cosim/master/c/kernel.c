@@ -36,6 +36,9 @@ typedef int (*fmu_batch_t)(void *members, int n, const double *signals, double t
                            int *status);
 typedef int (*casadi_fn_t)(const double **arg, double **res, long long *iw, double *w, int mem);
 typedef int (*bus_run_t)(void *s, void *o, const double *u, double *y, int64_t end_ns);
+typedef void (*host_fn_t)(void *ctx, int64_t t_ns, const double *values, double *out);
+typedef int64_t (*bus_time_t)(const void *s);
+typedef void (*bus_result_t)(void *s, const double *x);
 
 typedef struct {
     fmu_batch_t fn;
@@ -46,6 +49,25 @@ typedef struct {
 typedef struct {
     int64_t lo, hi, stride;        /* a block of outputs: y[lo], y[lo + stride], ... y[hi] */
 } span_t;
+
+typedef void (*walls_query_t)(const void *tables, int64_t n, const double *p, const double *guess, void *block);
+
+/* NetworkWalls of the robot's refresh_walls: one pipe query at the contact centres (none
+ * while they stay where they were), each contact's own and opposite wall row picked by its
+ * side, and the frame at the query point nearest the reference point. */
+typedef struct {
+    walls_query_t fn;              /* NULL: Python refreshes the walls */
+    const void *tables;
+    void *block[2];                /* the kernel's query results (cosim/pipe/c/walls.c's layout) */
+    int next, last_block;          /* the block the next query fills; the one the last filled */
+    int has_query;
+    int64_t n, queried;            /* contacts; queries since Python last adopted one */
+    const double *centres;         /* the block's contact centres (n, 2) */
+    double *last;                  /* the points of the current query (n, 2) */
+    const double *rows[2], *point, *tangent, *s;   /* the current query's (left, right; n each) */
+    const int64_t *sides;          /* +1: the own wall is the left one */
+    double *walls;                 /* the block's walls (n, 2, 8), then the frame (5) */
+} walls_t;
 
 typedef struct {
     casadi_fn_t fn;
@@ -60,6 +82,7 @@ typedef struct {
     double h_block_max;            /* the longest block (s) */
     int64_t refresh_every, k;      /* the walls: every refresh_every steps (0 never); steps so far */
     int walls_done;                /* the walls of this step are refreshed */
+    walls_t walls;
     int64_t t_ns;                  /* the end of its last step */
     /* the invariants' screen */
     span_t clear, normal;
@@ -74,6 +97,14 @@ typedef struct {
     bus_run_t fn;
     void *s, *o;
     int64_t calls;
+    /* the host function in C (NULL: Python runs it): called at the control cycle the bus
+     * stopped at, its results handed back to the bus */
+    host_fn_t host;
+    void *host_ctx;
+    bus_time_t resume_t;
+    bus_result_t result;
+    const double *values;
+    double *results;
 } bus_t;
 
 typedef struct {
@@ -119,6 +150,46 @@ static int block(robot_t *r, double h) {
     int rc = r->fn(r->arg[r->cur], r->res[r->cur], r->iw, r->w, 0);
     r->cur ^= 1;
     return rc;
+}
+
+static void query(walls_t *W) {
+    int64_t n = W->n;
+    const double *out = W->block[W->next];
+    W->fn(W->tables, n, W->centres, W->has_query ? W->s : NULL, W->block[W->next]);
+    W->rows[0] = out, W->rows[1] = out + 8 * n, W->point = out + 16 * n, W->tangent = out + 18 * n;
+    W->s = out + 22 * n;
+    memcpy(W->last, W->centres, (size_t)(2 * n) * sizeof(double));
+    W->has_query = 1, W->last_block = W->next, W->next ^= 1, W->queried++;
+}
+
+/* numpy's argmin of the squared distances: the first minimum, or the first NaN */
+static int64_t nearest(const walls_t *W, const double *p) {
+    int64_t best = 0;
+    double d_best = 0.0;
+    for (int64_t i = 0; i < W->n; i++) {
+        double dx = W->last[2 * i] - p[0], dy = W->last[2 * i + 1] - p[1];
+        double d = dx * dx + dy * dy;
+        if (isnan(d)) return i;
+        if (i == 0 || d < d_best) best = i, d_best = d;
+    }
+    return best;
+}
+
+static void refresh(walls_t *W, const double *state) {
+    int64_t n = W->n;
+    int same = W->has_query;
+    for (int64_t k = 0; k < 2 * n && same; k++)
+        if (!(W->centres[k] == W->last[k])) same = 0;
+    if (!same) query(W);
+    for (int64_t i = 0; i < n; i++) {
+        const double *own = W->rows[W->sides[i] > 0 ? 0 : 1], *opp = W->rows[-W->sides[i] > 0 ? 0 : 1];
+        memcpy(W->walls + 16 * i, own + 8 * i, 8 * sizeof(double));
+        memcpy(W->walls + 16 * i + 8, opp + 8 * i, 8 * sizeof(double));
+    }
+    int64_t k = nearest(W, state);
+    double *frame = W->walls + 16 * n;
+    frame[0] = W->point[2 * k], frame[1] = W->point[2 * k + 1];
+    frame[2] = W->tangent[2 * k], frame[3] = W->tangent[2 * k + 1], frame[4] = W->s[k];
 }
 
 /* RobotComponent.step: ceil(h / block) blocks, loads and forces averaged over them */
@@ -167,8 +238,11 @@ __attribute__((noinline)) static int invariant_screen(const robot_t *r, const do
 static int robot_stage(kernel_t *K, stage_t *st) {
     robot_t *r = st->ctx;
     if (r->refresh_every && r->k % r->refresh_every == 0 && !r->walls_done) {
-        r->walls_done = 1;            /* Python refreshes them before it calls again */
-        return K_WALLS;
+        if (!r->walls.fn) {
+            r->walls_done = 1;        /* Python refreshes them before it calls again */
+            return K_WALLS;
+        }
+        refresh(&r->walls, r->arg[r->cur][0]);
     }
     r->walls_done = 0;
     r->k++;
@@ -195,8 +269,14 @@ static int run_stage(kernel_t *K, stage_t *st, int again) {
     }
     if (st->kind == STAGE_BUS) {
         bus_t *b = st->ctx;
-        int rc = b->fn(b->s, b->o, st->u, st->y, K->step_end);
-        b->calls++;
+        int rc;
+        for (;;) {
+            rc = b->fn(b->s, b->o, st->u, st->y, K->step_end);
+            b->calls++;
+            if (rc != 1 || !b->host) break;
+            b->host(b->host_ctx, b->resume_t(b->s), b->values, b->results);
+            b->result(b->s, b->results);
+        }
         if (rc == 0) return 0;
         if (rc == 1) return K_BUS_HOST;
         if (rc == 2) return K_BUS_FULL;
