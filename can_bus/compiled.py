@@ -93,6 +93,7 @@ def _bind(lib: Any) -> Any:
         "cbus_resume_t": (i64, [p]), "cbus_now": (i64, [p]), "cbus_clear": (None, [p]),
         "cbus_host_setpoints": (None, [p, c_int, POINTER(i32), POINTER(c_double), POINTER(c_double)]),
         "cbus_host_result": (None, [p, POINTER(c_double)]), "cbus_host_counts": (None, [p, POINTER(i64)]),
+        "cbus_timestamp_text": (c_int, [c_double, ctypes.c_char_p]),
         "cbus_figures": (None, [p, POINTER(i64)]),
         "cbus_limits": (c_int, [POINTER(i32)]), "cbus_event_size": (ctypes.c_size_t, []),
         "cbus_host_values": (POINTER(c_double), [p]), "cbus_host_setpoint": (POINTER(c_double), [p]),

@@ -16,7 +16,6 @@ Figures (each the median of `repeats` with its min..max):
   sweep       tuning-sweep throughput (points per minute) with 1 and 2 workers
   instructions  callgrind's instruction count per step of the full robot's whole run,
               by part, with and without CAN (repeatable, unlike seconds; needs valgrind)
-  can_profile the bus's time by where it goes (cProfile shares)
   libcosim    the 15 actuator FMUs in libcosim and in our master, alternated
   process     a whole `python -m cosim run elbow45_roll_align` process, with and
               without its plots
@@ -52,7 +51,6 @@ OUT_JSON = ROOT / "results" / "bench.json"
 OUT_MD = ROOT / "docs" / "benchmarks.md"
 TARGET_RTF = 50.0          # issue: full robot (15 FMUs + contact + CAN) on one core
 TARGET_OVERHEAD_US = 1.5   # issue: master overhead per FMU-step
-FRAMES_PER_CYCLE = 33      # 15 RPDOs, 15 TPDOs, a SYNC and (every 10th cycle) 15 heartbeats, on average
 
 
 def spread(values: Sequence[float]) -> dict[str, float]:
@@ -342,30 +340,26 @@ def _us(d: dict[str, float]) -> dict[str, float]:
 
 
 def budget(r: dict[str, Any]) -> dict[str, float] | None:
-    """Microseconds per 1 ms step of the full robot (elbow45_roll_align), split by the
-    figures of this run: the 15 FMUs alone (scaling), the foldable robot's step, the bus
-    (the run with CAN less the run without), and the rest of the run without CAN (master,
-    gait, wall queries of the elbow, recording)."""
+    """Microseconds per 1 ms step of the full robot (elbow45_roll_align) with the bus, and
+    the 15 FMUs' and the foldable robot's own share from their benchmarks of this run."""
     sc = r.get("scenarios", {}).get("elbow45_roll_align", {})
-    if "can" not in sc or "no_can" not in sc:
+    if "can" not in sc:
         return None
-    with_can, without = 1e3 / sc["can"]["median"], 1e3 / sc["no_can"]["median"]
+    total = 1e3 / sc["can"]["median"]
     fmus = 1e3 / r["scaling"]["fmus"]["15"]["median"]
     robot = r["robot"]["foldable"]["us_per_step"]
-    return {"total_us": with_can, "fmus_us": fmus, "robot_us": robot, "can_us": with_can - without,
-            "rest_us": without - fmus - robot, "budget_us": 1e3 / TARGET_RTF}
+    return {"total_us": total, "fmus_us": fmus, "robot_us": robot, "rest_us": total - fmus - robot,
+            "budget_us": 1e3 / TARGET_RTF}
 
 
 def _budget(r: dict[str, Any]) -> list[str]:
     b = budget(r)
     if b is None:
         return []
-    rows = [("15 actuator FMUs (their own RK4 work and the master's batch call)", b["fmus_us"]),
+    rows = [("15 actuator FMUs (their own RK4 work and the batch's C call)", b["fmus_us"]),
             ("robot: chain dynamics and contacts, 5 substeps", b["robot_us"]),
-            ("CAN network: drive nodes, host node, wire model, log writer", b["can_us"]),
-            ("the rest: master bookkeeping, gait, wall queries in the elbow, invariants, recording every step",
-             b["rest_us"])]
-    per_frame = b["can_us"] / (FRAMES_PER_CYCLE / 10)
+            ("the rest: the bus, the wall queries in the elbow, the gait, the invariants' screen, the rows and "
+             "their files, the kernel's exchange", b["rest_us"])]
     out = ["", "### Where the full robot's time goes", "",
            f"One 1 ms step of elbow45_roll_align with the bus takes {b['total_us']:.0f} us; 50x real time "
            f"leaves {b['budget_us']:.0f} us. From the figures of this run:", "",
@@ -373,22 +367,13 @@ def _budget(r: dict[str, Any]) -> list[str]:
     out += [f"| {name} | {v:.0f} |" for name, v in rows]
     compiled = b["fmus_us"] + b["robot_us"]
     out += ["", f"The FMUs and the robot alone take {compiled:.0f} us, against the {b['budget_us']:.0f} us that 50x "
-                f"leaves. The bus takes {per_frame:.1f} us per frame for its {FRAMES_PER_CYCLE} frames per 10 ms "
-                "cycle (15 RPDOs, 15 TPDOs, a SYNC, heartbeats): its drive nodes, host PDO handling, wire and "
-                "candump lines step in C (can_bus/c/bus.c, one call per master step, the host function in "
-                "Python), byte-identical to the Python nodes it was written from; the elbow's wall queries are "
-                "compiled too (cosim/pipe/c/walls.c). What is left is Python around the compiled parts: the "
-                "master's loop and exchange, the gait, the robot's use of the wall queries, the invariants and "
-                "the results writer. What would close the gap: a stepping kernel in C that runs bus, robot, "
-                "FMUs, invariants and the row buffer without returning to Python, and the FMUs' own share cut by "
-                "a stiff-aware integrator with a longer substep."]
+                "leaves. The stepping kernel (cosim/master/c/kernel.c) runs the whole step in C: the bus "
+                "(can_bus/c/bus.c), the robot block, the FMU batch, the wall queries (cosim/pipe/c/walls.c), the "
+                "invariants' screen, the gait (cosim/c/gait.c) and the rows, byte-identical to the Python loop and "
+                "nodes they were written from; Python is left with the results files (HDF5, and the CSV's "
+                "formatting), the bus's log lines and reports, and the progress. What would close the gap: the "
+                "FMUs' own share cut by a stiff-aware integrator with a longer substep, and the robot block's."]
     out += _instructions(r.get("instructions"))
-    cp = r.get("can_profile")
-    if cp:
-        out += ["", f"The bus's time by where it goes (cProfile over {cp['sim_s']:g} s of the full robot's "
-                    "stepping, the own time of the bus's functions; shares only, as the profiler slows Python "
-                    "more than C):", "", "| part of the bus | share |", "| --- | --- |"]
-        out += [f"| {g} | {v * 100:.0f} % |" for g, v in cp["share"].items()]
     return out
 
 
@@ -576,7 +561,6 @@ def main(argv: list[str] | None = None) -> int:
     ]
     steps += [("instructions", lambda: bench_parts.instructions_by_part(bench_process.FULL_ROBOT,
                                                                          0.3 if ns.quick else None)),
-              ("can_profile", lambda: bench_process.can_profile(0.5 if ns.quick else 1.0)),
               ("libcosim", lambda: bench_process.libcosim_side_by_side(repeats if ns.quick else max(repeats, 5))),
               ("process", lambda: bench_process.process_time(repeats))]
     if not ns.skip_make_cosim:

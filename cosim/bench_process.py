@@ -124,58 +124,6 @@ def process_time(repeats: int) -> dict[str, Any]:
 
 
 # Where the bus's own time goes, by the module that spends it (cProfile's own time).
-CAN_GROUPS = (("the compiled bus: its C call, the events and log lines it hands over (can_bus.compiled, "
-               "can_bus.traffic)", ("can_bus/compiled.py", "can_bus/traffic.py")),
-              ("event loop, wire, frames (can_bus.network, can_bus.wire)", ("can_bus/network.py", "can_bus/wire.py")),
-              ("drive nodes (CiA 402 state machine, object dictionary)",
-               ("can_bus/cia402", "can_bus/od.py", "can_bus/parameters.py", "can_bus/sdo.py")),
-              ("host node (TPDOs in, RPDOs out, heartbeats)", ("can_bus/host_node.py",)),
-              ("PDO packing (pdo_codec, cantools' scaling, range checks)",
-               ("can_bus/pdo_codec.py", "cantools/", "can_bus/dbc.py")),
-              ("python-can (messages, the log writer)", ("/can/",)))
-
-
-def can_profile(sim_s: float = 1.0) -> dict[str, Any]:
-    """The full robot's bus under cProfile, stepping only: the share of the bus's time (the
-    own time of the functions of CAN_GROUPS; the gait, the FMUs and the robot left out)
-    spent in each group. The profiler slows Python code more than C, so only the shares
-    are reported."""
-    import cProfile
-    import pstats
-    import tomllib
-
-    from cosim import scenario as S
-    from cosim.master.master import Master
-    from cosim.run import run_scenario
-
-    doc = tomllib.loads((S.SCENARIO_DIR / f"{FULL_ROBOT}.toml").read_text())
-    doc["scenario"]["duration_s"] = sim_s
-    prof = cProfile.Profile()
-    loop = Master._loop
-
-    def profiled(self: Any, *args: Any) -> None:   # the stepping only, not the set-up
-        prof.enable()
-        try:
-            loop(self, *args)
-        finally:
-            prof.disable()
-
-    with tempfile.TemporaryDirectory() as tmp:
-        Master._loop = profiled  # type: ignore[method-assign,assignment]  # profile one run's stepping
-        try:
-            run_scenario(S.parse(doc, Path(f"{FULL_ROBOT}.toml")), Path(tmp) / "run", tqdm=False, plots=False)
-        finally:
-            Master._loop = loop  # type: ignore[method-assign]
-    own = {group: 0.0 for group, _ in CAN_GROUPS}
-    for (path, _line, _fn), (_cc, _nc, tt, _ct, _callers) in pstats.Stats(prof).stats.items():  # type: ignore[attr-defined]
-        for group, keys in CAN_GROUPS:
-            if any(k in path for k in keys):
-                own[group] += tt
-                break
-    total = sum(own.values())
-    return {"sim_s": sim_s, "share": {g: v / total for g, v in own.items()}}
-
-
 def make_cosim_time() -> dict[str, Any]:
     """`make cosim` as a user runs it once set up (venv and FMUs in place and the design
     reports' LPs in the cache: `make setup fmus design-reports` first, untimed, so a changed

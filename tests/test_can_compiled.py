@@ -3,6 +3,7 @@ same frames, outputs, reports and results, byte for byte, on the shipped scenari
 fuzzed networks; and the runs it leaves to the Python path."""
 from __future__ import annotations
 
+import ctypes
 import json
 import math
 import tomllib
@@ -65,6 +66,18 @@ def test_a_shipped_scenario_gives_the_same_bytes_on_both_engines(name, tmp_path,
     engine = json.loads((c / "versions.json").read_text())["components"]["can"]["engine"]
     faults = bool(tomllib.loads((S.SCENARIO_DIR / f"{name}.toml").read_text()).get("can", {}).get("fault"))
     assert engine == ("python (injected faults)" if faults else "compiled")
+
+
+def test_the_log_lines_timestamps_are_printfs():
+    # the C side prints them without printf; ties of the sixth decimal (k/128 s) round half
+    # to even as glibc's "%f" and Python's do
+    lib, buf = compiled.library(), ctypes.create_string_buffer(64)
+    rng = np.random.default_rng(3)
+    values = [*(rng.integers(0, 10**13, 20000) / 1e9), *(k / 128 for k in range(3000)), 0.0, 1e-9, 2.0**40 + 0.5,
+              *rng.uniform(0.0, 1e-5, 2000)]
+    for v in values:
+        n = lib.cbus_timestamp_text(float(v), buf)
+        assert buf.raw[:n].decode() == f"{v:f}", v
 
 
 # -- fuzzed networks --------------------------------------------------------------------

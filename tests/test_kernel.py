@@ -55,6 +55,22 @@ def test_the_kernel_gives_the_python_loops_bits(order, kw) -> None:
     assert progress == ref_progress and len(progress) > 50
 
 
+def test_a_rollback_in_the_kernel_gives_the_python_loops_bits() -> None:
+    # 150 ms, a snapshot, 20 ms more, back to the snapshot, on to 300 ms: every signal
+    runs = []
+    for use_kernel in (False, True):
+        asm = build(S.load("elbow45_roll_align"))
+        with _master(asm, "gauss-seidel", use_kernel) as m:
+            m.initialize(0)
+            m.advance(150 * MS)
+            state = m.get_state()
+            m.advance(170 * MS)
+            m.set_state(state)
+            m.advance(300 * MS)
+            runs.append((m._signals.tobytes(), m.steps, bool(m._kernel)))
+    assert runs[0][0] == runs[1][0] and runs[0][1] == runs[1][1] and [r[2] for r in runs] == [False, True]
+
+
 def _status(out: Path) -> dict:
     s = json.loads((out / "status.json").read_text())
     s.pop("wall_time_s")

@@ -823,6 +823,28 @@ static int flush(cbus_t *s, int i, int64_t t) {
     return 0;
 }
 
+static const char HEX[] = "0123456789ABCDEF";
+
+/* printf's "%f" of a timestamp (>= 0), without printf: the double's exact value times 1e6,
+ * rounded half to even as glibc rounds it, in 128-bit integers. Returns the length. */
+int cbus_timestamp_text(double ts, char *out) {
+    int e;
+    double f = frexp(ts, &e);               /* ts = f 2^e, 0.5 <= f < 1 */
+    int shift = 53 - e;                     /* ts = m 2^-shift, m < 2^53 */
+    if (!(ts >= 0.0) || isinf(ts) || shift <= 0 || shift >= 120) return sprintf(out, "%f", ts);
+    unsigned __int128 n = (unsigned __int128)(uint64_t)ldexp(f, 53) * 1000000u;
+    unsigned __int128 q = n >> shift, r = n - (q << shift), half = (unsigned __int128)1 << (shift - 1);
+    if (r > half || (r == half && (q & 1))) q++;
+    uint64_t micro = (uint64_t)(q % 1000000u), whole = (uint64_t)(q / 1000000u);
+    char digits[24];
+    int k = 0, len = 0;
+    do digits[k++] = (char)('0' + whole % 10), whole /= 10; while (whole);
+    while (k) out[len++] = digits[--k];
+    out[len++] = '.';
+    for (int d = 5; d >= 0; d--, micro /= 10) out[len + d] = (char)('0' + micro % 10);
+    return len + 6;
+}
+
 static void record(cbus_t *s, cbus_out_t *o, int bus, const frame_t *f, int64_t t) {
     int k = o->n_frames++;
     o->frame_t_ns[k] = t, o->frame_bus[k] = bus, o->frame_id[k] = f->id, o->frame_len[k] = f->len;
@@ -833,9 +855,16 @@ static void record(cbus_t *s, cbus_out_t *o, int bus, const frame_t *f, int64_t 
     if (!s->have_timestamp) s->last_timestamp = ts, s->have_timestamp = 1;
     if (ts < s->last_timestamp) ts = s->last_timestamp;
     char *p = o->text + o->text_len;
-    p += sprintf(p, "(%f) can%d %03X#", ts, bus, (unsigned)f->id);
-    for (int b = 0; b < f->len; b++) p += sprintf(p, "%02X", f->data[b]);
-    p += sprintf(p, " R\n");
+    *p++ = '(';
+    p += cbus_timestamp_text(ts, p);
+    memcpy(p, ") can", 5), p += 5;
+    if (bus < 10) *p++ = (char)('0' + bus);
+    else p += sprintf(p, "%d", bus);
+    *p++ = ' ';
+    for (int k = 8; k >= 0; k -= 4) *p++ = HEX[(f->id >> k) & 0xF];   /* %03X of an 11-bit ID */
+    *p++ = '#';
+    for (int b = 0; b < f->len; b++) *p++ = HEX[f->data[b] >> 4], *p++ = HEX[f->data[b] & 0xF];
+    memcpy(p, " R\n", 3), p += 3;
     o->text_len = (int32_t)(p - o->text);
 }
 
