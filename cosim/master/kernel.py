@@ -142,6 +142,8 @@ class Kernel:
         arr = (_Stage * len(stages))()
         self._keep: list[Any] = [arr]
         for slot, (entry, stage) in zip(arr, stages):
+            if stage.kind not in (FMUS, ROBOT, BUS):
+                raise ValueError(f"kernel stage of kind {stage.kind!r}: the kernel steps FMUS, ROBOT and BUS only")
             slot.kind, slot.comp, slot.ctx = stage.kind, entry.comp_index, ctypes.addressof(stage.ctx)
             src = np.ascontiguousarray(entry.src, dtype=np.int64)
             self._keep.append(src)
@@ -212,16 +214,22 @@ class Kernel:
         k.row_t, k.row_v, k.rows_cap = address(t), address(v), len(t)
 
     def _returned(self, writer: ResultWriter | None, steps: int, comp_steps: int) -> None:
-        """The kernel's rows, counters and time into Python's objects."""
+        """The kernel's counters, time, stages' state and rows into Python's objects (the
+        rows even when a stage's own files fail: a full disk under the CAN log)."""
         m, k = self.m, self.k
-        if writer is not None and k.rows_n:
-            writer.commit_rows(k.rows_n)
-            k.rows_n = 0
-        m.steps += k.steps - steps
-        m.component_steps += k.component_steps - comp_steps
-        m._t = k.t
-        for s in self.stages:
-            s.pull()
+        try:
+            m.steps += k.steps - steps
+            m.component_steps += k.component_steps - comp_steps
+            m._t = k.t
+            for comp, s in zip(self._comp, self.stages):
+                try:
+                    s.pull()
+                except Exception as e:   # as the Python loop reports a component's failure
+                    m._step_failed(e, comp, m._t, m.step_ns, None)
+        finally:
+            if writer is not None and k.rows_n:
+                n, k.rows_n = k.rows_n, 0
+                writer.commit_rows(n)
 
     def _handle(self, rc: int, writer: ResultWriter | None) -> None:
         m, k = self.m, self.k
