@@ -5,6 +5,7 @@ invariants and a run that leaves the pipe end as the Python loop ends them. (The
 scenarios are compared whole in test_can_compiled.py.)"""
 from __future__ import annotations
 
+import functools
 import json
 from pathlib import Path
 
@@ -69,6 +70,23 @@ def test_a_rollback_in_the_kernel_gives_the_python_loops_bits() -> None:
             m.advance(300 * MS)
             runs.append((m._signals.tobytes(), m.steps, bool(m._kernel)))
     assert runs[0][0] == runs[1][0] and runs[0][1] == runs[1][1] and [r[2] for r in runs] == [False, True]
+
+
+def test_a_host_function_in_python_and_a_flush_at_every_return_give_the_same_rows() -> None:
+    # a host function without a C version: the kernel stops in the middle of the step at
+    # every control cycle, and each stop flushes the rows (flush_s of 1 ns), so the step's
+    # half-written row moves to the buffer's start
+    runs = []
+    for use_kernel in (False, True):
+        asm = build(S.load("elbow45_roll_align"))
+        asm.can.host.function = functools.partial(asm.can.host.function.__call__)   # no kernel_host
+        with _master(asm, "gauss-seidel", use_kernel) as m:
+            res = m.run(200 * MS, flush_s=1e-9)
+            assert bool(m._kernel) == use_kernel
+        runs.append(res.data)
+    assert runs[0].keys() == runs[1].keys()
+    for k in runs[0]:
+        assert runs[0][k].tobytes() == runs[1][k].tobytes(), k
 
 
 def _status(out: Path) -> dict:

@@ -229,7 +229,12 @@ class Kernel:
         finally:
             if writer is not None and k.rows_n:
                 n, k.rows_n = k.rows_n, 0
+                # a step stopped half way has begun its row after the finished ones: it moves
+                # with them if committing them flushed the buffer
+                partial = writer.free_rows()[1][n].copy() if k.phase == 1 and k.recording else None
                 writer.commit_rows(n)
+                if partial is not None:
+                    writer.next_row()[:] = partial
 
     def _handle(self, rc: int, writer: ResultWriter | None) -> None:
         m, k = self.m, self.k
@@ -239,9 +244,7 @@ class Kernel:
         elif rc == ROWS:
             pass                            # committed (and flushed) by _returned
         elif rc == NONFINITE:
-            m._check_outputs(t, end - t)
-            k.t, k.steps, k.phase = end, k.steps + 1, 0     # not an error after all (Python judged)
-            m._t, m.steps = end, m.steps + 1
+            m._check_outputs(t, end - t)    # raises; if not, the kernel ends the step when called again
         elif rc == FAILED:
             pos = k.failed_stage
             self._fail(self.stages[pos].failure(k), pos, writer, counted=True)
