@@ -11,9 +11,11 @@
  * CBUS_UNSUPPORTED instead of being answered differently.
  *
  * The whole state is one flat struct without pointers: a snapshot is a copy of its
- * bytes. Python reads the reports (counters, events, frames) from the out struct after
- * every call and the host function runs in Python: cbus_run returns CBUS_HOST at a
- * control cycle that needs it and goes on from there at the next call.
+ * bytes. Python reads the reports (counters, events, frames) from the out struct when
+ * it drains it. cbus_run returns CBUS_HOST at a control cycle that needs the host function
+ * and goes on from there at the next call: in between, Python runs the function, or the
+ * stepping kernel (cosim/master/c/kernel.c) runs one written in C and hands its results
+ * to cbus_host_result, which refuses and clips them as the Python host node does.
  */
 #include <math.h>
 #include <stdint.h>
