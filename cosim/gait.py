@@ -14,7 +14,7 @@ import numpy as np
 
 from cosim.design import RobotParams
 from cosim.design.folds import MODULE_SIDES, hinge_places, module_places, track_scales, wall_following_folds
-from cosim.master.helper_so import compiled
+from cosim.master.helper_so import loaded
 from cosim.pipe import Network
 from cosim.scenario import Scenario
 
@@ -151,14 +151,9 @@ def library() -> Any:
     """c/gait.c compiled, or None without a C compiler."""
     global _LIB
     if _LIB is None:
-        so = compiled(SOURCE, FLAGS)
-        _LIB = False
-        if so is not None:
-            lib = ctypes.CDLL(str(so))
-            lib.gait_size.restype = ctypes.c_int64
-            if lib.gait_size() != ctypes.sizeof(GaitContext):
-                raise RuntimeError(f"{SOURCE} and {__file__} disagree on the layout of gait_t")
+        lib = loaded(SOURCE, FLAGS, {"gait_size": GaitContext})
+        if lib is not None:
             lib.gait_run.restype = None
             lib.gait_run.argtypes = [ctypes.POINTER(GaitContext), ctypes.c_int64, c_void_p, c_void_p]
-            _LIB = lib
+        _LIB = lib or False
     return _LIB or None

@@ -56,20 +56,31 @@ def test_the_kernel_gives_the_python_loops_bits(order, kw) -> None:
     assert progress == ref_progress and len(progress) > 50
 
 
-def test_a_rollback_in_the_kernel_gives_the_python_loops_bits() -> None:
-    # 150 ms, a snapshot, 20 ms more, back to the snapshot, on to 300 ms: every signal
-    runs = []
+def _on_both_loops(body) -> list:
+    """body(assembly, master) on elbow45_roll_align, initialized, in the Python loop and in
+    the kernel."""
+    out = []
     for use_kernel in (False, True):
         asm = build(S.load("elbow45_roll_align"))
         with _master(asm, "gauss-seidel", use_kernel) as m:
             m.initialize(0)
-            m.advance(150 * MS)
-            state = m.get_state()
-            m.advance(170 * MS)
-            m.set_state(state)
-            m.advance(300 * MS)
-            runs.append((m._signals.tobytes(), m.steps, bool(m._kernel)))
-    assert runs[0][0] == runs[1][0] and runs[0][1] == runs[1][1] and [r[2] for r in runs] == [False, True]
+            out.append(body(asm, m))
+            assert bool(m._kernel) == use_kernel
+    return out
+
+
+def test_a_rollback_in_the_kernel_gives_the_python_loops_bits() -> None:
+    # 150 ms, a snapshot, 20 ms more, back to the snapshot, on to 300 ms: every signal
+    def body(asm, m):
+        m.advance(150 * MS)
+        state = m.get_state()
+        m.advance(170 * MS)
+        m.set_state(state)
+        m.advance(300 * MS)
+        return m._signals.tobytes(), m.steps
+
+    loop, kernel_run = _on_both_loops(body)
+    assert loop == kernel_run
 
 
 def test_a_host_function_in_python_and_a_flush_at_every_return_give_the_same_rows() -> None:
@@ -124,23 +135,21 @@ def test_a_failing_fmu_stops_the_kernel_as_it_stops_the_loop(tmp_path, order) ->
     _same_run_dirs(tmp_path / "False", tmp_path / "True")
 
 
-def test_a_robot_that_breaks_an_invariant_stops_the_kernel_as_it_stops_the_loop(tmp_path) -> None:
+def test_a_robot_that_breaks_an_invariant_stops_the_kernel_as_it_stops_the_loop() -> None:
     # 30 ms into the run the robot's state becomes NaN: the next step's clearances fail
     # the screen, and Python's check names the invariant, the contact and the time
-    errors = []
-    for use_kernel in (False, True):
-        asm = build(S.load("elbow45_roll_align"))
-        with _master(asm, "gauss-seidel", use_kernel) as m:
-            m.initialize(0)
-            m.advance(30 * MS)
-            state = asm.robot.robot.get_state()
-            state["x"] = np.full_like(state["x"], np.nan)
-            asm.robot.robot.set_state(state)
-            with pytest.raises(InvariantViolation) as info:
-                m.advance(60 * MS)
-            errors.append((info.value.as_dict(), m.time_ns, m.steps, m.component_steps))
-    assert repr(errors[0]) == repr(errors[1])      # the value is NaN
-    assert errors[0][0]["invariant"] == "wall_penetration" and errors[0][1:] == (30 * MS, 30, 31)
+    def body(asm, m):
+        m.advance(30 * MS)
+        state = asm.robot.robot.get_state()
+        state["x"] = np.full_like(state["x"], np.nan)
+        asm.robot.robot.set_state(state)
+        with pytest.raises(InvariantViolation) as info:
+            m.advance(60 * MS)
+        return info.value.as_dict(), m.time_ns, m.steps, m.component_steps
+
+    loop, kernel_run = _on_both_loops(body)
+    assert repr(loop) == repr(kernel_run)      # the value is NaN
+    assert loop[0]["invariant"] == "wall_penetration" and loop[1:] == (30 * MS, 30, 31)
 
 
 @pytest.mark.slow

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .helper_so import compiled
+from .helper_so import loaded
 
 if TYPE_CHECKING:
     from .master import Master
@@ -85,22 +85,15 @@ _LIB: Any = None
 
 
 def library() -> Any:
-    """The compiled kernel, or None without a C compiler (or with a kernel.c that does not
-    match the structures here)."""
+    """The compiled kernel, or None without a C compiler."""
     global _LIB
     if _LIB is None:
-        so = compiled(SOURCE, FLAGS)
-        _LIB = False
-        if so is not None:
-            lib = ctypes.CDLL(str(so))
+        lib = loaded(SOURCE, FLAGS, {"kernel_size": _Kernel, "kernel_stage_size": _Stage,
+                                     "kernel_robot_size": RobotContext})
+        if lib is not None:
             lib.kernel_run.restype = c_int
             lib.kernel_run.argtypes = [POINTER(_Kernel), c_int64]
-            sizes = {"kernel_size": _Kernel, "kernel_stage_size": _Stage, "kernel_robot_size": RobotContext}
-            for fn, cls in sizes.items():
-                getattr(lib, fn).restype = c_int64
-                if getattr(lib, fn)() != ctypes.sizeof(cls):
-                    raise RuntimeError(f"{SOURCE} and {__file__} disagree on the layout of {cls.__name__}")
-            _LIB = lib
+        _LIB = lib or False
     return _LIB or None
 
 
