@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import functools
 import json
+import signal
 from pathlib import Path
 
 import numpy as np
@@ -160,3 +161,25 @@ def test_a_robot_sliding_out_of_the_pipe_is_invalid_at_the_same_step(tmp_path, m
     reference, _ = simulate(scn, tmp_path / "loop", tqdm=False)
     assert summary["invalid"] == reference["invalid"] and summary["invalid"]["invariant"] == "left_pipe"
     _same_run_dirs(tmp_path / "kernel", tmp_path / "loop")
+
+
+@pytest.mark.parametrize("use_kernel", [False, True])
+def test_a_stop_that_python_dropped_still_stops_the_run(tmp_path, use_kernel) -> None:
+    # a SIGTERM whose exception was raised inside a weakref callback, where Python prints
+    # it and drops it: the run stops at the next step all the same, its rows kept
+    from cosim.master import signals
+
+    asm = build(S.load("horizontal"))
+
+    def progress(t_ns, stop_ns):
+        if t_ns >= 100 * MS:
+            try:
+                signals._raise_terminated(signal.SIGTERM, None)
+            except signals.Terminated:
+                pass                      # dropped, as in a weakref callback
+
+    with _master(asm, "gauss-seidel", use_kernel) as m, pytest.raises(signals.Terminated):
+        m.run(2_000_000_000, out_dir=tmp_path, progress=progress, progress_interval_ns=10 * MS)
+    status = _status(tmp_path)
+    assert status["status"] == "interrupted" and 100 * MS <= m.time_ns <= 102 * MS
+    assert len(read_results(tmp_path)["time_ns"]) == status["rows"] > 90

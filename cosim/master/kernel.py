@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .helper_so import loaded
+from .signals import raise_if_stopped
 
 if TYPE_CHECKING:
     from .master import Master
@@ -180,6 +181,7 @@ class Kernel:
         for s in self.stages:
             s.push()
         while True:
+            raise_if_stopped()
             k.host_next = m._host_next
             until = stop_ns if progress is None else min(stop_ns, progress.next_ns)
             until = min(until, m._t + STEPS_PER_CALL * m.step_ns)

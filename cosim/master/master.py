@@ -53,6 +53,7 @@ from .plan import PlanEntry, batched
 from .progress import Notifier, ProgressCallback
 from .recording import RunResult
 from .results import FLUSH_S, ResultWriter, disk_full
+from .signals import raise_if_stopped
 from .stepcontrol import StepControl
 
 ORDERS = ("jacobi", "gauss-seidel")
@@ -436,6 +437,7 @@ class Master:
         h, t0 = self.step_ns, self._t0
         host = self._host
         while self._t < stop_ns:
+            raise_if_stopped()
             if self.steps and self._kernel is None:
                 self._kernel = Kernel.for_master(self) or False
             if self._kernel:

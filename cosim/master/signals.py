@@ -5,6 +5,11 @@ finalization (the last rows, the status) must not be. `deferred()` holds SIGINT 
 SIGTERM back while a block runs and delivers them after it, so a second Ctrl-C during
 the clean-up of the first one stops the program only once everything is on disk.
 Both act only in the main thread, where Python runs signal handlers.
+
+A handler's exception raised where Python cannot pass it on (a weakref callback, a
+__del__: "Exception ignored in ...") would be lost, and the run would go on; so the
+handlers of a run also keep the stop, and the stepping loops raise it between steps
+(`raise_if_stopped`).
 """
 from __future__ import annotations
 
@@ -20,8 +25,27 @@ class Terminated(BaseException):
     """SIGTERM arrived (like KeyboardInterrupt, not an Exception: nothing swallows it)."""
 
 
+_stopped: BaseException | None = None    # the stop a handler of the run raised
+
+
+def _stop(exc: BaseException) -> None:
+    global _stopped
+    _stopped = exc
+    raise exc
+
+
 def _raise_terminated(signum, frame) -> None:
-    raise Terminated(f"terminated by signal {signal.Signals(signum).name}")
+    _stop(Terminated(f"terminated by signal {signal.Signals(signum).name}"))
+
+
+def _raise_interrupt(signum, frame) -> None:
+    _stop(KeyboardInterrupt())
+
+
+def raise_if_stopped() -> None:
+    """Raise the stop (Ctrl-C, SIGTERM) a handler raised where it was lost, if one was."""
+    if _stopped is not None:
+        raise _stopped
 
 
 def _main_thread() -> bool:
@@ -30,16 +54,24 @@ def _main_thread() -> bool:
 
 @contextmanager
 def terminate_raises() -> Iterator[None]:
-    """Within the block SIGTERM raises Terminated (if the process keeps the default
-    SIGTERM action; a handler someone installed is left alone)."""
-    if not _main_thread() or signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL:
-        yield
-        return
-    signal.signal(signal.SIGTERM, _raise_terminated)
+    """Within the block SIGTERM raises Terminated and Ctrl-C KeyboardInterrupt, each kept
+    for raise_if_stopped (where the process keeps the default action of the signal; a
+    handler someone installed is left alone)."""
+    global _stopped
+    _stopped = None
+    restore = []
+    if _main_thread():
+        for sig, default, handler in ((signal.SIGTERM, signal.SIG_DFL, _raise_terminated),
+                                      (signal.SIGINT, signal.default_int_handler, _raise_interrupt)):
+            if signal.getsignal(sig) is default:
+                signal.signal(sig, handler)
+                restore.append((sig, default))
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        for sig, default in restore:
+            signal.signal(sig, default)
+        _stopped = None
 
 
 @contextmanager

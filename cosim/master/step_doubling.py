@@ -13,6 +13,7 @@ import numpy as np
 
 from .errors import ComponentError
 from .results import ResultWriter
+from .signals import raise_if_stopped
 from .stepcontrol import StepControl
 
 if TYPE_CHECKING:
@@ -27,6 +28,7 @@ def run(m: Master, sc: StepControl, stop_ns: int, writer: ResultWriter | None, r
     if m._saved is None:
         m._saved = [None] * len(m.components)
     while m._t < stop_ns:
+        raise_if_stopped()
         t = m._t
         if m._host is not None and t >= m._host_next and t != m._host_last:
             m._call_host(t)
