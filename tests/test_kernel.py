@@ -16,7 +16,15 @@ from master_helpers import DRIVE, vertical
 
 from cosim import scenario as S
 from cosim.assembly import build
-from cosim.master import ComponentError, FMUComponent, InvariantViolation, Master, kernel, read_results
+from cosim.master import (
+    ComponentError,
+    ConfigurationError,
+    FMUComponent,
+    InvariantViolation,
+    Master,
+    kernel,
+    read_results,
+)
 from cosim.run import simulate
 
 pytestmark = pytest.mark.skipif(kernel.library() is None, reason="no C compiler for the kernel")
@@ -183,3 +191,10 @@ def test_a_stop_that_python_dropped_still_stops_the_run(tmp_path, use_kernel) ->
     status = _status(tmp_path)
     assert status["status"] == "interrupted" and 100 * MS <= m.time_ns <= 102 * MS
     assert len(read_results(tmp_path)["time_ns"]) == status["rows"] > 90
+
+
+def test_a_switch_that_is_not_a_boolean_is_refused() -> None:
+    with pytest.raises(ConfigurationError) as info:
+        Master([FMUComponent("d", DRIVE)], kernel="yes", batch_fmus=1)
+    assert "kernel must be True or False, got 'yes'" in str(info.value)
+    assert "batch_fmus must be True or False, got 1" in str(info.value)

@@ -62,9 +62,9 @@ _add_reduce = np.add.reduce
 
 
 def _check_settings(step_ns: int, order: str, host: Any, host_period_ns: int | None,
-                    step_control: StepControl | None) -> None:
+                    step_control: StepControl | None, switches: Mapping[str, Any]) -> None:
     """The master's own settings (all problems at once)."""
-    problems = []
+    problems = [f"{name} must be True or False, got {v!r}" for name, v in switches.items() if not isinstance(v, bool)]
     if not isinstance(step_ns, int) or isinstance(step_ns, bool) or step_ns <= 0:
         problems.append(f"step_ns must be a positive integer number of nanoseconds, got {step_ns!r}")
     if order not in ORDERS:
@@ -123,7 +123,8 @@ class Master:
             if host_inputs is not None or host_period_ns is not None:
                 raise ConfigurationError("give host_inputs/host_period_ns inside the HostController, not twice")
             host_inputs, host_period_ns, host = list(host.inputs), host.period_ns, host.function
-        _check_settings(step_ns, order, host, host_period_ns, step_control)
+        _check_settings(step_ns, order, host, host_period_ns, step_control,
+                        {"check_finite": check_finite, "batch_fmus": batch_fmus, "kernel": kernel})
         self.wiring = Wiring(components, connections, fixed_inputs, host_inputs)
         self.components = self.wiring.components
         self.step_ns = step_ns
