@@ -362,7 +362,7 @@ class _KernelStage(kernel.Stage):
         ctx = self.ctx = kernel.BusContext(ctypes.cast(lib.cbus_run, c_void_p).value, bus.s, bus.o, 0)
         self._function: Any = bus.net.host.function
         offer = getattr(self._function, "kernel_host", None)
-        self._host = offer(bus._slots) if offer is not None else None
+        self._host = offer(bus._slots, len(bus.net.host._sp_index)) if offer is not None else None
         if self._host is not None:
             self._results = np.zeros(len(bus.net.host._sp_index))
             ctx.host, ctx.host_ctx = self._host[0], ctypes.addressof(self._host[1])

@@ -93,11 +93,13 @@ class Gait:
         return [float(w[m]) for m in self.drive_module] + [roll] * self.n_rolls + list(q)
 
     # -- in the stepping kernel: gait.c, called by the kernel at every control cycle -------
-    def kernel_host(self, slots: Mapping[str, int]) -> tuple[int, GaitContext] | None:
+    def kernel_host(self, slots: Mapping[str, int], n_results: int) -> tuple[int, GaitContext] | None:
         """gait_run's address and its context reading the host's values at `slots` (name:
-        index); None without a C compiler."""
+        index) and writing n_results setpoints; None without a C compiler or where the host
+        does not give what the gait reads or take what it writes."""
         lib = library()
-        if lib is None:
+        n = self.n_drives + self.n_rolls + len(self._modules)
+        if lib is None or "robot.ref.s" not in slots or n != n_results:
             return None
         g, p, net = GaitContext(), self.params, self.net
         g.speed, g.ramp, g.t_start, g.r = self.speed, self.ramp, self.t_start, self.r
@@ -105,18 +107,18 @@ class Gait:
         g.roll, g.roll_at, g.roll_start = self.roll, self.roll_at, self.roll_start
         g.n_drives, g.n_rolls, g.n_seas = self.n_drives, self.n_rolls, len(self._modules)
         g.l_sub, g.half_gap = p.module_length / p.submodules, (p.pipe_diameter - p.module_diameter) / 2
-        g.half_module, g.total, g.m = p.module_length / 2, net.total_length, len(net._s0)
+        g.half_module, g.total = p.module_length / 2, net.total_length
         g.slot_s = slots["robot.ref.s"]
         self._kernel_arrays = arrays = {
             "drive_module": np.array(self.drive_module, dtype=np.int64), "sea_module": np.array(self._modules,
                                                                                                 dtype=np.int64),
             "offsets": self._offsets, "sides": self._sides, "module_places": module_places(p),
-            "module_sides": MODULE_SIDES, "bounds": net._bounds_s, "s0": net._s0, "th0": net._th0, "kap": net._kap,
-            "d0": net._d0, "dsl": net._dsl,
+            "module_sides": MODULE_SIDES, **net.centre_line_tables(),
             "slot_phi": np.array([slots.get(f"roll_M{i + 1}.phi", -1) for i in range(3)], dtype=np.int64)}
         for name, a in arrays.items():
             arrays[name] = a = np.ascontiguousarray(a, dtype=np.int64 if a.dtype.kind == "i" else np.float64)
             setattr(g, name, a.ctypes.data)
+        g.m = len(arrays["s0"])
         if self._modules and min(arrays["slot_phi"][self._modules]) < 0:
             return None
         self.kernel_push(g)

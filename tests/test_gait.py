@@ -14,7 +14,7 @@ import pytest
 from cosim import scenario as S
 from cosim.assembly import build
 from cosim.gait import library
-from cosim.master import Master
+from cosim.master import Master, kernel
 
 pytestmark = pytest.mark.skipif(library() is None, reason="no C compiler for the gait")
 SLOTS = {"robot.ref.s": 0, "roll_M1.phi": 1, "roll_M2.phi": 2, "roll_M3.phi": 3}
@@ -37,9 +37,10 @@ def test_the_c_gait_gives_the_python_gaits_bits(name, stop_after) -> None:
     assert gait is not None
     gait.stop_after = stop_after
     reference = copy.deepcopy(gait)
-    fn, ctx = gait.kernel_host(SLOTS)
-    lib = library()
     n = gait.n_drives + gait.n_rolls + len(gait._modules)
+    assert gait.kernel_host(SLOTS, n + 1) is None          # a host that takes other setpoints
+    fn, ctx = gait.kernel_host(SLOTS, n)
+    lib = library()
     out = np.zeros(n)
     rng = np.random.default_rng(1)
     for k, s in enumerate(_arc_lengths(gait.net.total_length, 2)):
@@ -64,6 +65,8 @@ def test_setpoints_the_bus_refuses_are_counted_alike_in_the_kernel(speed, counte
                     fixed_inputs=asm.fixed_inputs, gauss_seidel_order=asm.order, kernel=use_kernel) as m:
             res = m.run(300_000_000)
             assert bool(m._kernel) == use_kernel
+            if use_kernel:   # the gait ran in C, inside the kernel's bus stage
+                assert [s._host is not None for s in m._kernel.stages if s.kind == kernel.BUS] == [True]
         host = asm.can.host
         runs.append((res.data, dict(host.counters), host.calls))
     (a, counters_a, calls_a), (b, counters_b, calls_b) = runs

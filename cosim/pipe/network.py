@@ -317,6 +317,13 @@ class Network:
         return np.concatenate(parts)
 
     # ---------------------------------------------------------------- wall queries
+    def centre_line_tables(self) -> dict[str, np.ndarray]:
+        """Per segment: where it starts (s0; bounds: where the next one starts), the centre
+        line's heading there and curvature, the diameter there and its slope (for code
+        that evaluates direction_at and diameter itself: the gait in C)."""
+        return {"bounds": self._bounds_s, "s0": self._s0, "th0": self._th0, "kap": self._kap, "d0": self._d0,
+                "dsl": self._dsl}
+
     @property
     def compiled_walls(self) -> CompiledWalls | None:
         """The compiled wall query (cosim/pipe/c/walls.c), None without a C compiler."""
