@@ -352,7 +352,7 @@ class CompiledBus:
 class _KernelStage(kernel.Stage):
     """The compiled bus in the stepping kernel: cbus_run once per step (more where the
     host function is due or the out struct fills). A host function with a C version
-    (`kernel_host(slots)`, the gait's) runs inside the kernel; else Python runs it."""
+    (`kernel_host(slots, n_results)`, the gait's) runs inside the kernel; else Python runs it."""
 
     kind = kernel.BUS
 
