@@ -23,8 +23,9 @@ from cosim.master import read_results
 from cosim.master.results import ResultWriter, read_units, write_json
 
 ROOT = Path(__file__).resolve().parents[1]
-def _scenario(tmp_path: Path, duration: float = 60.0) -> Path:
-    return vertical(tmp_path, "long", duration=duration, length=40.0)
+def _scenario(tmp_path: Path, duration: float = 600.0) -> Path:
+    """A climb long enough in wall time to be stopped half way (15 s at 40x real time)."""
+    return vertical(tmp_path, "long", duration=duration, length=0.5 * duration + 100.0)
 
 
 def _start(tmp_path: Path, out: Path, **kw) -> subprocess.Popen:
@@ -260,7 +261,7 @@ def test_status_json_is_running_while_the_run_goes(tmp_path: Path) -> None:
 def test_runs_in_workers_stop_when_the_batch_is_stopped(tmp_path: Path, how: str) -> None:
     """Two long runs in two worker processes: a stop reaches them, they end 'interrupted'
     with their rows kept, and no worker outlives the parent."""
-    files = [str(vertical(tmp_path, name, duration=120.0, length=40.0)) for name in ("a", "b")]
+    files = [str(vertical(tmp_path, name, duration=600.0, length=400.0)) for name in ("a", "b")]
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "cosim", "run", *files, "--out", str(out), "--no-plots",
                              "--workers", "2"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
@@ -298,3 +299,41 @@ def test_a_stop_while_the_plots_are_drawn_leaves_the_run_interrupted(tmp_path: P
     assert status["status"] == "interrupted" and "results.h5 is whole" in status["note"]
     assert status["rows"] == _rows(tmp_path / "o") > 0 and (tmp_path / "o" / "summary.json").is_file()
     _no_leftovers(tmp_path / "o")
+
+
+def test_a_signal_during_a_flush_waits_until_the_rows_are_written(tmp_path: Path, monkeypatch) -> None:
+    # Ctrl-C right after the flush has taken the rows from its buffer: the rows still reach
+    # the file whole, and the stop comes after them
+    from cosim.master.results import ResultWriter
+
+    write = ResultWriter._write_rows
+
+    def interrupted(self, t, v):
+        os.kill(os.getpid(), signal.SIGINT)
+        write(self, t, v)
+
+    monkeypatch.setattr(ResultWriter, "_write_rows", interrupted)
+    w = ResultWriter(["a"], None, tmp_path, csv=False, buffer_rows=4)
+    with pytest.raises(KeyboardInterrupt):
+        for k in range(4):
+            w.append(k * 1_000_000, np.array([float(k)]))
+    assert w.rows_written == 4
+    w.close()
+    assert read_results(tmp_path)["a"].tolist() == [0.0, 1.0, 2.0, 3.0]
+
+
+def test_a_sigterm_after_an_ignored_ctrl_c_is_delivered_after_a_deferred_block() -> None:
+    # a worker ignores Ctrl-C and stops on the SIGTERM its parent sends: both arrive while
+    # the worker writes its files, the SIGTERM is not lost behind the ignored Ctrl-C
+    from cosim.master.signals import Terminated, deferred, terminate_raises
+
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with terminate_raises(), pytest.raises(Terminated):
+            with deferred():
+                os.kill(os.getpid(), signal.SIGINT)
+                os.kill(os.getpid(), signal.SIGTERM)
+                written = True        # the block runs to its end first
+        assert written
+    finally:
+        signal.signal(signal.SIGINT, old)

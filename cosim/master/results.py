@@ -44,6 +44,7 @@ try:
 except ImportError:  # not on Windows
     resource = None  # type: ignore[assignment]
 
+from .signals import deferred
 from .simtime import format_ns, parse_seconds_ns
 
 H5_NAME, CSV_NAME = "results.h5", "results.csv"
@@ -188,9 +189,12 @@ class ResultWriter:
             self._last = (int(t[-1]), v[-1].copy())
             return
         try:
-            fit, room, need = self._rows_that_fit(k)
-            if fit:                          # on a nearly full disk: the rows that fit, then the error
-                self._write_rows(t[:fit], v[:fit])
+            # a stop between a dataset's resize and its rows would leave rows of zeros: it
+            # waits until the rows are in
+            with deferred():
+                fit, room, need = self._rows_that_fit(k)
+                if fit:                      # on a nearly full disk: the rows that fit, then the error
+                    self._write_rows(t[:fit], v[:fit])
             if fit < k:
                 raise OSError(errno.ENOSPC, f"no space left for the results in {self.out_dir}: {room} bytes free, "
                                             f"{need} needed for the next {k} rows ({fit} of them written)")

@@ -17,6 +17,7 @@ import signal
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
+from typing import Any
 
 _HELD = {signal.SIGINT, signal.SIGTERM}
 
@@ -77,18 +78,40 @@ def terminate_raises() -> Iterator[None]:
 @contextmanager
 def deferred(discard: bool = False) -> Iterator[None]:
     """SIGINT and SIGTERM wait until the block has finished; with discard (the run is
-    already stopping on one) those that came meanwhile are dropped, not delivered."""
+    already stopping on one) those that came meanwhile are dropped, not delivered.
+
+    Masking them is not enough: a process-directed signal goes to any thread that does not
+    mask it (OpenBLAS's, h5py's), and Python then runs the handler in the main thread. So
+    the block's handlers only note a signal, and the first one noted is delivered after it."""
     if not _main_thread():
         yield
         return
+    previous = {s: signal.getsignal(s) for s in _HELD}
+    settable = all(h is not None for h in previous.values())   # handlers Python can put back
+    active = [s for s in _HELD if previous[s] is not signal.SIG_IGN] if settable else []   # an ignored one stays so
+    held: list[signal.Signals] = []
+    for s in active:
+        signal.signal(s, lambda signum, frame: held.append(signal.Signals(signum)))
     old = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD)
     try:
         yield
     finally:
-        handlers = {s: signal.signal(s, signal.SIG_IGN) for s in _HELD} if discard else {}
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)   # an ignored pending signal is dropped here
-        for s, h in handlers.items():
-            signal.signal(s, h)
+        if discard:
+            for s in active:
+                signal.signal(s, signal.SIG_IGN)
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)   # one pending here is noted, or dropped
+        for s in active:
+            signal.signal(s, previous[s])
+        if held and not discard:
+            _deliver(held[0], previous[held[0]])
+
+
+def _deliver(signum: int, handler: Any) -> None:
+    """A signal held back, as the handler it came past would have taken it."""
+    if callable(handler):
+        handler(signum, None)
+    elif handler == signal.SIG_DFL:
+        signal.raise_signal(signum)
 
 
 def ignore_more_interrupts() -> None:
