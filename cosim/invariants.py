@@ -44,12 +44,12 @@ def normal_force_limit(dyn: DynamicsParams) -> float:
     return dyn.contact_stiffness * MAX_PENETRATION_M + dyn.contact_damping * MAX_APPROACH_SPEED
 
 
-def _view(y: np.ndarray, idx: list[int]) -> np.ndarray:
-    """y[idx] as a view when the indices are evenly spaced (they are: one block per
-    contact and wall), else as a copy; the views follow y, which the robot fills in place."""
+def _span(idx: list[int]) -> slice:
+    """The evenly spaced indices (they are: one block per contact and wall) as a slice, so
+    that y[slice] is a view that follows y, which the robot fills in place."""
     step = idx[1] - idx[0] if len(idx) > 1 else 1
     if len(idx) and step > 0 and idx == list(range(idx[0], idx[-1] + 1, step)):
-        return y[idx[0]:idx[-1] + 1:step]
+        return slice(idx[0], idx[-1] + 1, step)
     raise ValueError("the robot's contact outputs are not evenly spaced")
 
 
@@ -62,7 +62,7 @@ class PipeInvariants:
         y = robot.last_outputs
         self._clear_idx = [k for k, n in enumerate(names) if n.endswith(".clearance")]
         self._normal_idx = [k for k, n in enumerate(names) if n.endswith(".N")]
-        self._clear, self._normal = _view(y, self._clear_idx), _view(y, self._normal_idx)
+        self._clear, self._normal = y[_span(self._clear_idx)], y[_span(self._normal_idx)]
         self.force_limit = normal_force_limit(robot.dyn)
         # The open ends: a point, the outward axis direction and the radius of the opening.
         self._ends = []
@@ -101,8 +101,8 @@ class PipeInvariants:
         from cosim.master.kernel import Span
 
         for name, idx in (("clear", self._clear_idx), ("normal", self._normal_idx)):
-            step = idx[1] - idx[0] if len(idx) > 1 else 1
-            setattr(ctx, name, Span(idx[0], idx[-1], step) if idx else Span(0, -1, 1))
+            sl = _span(idx)
+            setattr(ctx, name, Span(sl.start, sl.stop - 1, sl.step))
         ctx.min_clearance, ctx.force_limit = -MAX_PENETRATION_M, self.force_limit
         ctx.reach, ctx.margin, ctx.n_ends = self._reach, SCREEN_MARGIN_M, len(self._ends)
         for e, (_which, (px, py), (ox, oy), radius) in enumerate(self._ends):

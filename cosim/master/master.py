@@ -158,8 +158,8 @@ class Master:
         self._saved_signals = np.empty_like(self._signals)
         self.steps = self.rejected_steps = self.component_steps = 0
         self._rec_y = self._rec_u = np.empty(0, dtype=np.intp)   # the recorded outputs and inputs
-        self._kernel: Kernel | Literal[False] | None = None   # built after the first step (kernel.py)
         self._use_kernel = kernel
+        self._kernel: Kernel | Literal[False] | None = None if kernel else False   # built after the first step
 
     def _stepping_sequence(self, order: str, gauss_seidel_order: Sequence[str] | None) -> list[int]:
         """The components' indices in the order they step (gauss_seidel_order by name)."""

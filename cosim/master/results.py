@@ -138,10 +138,7 @@ class ResultWriter:
 
     def commit(self, t_ns: int) -> None:
         self._t[self._pos] = t_ns
-        self._pos += 1
-        self.rows += 1
-        if self._pos == len(self._t) or time.monotonic() >= self._deadline:
-            self.flush()
+        self.commit_rows(1)
 
     def free_rows(self) -> tuple[np.ndarray, np.ndarray]:
         """The buffer's rows after the committed ones (times, values): a stepping kernel
